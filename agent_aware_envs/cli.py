@@ -1,0 +1,126 @@
+"""The ``aae`` command line.
+
+    aae demo [--seconds S] [--seed N] [--protocol P]
+        build every task, roll each for a few simulated seconds, print a table.
+    aae bench env [--steps N] [--env ID]
+        raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import agent_aware_envs
+from agent_aware_envs.protocols import PROTOCOLS
+
+
+def _table(rows: list[list[str]], header: list[str]) -> str:
+    widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header))]
+    line = lambda r: "  ".join(str(c).ljust(w) for c, w in zip(r, widths))  # noqa: E731
+    return "\n".join([line(header), line(["-" * w for w in widths])] + [line(r) for r in rows])
+
+
+def _joint_text(value: float, joint_type: str) -> str:
+    return f"{math.degrees(value):.1f}deg" if joint_type == "revolute" else f"{value * 100:.1f}cm"
+
+
+def demo(seconds: float, seed: int, protocol: str) -> list[dict]:
+    """Roll every task for ``seconds`` of simulated time with the zero (hold) command."""
+    results = []
+    rows = []
+    for env_id in agent_aware_envs.ENV_IDS:
+        env = gym.make(env_id, protocol=protocol)
+        base = env.unwrapped
+        env.reset(seed=seed)
+        spec = base.object_spec
+        steps = int(round(seconds * base.control_freq))
+        action = np.zeros(base.single_action_space.shape, dtype=np.float32)
+        start = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, info = env.step(action)
+        wall = time.perf_counter() - start
+        sim_rate = steps * base.sim_freq / base.control_freq / wall
+        joint = spec.joint
+        result = dict(
+            env_id=env_id, size=spec.size.tolist(), joint_type=joint.type, range=joint.range,
+            start=float(info["start_qpos"][0]), target=float(info["target_qpos"][0]),
+            final=float(info["object_qpos"][0]), success=bool(info["success"][0]),
+            physics_ok=bool(info["physics_ok"][0]), sim_steps_per_s=sim_rate,
+        )
+        results.append(result)
+        rows.append([
+            env_id, "x".join(f"{s:.2f}" for s in spec.size), f"{joint.type} {_joint_text(joint.range, joint.type)}",
+            f"{_joint_text(result['start'], joint.type)} -> {_joint_text(result['target'], joint.type)}",
+            _joint_text(result["final"], joint.type), str(result["success"]), str(result["physics_ok"]),
+            f"{sim_rate:,.0f}",
+        ])
+        env.close()
+    header = ["id", "size dxwxh (m)", "joint, range", "start -> target", "after", "success", "physics_ok",
+              "sim steps/s"]
+    print(f"protocol={protocol} seed={seed}: {seconds:.1f} s simulated per task, zero velocity command\n")
+    print(_table(rows, header))
+    return results
+
+
+def bench_env(env_id: str, steps: int, seed: int) -> dict:
+    """Time raw ``sapien.Scene.step()`` and ``env.step()`` on the same scene, side by side."""
+    env = gym.make(env_id)
+    base = env.unwrapped
+    env.reset(seed=seed)
+    action = np.zeros(base.single_action_space.shape, dtype=np.float32)
+    sapien_scene = base.scene.sub_scenes[0]
+    substeps = base.sim_freq // base.control_freq
+    for _ in range(20):
+        env.step(action)
+    # replay the controller's last joint torques so the robot stays awake and held, as under env.step
+    roots = [link for link in sapien_scene.physx_system.get_articulation_link_components() if link.is_root]
+    articulations = [(link.articulation, link.articulation.qf.copy()) for link in roots]
+    start = time.perf_counter()
+    for _ in range(steps * substeps):
+        for art, qf in articulations:
+            art.set_qf(qf)
+        sapien_scene.step()
+    raw = steps * substeps / (time.perf_counter() - start)
+    env.reset(seed=seed)
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    stepped = steps / (time.perf_counter() - start)
+    env.close()
+    result = dict(scene_steps_per_s=raw, env_steps_per_s=stepped, substeps=substeps,
+                  env_sim_steps_per_s=stepped * substeps, ratio=raw / (stepped * substeps))
+    print(f"{env_id}, {steps} env steps ({substeps} physics sub-steps of {1e3 / base.sim_freq:.1f} ms each)")
+    print(f"  raw sapien scene.step():  {raw:10,.0f} steps/s")
+    print(f"  env.step():               {stepped:10,.0f} steps/s  = {stepped * substeps:,.0f} physics steps/s")
+    print(f"  real-time factor env.step: {stepped / base.control_freq:8.1f}x")
+    print(f"  ratio raw / env physics-step rate: {result['ratio']:.2f} "
+          "(cost of one env sub-step, controller + observation included, in raw scene steps)")
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    p_demo = commands.add_parser("demo", help="build and roll every task, print a table")
+    p_demo.add_argument("--seconds", type=float, default=3.0)
+    p_demo.add_argument("--seed", type=int, default=0)
+    p_demo.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
+    p_bench = commands.add_parser("bench", help="benchmarks")
+    p_bench.add_argument("target", choices=["env"])
+    p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
+    p_bench.add_argument("--steps", type=int, default=500)
+    p_bench.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if args.command == "demo":
+        demo(args.seconds, args.seed, args.protocol)
+    else:
+        bench_env(args.env, args.steps, args.seed)
+
+
+if __name__ == "__main__":
+    main()

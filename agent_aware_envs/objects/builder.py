@@ -1,0 +1,81 @@
+"""Turn an :class:`ObjectSpec` into a SAPIEN/ManiSkill articulation.
+
+The base link is fixed; the movable link's frame coincides with the object frame
+when the joint is at 0, so every primitive keeps the pose the generator gave it.
+Visual shapes are added only when the scene can render.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+import sapien.physx as physx
+
+from agent_aware_envs.objects.geometry import Box, Primitive, frame_with_x_axis
+from agent_aware_envs.objects.procedural import ObjectSpec
+
+CONTACT_MATERIAL = dict(static_friction=0.01, dynamic_friction=0.01, restitution=0.0)
+"""Paper setting: low friction (0.01) between contacting surfaces."""
+
+BASE_COLOR = (0.75, 0.75, 0.78, 1.0)
+MOVABLE_COLOR = (0.25, 0.45, 0.75, 1.0)
+HANDLE_COLOR = (0.85, 0.35, 0.2, 1.0)
+
+
+def _pose(matrix: np.ndarray) -> sapien.Pose:
+    return sapien.Pose(matrix.astype(np.float32))
+
+
+def _add(link_builder, part: Primitive, material, density: float, color, visual: bool) -> None:
+    pose = _pose(part.pose)
+    if isinstance(part, Box):
+        link_builder.add_box_collision(pose, half_size=part.half_size, material=material, density=density)
+        if visual:
+            link_builder.add_box_visual(pose, half_size=part.half_size, material=sapien.render.RenderMaterial(base_color=color))
+    else:
+        link_builder.add_cylinder_collision(pose, radius=part.radius, half_length=part.half_length,
+                                            material=material, density=density)
+        if visual:
+            link_builder.add_cylinder_visual(pose, radius=part.radius, half_length=part.half_length,
+                                             material=sapien.render.RenderMaterial(base_color=color))
+
+
+def build_object(scene, spec: ObjectSpec, name: str, scene_idxs=None):
+    """Build ``spec`` into ``scene`` (a ManiSkillScene); returns the ManiSkill Articulation."""
+    visual = scene.can_render()
+    material = physx.PhysxMaterial(**CONTACT_MATERIAL)
+    builder = scene.create_articulation_builder()
+    if scene_idxs is not None:
+        builder.set_scene_idxs(scene_idxs)
+    builder.initial_pose = sapien.Pose(p=[0.0, 0.0, float(np.mean(spec.center_z_range))])
+    base = builder.create_link_builder()
+    base.set_name("base")
+    for part in spec.base_parts:
+        _add(base, part, material, spec.base_density, BASE_COLOR, visual)
+    movable = builder.create_link_builder(base)
+    movable.set_name("movable")
+    for part in spec.movable_parts:
+        _add(movable, part, material, spec.movable_density, MOVABLE_COLOR, visual)
+    for part in spec.handle_parts:
+        _add(movable, part, material, spec.movable_density, HANDLE_COLOR, visual)
+    joint_frame = np.eye(4)
+    joint_frame[:3, :3] = frame_with_x_axis(spec.joint.axis)
+    joint_frame[:3, 3] = spec.joint.origin
+    movable.set_joint_name("object_joint")
+    movable.set_joint_properties(
+        spec.joint.type,
+        limits=[list(spec.joint.limits)],
+        pose_in_parent=_pose(joint_frame),
+        pose_in_child=_pose(joint_frame),
+        friction=0.0,
+        damping=0.0,
+    )
+    articulation = builder.build(name=name, fix_root_link=True)
+    joint = articulation.active_joints[0]
+    # Coulomb friction: a zero-speed velocity drive whose force saturates at the friction value
+    joint.set_drive_properties(stiffness=0.0, damping=spec.physics.stiction_damping,
+                               force_limit=spec.physics.friction, mode="force")
+    joint.set_drive_velocity_target(np.zeros(1))
+    # counterbalanced part: gravity acts on the fixed base only
+    articulation.links_map["movable"].disable_gravity = True
+    return articulation

@@ -1,0 +1,410 @@
+"""Procedural one-DoF articulated objects for the five categories of the paper.
+
+Every object is one fixed base body plus one movable part on a revolute or
+prismatic joint, described as an :class:`ObjectSpec`: boxes and cylinders in the
+object frame. The object frame has its origin at the centre of the closed
+object's bounding box, x pointing out of the front face (towards the robot), z up.
+Sizes are absolute, in metres, within the ranges of real appliances.
+
+Joint value 0 is closed. Revolute parts open by +90 degrees; drawers slide out
+along +x over most of their depth.
+
+Joint physics (see :class:`JointPhysics`): the movable part is gravity-balanced
+(real oven and dishwasher doors are spring-counterbalanced), resisted by a
+Coulomb friction (a PhysX velocity drive targeting zero speed, force-limited to
+the friction value) and a viscous damping applied by the task every sub-step.
+A door therefore stays where it is left and moves at a speed set by the push:
+speed = (applied - friction) / damping once the push exceeds the friction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from agent_aware_envs.objects.geometry import (
+    Y_AXIS_CYLINDER,
+    Z_AXIS_CYLINDER,
+    Box,
+    Cylinder,
+    Primitive,
+    bounds,
+    transform,
+)
+
+CATEGORIES = ("oven", "dishwasher", "safe", "table", "washing_machine")
+REVOLUTE_RANGE = math.pi / 2
+"""Paper setting: the articulation joint moves over 90 degrees."""
+
+
+@dataclass(frozen=True)
+class JointPhysics:
+    """Resistance of the object joint.
+
+    Attributes:
+        friction: Coulomb friction (N m for revolute, N for prismatic joints).
+        damping: viscous damping (N m s/rad or N s/m).
+        stiction_damping: slope of the friction drive below the breakaway speed
+            friction / stiction_damping; large so the friction acts almost like stiction.
+    """
+
+    friction: float
+    damping: float
+    stiction_damping: float
+
+    def steady_speed(self, applied: float) -> float:
+        """Steady joint speed under a constant applied torque/force (rad/s or m/s)."""
+        excess = abs(applied) - self.friction
+        if excess <= 0:
+            return abs(applied) / (self.stiction_damping + self.damping)
+        return excess / self.damping + self.friction / self.stiction_damping
+
+
+REVOLUTE_PHYSICS = JointPhysics(friction=1.0, damping=2.0, stiction_damping=50.0)
+PRISMATIC_PHYSICS = JointPhysics(friction=3.0, damping=8.0, stiction_damping=200.0)
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """The movable part's joint, in the object frame.
+
+    Attributes:
+        type: "revolute" or "prismatic".
+        origin: (3,) a point on the joint axis.
+        axis: (3,) unit axis; positive motion opens.
+        limits: (closed, open) joint values (rad or m).
+    """
+
+    type: str
+    origin: np.ndarray
+    axis: np.ndarray
+    limits: tuple[float, float]
+
+    @property
+    def range(self) -> float:
+        return self.limits[1] - self.limits[0]
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """A procedural object variant.
+
+    Attributes:
+        category: one of :data:`CATEGORIES`.
+        params: the sampled variant parameters (JSON-serialisable).
+        base_parts: primitives of the fixed body (object frame).
+        movable_parts: primitives of the movable panel/drawer at joint value 0 (object frame).
+        handle_parts: primitives of the handle at joint value 0 (object frame), part of the movable link.
+        handle_point: (3,) centre of the handle's front face at joint value 0.
+        handle_normal: (3,) outward normal at ``handle_point``.
+        joint: the articulation joint.
+        physics: the joint's resistance.
+        center_z_range: (low, high) of the object's centre height above the floor (m).
+        movable_density: density of the movable part (kg/m^3).
+    """
+
+    category: str
+    params: dict
+    base_parts: tuple[Primitive, ...]
+    movable_parts: tuple[Primitive, ...]
+    handle_parts: tuple[Primitive, ...]
+    handle_point: np.ndarray
+    handle_normal: np.ndarray
+    joint: JointSpec
+    physics: JointPhysics
+    center_z_range: tuple[float, float]
+    movable_density: float = 400.0
+    base_density: float = 800.0
+    size: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        low, high = bounds(self.base_parts + self.movable_parts + self.handle_parts)
+        object.__setattr__(self, "size", high - low)
+
+    @property
+    def variant_key(self) -> tuple:
+        """Hashable identity of the variant (its parameters rounded to 0.1 mm)."""
+        return tuple(
+            (k, round(v, 4) if isinstance(v, float) else v) for k, v in sorted(self.params.items())
+        )
+
+    def validate(self) -> None:
+        """Raise ValueError if the variant is not a physically sensible object."""
+        for part in self.base_parts + self.movable_parts + self.handle_parts:
+            dims = part.half_size if isinstance(part, Box) else (part.radius, part.half_length)
+            if min(dims) <= 0:
+                raise ValueError(f"{self.category}: part {part.name!r} has non-positive size {dims}")
+        if self.joint.type not in ("revolute", "prismatic"):
+            raise ValueError(f"{self.category}: joint type {self.joint.type!r}")
+        if self.joint.type == "revolute" and not math.isclose(self.joint.range, REVOLUTE_RANGE):
+            raise ValueError(f"{self.category}: revolute range {self.joint.range} != 90 deg")
+        if self.joint.range <= 0:
+            raise ValueError(f"{self.category}: empty joint range {self.joint.limits}")
+        if not math.isclose(float(np.linalg.norm(self.joint.axis)), 1.0, rel_tol=1e-6):
+            raise ValueError(f"{self.category}: joint axis is not a unit vector")
+        lo, hi = bounds(self.movable_parts)
+        if not np.all((self.handle_point[1:] >= lo[1:] - 0.02) & (self.handle_point[1:] <= hi[1:] + 0.02)):
+            raise ValueError(f"{self.category}: handle point {self.handle_point} off the movable part {lo}..{hi}")
+        if np.any(self.size < 0.1) or np.any(self.size > 2.0):
+            raise ValueError(f"{self.category}: implausible size {self.size}")
+        if self.center_z_range[0] < self.size[2] / 2 - 1e-6:
+            raise ValueError(f"{self.category}: object would sink into the floor")
+
+
+# --------------------------------------------------------------------------- parts
+
+
+def _hollow_body(depth, width, height, wall, name="body", with_top=True) -> list[Box]:
+    """Five walls of a box open at the front (+x face), centred at the origin."""
+    d, w, h, t = depth / 2, width / 2, height / 2, wall / 2
+    parts = [
+        Box((t, w, h), transform((-d + t, 0, 0)), f"{name}_back"),
+        Box((d, t, h), transform((0, -w + t, 0)), f"{name}_left"),
+        Box((d, t, h), transform((0, w - t, 0)), f"{name}_right"),
+        Box((d, w, t), transform((0, 0, -h + t)), f"{name}_bottom"),
+    ]
+    if with_top:
+        parts.append(Box((d, w, t), transform((0, 0, h - t)), f"{name}_top"))
+    return parts
+
+
+def _bar_handle(center, length, along: str, radius, standoff) -> tuple[list[Primitive], np.ndarray]:
+    """A cylindrical bar held ``standoff`` in front of a face at ``center`` (x = face)."""
+    cx, cy, cz = center
+    rotation = Y_AXIS_CYLINDER if along == "y" else Z_AXIS_CYLINDER
+    bar_x = cx + standoff
+    parts: list[Primitive] = [Cylinder(radius, length / 2, transform((bar_x, cy, cz), rotation), "handle_bar")]
+    post_half = (standoff / 2, radius * 0.8, radius * 0.8)
+    for sign in (-1, 1):
+        offset = np.array([0.0, sign * (length / 2 - radius), 0.0]) if along == "y" else np.array(
+            [0.0, 0.0, sign * (length / 2 - radius)]
+        )
+        parts.append(Box(post_half, transform((cx + standoff / 2, cy + offset[1], cz + offset[2])), "handle_post"))
+    return parts, np.array([bar_x + radius, cy, cz])
+
+
+def _lip_handle(center, length, along: str, thickness, reach) -> tuple[list[Primitive], np.ndarray]:
+    """A flat lip protruding ``reach`` from a face at ``center``."""
+    cx, cy, cz = center
+    half = (reach / 2, length / 2, thickness / 2) if along == "y" else (reach / 2, thickness / 2, length / 2)
+    return [Box(half, transform((cx + reach / 2, cy, cz)), "handle_lip")], np.array([cx + reach, cy, cz])
+
+
+def _knob_handle(center, radius, length) -> tuple[list[Primitive], np.ndarray]:
+    cx, cy, cz = center
+    return [Cylinder(radius, length / 2, transform((cx + length / 2, cy, cz)), "handle_knob")], np.array(
+        [cx + length, cy, cz]
+    )
+
+
+def _handle(kind: str, rng: np.random.Generator, center, span: float, along: str, params: dict):
+    """Sample a handle of ``kind`` on a face at ``center``; records its parameters in ``params``."""
+    params["handle_type"] = kind
+    if kind == "bar":
+        params["handle_length"] = float(span * rng.uniform(0.5, 0.85))
+        params["handle_radius"] = float(rng.uniform(0.008, 0.015))
+        params["handle_standoff"] = float(rng.uniform(0.04, 0.07))
+        return _bar_handle(center, params["handle_length"], along, params["handle_radius"], params["handle_standoff"])
+    if kind == "lip":
+        params["handle_length"] = float(span * rng.uniform(0.4, 0.8))
+        params["handle_thickness"] = float(rng.uniform(0.015, 0.025))
+        params["handle_reach"] = float(rng.uniform(0.03, 0.05))
+        return _lip_handle(center, params["handle_length"], along, params["handle_thickness"], params["handle_reach"])
+    params["handle_radius"] = float(rng.uniform(0.02, 0.035))
+    params["handle_length"] = float(rng.uniform(0.03, 0.05))
+    return _knob_handle(center, params["handle_radius"], params["handle_length"])
+
+
+def _side_hinge(params, rng, width_y: float, center_y: float, face_x: float, center_z: float):
+    """Side hinge at one vertical edge of a door spanning ``width_y``: (origin, axis, free-edge y)."""
+    side = str(rng.choice(["left", "right"]))
+    params["hinge_side"] = side
+    # hinge on +y ("left" seen from the robot facing -x) opens about +z, on -y about -z
+    sign = 1.0 if side == "left" else -1.0
+    origin = np.array([face_x, center_y + sign * width_y / 2, center_z])
+    return origin, np.array([0.0, 0.0, sign]), center_y - sign * width_y / 2
+
+
+# --------------------------------------------------------------------------- categories
+
+
+def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_top, handle_kinds, z_range, category):
+    """Box body with a bottom-hinged front door (ovens, dishwashers)."""
+    wall = float(rng.uniform(0.02, 0.03))
+    door_t = float(rng.uniform(0.035, 0.06))
+    params.update(width=width, depth=depth, height=height, wall=wall, door_thickness=door_t)
+    body = _hollow_body(depth, width, height, wall)
+    # the door sits in front of the body; panels above/below it are part of the base
+    front = depth / 2
+    if door_top < height / 2 - 1e-6:
+        body.append(Box((door_t / 2, width / 2, (height / 2 - door_top) / 2),
+                        transform((front + door_t / 2, 0, (height / 2 + door_top) / 2)), "control_panel"))
+    if door_bottom > -height / 2 + 1e-6:
+        body.append(Box((door_t / 2, width / 2, (door_bottom + height / 2) / 2),
+                        transform((front + door_t / 2, 0, (door_bottom - height / 2) / 2)), "kick_panel"))
+    door_h = door_top - door_bottom
+    door = Box((door_t / 2, width / 2 - 0.002, door_h / 2),
+               transform((front + door_t / 2, 0, door_bottom + door_h / 2)), "door")
+    handle_z = door_bottom + door_h * float(rng.uniform(0.82, 0.93))
+    params["handle_height"] = handle_z - door_bottom
+    kind = str(rng.choice(handle_kinds))
+    handle, point = _handle(kind, rng, (front + door_t, 0.0, handle_z), width, "y", params)
+    joint = JointSpec("revolute", np.array([front, 0.0, door_bottom]), np.array([0.0, 1.0, 0.0]), (0.0, REVOLUTE_RANGE))
+    return ObjectSpec(category, params, tuple(body), (door,), tuple(handle), point, np.array([1.0, 0, 0]),
+                      joint, REVOLUTE_PHYSICS, z_range)
+
+
+def sample_oven(rng: np.random.Generator) -> ObjectSpec:
+    """Wall oven at counter height: bottom-hinged door, bar or lip handle near its top."""
+    width, depth, height = (float(rng.uniform(*r)) for r in ((0.55, 0.76), (0.48, 0.62), (0.45, 0.70)))
+    panel = float(rng.uniform(0.0, 0.12))
+    params: dict = dict(control_panel=panel)
+    z = (0.75, 0.95)
+    return _front_door_appliance(rng, params, width, depth, height, -height / 2, height / 2 - panel,
+                                 ["bar", "lip"], z, "oven")
+
+
+def sample_dishwasher(rng: np.random.Generator) -> ObjectSpec:
+    """Floor-standing dishwasher: toe kick below a bottom-hinged door, handle at the top."""
+    width, depth, height = (float(rng.uniform(*r)) for r in ((0.55, 0.62), (0.55, 0.63), (0.80, 0.88)))
+    kick = float(rng.uniform(0.08, 0.12))
+    panel = float(rng.uniform(0.0, 0.04))
+    params: dict = dict(kick=kick, control_panel=panel)
+    z = (height / 2, height / 2)
+    return _front_door_appliance(rng, params, width, depth, height, -height / 2 + kick, height / 2 - panel,
+                                 ["bar", "lip"], z, "dishwasher")
+
+
+def sample_safe(rng: np.random.Generator) -> ObjectSpec:
+    """Thick-walled safe on a stand: side-hinged door with a knob, bar or lever handle."""
+    width, depth, height = (float(rng.uniform(*r)) for r in ((0.35, 0.65), (0.35, 0.6), (0.35, 0.7)))
+    wall = float(rng.uniform(0.03, 0.05))
+    door_t = float(rng.uniform(0.04, 0.08))
+    params: dict = dict(width=width, depth=depth, height=height, wall=wall, door_thickness=door_t)
+    body = _hollow_body(depth, width, height, wall)
+    front = depth / 2
+    door = Box((door_t / 2, width / 2 - 0.002, height / 2 - 0.002), transform((front + door_t / 2, 0, 0)), "door")
+    origin, axis, free_y = _side_hinge(params, rng, width, 0.0, front, 0.0)
+    handle_y = free_y + (1 if free_y < 0 else -1) * width * float(rng.uniform(0.1, 0.2))
+    handle_z = height * float(rng.uniform(-0.1, 0.1))
+    params["handle_offset"] = abs(handle_y - free_y)
+    kind = str(rng.choice(["knob", "bar", "lever"]))
+    if kind == "lever":
+        params["handle_type"] = "lever"
+        params["handle_length"] = float(rng.uniform(0.1, 0.18))
+        params["handle_radius"] = float(rng.uniform(0.01, 0.015))
+        params["handle_standoff"] = float(rng.uniform(0.04, 0.06))
+        handle, point = _bar_handle((front + door_t, handle_y, handle_z), params["handle_length"], "y",
+                                    params["handle_radius"], params["handle_standoff"])
+    else:
+        handle, point = _handle(kind, rng, (front + door_t, handle_y, handle_z), height * 0.6, "z", params)
+    z = (max(0.55, height / 2), 0.9)
+    joint = JointSpec("revolute", origin, axis, (0.0, REVOLUTE_RANGE))
+    return ObjectSpec("safe", params, tuple(body), (door,), tuple(handle), point, np.array([1.0, 0, 0]),
+                      joint, REVOLUTE_PHYSICS, z)
+
+
+def sample_washing_machine(rng: np.random.Generator) -> ObjectSpec:
+    """Front-loading washing machine: round porthole door hinged at one side."""
+    width, depth, height = (float(rng.uniform(*r)) for r in ((0.58, 0.62), (0.5, 0.62), (0.82, 0.88)))
+    radius = float(rng.uniform(0.16, 0.22))
+    door_t = float(rng.uniform(0.05, 0.09))
+    door_z = float(rng.uniform(-0.08, 0.02))
+    params: dict = dict(width=width, depth=depth, height=height, door_radius=radius, door_thickness=door_t,
+                        door_z=door_z)
+    body = [Box((depth / 2, width / 2, height / 2), transform(), "body")]
+    front = depth / 2
+    door = Cylinder(radius, door_t / 2, transform((front + door_t / 2, 0.0, door_z)), "door")
+    origin, axis, free_y = _side_hinge(params, rng, 2 * radius, 0.0, front, door_z)
+    handle_y = free_y + (1 if free_y < 0 else -1) * radius * 0.25
+    kind = str(rng.choice(["bar", "lip"]))
+    handle, point = _handle(kind, rng, (front + door_t, handle_y, door_z), radius * 0.9, "z", params)
+    joint = JointSpec("revolute", origin, axis, (0.0, REVOLUTE_RANGE))
+    return ObjectSpec("washing_machine", params, tuple(body), (door,), tuple(handle), point,
+                      np.array([1.0, 0, 0]), joint, REVOLUTE_PHYSICS, (height / 2, height / 2))
+
+
+def _table_frame(width, depth, height, top_t, leg) -> list[Box]:
+    parts = [Box((depth / 2, width / 2, top_t / 2), transform((0, 0, height / 2 - top_t / 2)), "top")]
+    leg_h = height - top_t
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(Box((leg / 2, leg / 2, leg_h / 2),
+                             transform((sx * (depth / 2 - leg / 2), sy * (width / 2 - leg / 2), -top_t / 2)), "leg"))
+    return parts
+
+
+def sample_table(rng: np.random.Generator) -> ObjectSpec:
+    """Table with a drawer under the top (prismatic) or a side-hinged cabinet door (revolute)."""
+    width, depth, height = (float(rng.uniform(*r)) for r in ((0.8, 1.4), (0.5, 0.8), (0.7, 0.8)))
+    top_t = float(rng.uniform(0.025, 0.04))
+    leg = float(rng.uniform(0.04, 0.06))
+    variant = str(rng.choice(["drawer", "door"]))
+    params: dict = dict(width=width, depth=depth, height=height, top=top_t, leg=leg, variant=variant)
+    parts = _table_frame(width, depth, height, top_t, leg)
+    wall = 0.015
+    front = depth / 2
+    bay_w = float(rng.uniform(0.35, min(0.6, width - 2 * leg - 0.05)))
+    bay_y = float(rng.uniform(-1, 1)) * (width / 2 - leg - bay_w / 2)
+    params.update(bay_width=bay_w, bay_y=bay_y)
+    top_under = height / 2 - top_t
+    if variant == "drawer":
+        bay_h = float(rng.uniform(0.12, 0.18))
+        params["bay_height"] = bay_h
+        bay_d = depth - 0.04
+        housing = _hollow_body(bay_d, bay_w, bay_h, wall, "housing", with_top=False)
+        bay_z = top_under - bay_h / 2
+        parts += [p.moved(transform((front - bay_d / 2, bay_y, bay_z))) for p in housing]
+        drawer_d = bay_d * float(rng.uniform(0.75, 0.9))
+        params["drawer_depth"] = drawer_d
+        front_t = 0.02
+        tray_w, tray_h = bay_w - 2 * wall - 0.01, bay_h - wall - 0.02
+        tray_z = bay_z - bay_h / 2 + wall + 0.003 + tray_h / 2
+        tray = _hollow_body(drawer_d, tray_w, tray_h, 0.012, "drawer", with_top=False)
+        movable = [p.moved(transform((front - drawer_d / 2, bay_y, tray_z))) for p in tray]
+        movable.append(Box((front_t / 2, bay_w / 2 - 0.003, bay_h / 2 - 0.003),
+                           transform((front + front_t / 2, bay_y, bay_z)), "drawer_front"))
+        kind = str(rng.choice(["bar", "knob", "lip"]))
+        handle, point = _handle(kind, rng, (front + front_t, bay_y, bay_z), bay_w * 0.7, "y", params)
+        joint = JointSpec("prismatic", np.array([front, bay_y, bay_z]), np.array([1.0, 0.0, 0.0]),
+                          (0.0, 0.85 * drawer_d))
+        physics = PRISMATIC_PHYSICS
+    else:
+        bay_h = float(rng.uniform(0.4, height - top_t - 0.1))
+        params["bay_height"] = bay_h
+        bay_d = depth - 0.04
+        housing = _hollow_body(bay_d, bay_w, bay_h, wall, "cabinet", with_top=False)
+        bay_z = top_under - bay_h / 2
+        parts += [p.moved(transform((front - bay_d / 2, bay_y, bay_z))) for p in housing]
+        door_t = 0.02
+        movable = [Box((door_t / 2, bay_w / 2 - 0.003, bay_h / 2 - 0.003),
+                       transform((front + door_t / 2, bay_y, bay_z)), "door")]
+        origin, axis, free_y = _side_hinge(params, rng, bay_w, bay_y, front, bay_z)
+        handle_y = free_y + (1 if free_y < bay_y else -1) * bay_w * 0.12
+        kind = str(rng.choice(["bar", "knob"]))
+        handle, point = _handle(kind, rng, (front + door_t, handle_y, bay_z), bay_h * 0.6, "z", params)
+        joint = JointSpec("revolute", origin, axis, (0.0, REVOLUTE_RANGE))
+        physics = REVOLUTE_PHYSICS
+    return ObjectSpec("table", params, tuple(parts), tuple(movable), tuple(handle), point,
+                      np.array([1.0, 0, 0]), joint, physics, (height / 2, height / 2))
+
+
+GENERATORS: dict[str, Callable[[np.random.Generator], ObjectSpec]] = dict(
+    oven=sample_oven,
+    dishwasher=sample_dishwasher,
+    safe=sample_safe,
+    table=sample_table,
+    washing_machine=sample_washing_machine,
+)
+
+
+def sample_object(category: str, rng: np.random.Generator) -> ObjectSpec:
+    """Sample and validate one variant of ``category``."""
+    if category not in GENERATORS:
+        raise ValueError(f"unknown object category {category!r}; valid categories: {list(GENERATORS)}")
+    spec = GENERATORS[category](rng)
+    spec.validate()
+    return spec

@@ -1,0 +1,164 @@
+"""Dynamically compensated PI joint-velocity controller (paper appendix, "Low-level controller").
+
+The action is a joint-velocity reference u. Over one control period the desired
+velocity ramps linearly from the previous reference to the new one, so the desired
+acceleration is constant, and at every simulation sub-step the joint torque is
+
+    tau = M(q) qdd_d + C(q, qd_d) qd_d + g(q) - K_D (qd - qd_d) - K_I int(qd - qd_d) dt
+
+computed with SAPIEN's Pinocchio model (one inverse-dynamics call). The gains are
+inertia-scaled, K_D = M(q) k_d and K_I = M(q) k_i with k_d, k_i in 1/s and 1/s^2:
+positive definite as the paper requires, and they keep the explicit torque loop
+stable at a 2 ms step on the light wrist links as well as on the 40 kg base.
+
+For a holonomic base the first three entries of u may be given in the base frame
+(vx, vy, yaw rate); they are rotated into the world-frame x/y joints here.
+Torques are clipped to the joints' effort limits, so a finger can push only as
+hard as the real motors allow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
+
+
+class PIJointVelController(BaseController):
+    config: "PIJointVelControllerConfig"
+    sets_target_qpos = False
+    sets_target_qvel = False
+
+    def _initialize_action_space(self):
+        n = len(self.joints)
+        low = np.float32(np.broadcast_to(self.config.lower, n))
+        high = np.float32(np.broadcast_to(self.config.upper, n))
+        self.single_action_space = spaces.Box(low, high, dtype=np.float32)
+
+    def set_drive_property(self):
+        # torque control: the PhysX drives must not add any force of their own
+        for joint in self.joints:
+            joint.set_drive_properties(0.0, 0.0, force_limit=0.0, mode="force")
+            joint.set_friction(0.0)
+
+    def _setup(self):
+        n = len(self.joints)
+        self._n = n
+        self._dt = 1.0 / (self._control_freq * self._sim_steps)
+        self._control_dt = 1.0 / self._control_freq
+        self._kd = np.broadcast_to(np.asarray(self.config.kd, dtype=np.float64), n).copy()
+        self._ki = np.broadcast_to(np.asarray(self.config.ki, dtype=np.float64), n).copy()
+        self._effort = np.broadcast_to(np.asarray(self.config.effort_limit, dtype=np.float64), n).copy()
+        self._models = [art.create_pinocchio_model() for art in self.articulation._objs]
+        self._indices = self.active_joint_indices.cpu().numpy()
+        self._yaw = None
+        if self.config.base_frame_joints is not None:
+            names = [j.name for j in self.joints]
+            self._base_idx = [names.index(name) for name in self.config.base_frame_joints]
+
+    def reset(self):
+        if not hasattr(self, "_models"):
+            self._setup()
+        num_envs = self.scene.num_envs
+        self._integral = np.zeros((num_envs, self._n))
+        self._u_prev = np.zeros((num_envs, self._n))
+        self._u_next = np.zeros((num_envs, self._n))
+        self._substep = 0
+
+    def _to_joint_space(self, action: np.ndarray) -> np.ndarray:
+        """Rotate base-frame (vx, vy) into world-frame joint velocities of the x/y joints."""
+        if self.config.base_frame_joints is None:
+            return action
+        ix, iy, iyaw = self._base_idx
+        yaw = self.articulation.get_qpos()[..., self._indices[iyaw]].cpu().numpy()
+        c, s = np.cos(yaw), np.sin(yaw)
+        joint = action.copy()
+        joint[:, ix] = c * action[:, ix] - s * action[:, iy]
+        joint[:, iy] = s * action[:, ix] + c * action[:, iy]
+        return joint
+
+    def set_action(self, action):
+        action = self._preprocess_action(action)
+        if isinstance(action, torch.Tensor):
+            action = action.detach().cpu().numpy()
+        action = np.asarray(action, dtype=np.float64)
+        self._u_prev = self._u_next
+        self._u_next = self._to_joint_space(action)
+        self._substep = 0
+
+    @property
+    def velocity_reference(self) -> np.ndarray:
+        """The joint-space velocity reference of the current control step, shape (num_envs, n)."""
+        return self._u_next
+
+    def before_simulation_step(self):
+        self._substep += 1
+        alpha = min(self._substep / self._sim_steps, 1.0)
+        qdd_d = (self._u_next - self._u_prev) / self._control_dt
+        qd_d = self._u_prev + alpha * (self._u_next - self._u_prev)
+        gpu = self.scene.gpu_sim_enabled
+        if gpu:
+            qpos_all = self.articulation.get_qpos().cpu().numpy().astype(np.float64)
+            qvel_all = self.articulation.get_qvel().cpu().numpy().astype(np.float64)
+            tau_all = np.zeros_like(qpos_all)
+        for env, (model, physx_art) in enumerate(zip(self._models, self.articulation._objs)):
+            # on the CPU backend read the PhysX articulation directly: the batched torch views cost more than the physics
+            q, qd = (qpos_all[env], qvel_all[env]) if gpu else (physx_art.qpos.astype(np.float64), physx_art.qvel.astype(np.float64))
+            err = qd[self._indices] - qd_d[env]
+            self._integral[env] = np.clip(
+                self._integral[env] + err * self._dt, -self.config.integral_limit, self.config.integral_limit
+            )
+            qd_ref = qd.copy()
+            qd_ref[self._indices] = qd_d[env]
+            acc = np.zeros_like(q)
+            acc[self._indices] = qdd_d[env] - self._kd * err - self._ki * self._integral[env]
+            tau = np.zeros_like(q)
+            tau[self._indices] = np.clip(
+                model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices], -self._effort, self._effort
+            )
+            if gpu:
+                tau_all[env] = tau
+            else:
+                physx_art.set_qf(tau.astype(np.float32))
+        if gpu:
+            self.articulation.set_qf(torch.as_tensor(tau_all, dtype=torch.float32, device=self.device))
+            self.scene.px.gpu_apply_articulation_qf()
+
+    def get_state(self) -> dict:
+        return dict(integral=self._integral.copy(), u_prev=self._u_prev.copy(), u_next=self._u_next.copy())
+
+    def set_state(self, state: dict):
+        self._integral = np.array(state["integral"], dtype=np.float64)
+        self._u_prev = np.array(state["u_prev"], dtype=np.float64)
+        self._u_next = np.array(state["u_next"], dtype=np.float64)
+
+
+@dataclass
+class PIJointVelControllerConfig(ControllerConfig):
+    """Configuration of :class:`PIJointVelController`.
+
+    Attributes:
+        joint_names: controlled joints, in action order.
+        lower, upper: velocity-reference bounds per joint (m/s or rad/s); actions are clipped to them.
+        kd: velocity-error gain k_d (1/s), scaled by M(q) into K_D.
+        ki: integral gain k_i (1/s^2), scaled by M(q) into K_I.
+        effort_limit: per-joint force/torque limit (N or N m).
+        integral_limit: anti-windup bound on the integrated velocity error (m or rad).
+        base_frame_joints: names of the (x, y, yaw) joints whose first two action entries
+            are base-frame velocities; None means every entry is a joint velocity.
+        normalize_action: if True the action space is [-1, 1] and scaled to [lower, upper].
+    """
+
+    lower: Sequence[float] = ()
+    upper: Sequence[float] = ()
+    kd: float | Sequence[float] = 40.0
+    ki: float | Sequence[float] = 200.0
+    effort_limit: float | Sequence[float] = 100.0
+    integral_limit: float = 0.2
+    base_frame_joints: Optional[Sequence[str]] = None
+    normalize_action: bool = False
+    controller_cls = PIJointVelController

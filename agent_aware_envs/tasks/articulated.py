@@ -1,0 +1,309 @@
+"""Open/close tasks on one-DoF articulated objects, as ManiSkill3 ``BaseEnv`` subclasses."""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, Optional
+
+import numpy as np
+import sapien
+import sapien.physx as physx
+import torch
+from gymnasium.utils import seeding
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.structs import Articulation
+from mani_skill.utils.structs.pose import Pose
+from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
+
+from agent_aware_envs.objects.builder import CONTACT_MATERIAL, build_object
+from agent_aware_envs.objects.model import ObjectModel
+from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
+from agent_aware_envs.protocols import TASKS, get_protocol, moved_toward_target
+from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
+
+SIM_FREQ = 500
+CONTROL_FREQ = 50
+ROBOT_DISTANCE = (1.75, 3.0)
+"""Paper: the robot starts this far (m) from the world origin, facing it."""
+ROBOT_BEARING_DEG = 20.0
+"""Paper: the robot's bearing arctan(y, x) is uniform in +-20 degrees."""
+OBJECT_Y = (-0.3, 0.3)
+MAX_ROBOT_SPEED = 50.0
+MAX_OBJECT_SPEED = 50.0
+
+
+@functools.cache
+def render_device_available() -> bool:
+    """Whether SAPIEN finds a Vulkan render device in this process."""
+    try:
+        sapien.render.RenderSystem()
+    except RuntimeError:
+        return False
+    return True
+
+
+class ArticulatedObjectEnv(BaseEnv):
+    """**Task Description:**
+    A mobile manipulator with one cylindrical finger (``mobile_panda_finger``), or the
+    bare finger (``floating_finger``), must move the movable part of a one-DoF
+    articulated object (door or drawer) from its start value to a target value:
+    larger for ``open`` tasks, smaller for ``close`` tasks.
+
+    **Randomizations:**
+    - a new procedural object variant of the task's category every reset
+      (dimensions, handle type and placement, hinge side);
+    - object centre x = 0, y ~ U(-0.3, 0.3) m, z from the category's range
+      (U(0.75, 0.95) m for ovens; floor-standing objects stand on the floor);
+    - robot at distance U(1.75, 3.0) m from the world origin, bearing U(-20, 20) deg,
+      facing the origin; arm in its rest pose;
+    - start and target joint values drawn by the ``protocol`` (sample / full / vatmart).
+
+    **Success Conditions:**
+    Depends on the protocol: ``sample``: the object moved >= 5 deg toward the target;
+    ``full``: |o - o*| <= 5 deg; ``vatmart``: |o - o*| <= 15% of |start - target|.
+    Prismatic joints use the same fraction of their range (5 deg of 90 deg = 1/18).
+    The episode also ends (``fail``) when ``physics_ok`` turns false.
+    """
+
+    SUPPORTED_ROBOTS = list(ROBOTS)
+    SUPPORTED_OBS_MODES = ["state", "state_dict"]
+    SUPPORTED_REWARD_MODES = ["normalized_dense", "dense", "sparse", "none"]
+    CATEGORY: str = "oven"
+    TASK: str = "open"
+
+    def __init__(
+        self,
+        *args,
+        protocol: str = "sample",
+        robot_uids: str = "mobile_panda_finger",
+        obs_mode: Optional[str] = None,
+        control_mode: Optional[str] = None,
+        num_envs: int = 1,
+        sim_backend: str = "auto",
+        render_backend: str = "auto",
+        reconfiguration_freq: Optional[int] = None,
+        **kwargs,
+    ):
+        self.protocol = get_protocol(protocol)
+        if self.CATEGORY not in CATEGORIES:
+            raise ValueError(f"unknown object category {self.CATEGORY!r}; valid categories: {list(CATEGORIES)}")
+        if robot_uids not in ROBOTS:
+            raise ValueError(f"unknown robot {robot_uids!r}; valid robots: {list(ROBOTS)}")
+        modes = ROBOTS[robot_uids].control_modes()
+        if control_mode is not None and control_mode not in modes:
+            raise ValueError(f"unknown control mode {control_mode!r} for {robot_uids}; valid control modes: {modes}")
+        if obs_mode is not None and obs_mode not in self.SUPPORTED_OBS_MODES:
+            raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {self.SUPPORTED_OBS_MODES}")
+        if num_envs > 1 and not torch.cuda.is_available():
+            raise RuntimeError(
+                f"num_envs={num_envs} needs ManiSkill's GPU backend (physx_cuda), but no CUDA device is available. "
+                "Use num_envs=1 (CPU backend) and parallelize with worker processes, e.g. gymnasium.vector.AsyncVectorEnv."
+            )
+        if render_backend == "auto":
+            render_backend = "gpu" if render_device_available() else "none"
+        if reconfiguration_freq is None:
+            # one new object per episode; on the GPU backend the parallel scenes keep theirs
+            reconfiguration_freq = 1 if num_envs == 1 else 0
+        self._spec: ObjectSpec | None = None
+        super().__init__(
+            *args, robot_uids=robot_uids, obs_mode=obs_mode, control_mode=control_mode, num_envs=num_envs,
+            sim_backend=sim_backend, render_backend=render_backend,
+            reconfiguration_freq=reconfiguration_freq, **kwargs,
+        )
+
+    # ------------------------------------------------------------------ config
+
+    @property
+    def _default_sim_config(self):
+        return SimConfig(
+            sim_freq=SIM_FREQ,
+            control_freq=CONTROL_FREQ,
+            scene_config=SceneConfig(solver_position_iterations=15, solver_velocity_iterations=1),
+            default_materials_config=DefaultMaterialsConfig(**CONTACT_MATERIAL),
+        )
+
+    @property
+    def _default_human_render_camera_configs(self):
+        if not self.scene.can_render():
+            return []
+        pose = sapien_utils.look_at(eye=[3.2, -2.2, 2.2], target=[0.6, 0.0, 0.6])
+        return CameraConfig("render_camera", pose=pose, width=512, height=512, fov=1.0, near=0.01, far=20)
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Control steps in the protocol's time budget (reach + interact)."""
+        return int(round(self.protocol.time_limit_s * self.control_freq))
+
+    # ------------------------------------------------------------------ scene
+
+    def _load_lighting(self, options: dict):
+        if self.scene.can_render():
+            super()._load_lighting(options)
+
+    def _load_scene(self, options: dict):
+        self._build_ground()
+        specs = []
+        objects = []
+        for env in range(self.num_envs):
+            rng = np.random.default_rng([int(self._episode_seed[env]), 0])
+            specs.append(sample_object(self.CATEGORY, rng))
+            idxs = None if self.num_envs == 1 else [env]
+            objects.append(build_object(self.scene, specs[-1], f"object-{env}", scene_idxs=idxs))
+        self._specs = specs
+        self._spec = specs[0]
+        if self.num_envs == 1:
+            self.object = objects[0]
+        else:
+            self.object = Articulation.merge(objects, name="object")
+        self.object_joint = self.object.active_joints[0]
+
+    def _build_ground(self):
+        builder = self.scene.create_actor_builder()
+        # SAPIEN planes have their normal along local +x
+        plane_pose = sapien.Pose(q=[0.7071068, 0.0, -0.7071068, 0.0])
+        builder.add_plane_collision(plane_pose, material=physx.PhysxMaterial(**CONTACT_MATERIAL))
+        if self.scene.can_render():
+            builder.add_plane_visual(plane_pose, scale=[1.0, 20.0, 20.0],
+                                     material=sapien.render.RenderMaterial(base_color=[0.9, 0.9, 0.88, 1.0]))
+        self.ground = builder.build_static(name="ground")
+
+    # ------------------------------------------------------------------ episode
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        n = len(env_idx)
+        starts, targets, object_poses, robot_qpos = [], [], [], []
+        for env in env_idx.tolist():
+            spec = self._specs[env]
+            rng = np.random.default_rng([int(self._episode_seed[env]), 1])
+            z = rng.uniform(*spec.center_z_range)
+            object_poses.append([0.0, rng.uniform(*OBJECT_Y), z])
+            start, target = self.protocol.sample_task(rng, self.TASK, spec.joint.type, spec.joint.limits)
+            starts.append(start)
+            targets.append(target)
+            distance = rng.uniform(*ROBOT_DISTANCE)
+            bearing = math.radians(rng.uniform(-ROBOT_BEARING_DEG, ROBOT_BEARING_DEG))
+            xy = [distance * math.cos(bearing), distance * math.sin(bearing)]
+            if self.robot_uids == "mobile_panda_finger":
+                robot_qpos.append([*xy, bearing + math.pi, *ARM_REST])
+            else:
+                # finger pointing at the origin (its axis is the last link's z; pitch -90 deg turns it to -x)
+                robot_qpos.append([*xy, z, 0.0, -math.pi / 2, bearing])
+        device = self.device
+        self.object.set_root_pose(Pose.create_from_pq(p=torch.tensor(object_poses, dtype=torch.float32)))
+        self.object.set_qpos(torch.tensor(starts, dtype=torch.float32).reshape(n, 1))
+        self.object.set_qvel(torch.zeros(n, 1))
+        self.agent.robot.set_qpos(torch.tensor(robot_qpos, dtype=torch.float32))
+        self.agent.robot.set_qvel(torch.zeros(n, self.agent.robot.max_dof))
+        if not hasattr(self, "start_qpos"):
+            self.start_qpos = torch.zeros(self.num_envs, device=device)
+            self.target_qpos = torch.zeros(self.num_envs, device=device)
+        self.start_qpos[env_idx] = torch.tensor(starts, dtype=torch.float32, device=device)
+        self.target_qpos[env_idx] = torch.tensor(targets, dtype=torch.float32, device=device)
+
+    def _before_simulation_step(self):
+        # viscous joint damping (the Coulomb part is the object's velocity drive)
+        damping = self._spec.physics.damping
+        if self.gpu_sim_enabled:
+            self.object.set_qf(-damping * self.object.get_qvel())
+            self.scene.px.gpu_apply_articulation_qf()
+        else:
+            for art in self.object._objs:
+                art.set_qf(-damping * art.qvel)
+
+    # ------------------------------------------------------------------ model and evaluation
+
+    @property
+    def object_spec(self) -> ObjectSpec:
+        """The procedural variant of the current episode (object frame)."""
+        return self._spec
+
+    @property
+    def object_model(self) -> ObjectModel:
+        """World-frame :class:`ObjectModel` of the current object (first sub-scene)."""
+        pose = self.object.pose.raw_pose[0].cpu().numpy()
+        matrix = sapien.Pose(pose[:3], pose[3:]).to_transformation_matrix()
+        return ObjectModel.from_state(
+            self._spec, matrix, float(self.object.get_qpos()[0, 0]), float(self.object.get_qvel()[0, 0])
+        )
+
+    @property
+    def task_direction(self) -> float:
+        return 1.0 if self.TASK == "open" else -1.0
+
+    def evaluate(self) -> dict:
+        qpos = self.object.get_qpos()[:, 0]
+        qvel = self.object.get_qvel()[:, 0]
+        joint_type, joint_range = self._spec.joint.type, self._spec.joint.range
+        robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
+        lo, hi = self._spec.joint.limits
+        slack = 0.1 * joint_range
+        physics_ok = (
+            torch.isfinite(robot_q).all(-1) & torch.isfinite(robot_qd).all(-1)
+            & torch.isfinite(qpos) & torch.isfinite(qvel)
+            & (robot_qd.abs().max(-1).values < MAX_ROBOT_SPEED) & (qvel.abs() < MAX_OBJECT_SPEED)
+            & (qpos > lo - slack) & (qpos < hi + slack)
+        )
+        start, target = self.start_qpos, self.target_qpos
+        success = self.protocol.success(start, target, qpos, joint_type, joint_range) & physics_ok
+        return dict(
+            success=success,
+            fail=~physics_ok,
+            physics_ok=physics_ok,
+            object_qpos=qpos,
+            start_qpos=start.clone(),
+            target_qpos=target.clone(),
+            progress=(qpos - start) / (target - start),
+            moved_toward_target=moved_toward_target(start, target, qpos, joint_type, joint_range),
+        )
+
+    def _get_obs_agent(self):
+        return dict(qpos=self.agent.robot.get_qpos(), qvel=self.agent.robot.get_qvel())
+
+    def _get_obs_extra(self, info: dict):
+        n = self.num_envs
+        return dict(
+            object_qpos=self.object.get_qpos().reshape(n, 1),
+            object_qvel=self.object.get_qvel().reshape(n, 1),
+            target_qpos=self.target_qpos.reshape(n, 1),
+            task_direction=torch.full((n, 1), self.task_direction, device=self.device),
+        )
+
+    def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return info["progress"].clamp(0.0, 1.0) + info["success"].float()
+
+    def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        return self.compute_dense_reward(obs, action, info) / 2.0
+
+    # ------------------------------------------------------------------ gym API
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            # ManiSkill never creates Gymnasium's np_random; Gymnasium's checker expects it seeded
+            first = int(seed[0]) if np.iterable(seed) else int(seed)
+            self._np_random, self._np_random_seed = seeding.np_random(first)
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action):
+        if action is not None and not isinstance(action, dict):
+            action = self._validated_action(action)
+        return super().step(action)
+
+    def _validated_action(self, action) -> np.ndarray:
+        """Reject malformed actions before anything is applied, so the state stays unchanged."""
+        if isinstance(action, torch.Tensor):
+            action = action.detach().cpu().numpy()
+        try:
+            array = np.asarray(action, dtype=np.float32)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"action must be a numeric array, got {type(action).__name__}: {err}") from None
+        shape = self.single_action_space.shape
+        valid_shapes = [shape, (self.num_envs, *shape)]
+        if array.shape not in valid_shapes:
+            raise ValueError(f"action has shape {array.shape}; valid shapes: {valid_shapes}")
+        bad = ~np.isfinite(array)
+        if bad.any():
+            raise ValueError(f"action has non-finite entries at {np.argwhere(bad).tolist()}: {array.tolist()}")
+        return array
