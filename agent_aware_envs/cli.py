@@ -4,6 +4,8 @@
         build every task, roll each for a few simulated seconds, print a table.
     aae bench env [--steps N] [--env ID]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
+    aae bench joints
+        the object-joint calibration: speed of a door / drawer under constant pushes.
 """
 
 from __future__ import annotations
@@ -16,12 +18,13 @@ import gymnasium as gym
 import numpy as np
 
 import agent_aware_envs
+from agent_aware_envs.objects.calibration import LEVER_ARM_M, calibration_table
 from agent_aware_envs.protocols import PROTOCOLS
 
 
 def _table(rows: list[list[str]], header: list[str]) -> str:
     widths = [max(len(str(r[i])) for r in rows + [header]) for i in range(len(header))]
-    line = lambda r: "  ".join(str(c).ljust(w) for c, w in zip(r, widths))  # noqa: E731
+    line = lambda r: "  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True))  # noqa: E731
     return "\n".join([line(header), line(["-" * w for w in widths])] + [line(r) for r in rows])
 
 
@@ -103,6 +106,28 @@ def bench_env(env_id: str, steps: int, seed: int) -> dict:
     return result
 
 
+JOINT_CASES = [
+    # (env id, seed, applied torque N m or force N, seconds); seed 0 is a table door, seed 3 a drawer
+    *[("AgentAware/OpenTable-v0", 0, torque, 0.6) for torque in (0.5, 1.5, 2.0, 3.0, 5.0)],
+    *[("AgentAware/OpenTable-v0", 3, force, 1.2) for force in (1.5, 3.5, 4.5, 5.0)],
+]
+
+
+def bench_joints() -> list[dict]:
+    """Measure and print the joint calibration table (README.md reproduces it)."""
+    rows = calibration_table(JOINT_CASES)
+    table = []
+    for row in rows:
+        revolute = row["seed"] == 0
+        unit, speed_unit = ("N m", "deg/s") if revolute else ("N", "cm/s")
+        speed = math.degrees(row["speed"]) if revolute else row["speed"] * 100
+        finger = f"{row['applied'] / LEVER_ARM_M:.1f} N at {LEVER_ARM_M} m" if revolute else f"{row['applied']:.1f} N"
+        table.append([("door" if revolute else "drawer"), f"{row['applied']:.1f} {unit}", finger,
+                      f"{speed:.1f} {speed_unit}"])
+    print(_table(table, ["part", "applied", "finger force", "speed after push"]))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -111,15 +136,17 @@ def main(argv: list[str] | None = None) -> None:
     p_demo.add_argument("--seed", type=int, default=0)
     p_demo.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
     p_bench = commands.add_parser("bench", help="benchmarks")
-    p_bench.add_argument("target", choices=["env"])
+    p_bench.add_argument("target", choices=["env", "joints"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
     p_bench.add_argument("--steps", type=int, default=500)
     p_bench.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     if args.command == "demo":
         demo(args.seconds, args.seed, args.protocol)
-    else:
+    elif args.target == "env":
         bench_env(args.env, args.steps, args.seed)
+    else:
+        bench_joints()
 
 
 if __name__ == "__main__":

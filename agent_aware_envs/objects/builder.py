@@ -78,4 +78,8 @@ def build_object(scene, spec: ObjectSpec, name: str, scene_idxs=None):
     joint.set_drive_velocity_target(np.zeros(1))
     # counterbalanced part: gravity acts on the fixed base only
     articulation.links_map["movable"].disable_gravity = True
+    # PhysX's default link damping would add an undocumented drag on top of the calibrated joint damping
+    for link in articulation.links:
+        link.set_linear_damping(0.0)
+        link.set_angular_damping(0.0)
     return articulation

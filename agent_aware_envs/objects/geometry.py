@@ -51,7 +51,7 @@ class Box:
     pose: np.ndarray = field(default_factory=lambda: np.eye(4), compare=False)
     name: str = ""
 
-    def moved(self, matrix: np.ndarray) -> "Box":
+    def moved(self, matrix: np.ndarray) -> Box:
         return Box(self.half_size, matrix @ self.pose, self.name)
 
     def corners(self) -> np.ndarray:
@@ -70,7 +70,7 @@ class Cylinder:
     pose: np.ndarray = field(default_factory=lambda: np.eye(4), compare=False)
     name: str = ""
 
-    def moved(self, matrix: np.ndarray) -> "Cylinder":
+    def moved(self, matrix: np.ndarray) -> Cylinder:
         return Cylinder(self.radius, self.half_length, matrix @ self.pose, self.name)
 
     def corners(self) -> np.ndarray:

@@ -64,7 +64,7 @@ class ObjectModel:
     spec: ObjectSpec
 
     @classmethod
-    def from_state(cls, spec: ObjectSpec, pose: np.ndarray, qpos: float, qvel: float) -> "ObjectModel":
+    def from_state(cls, spec: ObjectSpec, pose: np.ndarray, qpos: float, qvel: float) -> ObjectModel:
         moving = pose @ joint_motion(spec, qpos)
         rotation = pose[:3, :3]
         return cls(

@@ -20,8 +20,8 @@ speed = (applied - friction) / damping once the push exceeds the friction.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

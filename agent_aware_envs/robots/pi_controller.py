@@ -19,8 +19,8 @@ hard as the real motors allow.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 import torch
@@ -29,7 +29,7 @@ from mani_skill.agents.controllers.base_controller import BaseController, Contro
 
 
 class PIJointVelController(BaseController):
-    config: "PIJointVelControllerConfig"
+    config: PIJointVelControllerConfig
     sets_target_qpos = False
     sets_target_qvel = False
 
@@ -105,7 +105,7 @@ class PIJointVelController(BaseController):
             qpos_all = self.articulation.get_qpos().cpu().numpy().astype(np.float64)
             qvel_all = self.articulation.get_qvel().cpu().numpy().astype(np.float64)
             tau_all = np.zeros_like(qpos_all)
-        for env, (model, physx_art) in enumerate(zip(self._models, self.articulation._objs)):
+        for env, (model, physx_art) in enumerate(zip(self._models, self.articulation._objs, strict=True)):
             # on the CPU backend read the PhysX articulation directly: the batched torch views cost more than the physics
             q, qd = (qpos_all[env], qvel_all[env]) if gpu else (physx_art.qpos.astype(np.float64), physx_art.qvel.astype(np.float64))
             err = qd[self._indices] - qd_d[env]
@@ -159,6 +159,6 @@ class PIJointVelControllerConfig(ControllerConfig):
     ki: float | Sequence[float] = 200.0
     effort_limit: float | Sequence[float] = 100.0
     integral_limit: float = 0.2
-    base_frame_joints: Optional[Sequence[str]] = None
+    base_frame_joints: Sequence[str] | None = None
     normalize_action: bool = False
     controller_cls = PIJointVelController

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import sapien
@@ -21,7 +21,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, build_object
 from agent_aware_envs.objects.model import ObjectModel
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
-from agent_aware_envs.protocols import TASKS, get_protocol, moved_toward_target
+from agent_aware_envs.protocols import get_protocol, moved_toward_target
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
 
 SIM_FREQ = 500
@@ -79,12 +79,12 @@ class ArticulatedObjectEnv(BaseEnv):
         *args,
         protocol: str = "sample",
         robot_uids: str = "mobile_panda_finger",
-        obs_mode: Optional[str] = None,
-        control_mode: Optional[str] = None,
+        obs_mode: str | None = None,
+        control_mode: str | None = None,
         num_envs: int = 1,
         sim_backend: str = "auto",
         render_backend: str = "auto",
-        reconfiguration_freq: Optional[int] = None,
+        reconfiguration_freq: int | None = None,
         **kwargs,
     ):
         self.protocol = get_protocol(protocol)
@@ -143,6 +143,10 @@ class ArticulatedObjectEnv(BaseEnv):
         if self.scene.can_render():
             super()._load_lighting(options)
 
+    def _load_agent(self, options: dict):
+        # the base joints place the robot; its root stays at the world origin
+        super()._load_agent(options, sapien.Pose())
+
     def _load_scene(self, options: dict):
         self._build_ground()
         specs = []
@@ -162,6 +166,7 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _build_ground(self):
         builder = self.scene.create_actor_builder()
+        builder.initial_pose = sapien.Pose()
         # SAPIEN planes have their normal along local +x
         plane_pose = sapien.Pose(q=[0.7071068, 0.0, -0.7071068, 0.0])
         builder.add_plane_collision(plane_pose, material=physx.PhysxMaterial(**CONTACT_MATERIAL))
@@ -259,15 +264,16 @@ class ArticulatedObjectEnv(BaseEnv):
             moved_toward_target=moved_toward_target(start, target, qpos, joint_type, joint_range),
         )
 
+    # observations are copies: views of simulator or task buffers would change under the caller's feet
     def _get_obs_agent(self):
-        return dict(qpos=self.agent.robot.get_qpos(), qvel=self.agent.robot.get_qvel())
+        return dict(qpos=self.agent.robot.get_qpos().clone(), qvel=self.agent.robot.get_qvel().clone())
 
     def _get_obs_extra(self, info: dict):
         n = self.num_envs
         return dict(
-            object_qpos=self.object.get_qpos().reshape(n, 1),
-            object_qvel=self.object.get_qvel().reshape(n, 1),
-            target_qpos=self.target_qpos.reshape(n, 1),
+            object_qpos=self.object.get_qpos().reshape(n, 1).clone(),
+            object_qvel=self.object.get_qvel().reshape(n, 1).clone(),
+            target_qpos=self.target_qpos.reshape(n, 1).clone(),
             task_direction=torch.full((n, 1), self.task_direction, device=self.device),
         )
 

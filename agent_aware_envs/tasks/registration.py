@@ -21,8 +21,12 @@ CATEGORY_NAMES = dict(oven="Oven", dishwasher="Dishwasher", safe="Safe", table="
 TASK_NAMES = dict(open="Open", close="Close")
 
 
-class ProtocolTimeLimit(gym.Wrapper):
+class ProtocolTimeLimit(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Truncate when ``elapsed_steps`` reaches the env's protocol time budget (batched, torch)."""
+
+    def __init__(self, env: gym.Env):
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)

@@ -1,0 +1,20 @@
+"""The ``aae`` commands run and print what they promise."""
+
+from __future__ import annotations
+
+from agent_aware_envs import ENV_IDS
+from agent_aware_envs.cli import main
+
+
+def test_demo_prints_a_row_per_task(capsys):
+    main(["demo", "--seconds", "0.2"])
+    out = capsys.readouterr().out
+    for env_id in ENV_IDS:
+        assert env_id in out
+    assert "sim steps/s" in out and "revolute" in out
+
+
+def test_bench_env_prints_both_rates_and_their_ratio(capsys):
+    main(["bench", "env", "--steps", "20"])
+    out = capsys.readouterr().out
+    assert "raw sapien scene.step()" in out and "env.step()" in out and "ratio" in out

@@ -1,0 +1,44 @@
+"""Same seed -> same episode (object variant, start/target, observation) and, on CPU, the same trajectory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from conftest import make
+
+
+@pytest.mark.parametrize("env_id", ["AgentAware/OpenOven-v0", "AgentAware/CloseTable-v0"])
+def test_same_seed_same_episode_and_trajectory(env_id):
+    env_a, base_a = make(env_id)
+    env_b, base_b = make(env_id)
+    obs_a, _ = env_a.reset(seed=7)
+    obs_b, _ = env_b.reset(seed=7)
+    assert torch.equal(obs_a, obs_b)
+    assert base_a.object_spec.params == base_b.object_spec.params
+    assert np.allclose(base_a.object_model.pose, base_b.object_model.pose)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(base_a.single_action_space.low, base_a.single_action_space.high, size=(50, 10))
+    for action in actions.astype(np.float32):
+        obs_a, *_ = env_a.step(action)
+        obs_b, *_ = env_b.step(action)
+        assert torch.equal(obs_a, obs_b)
+
+
+def test_different_seeds_give_different_episodes():
+    env, base = make()
+    keys = set()
+    for seed in range(5):
+        env.reset(seed=seed)
+        keys.add((base.object_spec.variant_key, float(base.start_qpos[0]), float(base.target_qpos[0])))
+    assert len(keys) == 5
+
+
+def test_reset_without_seed_continues_the_seeded_stream():
+    env_a, base_a = make()
+    env_b, base_b = make()
+    env_a.reset(seed=3)
+    env_b.reset(seed=3)
+    env_a.reset()
+    env_b.reset()
+    assert base_a.object_spec.params == base_b.object_spec.params

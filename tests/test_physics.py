@@ -1,0 +1,136 @@
+"""Physical sanity of robots, low-level control and object joints (CPU backend, no render device)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import make, run_substeps_with, zero_action
+
+from agent_aware_envs.objects.calibration import measure_joint_response
+from agent_aware_envs.objects.procedural import CATEGORIES, PRISMATIC_PHYSICS, REVOLUTE_PHYSICS
+
+TABLE_DRAWER_SEED = 3  # seed whose table variant is a drawer (prismatic); seed 0 gives a door
+
+
+def _finger_tip(base) -> np.ndarray:
+    return base.agent.ee_link.pose.p[0].numpy().copy()
+
+
+@pytest.mark.parametrize("robot", ["mobile_panda_finger", "floating_finger"])
+def test_zero_command_holds_robot(robot):
+    env, base = make(robot_uids=robot)
+    env.reset(seed=1)
+    tip0, q0 = _finger_tip(base), base.agent.robot.get_qpos()[0].numpy().copy()
+    for _ in range(5 * base.control_freq):
+        env.step(zero_action(base))
+    drift = np.linalg.norm(_finger_tip(base) - tip0)
+    assert drift < 0.01, f"finger tip drifted {drift * 1000:.1f} mm in 5 s"
+    assert np.abs(base.agent.robot.get_qpos()[0].numpy()[:2] - q0[:2]).max() < 0.01
+
+
+def _base_frame_velocity(qpos, qvel):
+    yaw = qpos[2]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * qvel[0] + s * qvel[1], -s * qvel[0] + c * qvel[1], qvel[2]])
+
+
+@pytest.mark.parametrize("robot", ["mobile_panda_finger", "floating_finger"])
+def test_constant_velocity_reference_is_tracked(robot):
+    env, base = make(robot_uids=robot)
+    env.reset(seed=2)
+    if robot == "mobile_panda_finger":
+        reference = np.array([0.25, -0.15, 0.4, 0.3, -0.3, 0.3, 0.4, -0.5, 0.5, 0.6], dtype=np.float32)
+    else:
+        reference = np.array([-0.2, 0.15, 0.1, 0.5, -0.4, 0.6], dtype=np.float32)
+    for _ in range(base.control_freq // 2):  # 0.5 s
+        env.step(reference)
+    qpos = base.agent.robot.get_qpos()[0].numpy()
+    qvel = base.agent.robot.get_qvel()[0].numpy()
+    measured = qvel.copy()
+    if robot == "mobile_panda_finger":
+        measured[:3] = _base_frame_velocity(qpos, qvel)
+    error = np.abs(measured - reference) / np.abs(reference)
+    assert error.max() <= 0.10, f"relative tracking errors {np.round(error, 3)}"
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_untouched_object_stays_put(category):
+    task = {"oven": "Oven", "dishwasher": "Dishwasher", "safe": "Safe", "table": "Table",
+            "washing_machine": "WashingMachine"}[category]
+    env, base = make(f"AgentAware/Open{task}-v0", protocol="vatmart")
+    for seed in (0, TABLE_DRAWER_SEED) if category == "table" else (0,):
+        env.reset(seed=seed)
+        start = float(base.object.get_qpos()[0, 0])
+        for _ in range(10 * base.control_freq):
+            *_, info = env.step(zero_action(base))
+        moved = abs(float(info["object_qpos"][0]) - start)
+        limit = math.radians(0.5) if base.object_spec.joint.type == "revolute" else 0.5 / 90 * base.object_spec.joint.range
+        assert moved < limit, f"{category} seed {seed}: moved {moved:.5f} in 10 s"
+
+
+def _push_at_handle(base, magnitude: float, direction: float):
+    """Hook applying ``magnitude`` N at the handle, along the handle's motion when opening (x direction)."""
+    link = base.object.links_map["movable"]._objs[0]
+
+    def hook():
+        model = base.object_model
+        point = model.handle_point
+        if model.joint_type == "prismatic":
+            tangent = model.axis
+        else:
+            tangent = np.cross(model.axis, point - model.origin)
+            tangent /= np.linalg.norm(tangent)
+        link.add_force_at_point(direction * magnitude * tangent, point)
+
+    return hook
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+@pytest.mark.parametrize("task", ["open", "close"])
+def test_pushed_part_travels_its_full_range(category, task):
+    name = {"oven": "Oven", "dishwasher": "Dishwasher", "safe": "Safe", "table": "Table",
+            "washing_machine": "WashingMachine"}[category]
+    env, base = make(f"AgentAware/{task.title()}{name}-v0", protocol="full")
+    for seed in (0, TABLE_DRAWER_SEED) if category == "table" else (0,):
+        env.reset(seed=seed)
+        lo, hi = base.object_spec.joint.limits
+        direction = 1.0 if task == "open" else -1.0
+        max_speed = 0.0
+        for _ in range(6):  # 6 x 0.5 s
+            run_substeps_with(base, _push_at_handle(base, 20.0, direction), base.control_freq // 2)
+            info = base.get_info()
+            assert bool(info["physics_ok"][0])
+            max_speed = max(max_speed, abs(float(base.object.get_qvel()[0, 0])))
+        final = float(info["object_qpos"][0])
+        end = hi if task == "open" else lo
+        assert abs(final - end) < 0.02 * (hi - lo), f"{category} seed {seed}: ended at {final:.3f}, limit {end:.3f}"
+        assert bool(info["success"][0])
+        assert max_speed < 20.0
+
+
+@pytest.mark.parametrize(
+    "joint, seed, applied, seconds",
+    [("revolute", 0, 3.0, 0.6), ("revolute", 0, 5.0, 0.5), ("prismatic", TABLE_DRAWER_SEED, 4.5, 2.0)],
+)
+def test_joint_friction_and_damping_calibration(joint, seed, applied, seconds):
+    """Under a constant push the part settles where push = friction + damping * speed.
+
+    PhysX's force-limited drive resists somewhat more than its nominal limit (measured
+    5-25%, README's calibration table), hence the band on the friction.
+    """
+    env, base = make("AgentAware/OpenTable-v0")
+    env.reset(seed=seed)
+    assert base.object_spec.joint.type == joint
+    physics = REVOLUTE_PHYSICS if joint == "revolute" else PRISMATIC_PHYSICS
+    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, applied, seconds)
+    resisting = applied - physics.damping * speed
+    assert physics.friction <= resisting <= 1.3 * physics.friction, (speed, resisting)
+
+
+@pytest.mark.parametrize("joint, seed", [("revolute", 0), ("prismatic", TABLE_DRAWER_SEED)])
+def test_push_below_friction_barely_moves_the_part(joint, seed):
+    physics = REVOLUTE_PHYSICS if joint == "revolute" else PRISMATIC_PHYSICS
+    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, 0.5 * physics.friction, 1.0)
+    assert abs(speed) <= 1.1 * physics.steady_speed(0.5 * physics.friction)

@@ -1,0 +1,87 @@
+"""Every registered id builds, passes Gymnasium's and SB3's checkers, and is reachable by module prefix."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import agent_aware_envs
+from agent_aware_envs.tasks.registration import ProtocolTimeLimit
+from agent_aware_envs.wrappers import NumpyGymWrapper, make_numpy_env
+
+EXPECTED_IDS = {
+    f"AgentAware/{task}{cat}-v0"
+    for task in ("Open", "Close")
+    for cat in ("Oven", "Dishwasher", "Safe", "Table", "WashingMachine")
+}
+
+
+def test_ten_ids_registered_with_gymnasium_and_maniskill():
+    from mani_skill.utils.registration import REGISTERED_ENVS
+
+    assert set(agent_aware_envs.ENV_IDS) == EXPECTED_IDS
+    for env_id in EXPECTED_IDS:
+        assert env_id in gym.registry and env_id in REGISTERED_ENVS
+        assert REGISTERED_ENVS[env_id].asset_download_ids == []
+
+
+@pytest.mark.parametrize("env_id", sorted(EXPECTED_IDS))
+def test_gymnasium_and_sb3_check_env(env_id):
+    env = make_numpy_env(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=False)
+    env.close()
+
+
+@pytest.mark.parametrize("obs_mode", ["state_dict"])
+def test_check_env_dict_observations(obs_mode):
+    env = make_numpy_env("AgentAware/CloseTable-v0", obs_mode=obs_mode)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=False)
+    assert set(env.observation_space.keys()) == {"agent", "extra"}
+    env.close()
+
+
+def test_bare_module_prefix_make_in_fresh_interpreter():
+    code = (
+        "import gymnasium as gym; e = gym.make('agent_aware_envs:AgentAware/OpenOven-v0'); "
+        "o, _ = e.reset(seed=0); print(type(e.unwrapped).__name__, tuple(o.shape))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "OpenOvenEnv (1, 24)" in out.stdout
+
+
+def test_make_returns_maniskill_env_with_protocol_time_limit():
+    env = gym.make("AgentAware/OpenSafe-v0", protocol="full")
+    assert isinstance(env, ProtocolTimeLimit)
+    base = env.unwrapped
+    assert base.max_episode_steps == int(340 * base.control_freq)
+    assert gym.make("AgentAware/OpenSafe-v0").unwrapped.max_episode_steps == int(70 * base.control_freq)
+    assert isinstance(make_numpy_env("AgentAware/OpenSafe-v0"), NumpyGymWrapper)
+
+
+def test_time_limit_truncates_at_protocol_budget():
+    env = gym.make("AgentAware/OpenOven-v0")
+    base = env.unwrapped
+    env.reset(seed=0)
+    base._elapsed_steps[:] = base.max_episode_steps - 1
+    *_, truncated, _ = env.step(None)
+    assert bool(truncated[0])
+
+
+def test_user_max_episode_steps_still_applies():
+    env = gym.make("AgentAware/OpenOven-v0", max_episode_steps=3)
+    env.reset(seed=0)
+    results = [env.step(None)[3] for _ in range(3)]
+    assert [bool(t) for t in results] == [False, False, True]
