@@ -36,10 +36,10 @@ def demo(seconds: float, seed: int, protocol: str) -> list[dict]:
     """Roll every task for ``seconds`` of simulated time with the zero (hold) command."""
     results = []
     rows = []
-    for env_id in agent_aware_envs.ENV_IDS:
+    for index, env_id in enumerate(agent_aware_envs.ENV_IDS):
         env = gym.make(env_id, protocol=protocol)
         base = env.unwrapped
-        env.reset(seed=seed)
+        env.reset(seed=seed + index)  # one seed per row, so the table shows different variants
         spec = base.object_spec
         steps = int(round(seconds * base.control_freq))
         action = np.zeros(base.single_action_space.shape, dtype=np.float32)
@@ -65,7 +65,8 @@ def demo(seconds: float, seed: int, protocol: str) -> list[dict]:
         env.close()
     header = ["id", "size dxwxh (m)", "joint, range", "start -> target", "after", "success", "physics_ok",
               "sim steps/s"]
-    print(f"protocol={protocol} seed={seed}: {seconds:.1f} s simulated per task, zero velocity command\n")
+    print(f"protocol={protocol}, seeds {seed}..{seed + len(rows) - 1}: {seconds:.1f} s simulated per task, "
+          "zero velocity command (the robot holds still)\n")
     print(_table(rows, header))
     return results
 

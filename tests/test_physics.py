@@ -10,6 +10,7 @@ from conftest import make, run_substeps_with, zero_action
 
 from agent_aware_envs.objects.calibration import measure_joint_response
 from agent_aware_envs.objects.procedural import CATEGORIES, PRISMATIC_PHYSICS, REVOLUTE_PHYSICS
+from agent_aware_envs.tasks.registration import env_id
 
 TABLE_DRAWER_SEED = 3  # seed whose table variant is a drawer (prismatic); seed 0 gives a door
 
@@ -57,17 +58,19 @@ def test_constant_velocity_reference_is_tracked(robot):
 
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_untouched_object_stays_put(category):
-    task = {"oven": "Oven", "dishwasher": "Dishwasher", "safe": "Safe", "table": "Table",
-            "washing_machine": "WashingMachine"}[category]
-    env, base = make(f"AgentAware/Open{task}-v0", protocol="vatmart")
-    for seed in (0, TABLE_DRAWER_SEED) if category == "table" else (0,):
+    # an intermediate start (vatmart) and a start at the open limit (closing, full protocol)
+    cases = [(env_id("open", category), "vatmart"), (env_id("close", category), "full")]
+    seeds = (0, TABLE_DRAWER_SEED) if category == "table" else (0, 1)
+    for (name, protocol), seed in ((case, seed) for case in cases for seed in seeds):
+        env, base = make(name, protocol=protocol)
         env.reset(seed=seed)
         start = float(base.object.get_qpos()[0, 0])
         for _ in range(10 * base.control_freq):
             *_, info = env.step(zero_action(base))
         moved = abs(float(info["object_qpos"][0]) - start)
         limit = math.radians(0.5) if base.object_spec.joint.type == "revolute" else 0.5 / 90 * base.object_spec.joint.range
-        assert moved < limit, f"{category} seed {seed}: moved {moved:.5f} in 10 s"
+        assert moved < limit, f"{name} {protocol} seed {seed}: moved {moved:.5f} in 10 s"
+        env.close()
 
 
 def _push_at_handle(base, magnitude: float, direction: float):
@@ -90,9 +93,7 @@ def _push_at_handle(base, magnitude: float, direction: float):
 @pytest.mark.parametrize("category", CATEGORIES)
 @pytest.mark.parametrize("task", ["open", "close"])
 def test_pushed_part_travels_its_full_range(category, task):
-    name = {"oven": "Oven", "dishwasher": "Dishwasher", "safe": "Safe", "table": "Table",
-            "washing_machine": "WashingMachine"}[category]
-    env, base = make(f"AgentAware/{task.title()}{name}-v0", protocol="full")
+    env, base = make(env_id(task, category), protocol="full")
     for seed in (0, TABLE_DRAWER_SEED) if category == "table" else (0,):
         env.reset(seed=seed)
         lo, hi = base.object_spec.joint.limits

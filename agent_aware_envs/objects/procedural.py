@@ -38,6 +38,9 @@ from agent_aware_envs.objects.geometry import (
 CATEGORIES = ("oven", "dishwasher", "safe", "table", "washing_machine")
 REVOLUTE_RANGE = math.pi / 2
 """Paper setting: the articulation joint moves over 90 degrees."""
+FLOOR_CLEARANCE = 0.005
+"""The movable part must stay this far (m) above the floor over its whole range."""
+MAX_DRAWS = 100
 
 
 @dataclass(frozen=True)
@@ -152,6 +155,20 @@ class ObjectSpec:
             raise ValueError(f"{self.category}: implausible size {self.size}")
         if self.center_z_range[0] < self.size[2] / 2 - 1e-6:
             raise ValueError(f"{self.category}: object would sink into the floor")
+        if self.lowest_moving_point() < FLOOR_CLEARANCE:
+            raise ValueError(f"{self.category}: the movable part hits the floor within its range")
+
+    def lowest_moving_point(self) -> float:
+        """Lowest height above the floor the movable part reaches anywhere in its range (object lowest placement)."""
+        # imported here: the object model builds on this module
+        from agent_aware_envs.objects.model import joint_motion
+
+        parts = self.movable_parts + self.handle_parts
+        lowest = min(
+            bounds([p.moved(joint_motion(self, q)) for p in parts])[0][2]
+            for q in np.linspace(*self.joint.limits, 7)
+        )
+        return self.center_z_range[0] + lowest
 
 
 # --------------------------------------------------------------------------- parts
@@ -200,13 +217,18 @@ def _knob_handle(center, radius, length) -> tuple[list[Primitive], np.ndarray]:
     )
 
 
-def _handle(kind: str, rng: np.random.Generator, center, span: float, along: str, params: dict):
-    """Sample a handle of ``kind`` on a face at ``center``; records its parameters in ``params``."""
+def _handle(kind: str, rng: np.random.Generator, center, span: float, along: str, params: dict,
+            standoff=(0.04, 0.07)):
+    """Sample a handle of ``kind`` on a face at ``center``; records its parameters in ``params``.
+
+    Bar handles stand ``standoff`` (m, bar axis to face) off the face: at least 4 cm
+    leaves room for the 16 mm finger behind a bar of up to 3 cm diameter.
+    """
     params["handle_type"] = kind
     if kind == "bar":
         params["handle_length"] = float(span * rng.uniform(0.5, 0.85))
         params["handle_radius"] = float(rng.uniform(0.008, 0.015))
-        params["handle_standoff"] = float(rng.uniform(0.04, 0.07))
+        params["handle_standoff"] = float(rng.uniform(*standoff))
         return _bar_handle(center, params["handle_length"], along, params["handle_radius"], params["handle_standoff"])
     if kind == "lip":
         params["handle_length"] = float(span * rng.uniform(0.4, 0.8))
@@ -231,10 +253,11 @@ def _side_hinge(params, rng, width_y: float, center_y: float, face_x: float, cen
 # --------------------------------------------------------------------------- categories
 
 
-def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_top, handle_kinds, z_range, category):
+def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_top, handle_kinds, z_range, category,
+                          door_thickness=(0.035, 0.06), standoff=(0.04, 0.07)):
     """Box body with a bottom-hinged front door (ovens, dishwashers)."""
     wall = float(rng.uniform(0.02, 0.03))
-    door_t = float(rng.uniform(0.035, 0.06))
+    door_t = float(rng.uniform(*door_thickness))
     params.update(width=width, depth=depth, height=height, wall=wall, door_thickness=door_t)
     body = _hollow_body(depth, width, height, wall)
     # the door sits in front of the body; panels above/below it are part of the base
@@ -251,7 +274,7 @@ def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_t
     handle_z = door_bottom + door_h * float(rng.uniform(0.82, 0.93))
     params["handle_height"] = handle_z - door_bottom
     kind = str(rng.choice(handle_kinds))
-    handle, point = _handle(kind, rng, (front + door_t, 0.0, handle_z), width, "y", params)
+    handle, point = _handle(kind, rng, (front + door_t, 0.0, handle_z), width, "y", params, standoff)
     joint = JointSpec("revolute", np.array([front, 0.0, door_bottom]), np.array([0.0, 1.0, 0.0]), (0.0, REVOLUTE_RANGE))
     return ObjectSpec(category, params, tuple(body), (door,), tuple(handle), point, np.array([1.0, 0, 0]),
                       joint, REVOLUTE_PHYSICS, z_range)
@@ -270,12 +293,14 @@ def sample_oven(rng: np.random.Generator) -> ObjectSpec:
 def sample_dishwasher(rng: np.random.Generator) -> ObjectSpec:
     """Floor-standing dishwasher: toe kick below a bottom-hinged door, handle at the top."""
     width, depth, height = (float(rng.uniform(*r)) for r in ((0.55, 0.62), (0.55, 0.63), (0.80, 0.88)))
-    kick = float(rng.uniform(0.08, 0.12))
+    kick = float(rng.uniform(0.09, 0.13))
     panel = float(rng.uniform(0.0, 0.04))
     params: dict = dict(kick=kick, control_panel=panel)
     z = (height / 2, height / 2)
+    # thin door: opened flat, door and handle must clear the floor above the toe kick
     return _front_door_appliance(rng, params, width, depth, height, -height / 2 + kick, height / 2 - panel,
-                                 ["bar", "lip"], z, "dishwasher")
+                                 ["bar", "lip"], z, "dishwasher", door_thickness=(0.03, 0.045),
+                                 standoff=(0.035, 0.05))
 
 
 def sample_safe(rng: np.random.Generator) -> ObjectSpec:
@@ -405,6 +430,11 @@ def sample_object(category: str, rng: np.random.Generator) -> ObjectSpec:
     """Sample and validate one variant of ``category``."""
     if category not in GENERATORS:
         raise ValueError(f"unknown object category {category!r}; valid categories: {list(GENERATORS)}")
-    spec = GENERATORS[category](rng)
+    # a few parameter combinations (a thick door with a deep handle over a low toe kick) would
+    # hit the floor when open; those draws are rejected, as a designer would reject them
+    for _ in range(MAX_DRAWS):
+        spec = GENERATORS[category](rng)
+        if spec.lowest_moving_point() >= FLOOR_CLEARANCE:
+            break
     spec.validate()
     return spec

@@ -11,6 +11,7 @@ loader skips visuals then) and load visuals too when one does.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from copy import deepcopy
 
 import numpy as np
@@ -68,10 +69,8 @@ class _FingerAgent(BaseAgent):
     joint_names: list[str]
     disable_self_collisions = False
 
-    @staticmethod
-    def urdf_file(visual: bool) -> str:
-        """Path of the generated URDF, with or without visual shapes."""
-        raise TypeError("subclasses define urdf_file")
+    urdf_file: Callable[[bool], str]
+    """``urdf_file(visual)``: path of the generated URDF, with or without visual shapes."""
 
     def _load_articulation(self, initial_pose=None):
         # visuals only exist where a render device does
@@ -99,9 +98,6 @@ class _FingerAgent(BaseAgent):
     @property
     def n_q(self) -> int:
         return len(self.joint_names)
-
-    def is_static(self, threshold: float = 0.2):
-        return self.robot.get_qvel().abs().max(dim=-1).values <= threshold
 
 
 @register_agent()
