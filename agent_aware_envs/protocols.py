@@ -27,11 +27,9 @@ MOVED_THRESHOLD_DEG = 5.0
 """An interaction "moved" the object when it came this much closer to the target (paper: 5 degrees)."""
 
 
-def degrees_to_joint(deg: float, joint_type: str, joint_range: float) -> float:
-    """``deg`` degrees for a revolute joint; the same fraction of a 90 degree range for a prismatic one."""
-    if joint_type == "revolute":
-        return math.radians(deg)
-    return deg / 90.0 * joint_range
+def per_degree(joint_type: str, joint_range: float) -> float:
+    """Joint units that stand for one degree: 1 deg in rad (revolute), 1/90 of the range (prismatic)."""
+    return math.radians(1.0) if joint_type == "revolute" else joint_range / 90.0
 
 
 @dataclass(frozen=True)
@@ -60,8 +58,9 @@ class Protocol:
         rest, end = (lo, hi) if task == "open" else (hi, lo)
         if self.name == "full":
             return rest, end
+        unit = per_degree(joint_type, span)
         if self.name == "sample":
-            min_delta = degrees_to_joint(20.0, joint_type, span)
+            min_delta = 20.0 * unit
             if rng.uniform() < 0.5:
                 start = rest
             else:
@@ -69,26 +68,27 @@ class Protocol:
                 start = rest + sign * rng.uniform(0.0, span - min_delta)
             target = start + sign * rng.uniform(min_delta, abs(end - start))
             return float(start), float(target)
+        # [10, 70] deg, or [0.1, 0.7] of a prismatic range (= 9 to 63 "degrees" of it)
         low, high = (10.0, 70.0) if joint_type == "revolute" else (0.1 * 90.0, 0.7 * 90.0)
-        delta = degrees_to_joint(rng.uniform(low, high), joint_type, span)
+        delta = rng.uniform(low, high) * unit
         start = rest + sign * rng.uniform(0.0, span - delta)
         return float(start), float(start + sign * delta)
 
     def success(self, start: torch.Tensor, target: torch.Tensor, current: torch.Tensor,
-                joint_type: str, joint_range: float) -> torch.Tensor:
-        """Success flags (num_envs,) for joint values of shape (num_envs,)."""
+                unit: torch.Tensor) -> torch.Tensor:
+        """Success flags (num_envs,) for joint values (num_envs,); ``unit`` (num_envs,) from :func:`per_degree`."""
         error = (current - target).abs()
         if self.name == "sample":
-            return moved_toward_target(start, target, current, joint_type, joint_range)
+            return moved_toward_target(start, target, current, unit)
         if self.name == "full":
-            return error <= degrees_to_joint(MOVED_THRESHOLD_DEG, joint_type, joint_range)
+            return error <= MOVED_THRESHOLD_DEG * unit
         return error <= 0.15 * (target - start).abs()
 
 
-def moved_toward_target(start, target, current, joint_type: str, joint_range: float) -> torch.Tensor:
+def moved_toward_target(start, target, current, unit) -> torch.Tensor:
     """True where the object came at least 5 degrees (or the prismatic equivalent) closer to the target."""
     gained = (start - target).abs() - (current - target).abs()
-    return gained >= degrees_to_joint(MOVED_THRESHOLD_DEG, joint_type, joint_range)
+    return gained >= MOVED_THRESHOLD_DEG * unit
 
 
 PROTOCOLS = {

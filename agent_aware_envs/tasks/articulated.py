@@ -21,7 +21,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, build_object
 from agent_aware_envs.objects.model import ObjectModel
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
-from agent_aware_envs.protocols import get_protocol, moved_toward_target
+from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_degree
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
 
 SIM_FREQ = 500
@@ -107,7 +107,7 @@ class ArticulatedObjectEnv(BaseEnv):
         if reconfiguration_freq is None:
             # one new object per episode; on the GPU backend the parallel scenes keep theirs
             reconfiguration_freq = 1 if num_envs == 1 else 0
-        self._spec: ObjectSpec | None = None
+        self._specs: list[ObjectSpec] = []
         super().__init__(
             *args, robot_uids=robot_uids, obs_mode=obs_mode, control_mode=control_mode, num_envs=num_envs,
             sim_backend=sim_backend, render_backend=render_backend,
@@ -157,7 +157,13 @@ class ArticulatedObjectEnv(BaseEnv):
             idxs = None if self.num_envs == 1 else [env]
             objects.append(build_object(self.scene, specs[-1], f"object-{env}", scene_idxs=idxs))
         self._specs = specs
-        self._spec = specs[0]
+        # per-sub-scene joint data, so evaluation and damping are batched (a GPU batch may mix joint types)
+        tensor = functools.partial(torch.tensor, dtype=torch.float32, device=self.device)
+        self._joint_lower = tensor([s.joint.limits[0] for s in specs])
+        self._joint_upper = tensor([s.joint.limits[1] for s in specs])
+        self._per_degree = tensor([per_degree(s.joint.type, s.joint.range) for s in specs])
+        self._damping = tensor([[s.physics.damping] for s in specs])
+        self._damping_np = [np.float32(s.physics.damping) for s in specs]
         if self.num_envs == 1:
             self.object = objects[0]
         else:
@@ -210,20 +216,19 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _before_simulation_step(self):
         # viscous joint damping (the Coulomb part is the object's velocity drive)
-        damping = self._spec.physics.damping
         if self.gpu_sim_enabled:
-            self.object.set_qf(-damping * self.object.get_qvel())
+            self.object.set_qf(-self._damping * self.object.get_qvel())
             self.scene.px.gpu_apply_articulation_qf()
         else:
-            for art in self.object._objs:
+            for art, damping in zip(self.object._objs, self._damping_np, strict=True):
                 art.set_qf(-damping * art.qvel)
 
     # ------------------------------------------------------------------ model and evaluation
 
     @property
     def object_spec(self) -> ObjectSpec:
-        """The procedural variant of the current episode (object frame)."""
-        return self._spec
+        """The procedural variant of the current episode (object frame; first sub-scene)."""
+        return self._specs[0]
 
     @property
     def object_model(self) -> ObjectModel:
@@ -231,7 +236,7 @@ class ArticulatedObjectEnv(BaseEnv):
         pose = self.object.pose.raw_pose[0].cpu().numpy()
         matrix = sapien.Pose(pose[:3], pose[3:]).to_transformation_matrix()
         return ObjectModel.from_state(
-            self._spec, matrix, float(self.object.get_qpos()[0, 0]), float(self.object.get_qvel()[0, 0])
+            self._specs[0], matrix, float(self.object.get_qpos()[0, 0]), float(self.object.get_qvel()[0, 0])
         )
 
     @property
@@ -241,10 +246,9 @@ class ArticulatedObjectEnv(BaseEnv):
     def evaluate(self) -> dict:
         qpos = self.object.get_qpos()[:, 0]
         qvel = self.object.get_qvel()[:, 0]
-        joint_type, joint_range = self._spec.joint.type, self._spec.joint.range
         robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
-        lo, hi = self._spec.joint.limits
-        slack = 0.1 * joint_range
+        lo, hi = self._joint_lower, self._joint_upper
+        slack = 0.1 * (hi - lo)
         physics_ok = (
             torch.isfinite(robot_q).all(-1) & torch.isfinite(robot_qd).all(-1)
             & torch.isfinite(qpos) & torch.isfinite(qvel)
@@ -252,7 +256,7 @@ class ArticulatedObjectEnv(BaseEnv):
             & (qpos > lo - slack) & (qpos < hi + slack)
         )
         start, target = self.start_qpos, self.target_qpos
-        success = self.protocol.success(start, target, qpos, joint_type, joint_range) & physics_ok
+        success = self.protocol.success(start, target, qpos, self._per_degree) & physics_ok
         return dict(
             success=success,
             fail=~physics_ok,
@@ -261,7 +265,7 @@ class ArticulatedObjectEnv(BaseEnv):
             start_qpos=start.clone(),
             target_qpos=target.clone(),
             progress=(qpos - start) / (target - start),
-            moved_toward_target=moved_toward_target(start, target, qpos, joint_type, joint_range),
+            moved_toward_target=moved_toward_target(start, target, qpos, self._per_degree),
         )
 
     # observations are copies: views of simulator or task buffers would change under the caller's feet
