@@ -9,6 +9,7 @@ import torch
 from conftest import zero_action
 
 from agent_aware_envs.objects.procedural import sample_object
+from agent_aware_envs.tasks.articulated import render_device_available
 
 
 @pytest.mark.parametrize(
@@ -74,3 +75,11 @@ def test_many_envs_without_cuda_is_a_clear_error():
 def test_unknown_kwarg_is_rejected():
     with pytest.raises(TypeError, match="door_colour"):
         gym.make("AgentAware/OpenOven-v0", door_colour="red")
+
+
+@pytest.mark.skipif(render_device_available(), reason="checks the error raised when no render device exists")
+def test_render_without_render_device_is_a_clear_error():
+    env = gym.make("AgentAware/OpenOven-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="needs a SAPIEN render device"):
+        env.render()

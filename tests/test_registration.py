@@ -85,3 +85,13 @@ def test_user_max_episode_steps_still_applies():
     env.reset(seed=0)
     results = [env.step(None)[3] for _ in range(3)]
     assert [bool(t) for t in results] == [False, False, True]
+
+
+def test_stable_baselines3_trains_on_a_task():
+    from stable_baselines3 import PPO
+
+    env = make_numpy_env("AgentAware/OpenDishwasher-v0", control_mode="pi_joint_vel_normalized")
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=64)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(action)

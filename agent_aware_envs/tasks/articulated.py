@@ -296,6 +296,14 @@ class ArticulatedObjectEnv(BaseEnv):
             self._np_random, self._np_random_seed = seeding.np_random(first)
         return super().reset(seed=seed, options=options)
 
+    def render(self):
+        if not self.scene.can_render():
+            raise RuntimeError(
+                f"render_mode={self.render_mode!r} needs a SAPIEN render device (Vulkan) and none was found "
+                "(render_backend='none'); state observations work without one"
+            )
+        return super().render()
+
     def step(self, action):
         if action is not None and not isinstance(action, dict):
             action = self._validated_action(action)
