@@ -137,12 +137,13 @@ def test_push_below_friction_barely_moves_the_part(joint, seed):
     assert abs(speed) <= 1.1 * physics.steady_speed(0.5 * physics.friction)
 
 
-def _place_floating_finger(base, tip: np.ndarray, pitch: float):
-    """Put the floating finger's tip at ``tip``; pitch -90 deg points it along -x, 0 along +z."""
-    along = np.array([-1.0, 0.0, 0.0]) if pitch else np.array([0.0, 0.0, 1.0])
+def _place_floating_finger(base, tip: np.ndarray, yaw: float, pitch: float):
+    """Put the floating finger's tip at ``tip``, pointing along yaw/pitch (pitch -90 deg points up)."""
+    along = np.array([math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch), -math.sin(pitch)])
     root = tip - along * (0.01 + 0.07)
-    base.agent.robot.set_qpos(np.array([[*root, 0.0, pitch, 0.0]], dtype=np.float32))
+    base.agent.robot.set_qpos(np.array([[*root, yaw, pitch, 0.0]], dtype=np.float32))
     base.agent.controller.reset()
+    assert np.allclose(base.agent.ee_link.pose.p[0].numpy(), tip, atol=1e-4)
 
 
 def test_finger_pushes_a_drawer_shut():
@@ -150,7 +151,7 @@ def test_finger_pushes_a_drawer_shut():
     env.reset(seed=TABLE_DRAWER_SEED)
     model = base.object_model
     assert model.joint_type == "prismatic" and model.qpos == pytest.approx(model.limits[1])
-    _place_floating_finger(base, model.handle_point + np.array([0.05, 0.0, 0.0]), -math.pi / 2)
+    _place_floating_finger(base, model.handle_point + np.array([0.05, 0.0, 0.0]), math.pi, 0.0)
     push = np.array([-0.2, 0, 0, 0, 0, 0], dtype=np.float32)
     for _ in range(150):
         *_, info = env.step(push)
@@ -167,7 +168,7 @@ def test_finger_lifts_an_open_oven_door():
     rotation, centre = door.pose[:3, :3], door.pose[:3, 3]
     # the open door lies flat; its outer face looks down: push up under its outer half
     underside = centre + rotation @ np.array([door.half_size[0], 0.0, 0.6 * door.half_size[2]])
-    _place_floating_finger(base, underside - np.array([0.0, 0.0, 0.03]), 0.0)
+    _place_floating_finger(base, underside - np.array([0.0, 0.0, 0.03]), 0.0, -math.pi / 2)
     lift = np.array([0, 0, 0.25, 0, 0, 0], dtype=np.float32)
     for _ in range(100):
         *_, info = env.step(lift)

@@ -41,6 +41,12 @@ def test_floating_finger_is_a_free_6dof_finger():
     assert "panda_link1" not in base.agent.robot.links_map
     obs, *_ = env.step(zero_action(base))
     assert obs.shape == (1, 6 + 6 + 4)
+    # it starts level with the object, pointing at the world origin
+    tip = base.agent.ee_link.pose.p[0].numpy()
+    root = base.agent.robot.links_map["finger"].pose.p[0].numpy()
+    direction = (tip - root) / np.linalg.norm(tip - root)
+    to_origin = -np.array([*root[:2], 0.0]) / np.linalg.norm(root[:2])
+    assert direction @ to_origin == pytest.approx(1.0, abs=1e-3)
 
 
 @pytest.mark.parametrize("robot", list(ROBOTS))

@@ -2,8 +2,9 @@
 
 * ``mobile_panda_finger``: holonomic base (virtual x, y, yaw joints) + Franka Panda
   arm + one fixed cylindrical finger (r = 8 mm, 7 cm). n_q = 10.
-* ``floating_finger``: the same finger on a free 6-DoF base (x, y, z, roll, pitch,
-  yaw joints), no arm: the disembodied end effector of the EE-aware baseline.
+* ``floating_finger``: the same finger on a free 6-DoF base (x, y, z, yaw, pitch,
+  roll joints; the finger points along the roll axis), no arm: the disembodied end
+  effector of the EE-aware baseline.
 
 Both build collision-only bodies when no render device exists (ManiSkill's URDF
 loader skips visuals then) and load visuals too when one does.
@@ -25,7 +26,7 @@ from agent_aware_envs.robots.pi_controller import PIJointVelController, PIJointV
 
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
 BASE_JOINTS = ["base_x_joint", "base_y_joint", "base_yaw_joint"]
-FLOAT_JOINTS = [f"float_{a}_joint" for a in ("x", "y", "z", "rx", "ry", "rz")]
+FLOAT_JOINTS = [f"float_{a}_joint" for a in ("x", "y", "z", "yaw", "pitch", "roll")]
 
 ARM_VELOCITY_LIMIT = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
 """Panda joint speed limits (rad/s) from its URDF."""

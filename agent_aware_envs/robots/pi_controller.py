@@ -6,9 +6,10 @@ acceleration is constant, and at every simulation sub-step the joint torque is
 
     tau = M(q) qdd_d + C(q, qd_d) qd_d + g(q) - K_D (qd - qd_d) - K_I int(qd - qd_d) dt
 
-computed with SAPIEN's Pinocchio model (one inverse-dynamics call). The gains are
-inertia-scaled, K_D = M(q) k_d and K_I = M(q) k_i with k_d, k_i in 1/s and 1/s^2:
-positive definite as the paper requires, and they keep the explicit torque loop
+computed with SAPIEN's Pinocchio model (one inverse-dynamics call). Where the
+paper has positive diagonal gains, these are inertia-scaled, K_D = M(q) k_d and
+K_I = M(q) k_i with scalar-per-joint k_d (1/s) and k_i (1/s^2): positive definite
+instead of diagonal, which decouples the joints and keeps the explicit torque loop
 stable at a 2 ms step on the light wrist links as well as on the 40 kg base.
 
 For a holonomic base the first three entries of u may be given in the base frame
@@ -45,7 +46,8 @@ class PIJointVelController(BaseController):
             joint.set_drive_properties(0.0, 0.0, force_limit=0.0, mode="force")
             joint.set_friction(0.0)
 
-    def _setup(self):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
         n = len(self.joints)
         self._n = n
         self._dt = 1.0 / (self._control_freq * self._sim_steps)
@@ -55,14 +57,11 @@ class PIJointVelController(BaseController):
         self._effort = np.broadcast_to(np.asarray(self.config.effort_limit, dtype=np.float64), n).copy()
         self._models = [art.create_pinocchio_model() for art in self.articulation._objs]
         self._indices = self.active_joint_indices.cpu().numpy()
-        self._yaw = None
         if self.config.base_frame_joints is not None:
             names = [j.name for j in self.joints]
             self._base_idx = [names.index(name) for name in self.config.base_frame_joints]
 
     def reset(self):
-        if not hasattr(self, "_models"):
-            self._setup()
         num_envs = self.scene.num_envs
         self._integral = np.zeros((num_envs, self._n))
         self._u_prev = np.zeros((num_envs, self._n))

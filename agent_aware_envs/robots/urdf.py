@@ -10,6 +10,7 @@ their content, so every process loads the same file and nothing is downloaded.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -77,9 +78,9 @@ def _link(name: str, inertial: ET.Element | None = None, shapes=()) -> ET.Elemen
     return link
 
 
-def _joint(name, kind, parent, child, xyz="0 0 0", axis=None, limit=None) -> ET.Element:
+def _joint(name, kind, parent, child, xyz="0 0 0", axis=None, limit=None, rpy="0 0 0") -> ET.Element:
     joint = ET.Element("joint", name=name, type=kind)
-    ET.SubElement(joint, "origin", xyz=xyz, rpy="0 0 0")
+    ET.SubElement(joint, "origin", xyz=xyz, rpy=rpy)
     ET.SubElement(joint, "parent", link=parent)
     ET.SubElement(joint, "child", link=child)
     if axis is not None:
@@ -89,8 +90,8 @@ def _joint(name, kind, parent, child, xyz="0 0 0", axis=None, limit=None) -> ET.
     return joint
 
 
-def _finger_links(parent: str) -> list[ET.Element]:
-    """Mount disk + cylinder finger + a massless tip frame ``finger_tip`` under ``parent``."""
+def _finger_links(parent: str, rpy: str = "0 0 0") -> list[ET.Element]:
+    """Mount disk + cylinder finger (along its link's z) + a massless tip frame ``finger_tip``, under ``parent``."""
     mount = ET.Element("cylinder", radius=f"{FINGER_MOUNT_RADIUS}", length=f"{FINGER_MOUNT_THICKNESS}")
     finger = ET.Element("cylinder", radius=f"{FINGER_RADIUS}", length=f"{FINGER_LENGTH}")
     half_mount = FINGER_MOUNT_THICKNESS / 2
@@ -102,7 +103,7 @@ def _finger_links(parent: str) -> list[ET.Element]:
     tip_z = FINGER_MOUNT_THICKNESS + FINGER_LENGTH
     return [
         _link("finger", _inertial(0.1, 1e-4, 1e-4, 5e-5, xyz=f"0 0 {tip_z / 2}"), shapes),
-        _joint("finger_joint", "fixed", parent, "finger"),
+        _joint("finger_joint", "fixed", parent, "finger", rpy=rpy),
         _link("finger_tip"),
         _joint("finger_tip_joint", "fixed", "finger", "finger_tip", xyz=f"0 0 {tip_z}"),
     ]
@@ -171,26 +172,25 @@ def mobile_panda_finger_urdf() -> list[ET.Element]:
 
 
 def floating_finger_urdf() -> list[ET.Element]:
-    names = ["x", "y", "z"]
+    """x, y, z prismatic joints, then yaw (z), pitch (y), roll (x); the finger points along the last x.
+
+    With the finger along x the horizontal poses used to approach a front face are
+    far from the chain's singularity (pitch = +-90 deg, finger vertical).
+    """
     elements = [_link("root")]
     parent = "root"
-    for i, axis in enumerate(["1 0 0", "0 1 0", "0 0 1"]):
-        child = f"float_{names[i]}_link"
+    axes = [("x", "prismatic", "1 0 0"), ("y", "prismatic", "0 1 0"), ("z", "prismatic", "0 0 1"),
+            ("yaw", "continuous", "0 0 1"), ("pitch", "continuous", "0 1 0"), ("roll", "continuous", "1 0 0")]
+    for name, kind, axis in axes:
+        child = f"float_{name}_link"
+        limit = dict(lower=-20, upper=20, effort=500, velocity=1.0) if kind == "prismatic" else dict(
+            effort=50, velocity=3.0)
         elements += [
-            _link(child, _inertial(0.2, 1e-3, 1e-3, 1e-3)),
-            _joint(f"float_{names[i]}_joint", "prismatic", parent, child, axis=axis,
-                   limit=dict(lower=-20, upper=20, effort=500, velocity=1.0)),
+            _link(child, _inertial(0.2 if kind == "prismatic" else 0.05, 1e-3, 1e-3, 1e-3)),
+            _joint(f"float_{name}_joint", kind, parent, child, axis=axis, limit=limit),
         ]
         parent = child
-    for i, axis in enumerate(["1 0 0", "0 1 0", "0 0 1"]):
-        child = f"float_r{names[i]}_link"
-        elements += [
-            _link(child, _inertial(0.05, 1e-4, 1e-4, 1e-4)),
-            _joint(f"float_r{names[i]}_joint", "continuous", parent, child, axis=axis,
-                   limit=dict(effort=50, velocity=3.0)),
-        ]
-        parent = child
-    elements += _finger_links(parent)
+    elements += _finger_links(parent, rpy=f"0 {math.pi / 2} 0")
     return elements
 
 

@@ -168,7 +168,6 @@ class ArticulatedObjectEnv(BaseEnv):
             self.object = objects[0]
         else:
             self.object = Articulation.merge(objects, name="object")
-        self.object_joint = self.object.active_joints[0]
 
     def _build_ground(self):
         builder = self.scene.create_actor_builder()
@@ -200,8 +199,8 @@ class ArticulatedObjectEnv(BaseEnv):
             if self.robot_uids == "mobile_panda_finger":
                 robot_qpos.append([*xy, bearing + math.pi, *ARM_REST])
             else:
-                # finger pointing at the origin (its axis is the last link's z; pitch -90 deg turns it to -x)
-                robot_qpos.append([*xy, z, 0.0, -math.pi / 2, bearing])
+                # the finger at the object's height, pointing at the origin (yaw, pitch, roll)
+                robot_qpos.append([*xy, z, bearing + math.pi, 0.0, 0.0])
         device = self.device
         self.object.set_root_pose(Pose.create_from_pq(p=torch.tensor(object_poses, dtype=torch.float32)))
         self.object.set_qpos(torch.tensor(starts, dtype=torch.float32).reshape(n, 1))
