@@ -112,13 +112,11 @@ def test_exploding_state_is_flagged_and_ends_the_episode(oven):
 
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_opening_swings_the_part_out_toward_the_robot(category):
-    from agent_aware_envs.objects.model import joint_motion
-
     for seed in range(20):
         spec = sample_object(category, np.random.default_rng(seed))
         _, body_hi = bounds(spec.base_parts)
         closed_lo, _ = bounds(spec.movable_parts)
-        opened = [p.moved(joint_motion(spec, spec.joint.limits[1])) for p in spec.movable_parts]
+        opened = [p.moved(spec.joint.motion(spec.joint.limits[1])) for p in spec.movable_parts]
         open_lo, open_hi = bounds(opened)
         # opened, the part reaches out in front of the body and no part of it went backwards
         assert open_hi[0] > body_hi[0] + 0.1

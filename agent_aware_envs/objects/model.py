@@ -12,17 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agent_aware_envs.objects.geometry import Primitive, rotation_about, transform
+from agent_aware_envs.objects.geometry import Primitive
 from agent_aware_envs.objects.procedural import JointPhysics, ObjectSpec
-
-
-def joint_motion(spec: ObjectSpec, q: float) -> np.ndarray:
-    """Transform (4, 4) of the movable part at joint value ``q`` relative to its closed placement (object frame)."""
-    joint = spec.joint
-    if joint.type == "prismatic":
-        return transform(joint.axis * q)
-    rotation = rotation_about(joint.axis, q)
-    return transform(joint.origin - rotation @ joint.origin, rotation)
 
 
 @dataclass(frozen=True)
@@ -65,7 +56,7 @@ class ObjectModel:
 
     @classmethod
     def from_state(cls, spec: ObjectSpec, pose: np.ndarray, qpos: float, qvel: float) -> ObjectModel:
-        moving = pose @ joint_motion(spec, qpos)
+        moving = pose @ spec.joint.motion(qpos)
         rotation = pose[:3, :3]
         return cls(
             category=spec.category,
@@ -87,4 +78,4 @@ class ObjectModel:
 
     def movable_transform(self, q: float) -> np.ndarray:
         """Transform (4, 4) taking the movable part's closed placement (object frame) to world at value ``q``."""
-        return self.pose @ joint_motion(self.spec, q)
+        return self.pose @ self.spec.joint.motion(q)

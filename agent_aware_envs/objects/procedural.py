@@ -32,6 +32,7 @@ from agent_aware_envs.objects.geometry import (
     Cylinder,
     Primitive,
     bounds,
+    rotation_about,
     transform,
 )
 
@@ -89,6 +90,13 @@ class JointSpec:
     @property
     def range(self) -> float:
         return self.limits[1] - self.limits[0]
+
+    def motion(self, q: float) -> np.ndarray:
+        """Transform (4, 4) of the movable part at joint value ``q`` relative to its closed placement."""
+        if self.type == "prismatic":
+            return transform(self.axis * q)
+        rotation = rotation_about(self.axis, q)
+        return transform(self.origin - rotation @ self.origin, rotation)
 
 
 @dataclass(frozen=True)
@@ -160,12 +168,9 @@ class ObjectSpec:
 
     def lowest_moving_point(self) -> float:
         """Lowest height above the floor the movable part reaches anywhere in its range (object lowest placement)."""
-        # imported here: the object model builds on this module
-        from agent_aware_envs.objects.model import joint_motion
-
         parts = self.movable_parts + self.handle_parts
         lowest = min(
-            bounds([p.moved(joint_motion(self, q)) for p in parts])[0][2]
+            bounds([p.moved(self.joint.motion(q)) for p in parts])[0][2]
             for q in np.linspace(*self.joint.limits, 7)
         )
         return self.center_z_range[0] + lowest
