@@ -83,3 +83,11 @@ def test_normalized_mode_scales_to_physical_bounds():
     env.step(action)
     reference = base.agent.controller.velocity_reference[0]
     assert reference[4] == pytest.approx(-0.5 * 2.175, rel=1e-5)
+
+
+def test_robots_are_registered_maniskill_agents():
+    from mani_skill.agents.base_agent import BaseAgent
+    from mani_skill.agents.registration import REGISTERED_AGENTS
+
+    for uid, cls in ROBOTS.items():
+        assert REGISTERED_AGENTS[uid].agent_cls is cls and issubclass(cls, BaseAgent)
