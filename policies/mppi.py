@@ -1,0 +1,153 @@
+"""Model predictive path integral (MPPI) control over input sequences, in batched PyTorch.
+
+Shapes: K samples, T steps, n_u inputs. One ``optimize`` call
+
+1. draws K input sequences (K, T, n_u): the nominal sequence itself, the best
+   sequences of the previous call shifted in time (``caching_factor`` of K), and
+   Gaussian perturbations of the nominal sequence for the rest;
+2. clips them to the input bounds and hands them to a rollout-cost function
+   (K, T, n_u) -> (K,) that simulates and scores them (the model is not MPPI's
+   business: see ``policies.dynamics``);
+3. weights the samples by w_k = exp(-h (J_k - J_min) / (J_max - J_min)),
+   normalized to sum 1 (h is the temperature; the normalization makes h
+   independent of the cost's scale);
+4. sets the nominal sequence to the weighted mean, smoothed along time by a
+   centred moving average, and returns it.
+
+``advance(elapsed_s)`` shifts the nominal and cached sequences by the time that
+passed, so the next call starts warm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import torch
+
+
+@dataclass
+class MPPIConfig:
+    """MPPI settings; defaults are the paper's (its original controller's) values.
+
+    Attributes:
+        num_samples: K, rollouts per iteration (paper: 12).
+        horizon_s: look-ahead time (s) (paper: 1 s).
+        step_s: time step of the input sequence (s) (paper: 0.015 s).
+        temperature: h in the exponential weighting (paper: 10).
+        caching_factor: fraction of K filled by the previous iteration's best
+            sequences, shifted in time (paper: 0.3).
+        noise_variance: per-input variance of the Gaussian perturbation, one value
+            or one per input (paper: 0.05 base, 0.25 arm).
+        smoothing_window: length (steps) of the moving average applied to the
+            weighted sequence; 1 disables smoothing.
+        seed: seed of the sampling generator.
+    """
+
+    num_samples: int = 12
+    horizon_s: float = 1.0
+    step_s: float = 0.015
+    temperature: float = 10.0
+    caching_factor: float = 0.3
+    noise_variance: float | Sequence[float] = field(default_factory=lambda: [0.05] * 3 + [0.25] * 7)
+    smoothing_window: int = 5
+    seed: int = 0
+
+    @property
+    def num_steps(self) -> int:
+        """T, the number of input steps in the horizon."""
+        return max(1, round(self.horizon_s / self.step_s))
+
+
+class MPPI:
+    """Sampling-based optimizer of an input sequence (see the module docstring).
+
+    Args:
+        config: the settings.
+        lower, upper: (n_u,) input bounds.
+        dtype: tensor dtype.
+    """
+
+    def __init__(self, config: MPPIConfig, lower: Sequence[float], upper: Sequence[float],
+                 dtype: torch.dtype = torch.float32):
+        self.config = config
+        self.lower = torch.as_tensor(lower, dtype=dtype)
+        self.upper = torch.as_tensor(upper, dtype=dtype)
+        self.n_u = self.lower.numel()
+        if self.upper.shape != self.lower.shape or bool((self.upper < self.lower).any()):
+            raise ValueError(f"input bounds must have one shape and lower <= upper, got {lower} and {upper}")
+        variance = torch.as_tensor(config.noise_variance, dtype=dtype)
+        if variance.numel() not in (1, self.n_u) or bool((variance < 0).any()):
+            raise ValueError(f"noise_variance must be one value or {self.n_u} non-negative values, got {config.noise_variance}")
+        self.noise_std = variance.expand(self.n_u).sqrt()
+        if config.num_samples < 2:
+            raise ValueError(f"num_samples must be at least 2, got {config.num_samples}")
+        self.dtype = dtype
+        self.generator = torch.Generator()
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the nominal and cached sequences; reseed the sampler (``seed`` or the config's)."""
+        self.generator.manual_seed(self.config.seed if seed is None else seed)
+        T = self.config.num_steps
+        self.nominal = torch.zeros(T, self.n_u, dtype=self.dtype).clamp(self.lower, self.upper)
+        self.cached = torch.empty(0, T, self.n_u, dtype=self.dtype)
+        self.last_costs = torch.empty(0, dtype=self.dtype)
+
+    @property
+    def num_cached(self) -> int:
+        return min(int(round(self.config.caching_factor * self.config.num_samples)), self.config.num_samples - 1)
+
+    def sample(self) -> torch.Tensor:
+        """Candidate sequences (K, T, n_u): nominal, cached best, and perturbations; clipped to the bounds."""
+        K, T = self.config.num_samples, self.config.num_steps
+        cached = self.cached[: self.num_cached]
+        n_noisy = K - 1 - cached.shape[0]
+        noise = torch.randn(n_noisy, T, self.n_u, generator=self.generator, dtype=self.dtype) * self.noise_std
+        samples = torch.cat([self.nominal[None], cached, self.nominal[None] + noise])
+        return samples.clamp(self.lower, self.upper)
+
+    def optimize(self, rollout_cost: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
+        """One MPPI iteration; returns the new nominal sequence (T, n_u). ``rollout_cost``: (K, T, n_u) -> (K,)."""
+        samples = self.sample()
+        costs = rollout_cost(samples)
+        if costs.shape != (samples.shape[0],):
+            raise ValueError(f"rollout cost must have shape ({samples.shape[0]},), got {tuple(costs.shape)}")
+        costs = torch.nan_to_num(costs.to(self.dtype), nan=torch.finfo(self.dtype).max)
+        spread = (costs.max() - costs.min()).clamp_min(1e-9)
+        weights = torch.exp(-self.config.temperature * (costs - costs.min()) / spread)
+        weights = weights / weights.sum()
+        self.nominal = self._smooth((weights[:, None, None] * samples).sum(0)).clamp(self.lower, self.upper)
+        order = torch.argsort(costs)
+        self.cached = samples[order[: self.num_cached]]
+        self.last_costs = costs
+        return self.nominal
+
+    def _smooth(self, sequence: torch.Tensor) -> torch.Tensor:
+        window = self.config.smoothing_window
+        if window <= 1:
+            return sequence
+        # centred moving average with edge padding, so the ends are not pulled to zero
+        pad = window // 2
+        padded = torch.cat([sequence[:1].expand(pad, -1), sequence, sequence[-1:].expand(window - 1 - pad, -1)])
+        return padded.unfold(0, window, 1).mean(-1)
+
+    def advance(self, elapsed_s: float) -> None:
+        """Shift the nominal and cached sequences forward by ``elapsed_s`` (linear interpolation, end held)."""
+        T, step = self.config.num_steps, self.config.step_s
+        times = torch.arange(T, dtype=self.dtype) * step + elapsed_s
+        position = (times / step).clamp(0, T - 1)
+        below = position.floor().long()
+        above = (below + 1).clamp(max=T - 1)
+        frac = (position - below)[:, None]
+
+        def shift(sequence):
+            return sequence[..., below, :] * (1 - frac) + sequence[..., above, :] * frac
+
+        self.nominal = shift(self.nominal)
+        self.cached = shift(self.cached)
+
+    @property
+    def command(self) -> torch.Tensor:
+        """The input to apply now: the first step of the nominal sequence (n_u,)."""
+        return self.nominal[0]
