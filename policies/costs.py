@@ -1,0 +1,203 @@
+"""Stage-cost terms of the sampling-based controller (paper appendix, "Sampling-based controller").
+
+Every term maps a predicted :class:`Rollout` (K samples, T steps) and the current
+:class:`Reference` to stage costs of shape (K, T); a :class:`CostFunction` sums
+its terms over time into (K,) for MPPI. The two controller modes of the task
+scheduler are two term sets: reaching (m = 1: collision + joint limits + arm
+reach + pose reach) and interacting (m = 2: object + joint limits + arm reach +
+pose reach).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import torch
+
+
+@dataclass
+class Rollout:
+    """Predicted trajectories of K samples over T steps.
+
+    Attributes:
+        q: (K, T, n_q) robot joint values.
+        ee_pose: (K, T, 4, 4) end-effector (finger tip) poses in the world frame.
+        object_q: (K, T) object joint values.
+        clearance: (K, T) smallest signed distance between robot and object geometry (m); < 0 is penetration.
+        reach: (K, T) arm reach r(q): distance from the arm's shoulder to the end effector (m).
+    """
+
+    q: torch.Tensor
+    ee_pose: torch.Tensor
+    object_q: torch.Tensor
+    clearance: torch.Tensor
+    reach: torch.Tensor
+
+
+@dataclass
+class Reference:
+    """What the controller is asked to achieve.
+
+    Attributes:
+        object_target: o*, the target object joint value.
+        pose: (4, 4) reference end-effector pose (point p and orientation R), world frame.
+    """
+
+    object_target: float
+    pose: torch.Tensor
+
+
+class CostTerm(Protocol):
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Stage costs (K, T)."""
+        ...
+
+
+def so3_log(rotation: torch.Tensor) -> torch.Tensor:
+    """Rotation vectors (..., 3) of rotation matrices (..., 3, 3); stable near 0 and pi."""
+    trace = rotation.diagonal(dim1=-2, dim2=-1).sum(-1)
+    cos = ((trace - 1) / 2).clamp(-1.0, 1.0)
+    angle = torch.acos(cos)
+    skew = torch.stack([
+        rotation[..., 2, 1] - rotation[..., 1, 2],
+        rotation[..., 0, 2] - rotation[..., 2, 0],
+        rotation[..., 1, 0] - rotation[..., 0, 1],
+    ], dim=-1)
+    sin = torch.sin(angle)
+    small = angle < 1e-4
+    near_pi = angle > torch.pi - 1e-2
+    scale = torch.where(small, 0.5 + angle**2 / 12, angle / (2 * sin.clamp_min(1e-12)))
+    vector = skew * scale[..., None]
+    # near pi the skew part vanishes: (R + I) / 2 ~ a a^T, so its largest column gives the axis a
+    outer = (rotation + torch.eye(3, dtype=rotation.dtype)) / 2
+    column = outer.diagonal(dim1=-2, dim2=-1).argmax(-1)
+    axis_pi = torch.gather(outer, -1, column[..., None, None].expand(*column.shape, 3, 1))[..., 0]
+    axis_pi = axis_pi / axis_pi.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    axis_pi = torch.where((axis_pi * skew).sum(-1, keepdim=True) < 0, -axis_pi, axis_pi)
+    return torch.where(near_pi[..., None], axis_pi * angle[..., None], vector)
+
+
+def se3_log(transform: torch.Tensor) -> torch.Tensor:
+    """Twist coordinates (..., 6) = (rho, phi) of rigid transforms (..., 4, 4)."""
+    phi = so3_log(transform[..., :3, :3])
+    angle = phi.norm(dim=-1, keepdim=True)
+    zero = torch.zeros_like(phi[..., 0])
+    hat = torch.stack([
+        torch.stack([zero, -phi[..., 2], phi[..., 1]], -1),
+        torch.stack([phi[..., 2], zero, -phi[..., 0]], -1),
+        torch.stack([-phi[..., 1], phi[..., 0], zero], -1),
+    ], dim=-2)
+    # V^-1 = I - hat/2 + (1/theta^2)(1 - theta sin(theta) / (2 (1 - cos theta))) hat^2
+    theta = angle[..., None]
+    safe = theta.clamp_min(1e-6)
+    coefficient = torch.where(
+        theta < 1e-4, torch.full_like(theta, 1.0 / 12.0),
+        (1 - safe * torch.sin(safe) / (2 * (1 - torch.cos(safe)))) / safe**2,
+    )
+    eye = torch.eye(3, dtype=transform.dtype).expand_as(hat)
+    v_inv = eye - 0.5 * hat + coefficient * (hat @ hat)
+    rho = (v_inv @ transform[..., :3, 3:4])[..., 0]
+    return torch.cat([rho, phi], dim=-1)
+
+
+@dataclass
+class ObjectCost:
+    """c_o = w (o - o*)^2: the manipulation objective."""
+
+    weight: float = 100.0
+
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        return self.weight * (rollout.object_q - reference.object_target) ** 2
+
+
+@dataclass
+class PoseReachCost:
+    """c_t = || log(T*^-1 T(q)) ||^2_W: end-effector distance to the reference pose on SE(3).
+
+    The twist is expressed in the reference frame; ``weights`` = (3 translation,
+    3 rotation). The default ignores rotation about the reference's z axis: the
+    finger is a cylinder, so spinning it about its own axis changes nothing.
+    """
+
+    weights: Sequence[float] = (100.0, 100.0, 100.0, 5.0, 5.0, 0.0)
+
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        error = torch.linalg.inv(reference.pose).to(rollout.ee_pose.dtype) @ rollout.ee_pose
+        twist = se3_log(error)
+        weights = torch.as_tensor(self.weights, dtype=twist.dtype)
+        return (weights * twist**2).sum(-1)
+
+
+@dataclass
+class CollisionCost:
+    """c_c = w_c if robot and object overlap, else 0 (plus an optional slope on the penetration depth)."""
+
+    weight: float = 1000.0
+    depth_weight: float = 0.0
+
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        depth = (-rollout.clearance).clamp_min(0.0)
+        return torch.where(rollout.clearance < 0, self.weight + self.depth_weight * depth, torch.zeros_like(depth))
+
+
+@dataclass
+class JointLimitCost:
+    """c_j = sum over joints of 1[q > q_up](w_j + W_j (q - q_up)^2) + 1[q < q_lo](w_j + W_j (q - q_lo)^2)."""
+
+    lower: torch.Tensor
+    upper: torch.Tensor
+    weight: float = 1000.0
+    quadratic_weight: float = 10000.0
+
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        above = (rollout.q - self.upper).clamp_min(0.0)
+        below = (self.lower - rollout.q).clamp_min(0.0)
+        cost = (above > 0) * (self.weight + self.quadratic_weight * above**2)
+        cost = cost + (below > 0) * (self.weight + self.quadratic_weight * below**2)
+        return cost.sum(-1)
+
+
+@dataclass
+class ArmReachCost:
+    """c_a = 1[r(q) > r_max](w_a + w_as (r(q) - r_max)): keeps the end effector within the arm's reach."""
+
+    max_reach: float = 0.8
+    weight: float = 100.0
+    slope: float = 1000.0
+
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        excess = rollout.reach - self.max_reach
+        return torch.where(excess > 0, self.weight + self.slope * excess, torch.zeros_like(excess))
+
+
+@dataclass
+class CostFunction:
+    """Sum of stage-cost terms over time: (K, T) per term -> (K,)."""
+
+    terms: list[CostTerm] = field(default_factory=list)
+
+    def stage(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Total stage cost (K, T)."""
+        total = torch.zeros_like(rollout.object_q)
+        for term in self.terms:
+            total = total + term(rollout, reference)
+        return total
+
+    def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        return self.stage(rollout, reference).sum(-1)
+
+
+REACHING = 1
+INTERACTING = 2
+
+
+def mode_cost(mode: int, *, object_cost: ObjectCost, pose: PoseReachCost, collision: CollisionCost,
+              limits: JointLimitCost, reach: ArmReachCost) -> CostFunction:
+    """The appendix's two modes: reaching (m = 1) and interacting (m = 2)."""
+    if mode == REACHING:
+        return CostFunction([collision, limits, reach, pose])
+    if mode == INTERACTING:
+        return CostFunction([object_cost, limits, reach, pose])
+    raise ValueError(f"unknown controller mode {mode!r}; valid modes: {REACHING} (reaching), {INTERACTING} (interacting)")
