@@ -70,8 +70,11 @@ def so3_log(rotation: torch.Tensor) -> torch.Tensor:
     near_pi = angle > torch.pi - 1e-2
     scale = torch.where(small, 0.5 + angle**2 / 12, angle / (2 * sin.clamp_min(1e-12)))
     vector = skew * scale[..., None]
-    # near pi the skew part vanishes: (R + I) / 2 ~ a a^T, so its largest column gives the axis a
-    outer = (rotation + torch.eye(3, dtype=rotation.dtype)) / 2
+    # near pi the skew part vanishes; the symmetric part gives a a^T = (S - cos I) / (1 - cos) exactly,
+    # and its largest column the axis a
+    symmetric = (rotation + rotation.transpose(-1, -2)) / 2
+    eye = torch.eye(3, dtype=rotation.dtype)
+    outer = (symmetric - cos[..., None, None] * eye) / (1 - cos[..., None, None]).clamp_min(1e-12)
     column = outer.diagonal(dim1=-2, dim2=-1).argmax(-1)
     axis_pi = torch.gather(outer, -1, column[..., None, None].expand(*column.shape, 3, 1))[..., 0]
     axis_pi = axis_pi / axis_pi.norm(dim=-1, keepdim=True).clamp_min(1e-12)
