@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 
-def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
     cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
                               math.cos(yaw), math.sin(yaw))
@@ -65,7 +65,7 @@ class KinematicChain:
             xyz = [float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()]
             rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
             matrix = np.eye(4)
-            matrix[:3, :3] = _rpy_matrix(*rpy)
+            matrix[:3, :3] = rpy_matrix(*rpy)
             matrix[:3, 3] = xyz
             axis_element = element.find("axis")
             axis = np.array([float(v) for v in axis_element.get("xyz").split()]) if axis_element is not None else np.array([1.0, 0, 0])

@@ -1,0 +1,170 @@
+"""The controller's robot model: kinematic chain, input integration, and links as spheres.
+
+Built from the robot's URDF (the file the simulator loads) and its agent class,
+never from simulator state. Collision geometry is approximated by spheres fitted
+to each link's collision shapes (k-means on surface samples, each radius covering
+its cluster), for the collision cost's sphere-vs-object distance.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import trimesh
+from scipy.cluster.vq import kmeans2
+
+from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_RADIUS, FINGER_MOUNT_THICKNESS, FINGER_RADIUS
+from policies.kinematics import KinematicChain, rpy_matrix
+
+SPHERE_SPACING = 0.09
+"""Roughly one sphere per this many metres of a link's largest extent."""
+MAX_SPHERES_PER_LINK = 8
+
+
+def _collision_points(collision: ET.Element, rng: np.random.Generator, count: int = 400) -> np.ndarray:
+    """Surface samples (count, 3) of one URDF <collision>, in its link frame."""
+    geometry = collision.find("geometry")[0]
+    if geometry.tag == "mesh":
+        mesh = trimesh.load(geometry.get("filename"), force="mesh")
+    elif geometry.tag == "box":
+        mesh = trimesh.creation.box(extents=[float(v) for v in geometry.get("size").split()])
+    elif geometry.tag == "cylinder":
+        mesh = trimesh.creation.cylinder(radius=float(geometry.get("radius")), height=float(geometry.get("length")))
+    else:
+        raise ValueError(f"unsupported collision geometry <{geometry.tag}>")
+    points, _ = trimesh.sample.sample_surface(mesh, count, seed=int(rng.integers(2**31)))
+    points = np.concatenate([np.asarray(points), np.asarray(mesh.convex_hull.vertices)])
+    origin = collision.find("origin")
+    if origin is not None:
+        matrix = rpy_matrix(*[float(v) for v in origin.get("rpy", "0 0 0").split()])
+        points = points @ matrix.T + np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
+    return points
+
+
+def fit_spheres(points: np.ndarray, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` spheres (centres (S, 3), radii (S,)) that together cover ``points``."""
+    if count == 1:
+        centre = (points.min(0) + points.max(0)) / 2
+        return centre[None], np.array([np.linalg.norm(points - centre, axis=1).max()])
+    centres, labels = kmeans2(points, count, seed=seed, minit="++")
+    keep = [k for k in range(count) if np.any(labels == k)]
+    radii = np.array([np.linalg.norm(points[labels == k] - centres[k], axis=1).max() for k in keep])
+    return centres[keep], radii
+
+
+def _finger_spheres() -> tuple[np.ndarray, np.ndarray]:
+    """The finger exactly: its mount disk as one sphere, the 8 mm cylinder as a row of 8 mm spheres.
+
+    Clustering would merge them into one loose sphere several times the finger's
+    width, and the finger has to come within millimetres of handles.
+    """
+    mount = (np.array([[0.0, 0.0, FINGER_MOUNT_THICKNESS / 2]]), np.array([FINGER_MOUNT_RADIUS]))
+    along = np.linspace(FINGER_MOUNT_THICKNESS + FINGER_RADIUS, FINGER_MOUNT_THICKNESS + FINGER_LENGTH - FINGER_RADIUS,
+                        int(np.ceil(FINGER_LENGTH / FINGER_RADIUS / 2)) + 1)
+    rod = (np.stack([np.zeros_like(along), np.zeros_like(along), along], -1), np.full(along.shape, FINGER_RADIUS))
+    return np.concatenate([mount[0], rod[0]]), np.concatenate([mount[1], rod[1]])
+
+
+@dataclass
+class Spheres:
+    """Robot collision spheres.
+
+    Attributes:
+        link_index: (S,) index of each sphere's link in ``KinematicChain.link_names``.
+        centres: (S, 3) centres in their link frames.
+        radii: (S,) radii (m).
+    """
+
+    link_index: torch.Tensor
+    centres: torch.Tensor
+    radii: torch.Tensor
+
+
+class RobotModel:
+    """Kinematics, input integration and sphere geometry of one robot.
+
+    Args:
+        urdf_path: the robot's URDF.
+        joint_names: the controlled joints, in action order (must match the chain's).
+        velocity_lower, velocity_upper: (n,) input bounds.
+        base_frame_joints: names of (x, y, yaw) joints whose inputs are base-frame velocities, or None.
+        shoulder_link: link whose origin is the arm's reach centre, or None (no arm).
+        ee_link: the end-effector link.
+        dtype: tensor dtype.
+    """
+
+    def __init__(self, urdf_path: str, joint_names, velocity_lower, velocity_upper, base_frame_joints=None,
+                 shoulder_link: str | None = None, ee_link: str = "finger_tip", dtype=torch.float32):
+        self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype)
+        if list(joint_names) != self.chain.active_joint_names:
+            raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain {self.chain.active_joint_names}")
+        self.dtype = dtype
+        self.n = self.chain.n
+        self.velocity_lower = torch.as_tensor(np.asarray(velocity_lower), dtype=dtype)
+        self.velocity_upper = torch.as_tensor(np.asarray(velocity_upper), dtype=dtype)
+        self.joint_lower = torch.as_tensor(self.chain.lower, dtype=dtype)
+        self.joint_upper = torch.as_tensor(self.chain.upper, dtype=dtype)
+        self.base_index = None if base_frame_joints is None else [joint_names.index(n) for n in base_frame_joints]
+        self.ee_index = self.chain.link_index(ee_link)
+        self.shoulder_index = None if shoulder_link is None else self.chain.link_index(shoulder_link)
+        self.spheres = self._fit_spheres(urdf_path)
+
+    @classmethod
+    def from_agent(cls, agent, dtype=torch.float32) -> RobotModel:
+        """The model of a ``mobile_panda_finger`` / ``floating_finger`` agent of a task env."""
+        mobile = agent.uid == "mobile_panda_finger"
+        return cls(
+            agent.urdf_path, agent.joint_names, agent.velocity_lower, agent.velocity_upper,
+            base_frame_joints=agent.joint_names[:3] if mobile else None,
+            shoulder_link="panda_link2" if mobile else None, dtype=dtype,
+        )
+
+    def _fit_spheres(self, urdf_path: str) -> Spheres:
+        rng = np.random.default_rng(0)
+        links = {element.get("name"): element for element in ET.parse(urdf_path).getroot().iter("link")}
+        index, centres, radii = [], [], []
+        for i, name in enumerate(self.chain.link_names):
+            collisions = links[name].findall("collision") if name in links else []
+            if not collisions:
+                continue
+            if name == "finger":
+                c, r = _finger_spheres()
+            else:
+                points = np.concatenate([_collision_points(c, rng) for c in collisions])
+                extent = float(np.ptp(points, axis=0).max())
+                count = int(np.clip(round(extent / SPHERE_SPACING), 1, MAX_SPHERES_PER_LINK))
+                c, r = fit_spheres(points, count, seed=i)
+            index += [i] * len(r)
+            centres.append(c)
+            radii.append(r)
+        return Spheres(torch.tensor(index), torch.tensor(np.concatenate(centres), dtype=self.dtype),
+                       torch.tensor(np.concatenate(radii), dtype=self.dtype))
+
+    def integrate(self, q0: torch.Tensor, inputs: torch.Tensor, step_s: float) -> torch.Tensor:
+        """Joint trajectories (K, T, n) from q0 (n,) under velocity inputs (K, T, n), step ``step_s``.
+
+        Base-frame inputs (vx, vy, yaw rate) are rotated by the yaw at each step.
+        """
+        velocity = inputs
+        if self.base_index is not None:
+            ix, iy, iyaw = self.base_index
+            yaw = q0[iyaw] + torch.cumsum(inputs[..., iyaw], dim=-1) * step_s - inputs[..., iyaw] * step_s
+            c, s = torch.cos(yaw), torch.sin(yaw)
+            velocity = inputs.clone()
+            velocity[..., ix] = c * inputs[..., ix] - s * inputs[..., iy]
+            velocity[..., iy] = s * inputs[..., ix] + c * inputs[..., iy]
+        return q0 + torch.cumsum(velocity, dim=-2) * step_s
+
+    def sphere_centres(self, link_poses: torch.Tensor) -> torch.Tensor:
+        """World centres (..., S, 3) of the spheres for link poses (..., L, 4, 4)."""
+        poses = link_poses[..., self.spheres.link_index, :, :]
+        return (poses[..., :3, :3] @ self.spheres.centres[..., None])[..., 0] + poses[..., :3, 3]
+
+    def reach(self, link_poses: torch.Tensor) -> torch.Tensor:
+        """Arm reach r(q) (...): shoulder-to-end-effector distance; zero for a robot without an arm."""
+        if self.shoulder_index is None:
+            return torch.zeros(link_poses.shape[:-3], dtype=link_poses.dtype)
+        return (link_poses[..., self.ee_index, :3, 3] - link_poses[..., self.shoulder_index, :3, 3]).norm(dim=-1)

@@ -1,0 +1,57 @@
+"""The controller's robot model agrees with the simulated robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from conftest import make
+
+from policies.robot_model import RobotModel
+
+
+@pytest.mark.parametrize("robot", ["mobile_panda_finger", "floating_finger"])
+def test_integrated_inputs_match_the_tracked_motion(robot):
+    env, base = make(robot_uids=robot)
+    env.reset(seed=4)
+    model = RobotModel.from_agent(base.agent)
+    q0 = base.agent.robot.get_qpos()[0]
+    rng = np.random.default_rng(0)
+    u = rng.uniform(0.3 * model.velocity_lower.numpy(), 0.3 * model.velocity_upper.numpy()).astype(np.float32)
+    steps = base.control_freq // 2
+    for _ in range(steps):
+        env.step(u)
+    predicted = model.integrate(q0, torch.tensor(u).expand(1, steps, -1), 1.0 / base.control_freq)[0, -1]
+    actual = base.agent.robot.get_qpos()[0]
+    # the PI loop lags the reference by a few milliseconds of motion
+    assert torch.allclose(predicted, actual, atol=0.02), (predicted - actual).abs().max()
+
+
+def test_spheres_sit_on_their_links(oven):
+    _, base = oven
+    model = RobotModel.from_agent(base.agent)
+    poses = model.chain.forward(base.agent.robot.get_qpos()[0])
+    centres = model.sphere_centres(poses)
+    for index in model.spheres.link_index.unique().tolist():
+        name = model.chain.link_names[index]
+        low, high = base.agent.robot.links_map[name]._objs[0].compute_global_aabb_tight()
+        inside = centres[model.spheres.link_index == index].numpy()
+        assert np.all(inside >= low - 1e-3) and np.all(inside <= high + 1e-3), name
+    finger = model.spheres.link_index == model.chain.link_index("finger")
+    assert float(model.spheres.radii[finger].min()) == pytest.approx(0.008)
+
+
+def test_arm_reach_is_the_shoulder_to_tip_distance(oven):
+    _, base = oven
+    model = RobotModel.from_agent(base.agent)
+    reach = model.reach(model.chain.forward(base.agent.robot.get_qpos()[0]))
+    links = base.agent.robot.links_map
+    expected = np.linalg.norm(links["finger_tip"].pose.p[0].numpy() - links["panda_link2"].pose.p[0].numpy())
+    assert float(reach) == pytest.approx(expected, abs=1e-5)
+
+
+def test_joint_order_must_match_the_urdf(oven):
+    _, base = oven
+    agent = base.agent
+    with pytest.raises(ValueError, match="joint order"):
+        RobotModel(agent.urdf_path, agent.joint_names[::-1], agent.velocity_lower, agent.velocity_upper)
