@@ -1,0 +1,151 @@
+"""Rollout models for MPPI behind one ``Dynamics`` protocol.
+
+``KinematicDynamics`` (the default) predicts K input sequences at once:
+
+* the robot integrates its velocity inputs exactly (base inputs in the base frame);
+* forward kinematics give the finger-tip pose and the robot's collision spheres;
+* the finger (a row of 8 mm spheres) pushes the movable part quasi-statically:
+  whenever it would penetrate the door, drawer or handle, the joint value moves
+  (a few secant steps on the penetration depth) until it does not, within the
+  joint limits;
+* the clearance between robot spheres and object geometry feeds the collision cost.
+
+It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
+:class:`~policies.robot_model.RobotModel`, never from simulator state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from agent_aware_envs.objects.model import ObjectModel
+from policies.costs import Rollout
+from policies.geometry import PrimitiveSet, min_signed_distance
+from policies.robot_model import RobotModel
+
+
+@dataclass
+class State:
+    """What a rollout starts from.
+
+    Attributes:
+        q: (n_q,) robot joint values.
+        object_q: object joint value.
+    """
+
+    q: torch.Tensor
+    object_q: float
+
+
+class Dynamics(Protocol):
+    def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
+        """Predict input sequences (K, T, n_u) from ``state``; ``interacting`` enables object motion."""
+        ...
+
+
+def rotate_about(points: torch.Tensor, axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """Rotate points (..., P, 3) about the unit ``axis`` (3,) through the origin by ``angle`` (...)."""
+    c, s = torch.cos(angle)[..., None, None], torch.sin(angle)[..., None, None]
+    along = (points @ axis)[..., None] * axis
+    return points * c + torch.cross(axis.expand_as(points), points, dim=-1) * s + along * (1 - c)
+
+
+class ObjectGeometry:
+    """Torch view of an :class:`ObjectModel`: signed distances to its base and (moved) movable part."""
+
+    def __init__(self, model: ObjectModel, dtype=torch.float32):
+        spec = model.spec
+        self.joint_type = spec.joint.type
+        self.lower, self.upper = spec.joint.limits
+        self.axis = torch.tensor(spec.joint.axis, dtype=dtype)
+        self.origin = torch.tensor(spec.joint.origin, dtype=dtype)
+        inverse = np.linalg.inv(model.pose)
+        self.world_rotation = torch.tensor(inverse[:3, :3], dtype=dtype)
+        self.world_offset = torch.tensor(inverse[:3, 3], dtype=dtype)
+        self.base = [PrimitiveSet.from_primitives(spec.base_parts, kind, dtype) for kind in ("box", "cylinder")]
+        movable = spec.movable_parts + spec.handle_parts
+        self.movable = [PrimitiveSet.from_primitives(movable, kind, dtype) for kind in ("box", "cylinder")]
+
+    def to_object_frame(self, points: torch.Tensor) -> torch.Tensor:
+        return points @ self.world_rotation.T + self.world_offset
+
+    def to_closed_part(self, object_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+        """Object-frame points (..., P, 3) expressed in the movable part's closed placement at joint value (...)."""
+        if self.joint_type == "prismatic":
+            return object_points - value[..., None, None] * self.axis
+        return rotate_about(object_points - self.origin, self.axis, -value) + self.origin
+
+    def movable_distance(self, object_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+        """Signed distance (..., P) of object-frame points to the movable part at joint value (...)."""
+        return min_signed_distance(self.movable, self.to_closed_part(object_points, value))
+
+    def base_distance(self, object_points: torch.Tensor) -> torch.Tensor:
+        return min_signed_distance(self.base, object_points)
+
+
+class KinematicDynamics:
+    """The default rollout model (see the module docstring).
+
+    Args:
+        robot: the robot model.
+        object_model: the object snapshot (geometry and pose; the joint value comes with each state).
+        collision_stride: evaluate robot-object clearance every this many steps (held in between).
+        push_iterations: secant steps per time step that resolve finger penetration.
+    """
+
+    def __init__(self, robot: RobotModel, object_model: ObjectModel, collision_stride: int = 4,
+                 push_iterations: int = 3):
+        self.robot = robot
+        self.object = ObjectGeometry(object_model, robot.dtype)
+        self.collision_stride = collision_stride
+        self.push_iterations = push_iterations
+        finger = robot.chain.link_index("finger")
+        rod = (robot.spheres.link_index == finger) & (robot.spheres.radii < 0.02)
+        self.finger_sphere = rod
+        self.finger_radius = float(robot.spheres.radii[rod].max())
+
+    def push(self, finger_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+        """Joint values (K,) after finger points (K, P, 3) (object frame) push the part at ``value`` (K,)."""
+        step = 1e-2 if self.object.joint_type == "revolute" else 3e-3
+        for _ in range(self.push_iterations):
+            depth = self.finger_radius - self.object.movable_distance(finger_points, value).min(-1).values
+            if not bool((depth > 0).any()):
+                break
+            ahead = self.finger_radius - self.object.movable_distance(finger_points, value + step).min(-1).values
+            behind = self.finger_radius - self.object.movable_distance(finger_points, value - step).min(-1).values
+            # move the way that relieves the penetration, by the secant estimate of how far
+            forward = ahead < behind
+            slope = torch.where(forward, depth - ahead, depth - behind).clamp_min(1e-6) / step
+            move = (depth.clamp_min(0.0) / slope).clamp_max(0.25)
+            value = torch.where(depth > 0, value + torch.where(forward, move, -move), value)
+            value = value.clamp(self.object.lower, self.object.upper)
+        return value
+
+    def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
+        K, T, _ = inputs.shape
+        q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s)
+        links = self.robot.chain.forward(q)
+        spheres = self.robot.sphere_centres(links)  # (K, T, S, 3)
+        object_spheres = self.object.to_object_frame(spheres)
+        value = torch.full((K,), float(state.object_q), dtype=inputs.dtype)
+        object_q = value.expand(T, K).T.clone()
+        if interacting:
+            finger = object_spheres[:, :, self.finger_sphere]
+            values = []
+            for t in range(T):
+                value = self.push(finger[:, t], value)
+                values.append(value)
+            object_q = torch.stack(values, dim=1)
+        # clearance on a strided time grid, held in between (collisions change slowly at these speeds)
+        strided = torch.arange(0, T, self.collision_stride)
+        radii = self.robot.spheres.radii
+        points = object_spheres[:, strided]
+        moving = self.object.movable_distance(points, object_q[:, strided])
+        clearance = (torch.minimum(moving, self.object.base_distance(points)) - radii).min(-1).values
+        clearance = clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
+        return Rollout(q=q, ee_pose=links[..., self.robot.ee_index, :, :], object_q=object_q,
+                       clearance=clearance, reach=self.robot.reach(links))

@@ -1,0 +1,60 @@
+"""The kinematic rollout model predicts what the simulator does, from the object model alone."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from conftest import make
+from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
+
+from policies.dynamics import KinematicDynamics, State
+from policies.robot_model import RobotModel
+
+
+def _predict_and_simulate(base, env, action: np.ndarray, steps: int):
+    dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
+    state = State(base.agent.robot.get_qpos()[0], float(base.object.get_qpos()[0, 0]))
+    inputs = torch.tensor(action).expand(1, steps, -1).contiguous()
+    rollout = dynamics.rollout(state, inputs, 1.0 / base.control_freq, interacting=True)
+    simulated = []
+    for _ in range(steps):
+        *_, info = env.step(action)
+        simulated.append(float(info["object_qpos"][0]))
+    return rollout, np.array(simulated)
+
+
+def test_finger_pushing_a_drawer_is_predicted():
+    env, base = make("AgentAware/CloseTable-v0", robot_uids="floating_finger", protocol="full")
+    env.reset(seed=TABLE_DRAWER_SEED)
+    _place_floating_finger(base, base.object_model.handle_point + np.array([0.05, 0.0, 0.0]), math.pi, 0.0)
+    rollout, simulated = _predict_and_simulate(base, env, np.array([-0.2, 0, 0, 0, 0, 0], dtype=np.float32), 90)
+    predicted = rollout.object_q[0].numpy()
+    assert simulated[-1] < simulated[0] - 0.2  # the drawer really moved
+    assert np.abs(predicted - simulated).max() < 0.03  # within 3 cm all along
+
+
+def test_finger_lifting_a_door_is_predicted():
+    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full")
+    env.reset(seed=0)
+    door = base.object_model.movable_geometry[0]
+    underside = door.pose[:3, 3] + door.pose[:3, :3] @ np.array([door.half_size[0], 0.0, 0.6 * door.half_size[2]])
+    _place_floating_finger(base, underside - np.array([0.0, 0.0, 0.03]), 0.0, -math.pi / 2)
+    rollout, simulated = _predict_and_simulate(base, env, np.array([0, 0, 0.25, 0, 0, 0], dtype=np.float32), 60)
+    predicted = rollout.object_q[0].numpy()
+    assert predicted[-1] < math.radians(60) and simulated[-1] < math.radians(70)
+    assert np.abs(predicted - simulated).max() < math.radians(12)
+
+
+def test_reaching_rollouts_leave_the_object_still_and_see_collisions(oven):
+    env, base = oven
+    dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
+    q0 = base.agent.robot.get_qpos()[0]
+    inputs = torch.zeros(2, 30, 10)
+    inputs[1, :, 0] = 0.5  # drive straight at the object (the robot faces it)
+    rollout = dynamics.rollout(State(q0, 0.3), inputs, 0.1, interacting=False)
+    assert torch.all(rollout.object_q == 0.3)
+    assert rollout.q.shape == (2, 30, 10) and rollout.ee_pose.shape == (2, 30, 4, 4)
+    assert float(rollout.clearance[0].min()) > 0.5  # standing still, far away
+    assert float(rollout.clearance[1, -1]) < 0.0  # 1.5 m later the base is inside the object
