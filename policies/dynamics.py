@@ -103,9 +103,9 @@ class KinematicDynamics:
         self.object = ObjectGeometry(object_model, robot.dtype)
         self.collision_stride = collision_stride
         self.push_iterations = push_iterations
-        finger = robot.chain.link_index("finger")
-        rod = (robot.spheres.link_index == finger) & (robot.spheres.radii < 0.02)
-        self.finger_sphere = rod
+        self._finger_link = robot.chain.link_index("finger")
+        rod = (robot.spheres.link_index == self._finger_link) & (robot.spheres.radii < 0.02)
+        self._finger_local = robot.spheres.centres[rod]
         self.finger_radius = float(robot.spheres.radii[rod].max())
 
     def push(self, finger_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
@@ -128,24 +128,26 @@ class KinematicDynamics:
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
         K, T, _ = inputs.shape
         q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s)
-        links = self.robot.chain.forward(q)
-        spheres = self.robot.sphere_centres(links)  # (K, T, S, 3)
-        object_spheres = self.object.to_object_frame(spheres)
+        frames = self.robot.chain.frames(q)
         value = torch.full((K,), float(state.object_q), dtype=inputs.dtype)
         object_q = value.expand(T, K).T.clone()
         if interacting:
-            finger = object_spheres[:, :, self.finger_sphere]
+            finger = self.object.to_object_frame(self._finger_points(frames))  # (K, T, P, 3)
             values = []
             for t in range(T):
                 value = self.push(finger[:, t], value)
                 values.append(value)
             object_q = torch.stack(values, dim=1)
-        # clearance on a strided time grid, held in between (collisions change slowly at these speeds)
+        # clearance on a strided time grid, held in between (contacts change slowly at these speeds)
         strided = torch.arange(0, T, self.collision_stride)
-        radii = self.robot.spheres.radii
-        points = object_spheres[:, strided]
+        points = self.object.to_object_frame(self.robot.sphere_centres(frames, strided))
         moving = self.object.movable_distance(points, object_q[:, strided])
-        clearance = (torch.minimum(moving, self.object.base_distance(points)) - radii).min(-1).values
+        clearance = (torch.minimum(moving, self.object.base_distance(points)) - self.robot.spheres.radii).min(-1).values
         clearance = clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
-        return Rollout(q=q, ee_pose=links[..., self.robot.ee_index, :, :], object_q=object_q,
-                       clearance=clearance, reach=self.robot.reach(links))
+        return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
+                       reach=self.robot.reach(frames))
+
+    def _finger_points(self, frames) -> torch.Tensor:
+        """World centres (K, T, P, 3) of the finger's rod spheres."""
+        columns, position = frames[self._finger_link]
+        return position[..., None, :] + sum(columns[k][..., None, :] * self._finger_local[:, k, None] for k in range(3))

@@ -93,8 +93,8 @@ class KinematicChain:
         self.lower = np.array([limits[n][0] for n in self.active_joint_names])
         self.upper = np.array([limits[n][1] for n in self.active_joint_names])
         self.dtype = dtype
-        self._origins = torch.tensor(np.stack([j.origin for j in self.joints]), dtype=dtype)
-        self._axes = torch.tensor(np.stack([j.axis for j in self.joints]), dtype=dtype)
+        self._has_offset = [bool(np.any(j.origin[:3, 3] != 0)) for j in self.joints]
+        self._has_turn = [not np.allclose(j.origin[:3, :3], np.eye(3)) for j in self.joints]
 
     @property
     def n(self) -> int:
@@ -103,20 +103,77 @@ class KinematicChain:
     def link_index(self, name: str) -> int:
         return self.link_names.index(name)
 
-    def forward(self, q: torch.Tensor) -> torch.Tensor:
-        """Link poses (..., L, 4, 4) in the root frame for joint values ``q`` (..., n)."""
+    def frames(self, q: torch.Tensor) -> list[tuple[list[torch.Tensor], torch.Tensor]]:
+        """Per link of ``link_names``: its rotation as three column tensors (..., 3) and its position (..., 3).
+
+        Carrying rotations as columns makes the constant joint origins (mostly signed
+        permutations for the Panda) and the joint rotations a few scaled additions
+        instead of batched 3x3 products.
+        """
         batch = q.shape[:-1]
-        eye = torch.eye(4, dtype=q.dtype).expand(*batch, 4, 4)
-        poses = [eye]
-        current = eye
+        ones, zeros = torch.ones(batch, dtype=q.dtype), torch.zeros(batch, dtype=q.dtype)
+        columns = [torch.stack([ones, zeros, zeros], -1), torch.stack([zeros, ones, zeros], -1),
+                   torch.stack([zeros, zeros, ones], -1)]
+        position = torch.zeros(*batch, 3, dtype=q.dtype)
+        frames = [(columns, position)]
         index = 0
         for i, joint in enumerate(self.joints):
-            current = current @ self._origins[i].to(q.dtype)
-            if joint.type != "fixed":
-                current = current @ _joint_transform(joint.type, self._axes[i].to(q.dtype), q[..., index])
+            origin = joint.origin
+            if self._has_offset[i]:
+                position = position + _combine(columns, origin[:3, 3])
+            if self._has_turn[i]:
+                columns = [_combine(columns, origin[:3, m]) for m in range(3)]
+            if joint.type == "revolute":
+                columns = _rotate_columns(columns, joint.axis, q[..., index])
                 index += 1
-            poses.append(current)
-        return torch.stack(poses, dim=-3)
+            elif joint.type == "prismatic":
+                position = position + _combine(columns, joint.axis) * q[..., index, None]
+                index += 1
+            frames.append((columns, position))
+        return frames
+
+    def forward_rp(self, q: torch.Tensor, links: list[int] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Link rotations (..., L, 3, 3) and positions (..., L, 3) for ``q`` (..., n); ``links`` selects indices."""
+        frames = self.frames(q)
+        chosen = [frames[k] for k in (range(len(frames)) if links is None else links)]
+        rotation = torch.stack([torch.stack(c, dim=-1) for c, _ in chosen], dim=-3)
+        return rotation, torch.stack([p for _, p in chosen], dim=-2)
+
+    def forward(self, q: torch.Tensor) -> torch.Tensor:
+        """Link poses (..., L, 4, 4) in the root frame for joint values ``q`` (..., n)."""
+        rotation, position = self.forward_rp(q)
+        out = torch.zeros(*rotation.shape[:-2], 4, 4, dtype=q.dtype)
+        out[..., :3, :3] = rotation
+        out[..., :3, 3] = position
+        out[..., 3, 3] = 1.0
+        return out
+
+
+def _combine(columns: list[torch.Tensor], weights: np.ndarray) -> torch.Tensor:
+    """sum_k columns[k] * weights[k], skipping zero weights: a rotation (as columns) times a vector."""
+    total = None
+    for column, weight in zip(columns, weights, strict=True):
+        if weight != 0.0:
+            term = column * float(weight)
+            total = term if total is None else total + term
+    return torch.zeros_like(columns[0]) if total is None else total
+
+
+def _rotate_columns(columns: list[torch.Tensor], axis: np.ndarray, angle: torch.Tensor) -> list[torch.Tensor]:
+    """Columns of ``R @ Rot(axis, angle)`` for R given as columns (3 x (..., 3)) and angles (...)."""
+    c, s = torch.cos(angle)[..., None], torch.sin(angle)[..., None]
+    for k in range(3):
+        if abs(axis[k]) == 1.0:
+            # a coordinate axis: only the two other columns turn
+            i, j = (k + 1) % 3, (k + 2) % 3
+            s_signed = s * float(axis[k])
+            turned = list(columns)
+            turned[i] = columns[i] * c + columns[j] * s_signed
+            turned[j] = columns[j] * c - columns[i] * s_signed
+            return turned
+    # general axis: Rodrigues, R_j = I + sin K + (1 - cos) K^2, applied column by column
+    rotation = _joint_transform("revolute", torch.tensor(axis, dtype=angle.dtype), angle)[..., :3, :3]
+    return [sum(columns[k] * rotation[..., k, m, None] for k in range(3)) for m in range(3)]
 
 
 def _joint_transform(kind: str, axis: torch.Tensor, value: torch.Tensor) -> torch.Tensor:

@@ -140,8 +140,12 @@ class RobotModel:
             index += [i] * len(r)
             centres.append(c)
             radii.append(r)
-        return Spheres(torch.tensor(index), torch.tensor(np.concatenate(centres), dtype=self.dtype),
-                       torch.tensor(np.concatenate(radii), dtype=self.dtype))
+        spheres = Spheres(torch.tensor(index), torch.tensor(np.concatenate(centres), dtype=self.dtype),
+                          torch.tensor(np.concatenate(radii), dtype=self.dtype))
+        # spheres are stored grouped by link, in chain order, so per-link results concatenate in sphere order
+        self._sphere_links = sorted(set(index))
+        self._sphere_groups = {link: spheres.centres[spheres.link_index == link] for link in self._sphere_links}
+        return spheres
 
     def integrate(self, q0: torch.Tensor, inputs: torch.Tensor, step_s: float) -> torch.Tensor:
         """Joint trajectories (K, T, n) from q0 (n,) under velocity inputs (K, T, n), step ``step_s``.
@@ -158,13 +162,33 @@ class RobotModel:
             velocity[..., iy] = s * inputs[..., ix] + c * inputs[..., iy]
         return q0 + torch.cumsum(velocity, dim=-2) * step_s
 
-    def sphere_centres(self, link_poses: torch.Tensor) -> torch.Tensor:
-        """World centres (..., S, 3) of the spheres for link poses (..., L, 4, 4)."""
-        poses = link_poses[..., self.spheres.link_index, :, :]
-        return (poses[..., :3, :3] @ self.spheres.centres[..., None])[..., 0] + poses[..., :3, 3]
+    def sphere_centres(self, frames, time_index: torch.Tensor | None = None) -> torch.Tensor:
+        """World centres (..., S, 3) of the spheres, from ``KinematicChain.frames`` output.
 
-    def reach(self, link_poses: torch.Tensor) -> torch.Tensor:
+        ``time_index`` picks entries along dim 1 (the T axis of (K, T) batches) first.
+        """
+        groups = []
+        for link in self._sphere_links:
+            columns, position = frames[link]
+            if time_index is not None:
+                columns, position = [c[:, time_index] for c in columns], position[:, time_index]
+            local = self._sphere_groups[link]  # (n_i, 3)
+            centre = position[..., None, :] + sum(columns[k][..., None, :] * local[:, k, None] for k in range(3))
+            groups.append(centre)
+        return torch.cat(groups, dim=-2)
+
+    def reach(self, frames) -> torch.Tensor:
         """Arm reach r(q) (...): shoulder-to-end-effector distance; zero for a robot without an arm."""
+        tip = frames[self.ee_index][1]
         if self.shoulder_index is None:
-            return torch.zeros(link_poses.shape[:-3], dtype=link_poses.dtype)
-        return (link_poses[..., self.ee_index, :3, 3] - link_poses[..., self.shoulder_index, :3, 3]).norm(dim=-1)
+            return torch.zeros(tip.shape[:-1], dtype=tip.dtype)
+        return (tip - frames[self.shoulder_index][1]).norm(dim=-1)
+
+    def ee_pose(self, frames) -> torch.Tensor:
+        """End-effector poses (..., 4, 4) from ``KinematicChain.frames`` output."""
+        columns, position = frames[self.ee_index]
+        pose = torch.zeros(*position.shape[:-1], 4, 4, dtype=position.dtype)
+        pose[..., :3, :3] = torch.stack(columns, dim=-1)
+        pose[..., :3, 3] = position
+        pose[..., 3, 3] = 1.0
+        return pose

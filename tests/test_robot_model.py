@@ -30,8 +30,7 @@ def test_integrated_inputs_match_the_tracked_motion(robot):
 def test_spheres_sit_on_their_links(oven):
     _, base = oven
     model = RobotModel.from_agent(base.agent)
-    poses = model.chain.forward(base.agent.robot.get_qpos()[0])
-    centres = model.sphere_centres(poses)
+    centres = model.sphere_centres(model.chain.frames(base.agent.robot.get_qpos()[0]))
     for index in model.spheres.link_index.unique().tolist():
         name = model.chain.link_names[index]
         low, high = base.agent.robot.links_map[name]._objs[0].compute_global_aabb_tight()
@@ -44,7 +43,7 @@ def test_spheres_sit_on_their_links(oven):
 def test_arm_reach_is_the_shoulder_to_tip_distance(oven):
     _, base = oven
     model = RobotModel.from_agent(base.agent)
-    reach = model.reach(model.chain.forward(base.agent.robot.get_qpos()[0]))
+    reach = model.reach(model.chain.frames(base.agent.robot.get_qpos()[0]))
     links = base.agent.robot.links_map
     expected = np.linalg.norm(links["finger_tip"].pose.p[0].numpy() - links["panda_link2"].pose.p[0].numpy())
     assert float(reach) == pytest.approx(expected, abs=1e-5)
