@@ -1,0 +1,141 @@
+"""The task scheduler of the paper's appendix: which controller mode runs, and when a new pose is needed.
+
+States: REACHING (m = 1) the proposed pose; INTERACTING (m = 2) once it is
+reached; BACKING_OFF after a stall (the arm retreats so the object can be
+observed again, then the proposer is asked for a new pose); DONE on success, on
+running out of interactions or of time.
+
+A stall is an interaction over which the object cost (o - o*)^2 improved by less
+than ``stall_improvement`` (10%) within the last ``stall_window_s`` (5 s). Only
+the closed-loop scheduler re-plans; a fixed-pose one keeps interacting.
+The scheduler is pure bookkeeping on (time, object value, pose reached): no
+simulator, so it is tested on its own.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from enum import Enum
+
+
+class Phase(Enum):
+    REACHING = "reaching"
+    INTERACTING = "interacting"
+    BACKING_OFF = "backing_off"
+    DONE = "done"
+
+
+@dataclass
+class SchedulerConfig:
+    """Scheduler settings (paper values where it gives them).
+
+    Attributes:
+        closed_loop: re-plan after a stall (True) or keep the first pose (False).
+        stall_window_s: time over which the object cost must improve (paper: 5 s in simulation).
+        stall_improvement: minimal relative improvement over the window (10%).
+        max_interactions: most interactions (poses) per task (6).
+        reach_time_s: time allowed to reach one pose (paper: 40 s).
+        back_off_s: time spent retreating before the new observation.
+        motion_threshold: an interaction that moved the object at least this much is a "motion"
+            (5 deg, in joint units: radians or the prismatic equivalent).
+    """
+
+    closed_loop: bool = True
+    stall_window_s: float = 5.0
+    stall_improvement: float = 0.10
+    max_interactions: int = 6
+    reach_time_s: float = 40.0
+    back_off_s: float = 1.0
+    motion_threshold: float = math.radians(5.0)
+
+
+@dataclass
+class SchedulerReport:
+    """What happened in one task: the counts reported by the paper's Table IV."""
+
+    success: bool = False
+    interactions: int = 0
+    motions: int = 0
+    reached: list[bool] = field(default_factory=list)
+    time_s: float = 0.0
+    reason: str = ""
+
+
+class TaskScheduler:
+    """State machine of one task (see the module docstring)."""
+
+    def __init__(self, config: SchedulerConfig | None = None):
+        self.config = config or SchedulerConfig()
+        self.reset(target=0.0, tolerance=math.radians(5.0), time_s=0.0)
+
+    def reset(self, target: float, tolerance: float, time_s: float) -> None:
+        """Start a task toward ``target`` with success ``tolerance``; the first pose is needed now."""
+        self.target, self.tolerance = target, tolerance
+        self.phase = Phase.REACHING
+        self.phase_start = time_s
+        self.needs_pose = True
+        self.report = SchedulerReport()
+        self._costs: deque[tuple[float, float]] = deque()
+        self._interaction_start_value = 0.0
+
+    def pose_received(self, time_s: float) -> None:
+        """A proposer delivered a pose: reach it."""
+        self.needs_pose = False
+        self.phase, self.phase_start = Phase.REACHING, time_s
+
+    def update(self, time_s: float, object_q: float, pose_reached: bool) -> Phase:
+        """Advance the state machine with the current time, object value and reach flag; returns the phase."""
+        self.report.time_s = time_s
+        if self.phase is Phase.DONE:
+            return self.phase
+        if abs(object_q - self.target) <= self.tolerance:
+            self._close_interaction(object_q)
+            return self._finish(True, "target reached")
+        config = self.config
+        if self.phase is Phase.REACHING and not self.needs_pose:
+            if pose_reached:
+                self.phase, self.phase_start = Phase.INTERACTING, time_s
+                self.report.interactions += 1
+                self.report.reached.append(True)
+                self._interaction_start_value = object_q
+                self._costs.clear()
+            elif time_s - self.phase_start > config.reach_time_s:
+                self.report.reached.append(False)
+                if not config.closed_loop or len(self.report.reached) >= config.max_interactions:
+                    return self._finish(False, "pose not reached")
+                self.needs_pose = True
+        elif self.phase is Phase.INTERACTING:
+            cost = (object_q - self.target) ** 2
+            self._costs.append((time_s, cost))
+            while self._costs and self._costs[0][0] < time_s - config.stall_window_s:
+                self._costs.popleft()
+            stalled = (time_s - self.phase_start >= config.stall_window_s
+                       and cost > (1.0 - config.stall_improvement) * self._costs[0][1])
+            if stalled and config.closed_loop:
+                self._close_interaction(object_q)
+                if self.report.interactions >= config.max_interactions:
+                    return self._finish(False, "interactions used up")
+                self.phase, self.phase_start = Phase.BACKING_OFF, time_s
+        elif self.phase is Phase.BACKING_OFF and time_s - self.phase_start >= config.back_off_s:
+            self.phase, self.phase_start = Phase.REACHING, time_s
+            self.needs_pose = True
+        return self.phase
+
+    def finish(self, time_s: float, object_q: float, reason: str) -> None:
+        """End the task from outside (the episode's time ran out)."""
+        if self.phase is not Phase.DONE:
+            self.report.time_s = time_s
+            if self.phase is Phase.INTERACTING:
+                self._close_interaction(object_q)
+            self._finish(abs(object_q - self.target) <= self.tolerance, reason)
+
+    def _close_interaction(self, object_q: float) -> None:
+        if self.phase is Phase.INTERACTING and abs(object_q - self._interaction_start_value) >= self.config.motion_threshold:
+            self.report.motions += 1
+
+    def _finish(self, success: bool, reason: str) -> Phase:
+        self.phase = Phase.DONE
+        self.report.success, self.report.reason = success, reason
+        return self.phase
