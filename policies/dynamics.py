@@ -108,20 +108,32 @@ class KinematicDynamics:
         self._finger_local = robot.spheres.centres[rod]
         self.finger_radius = float(robot.spheres.radii[rod].max())
 
-    def push(self, finger_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
-        """Joint values (K,) after finger points (K, P, 3) (object frame) push the part at ``value`` (K,)."""
+    def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+        """Joint values (K,) after the finger pushes the part from ``value`` (K,).
+
+        ``finger_points`` (K, P, 3) are the finger's sphere centres (object frame) now,
+        ``finger_motion`` (K, 3) their displacement over the last step. A penetrated
+        part gives way in the direction the finger pushes it (the sign of the finger's
+        motion along the part's surface velocity at the contact), by secant steps on
+        the penetration depth.
+        """
         step = 1e-2 if self.object.joint_type == "revolute" else 3e-3
         for _ in range(self.push_iterations):
-            depth = self.finger_radius - self.object.movable_distance(finger_points, value).min(-1).values
+            distance = self.object.movable_distance(finger_points, value)
+            depth, contact = (self.finger_radius - distance).max(-1)
             if not bool((depth > 0).any()):
                 break
-            ahead = self.finger_radius - self.object.movable_distance(finger_points, value + step).min(-1).values
-            behind = self.finger_radius - self.object.movable_distance(finger_points, value - step).min(-1).values
-            # move the way that relieves the penetration, by the secant estimate of how far
-            forward = ahead < behind
-            slope = torch.where(forward, depth - ahead, depth - behind).clamp_min(1e-6) / step
+            point = finger_points[torch.arange(len(value)), contact]
+            if self.object.joint_type == "revolute":
+                surface_velocity = torch.cross(self.object.axis.expand_as(point), point - self.object.origin, dim=-1)
+            else:
+                surface_velocity = self.object.axis.expand_as(point)
+            direction = torch.sign((finger_motion * surface_velocity).sum(-1))
+            direction = torch.where(direction == 0, torch.ones_like(direction), direction)
+            moved = self.finger_radius - self.object.movable_distance(finger_points, value + direction * step).max(-1).values
+            slope = (depth - moved).clamp_min(1e-3) / step
             move = (depth.clamp_min(0.0) / slope).clamp_max(0.25)
-            value = torch.where(depth > 0, value + torch.where(forward, move, -move), value)
+            value = torch.where(depth > 0, value + direction * move, value)
             value = value.clamp(self.object.lower, self.object.upper)
         return value
 
@@ -133,9 +145,11 @@ class KinematicDynamics:
         object_q = value.expand(T, K).T.clone()
         if interacting:
             finger = self.object.to_object_frame(self._finger_points(frames))  # (K, T, P, 3)
+            start = self.object.to_object_frame(self._finger_points(self.robot.chain.frames(state.q.to(inputs.dtype))))
+            motion = torch.diff(finger.mean(-2), dim=1, prepend=start.mean(-2).expand(K, 1, 3))  # (K, T, 3)
             values = []
             for t in range(T):
-                value = self.push(finger[:, t], value)
+                value = self.push(finger[:, t], motion[:, t], value)
                 values.append(value)
             object_q = torch.stack(values, dim=1)
         # clearance on a strided time grid, held in between (contacts change slowly at these speeds)

@@ -121,3 +121,23 @@ def test_opening_swings_the_part_out_toward_the_robot(category):
         # opened, the part reaches out in front of the body and no part of it went backwards
         assert open_hi[0] > body_hi[0] + 0.1
         assert open_lo[0] >= closed_lo[0] - 0.07
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_every_handle_leaves_room_to_hook_the_finger_behind_it(category):
+    import torch
+
+    from policies.geometry import PrimitiveSet, min_signed_distance
+
+    for seed in range(30):
+        spec = sample_object(category, np.random.default_rng(seed))
+        parts = spec.movable_parts + spec.handle_parts
+        sets = [PrimitiveSet.from_primitives(parts, kind, torch.float64) for kind in ("box", "cylinder")]
+        hook = torch.tensor(spec.hook_point)
+        assert float(min_signed_distance(sets, hook)) >= 0.009, (spec.params, float(min_signed_distance(sets, hook)))
+        # the way in is free for the finger's length, and pulling outward (+x) meets the handle within 6 cm
+        entry = torch.tensor(spec.hook_direction)
+        approach = torch.stack([hook - entry * d for d in np.linspace(0.0, 0.07, 15)])
+        assert float(min_signed_distance(sets, approach).min()) >= 0.008, spec.params
+        pull = torch.stack([hook + torch.tensor([d, 0.0, 0.0], dtype=torch.float64) for d in np.linspace(0, 0.06, 25)])
+        assert float(min_signed_distance(sets, pull).min()) < 0.0, spec.params

@@ -34,6 +34,8 @@ class ObjectModel:
         handle_geometry: primitives of the handle at ``qpos``, world frame.
         handle_point: (3,) centre of the handle's front face at ``qpos``, world frame.
         handle_normal: (3,) outward normal there.
+        hook_point: (3,) free space behind the handle where the finger fits to pull it, world frame.
+        hook_direction: (3,) direction along which the finger enters it.
         physics: joint friction and damping.
         spec: the generator's full description (object frame).
     """
@@ -51,6 +53,8 @@ class ObjectModel:
     handle_geometry: tuple[Primitive, ...]
     handle_point: np.ndarray
     handle_normal: np.ndarray
+    hook_point: np.ndarray
+    hook_direction: np.ndarray
     physics: JointPhysics
     spec: ObjectSpec
 
@@ -72,6 +76,8 @@ class ObjectModel:
             handle_geometry=tuple(p.moved(moving) for p in spec.handle_parts),
             handle_point=moving[:3, :3] @ spec.handle_point + moving[:3, 3],
             handle_normal=moving[:3, :3] @ spec.handle_normal,
+            hook_point=moving[:3, :3] @ spec.hook_point + moving[:3, 3],
+            hook_direction=moving[:3, :3] @ spec.hook_direction,
             physics=spec.physics,
             spec=spec,
         )

@@ -111,6 +111,8 @@ class ObjectSpec:
         handle_parts: primitives of the handle at joint value 0 (object frame), part of the movable link.
         handle_point: (3,) centre of the handle's front face at joint value 0.
         handle_normal: (3,) outward normal at ``handle_point``.
+        hook_point: (3,) free space behind the handle where the finger fits to pull it (joint value 0).
+        hook_direction: (3,) unit direction along which the finger enters that space.
         joint: the articulation joint.
         physics: the joint's resistance.
         center_z_range: (low, high) of the object's centre height above the floor (m).
@@ -124,6 +126,8 @@ class ObjectSpec:
     handle_parts: tuple[Primitive, ...]
     handle_point: np.ndarray
     handle_normal: np.ndarray
+    hook_point: np.ndarray
+    hook_direction: np.ndarray
     joint: JointSpec
     physics: JointPhysics
     center_z_range: tuple[float, float]
@@ -193,8 +197,15 @@ def _hollow_body(depth, width, height, wall, name="body", with_top=True) -> list
     return parts
 
 
-def _bar_handle(center, length, along: str, radius, standoff) -> tuple[list[Primitive], np.ndarray]:
-    """A cylindrical bar held ``standoff`` in front of a face at ``center`` (x = face)."""
+# Every handle builder returns (primitives, front point, hook point, hook direction): the hook
+# point is free space behind the handle where a finger fits, entered along the hook direction,
+# from which pulling outward (+x) pulls the handle.
+FINGER_CLEARANCE = 0.025
+"""Smallest gap behind a handle (m): the 16 mm finger plus margin."""
+
+
+def _bar_handle(center, length, along: str, radius, standoff):
+    """A cylindrical bar held ``standoff`` in front of a face at ``center`` (x = face) by two posts."""
     cx, cy, cz = center
     rotation = Y_AXIS_CYLINDER if along == "y" else Z_AXIS_CYLINDER
     bar_x = cx + standoff
@@ -205,29 +216,48 @@ def _bar_handle(center, length, along: str, radius, standoff) -> tuple[list[Prim
             [0.0, 0.0, sign * (length / 2 - radius)]
         )
         parts.append(Box(post_half, transform((cx + standoff / 2, cy + offset[1], cz + offset[2])), "handle_post"))
-    return parts, np.array([bar_x + radius, cy, cz])
+    # the gap between face and bar is open across the bar: from above for a horizontal bar, from the side otherwise
+    hook = np.array([cx + (standoff - radius) / 2, cy, cz])
+    entry = np.array([0.0, 0.0, -1.0]) if along == "y" else np.array([0.0, -1.0, 0.0])
+    return parts, np.array([bar_x + radius, cy, cz]), hook, entry
 
 
-def _lip_handle(center, length, along: str, thickness, reach) -> tuple[list[Primitive], np.ndarray]:
-    """A flat lip protruding ``reach`` from a face at ``center``."""
+def _lip_handle(center, length, along: str, thickness, reach, depth):
+    """A pull lip: a plate ``reach`` in front of the face, joined to it along one edge (an L profile)."""
     cx, cy, cz = center
-    half = (reach / 2, length / 2, thickness / 2) if along == "y" else (reach / 2, thickness / 2, length / 2)
-    return [Box(half, transform((cx + reach / 2, cy, cz)), "handle_lip")], np.array([cx + reach, cy, cz])
+    plate_x = cx + reach + thickness / 2
+    if along == "y":  # joined along the top edge, the gap opens downward
+        plate = Box((thickness / 2, length / 2, depth / 2), transform((plate_x, cy, cz)), "handle_lip")
+        strip = Box((reach / 2, length / 2, thickness / 2), transform((cx + reach / 2, cy, cz + depth / 2 - thickness / 2)),
+                    "handle_lip_strip")
+        entry = np.array([0.0, 0.0, 1.0])
+    else:  # joined along the +y edge, the gap opens toward -y
+        plate = Box((thickness / 2, depth / 2, length / 2), transform((plate_x, cy, cz)), "handle_lip")
+        strip = Box((reach / 2, thickness / 2, length / 2), transform((cx + reach / 2, cy + depth / 2 - thickness / 2, cz)),
+                    "handle_lip_strip")
+        entry = np.array([0.0, 1.0, 0.0])
+    hook = np.array([cx + reach / 2, cy, cz]) - entry * (depth / 2 - thickness) / 2
+    return [plate, strip], np.array([cx + reach + thickness, cy, cz]), hook, entry
 
 
-def _knob_handle(center, radius, length) -> tuple[list[Primitive], np.ndarray]:
+def _knob_handle(center, stem_radius, stem_length, cap_radius, cap_thickness):
+    """A mushroom knob: a stem and a wider cap, so a finger can hook behind the cap."""
     cx, cy, cz = center
-    return [Cylinder(radius, length / 2, transform((cx + length / 2, cy, cz)), "handle_knob")], np.array(
-        [cx + length, cy, cz]
-    )
+    stem = Cylinder(stem_radius, stem_length / 2, transform((cx + stem_length / 2, cy, cz)), "handle_knob_stem")
+    cap_x = cx + stem_length + cap_thickness / 2
+    cap = Cylinder(cap_radius, cap_thickness / 2, transform((cap_x, cy, cz)), "handle_knob_cap")
+    # behind the cap, just above the stem (finger radius + 4 mm), entered from above
+    hook = np.array([cx + stem_length / 2, cy, cz + stem_radius + 0.012])
+    return [stem, cap], np.array([cap_x + cap_thickness / 2, cy, cz]), hook, np.array([0.0, 0.0, -1.0])
 
 
 def _handle(kind: str, rng: np.random.Generator, center, span: float, along: str, params: dict,
             standoff=(0.04, 0.07)):
     """Sample a handle of ``kind`` on a face at ``center``; records its parameters in ``params``.
 
-    Bar handles stand ``standoff`` (m, bar axis to face) off the face: at least 4 cm
-    leaves room for the 16 mm finger behind a bar of up to 3 cm diameter.
+    Every handle leaves at least FINGER_CLEARANCE of free space behind it for the
+    finger: bars stand ``standoff`` (bar axis to face, >= 4 cm for a bar of up to
+    3 cm diameter) off the face, lips and knob caps stand off at least that far.
     """
     params["handle_type"] = kind
     if kind == "bar":
@@ -237,12 +267,18 @@ def _handle(kind: str, rng: np.random.Generator, center, span: float, along: str
         return _bar_handle(center, params["handle_length"], along, params["handle_radius"], params["handle_standoff"])
     if kind == "lip":
         params["handle_length"] = float(span * rng.uniform(0.4, 0.8))
-        params["handle_thickness"] = float(rng.uniform(0.015, 0.025))
-        params["handle_reach"] = float(rng.uniform(0.03, 0.05))
-        return _lip_handle(center, params["handle_length"], along, params["handle_thickness"], params["handle_reach"])
-    params["handle_radius"] = float(rng.uniform(0.02, 0.035))
-    params["handle_length"] = float(rng.uniform(0.03, 0.05))
-    return _knob_handle(center, params["handle_radius"], params["handle_length"])
+        params["handle_thickness"] = float(rng.uniform(0.008, 0.012))
+        params["handle_reach"] = float(rng.uniform(FINGER_CLEARANCE, 0.04))
+        params["handle_depth"] = float(rng.uniform(0.04, 0.06))
+        return _lip_handle(center, params["handle_length"], along, params["handle_thickness"], params["handle_reach"],
+                           params["handle_depth"])
+    params["handle_stem_radius"] = float(rng.uniform(0.006, 0.01))
+    # the cap overhangs the finger hooked above the stem
+    params["handle_radius"] = float(rng.uniform(params["handle_stem_radius"] + 0.025, 0.04))
+    params["handle_length"] = float(rng.uniform(FINGER_CLEARANCE + 0.005, 0.045))
+    params["handle_cap"] = float(rng.uniform(0.012, 0.02))
+    return _knob_handle(center, params["handle_stem_radius"], params["handle_length"], params["handle_radius"],
+                        params["handle_cap"])
 
 
 def _side_hinge(params, rng, width_y: float, center_y: float, face_x: float, center_z: float):
@@ -279,10 +315,10 @@ def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_t
     handle_z = door_bottom + door_h * float(rng.uniform(0.82, 0.93))
     params["handle_height"] = handle_z - door_bottom
     kind = str(rng.choice(handle_kinds))
-    handle, point = _handle(kind, rng, (front + door_t, 0.0, handle_z), width, "y", params, standoff)
+    handle, point, hook, entry = _handle(kind, rng, (front + door_t, 0.0, handle_z), width, "y", params, standoff)
     joint = JointSpec("revolute", np.array([front, 0.0, door_bottom]), np.array([0.0, 1.0, 0.0]), (0.0, REVOLUTE_RANGE))
     return ObjectSpec(category, params, tuple(body), (door,), tuple(handle), point, np.array([1.0, 0, 0]),
-                      joint, REVOLUTE_PHYSICS, z_range)
+                      hook, entry, joint, REVOLUTE_PHYSICS, z_range)
 
 
 def sample_oven(rng: np.random.Generator) -> ObjectSpec:
@@ -327,14 +363,14 @@ def sample_safe(rng: np.random.Generator) -> ObjectSpec:
         params["handle_length"] = float(rng.uniform(0.1, 0.18))
         params["handle_radius"] = float(rng.uniform(0.01, 0.015))
         params["handle_standoff"] = float(rng.uniform(0.04, 0.06))
-        handle, point = _bar_handle((front + door_t, handle_y, handle_z), params["handle_length"], "y",
-                                    params["handle_radius"], params["handle_standoff"])
+        handle, point, hook, entry = _bar_handle((front + door_t, handle_y, handle_z), params["handle_length"], "y",
+                                                 params["handle_radius"], params["handle_standoff"])
     else:
-        handle, point = _handle(kind, rng, (front + door_t, handle_y, handle_z), height * 0.6, "z", params)
+        handle, point, hook, entry = _handle(kind, rng, (front + door_t, handle_y, handle_z), height * 0.6, "z", params)
     z = (max(0.55, height / 2), 0.9)
     joint = JointSpec("revolute", origin, axis, (0.0, REVOLUTE_RANGE))
     return ObjectSpec("safe", params, tuple(body), (door,), tuple(handle), point, np.array([1.0, 0, 0]),
-                      joint, REVOLUTE_PHYSICS, z)
+                      hook, entry, joint, REVOLUTE_PHYSICS, z)
 
 
 def sample_washing_machine(rng: np.random.Generator) -> ObjectSpec:
@@ -351,10 +387,10 @@ def sample_washing_machine(rng: np.random.Generator) -> ObjectSpec:
     origin, axis, free_y = _side_hinge(params, rng, 2 * radius, 0.0, front, door_z)
     handle_y = free_y + (1 if free_y < 0 else -1) * radius * 0.25
     kind = str(rng.choice(["bar", "lip"]))
-    handle, point = _handle(kind, rng, (front + door_t, handle_y, door_z), radius * 0.9, "z", params)
+    handle, point, hook, entry = _handle(kind, rng, (front + door_t, handle_y, door_z), radius * 0.9, "z", params)
     joint = JointSpec("revolute", origin, axis, (0.0, REVOLUTE_RANGE))
     return ObjectSpec("washing_machine", params, tuple(body), (door,), tuple(handle), point,
-                      np.array([1.0, 0, 0]), joint, REVOLUTE_PHYSICS, (height / 2, height / 2))
+                      np.array([1.0, 0, 0]), hook, entry, joint, REVOLUTE_PHYSICS, (height / 2, height / 2))
 
 
 def _table_frame(width, depth, height, top_t, leg) -> list[Box]:
@@ -398,7 +434,7 @@ def sample_table(rng: np.random.Generator) -> ObjectSpec:
         movable.append(Box((front_t / 2, bay_w / 2 - 0.003, bay_h / 2 - 0.003),
                            transform((front + front_t / 2, bay_y, bay_z)), "drawer_front"))
         kind = str(rng.choice(["bar", "knob", "lip"]))
-        handle, point = _handle(kind, rng, (front + front_t, bay_y, bay_z), bay_w * 0.7, "y", params)
+        handle, point, hook, entry = _handle(kind, rng, (front + front_t, bay_y, bay_z), bay_w * 0.7, "y", params)
         joint = JointSpec("prismatic", np.array([front, bay_y, bay_z]), np.array([1.0, 0.0, 0.0]),
                           (0.0, 0.85 * drawer_d))
         physics = PRISMATIC_PHYSICS
@@ -415,11 +451,11 @@ def sample_table(rng: np.random.Generator) -> ObjectSpec:
         origin, axis, free_y = _side_hinge(params, rng, bay_w, bay_y, front, bay_z)
         handle_y = free_y + (1 if free_y < bay_y else -1) * bay_w * 0.12
         kind = str(rng.choice(["bar", "knob"]))
-        handle, point = _handle(kind, rng, (front + door_t, handle_y, bay_z), bay_h * 0.6, "z", params)
+        handle, point, hook, entry = _handle(kind, rng, (front + door_t, handle_y, bay_z), bay_h * 0.6, "z", params)
         joint = JointSpec("revolute", origin, axis, (0.0, REVOLUTE_RANGE))
         physics = REVOLUTE_PHYSICS
     return ObjectSpec("table", params, tuple(parts), tuple(movable), tuple(handle), point,
-                      np.array([1.0, 0, 0]), joint, physics, (height / 2, height / 2))
+                      np.array([1.0, 0, 0]), hook, entry, joint, physics, (height / 2, height / 2))
 
 
 GENERATORS: dict[str, Callable[[np.random.Generator], ObjectSpec]] = dict(
