@@ -174,3 +174,17 @@ def test_finger_lifts_an_open_oven_door():
         *_, info = env.step(lift)
     assert model.qpos - float(info["object_qpos"][0]) > math.radians(30)
     assert bool(info["moved_toward_target"][0]) and bool(info["physics_ok"][0])
+
+
+def test_noisy_full_range_commands_never_destabilize_the_robot():
+    """Commands that jump across their whole range every step (as sampling controllers send) stay stable."""
+    env, base = make()
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    low, high = base.single_action_space.low, base.single_action_space.high
+    fastest = 0.0
+    for _ in range(5 * base.control_freq):
+        *_, info = env.step(rng.uniform(low, high).astype(np.float32))
+        assert bool(info["physics_ok"][0])
+        fastest = max(fastest, float(base.agent.robot.get_qvel().abs().max()))
+    assert fastest < 5.0, fastest

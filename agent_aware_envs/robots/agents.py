@@ -32,9 +32,13 @@ ARM_VELOCITY_LIMIT = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
 """Panda joint speed limits (rad/s) from its URDF."""
 ARM_EFFORT_LIMIT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 """Panda joint torque limits (N m) from its URDF."""
+ARM_ACCELERATION_LIMIT = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+"""Panda joint acceleration limits (rad/s^2), from Franka's published specification."""
 BASE_VELOCITY_LIMIT = np.array([0.5, 0.5, 1.0])
 """Base command bounds: vx, vy (m/s, base frame) and yaw rate (rad/s)."""
 BASE_EFFORT_LIMIT = np.array([2000.0, 2000.0, 500.0])
+BASE_ACCELERATION_LIMIT = np.array([2.0, 2.0, 4.0])
+"""Base acceleration limits: m/s^2 (x, y) and rad/s^2 (yaw)."""
 
 ARM_REST = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785])
 """Arm tucked in front of the body, finger pointing forward-down."""
@@ -43,7 +47,7 @@ FINGER_MATERIAL = dict(static_friction=0.01, dynamic_friction=0.01, restitution=
 """Paper setting: low friction (0.01) between contacting surfaces."""
 
 
-def _pi_modes(lower, upper, kd, ki, effort, base_frame_joints, joints) -> dict:
+def _pi_modes(lower, upper, kd, ki, effort, acceleration, base_frame_joints, joints) -> dict:
     pi = PIJointVelControllerConfig(
         joint_names=joints,
         lower=lower,
@@ -51,6 +55,7 @@ def _pi_modes(lower, upper, kd, ki, effort, base_frame_joints, joints) -> dict:
         kd=kd,
         ki=ki,
         effort_limit=effort,
+        acceleration_limit=acceleration,
         base_frame_joints=base_frame_joints,
         normalize_action=False,
     )
@@ -122,6 +127,7 @@ class MobilePandaFinger(_FingerAgent):
             kd=np.array([20.0, 20.0, 20.0] + [60.0] * 7),
             ki=np.array([100.0, 100.0, 100.0] + [400.0] * 7),
             effort=np.concatenate([BASE_EFFORT_LIMIT, ARM_EFFORT_LIMIT]),
+            acceleration=np.concatenate([BASE_ACCELERATION_LIMIT, ARM_ACCELERATION_LIMIT]),
             base_frame_joints=BASE_JOINTS,
             joints=self.joint_names,
         )
@@ -144,6 +150,7 @@ class FloatingFinger(_FingerAgent):
             self.velocity_lower, self.velocity_upper,
             kd=60.0, ki=400.0,
             effort=np.array([200.0, 200.0, 200.0, 20.0, 20.0, 20.0]),
+            acceleration=np.array([3.0, 3.0, 3.0, 20.0, 20.0, 20.0]),
             base_frame_joints=None,
             joints=self.joint_names,
         )

@@ -1,8 +1,9 @@
 """Dynamically compensated PI joint-velocity controller (paper appendix, "Low-level controller").
 
-The action is a joint-velocity reference u. Over one control period the desired
-velocity ramps linearly from the previous reference to the new one, so the desired
-acceleration is constant, and at every simulation sub-step the joint torque is
+The action is a joint-velocity reference u. The desired velocity qd_d moves toward
+u at each joint's acceleration limit (the Panda's published limits; a step change
+of u becomes a ramp qdd_d = +-a_max), and at every simulation sub-step the joint
+torque is
 
     tau = M(q) qdd_d + C(q, qd_d) qd_d + g(q) - K_D (qd - qd_d) - K_I int(qd - qd_d) dt
 
@@ -51,10 +52,10 @@ class PIJointVelController(BaseController):
         n = len(self.joints)
         self._n = n
         self._dt = 1.0 / (self._control_freq * self._sim_steps)
-        self._control_dt = 1.0 / self._control_freq
         self._kd = np.broadcast_to(np.asarray(self.config.kd, dtype=np.float64), n).copy()
         self._ki = np.broadcast_to(np.asarray(self.config.ki, dtype=np.float64), n).copy()
         self._effort = np.broadcast_to(np.asarray(self.config.effort_limit, dtype=np.float64), n).copy()
+        self._accel = np.broadcast_to(np.asarray(self.config.acceleration_limit, dtype=np.float64), n).copy()
         self._models = [art.create_pinocchio_model() for art in self.articulation._objs]
         self._indices = self.active_joint_indices.cpu().numpy()
         if self.config.base_frame_joints is not None:
@@ -64,9 +65,8 @@ class PIJointVelController(BaseController):
     def reset(self):
         num_envs = self.scene.num_envs
         self._integral = np.zeros((num_envs, self._n))
-        self._u_prev = np.zeros((num_envs, self._n))
+        self._qd_d = np.zeros((num_envs, self._n))
         self._u_next = np.zeros((num_envs, self._n))
-        self._substep = 0
 
     def _to_joint_space(self, action: np.ndarray) -> np.ndarray:
         """Rotate base-frame (vx, vy) into world-frame joint velocities of the x/y joints."""
@@ -85,9 +85,7 @@ class PIJointVelController(BaseController):
         if isinstance(action, torch.Tensor):
             action = action.detach().cpu().numpy()
         action = np.asarray(action, dtype=np.float64)
-        self._u_prev = self._u_next
         self._u_next = self._to_joint_space(action)
-        self._substep = 0
 
     @property
     def velocity_reference(self) -> np.ndarray:
@@ -95,10 +93,11 @@ class PIJointVelController(BaseController):
         return self._u_next
 
     def before_simulation_step(self):
-        self._substep += 1
-        alpha = min(self._substep / self._sim_steps, 1.0)
-        qdd_d = (self._u_next - self._u_prev) / self._control_dt
-        qd_d = self._u_prev + alpha * (self._u_next - self._u_prev)
+        # rate-limited reference: the desired velocity follows u at the joints' acceleration limits
+        step = np.clip(self._u_next - self._qd_d, -self._accel * self._dt, self._accel * self._dt)
+        qdd_d = step / self._dt
+        self._qd_d = self._qd_d + step
+        qd_d = self._qd_d
         gpu = self.scene.gpu_sim_enabled
         if gpu:
             qpos_all = self.articulation.get_qpos().cpu().numpy().astype(np.float64)
@@ -108,17 +107,21 @@ class PIJointVelController(BaseController):
             # on the CPU backend read the PhysX articulation directly: the batched torch views cost more than the physics
             q, qd = (qpos_all[env], qvel_all[env]) if gpu else (physx_art.qpos.astype(np.float64), physx_art.qvel.astype(np.float64))
             err = qd[self._indices] - qd_d[env]
-            self._integral[env] = np.clip(
-                self._integral[env] + err * self._dt, -self.config.integral_limit, self.config.integral_limit
-            )
             qd_ref = qd.copy()
             qd_ref[self._indices] = qd_d[env]
             acc = np.zeros_like(q)
             acc[self._indices] = qdd_d[env] - self._kd * err - self._ki * self._integral[env]
+            bias = model.compute_inverse_dynamics(q, qd_ref, np.zeros_like(q))[self._indices]  # C qd_d + g
+            inertial = model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices] - bias  # M a
+            # scale the whole acceleration down until every torque fits its limit: clipping joints one by
+            # one would break the inertial decoupling and can drive the light wrist joints unstable
+            scale = self._feasible_scale(bias, inertial)
             tau = np.zeros_like(q)
-            tau[self._indices] = np.clip(
-                model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices], -self._effort, self._effort
-            )
+            tau[self._indices] = np.clip(bias + scale * inertial, -self._effort, self._effort)
+            if scale >= 1.0:  # anti-windup: integrate only while the command is realizable
+                self._integral[env] = np.clip(
+                    self._integral[env] + err * self._dt, -self.config.integral_limit, self.config.integral_limit
+                )
             if gpu:
                 tau_all[env] = tau
             else:
@@ -127,12 +130,21 @@ class PIJointVelController(BaseController):
             self.articulation.set_qf(torch.as_tensor(tau_all, dtype=torch.float32, device=self.device))
             self.scene.px.gpu_apply_articulation_qf()
 
+    def _feasible_scale(self, bias: np.ndarray, inertial: np.ndarray) -> float:
+        """Largest s in [0, 1] with |bias + s * inertial| <= effort on every joint."""
+        room = self._effort - np.sign(inertial) * bias
+        demand = np.abs(inertial)
+        limited = demand > 1e-9
+        if not limited.any():
+            return 1.0
+        return float(np.clip((room[limited] / demand[limited]).min(), 0.0, 1.0))
+
     def get_state(self) -> dict:
-        return dict(integral=self._integral.copy(), u_prev=self._u_prev.copy(), u_next=self._u_next.copy())
+        return dict(integral=self._integral.copy(), qd_d=self._qd_d.copy(), u_next=self._u_next.copy())
 
     def set_state(self, state: dict):
         self._integral = np.array(state["integral"], dtype=np.float64)
-        self._u_prev = np.array(state["u_prev"], dtype=np.float64)
+        self._qd_d = np.array(state["qd_d"], dtype=np.float64)
         self._u_next = np.array(state["u_next"], dtype=np.float64)
 
 
@@ -146,6 +158,7 @@ class PIJointVelControllerConfig(ControllerConfig):
         kd: velocity-error gain k_d (1/s), scaled by M(q) into K_D.
         ki: integral gain k_i (1/s^2), scaled by M(q) into K_I.
         effort_limit: per-joint force/torque limit (N or N m).
+        acceleration_limit: per-joint limit on the desired acceleration (m/s^2 or rad/s^2).
         integral_limit: anti-windup bound on the integrated velocity error (m or rad).
         base_frame_joints: names of the (x, y, yaw) joints whose first two action entries
             are base-frame velocities; None means every entry is a joint velocity.
@@ -157,6 +170,7 @@ class PIJointVelControllerConfig(ControllerConfig):
     kd: float | Sequence[float] = 40.0
     ki: float | Sequence[float] = 200.0
     effort_limit: float | Sequence[float] = 100.0
+    acceleration_limit: float | Sequence[float] = 10.0
     integral_limit: float = 0.2
     base_frame_joints: Sequence[str] | None = None
     normalize_action: bool = False
