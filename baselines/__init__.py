@@ -1,5 +1,11 @@
-"""Agents as pose proposers (random, oracle, EE-aware, agent-aware, VAT-Mart-style) and their registry.
+"""Agents as pose proposers, and their registry.
 
-Built in the controller and pose-module issues; this package exists now so the
-layout of DESIGN.md section 2 is visible from the start.
+``make_agent(name, env, **kwargs)`` builds one; ``list_agents()`` names them;
+``@register_agent("name")`` and the entry-point group ``agent_aware_envs.agents``
+add more.
 """
+
+from baselines import proposers as _proposers  # noqa: F401  (registers random and oracle)
+from baselines.registry import ENTRY_POINT_GROUP, list_agents, make_agent, register_agent
+
+__all__ = ["ENTRY_POINT_GROUP", "list_agents", "make_agent", "register_agent"]

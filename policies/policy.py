@@ -1,0 +1,198 @@
+"""``MPPIPolicy``: a pose proposer + the MPPI whole-body controller + the task scheduler = a policy.
+
+Every control step: the scheduler reads time, object value and whether the
+reference pose is reached; when it needs a pose the proposer gives one; the
+controller mode picks the cost (reaching / interacting, or reaching a retreat
+pose while backing off); one MPPI iteration over the rollout model gives the
+joint-velocity command. The policy sees only the observation and the env's
+a-priori models (robot URDF, ``object_model``), never hidden simulator state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from policies.costs import (
+    INTERACTING,
+    REACHING,
+    ArmReachCost,
+    CollisionCost,
+    JointLimitCost,
+    ObjectCost,
+    PoseReachCost,
+    Reference,
+    mode_cost,
+)
+from policies.dynamics import KinematicDynamics, State
+from policies.mppi import MPPI, MPPIConfig
+from policies.poses import InteractionPose, ProposalContext
+from policies.robot_model import RobotModel
+from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
+
+DYNAMICS = ("kinematic",)
+
+
+@dataclass
+class ControllerConfig:
+    """Cost weights and thresholds of the whole-body controller.
+
+    Attributes:
+        object_weight: W_o of the object cost (per rad^2 or m^2).
+        pose_weights: W_t of the pose-reach cost (3 translation, 3 rotation).
+        interacting_pose_scale: the pose-reach cost is scaled by this while interacting,
+            so the object cost leads and the finger may follow the part.
+        collision_weight: w_c.
+        reach_position_tolerance: the pose counts as reached within this distance (m) ...
+        reach_angle_tolerance: ... and this finger-axis angle (rad).
+        back_off_distance: retreat along the finger axis (m) after a stall.
+        iterations_per_step: MPPI iterations per control step.
+    """
+
+    object_weight: float = 2000.0
+    pose_weights: tuple = (200.0, 200.0, 200.0, 10.0, 10.0, 0.0)
+    interacting_pose_scale: float = 0.05
+    collision_weight: float = 1000.0
+    reach_position_tolerance: float = 0.02
+    reach_angle_tolerance: float = math.radians(20.0)
+    back_off_distance: float = 0.25
+    iterations_per_step: int = 1
+    mppi: MPPIConfig = field(default_factory=MPPIConfig)
+    scheduler: SchedulerConfig = field(default_factory=SchedulerConfig)
+
+
+class MPPIPolicy:
+    """Policy of one env (see the module docstring).
+
+    Args:
+        proposer: an agent from ``baselines.make_agent``.
+        env: the gym env it acts in (read for its models and clock only).
+        closed_loop: re-plan after stalls (True) or keep the first pose.
+        dynamics: the rollout model, one of ``DYNAMICS``.
+        config: controller settings.
+        seed: seeds MPPI sampling and the proposer's generator.
+    """
+
+    def __init__(self, proposer, env, *, closed_loop: bool = True, dynamics: str = "kinematic",
+                 config: ControllerConfig | None = None, seed: int = 0):
+        if dynamics not in DYNAMICS:
+            raise ValueError(f"unknown dynamics {dynamics!r}; valid: {list(DYNAMICS)}")
+        self.proposer = proposer
+        self.env = env
+        self.base = env.unwrapped
+        self.config = config or ControllerConfig()
+        self.config.scheduler.closed_loop = closed_loop
+        self.seed = seed
+        self.robot = RobotModel.from_agent(self.base.agent)
+        variance = [0.05] * 3 + [0.25] * (self.robot.n - 3)
+        mppi_config = self.config.mppi
+        mppi_config.noise_variance = variance
+        self.mppi = MPPI(mppi_config, self.robot.velocity_lower, self.robot.velocity_upper)
+        self.scheduler = TaskScheduler(self.config.scheduler)
+        self.control_dt = 1.0 / self.base.control_freq
+        self.history: list[dict] = []
+
+    # ------------------------------------------------------------------ episode
+
+    def reset(self, obs=None, info=None) -> None:
+        """Start an episode (call after ``env.reset``)."""
+        model = self.base.object_model
+        self.dynamics = KinematicDynamics(self.robot, model)
+        self.rng = np.random.default_rng(self.seed)
+        self.mppi.reset(self.seed)
+        target = float(self.base.target_qpos[0])
+        self.tolerance = self._tolerance()
+        self.scheduler.reset(target, self.tolerance, 0.0)
+        self.pose: InteractionPose | None = None
+        self.retreat: np.ndarray | None = None
+        self.history = []
+        weights = self.config
+        limits = JointLimitCost(self.robot.joint_lower, self.robot.joint_upper)
+        pieces = dict(object_cost=ObjectCost(weights.object_weight), collision=CollisionCost(weights.collision_weight),
+                      limits=limits, reach=ArmReachCost())
+        self.costs = {
+            REACHING: mode_cost(REACHING, pose=PoseReachCost(weights.pose_weights), **pieces),
+            INTERACTING: mode_cost(INTERACTING, pose=PoseReachCost(
+                tuple(w * weights.interacting_pose_scale for w in weights.pose_weights)), **pieces),
+        }
+
+    def _tolerance(self) -> float:
+        spec = self.base.object_spec
+        unit = math.radians(1.0) if spec.joint.type == "revolute" else spec.joint.range / 90.0
+        return 5.0 * unit
+
+    # ------------------------------------------------------------------ acting
+
+    def _state(self, obs) -> tuple[torch.Tensor, float]:
+        if isinstance(obs, dict):
+            q, o = obs["agent"]["qpos"], obs["extra"]["object_qpos"]
+            q = torch.as_tensor(np.asarray(q, dtype=np.float32)).reshape(-1)
+            return q, float(np.asarray(o).reshape(-1)[0])
+        flat = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1)
+        n = self.robot.n
+        return flat[:n], float(flat[2 * n])
+
+    def _reached(self, q: torch.Tensor) -> bool:
+        if self.pose is None:
+            return False
+        tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
+        position_error = np.linalg.norm(tip[:3, 3] - self.pose.point)
+        angle = math.acos(float(np.clip(tip[:3, 2] @ self.pose.direction, -1.0, 1.0)))
+        return position_error <= self.config.reach_position_tolerance and angle <= self.config.reach_angle_tolerance
+
+    def act(self, obs) -> np.ndarray:
+        """The joint-velocity command (n_u,) for this observation."""
+        q, object_q = self._state(obs)
+        time_s = float(self.base.elapsed_steps[0]) * self.control_dt
+        phase = self.scheduler.update(time_s, object_q, self._reached(q))
+        if self.scheduler.needs_pose:
+            context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng)
+            self.pose = self.proposer.propose(obs, context)[0]
+            self.scheduler.pose_received(time_s)
+            self.retreat = None
+            phase = self.scheduler.phase
+        if phase is Phase.DONE:
+            command = torch.zeros(self.robot.n)
+        else:
+            command = self._optimize(q, object_q, phase)
+        self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value,
+                                 cost=float(self.mppi.last_costs.min()) if len(self.mppi.last_costs) else float("nan")))
+        return command.numpy().astype(np.float32)
+
+    def _optimize(self, q: torch.Tensor, object_q: float, phase: Phase) -> torch.Tensor:
+        interacting = phase is Phase.INTERACTING
+        if phase is Phase.BACKING_OFF:
+            if self.retreat is None:
+                tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
+                tip[:3, 3] -= tip[:3, 2] * self.config.back_off_distance
+                self.retreat = tip
+            pose = self.retreat
+        else:
+            pose = self.pose.matrix
+        reference = Reference(self.scheduler.target, torch.tensor(pose, dtype=torch.float32))
+        cost = self.costs[INTERACTING if interacting else REACHING]
+        state = State(q, object_q)
+        step = self.mppi.config.step_s
+
+        def rollout_cost(samples: torch.Tensor) -> torch.Tensor:
+            return cost(self.dynamics.rollout(state, samples, step, interacting), reference)
+
+        for _ in range(self.config.iterations_per_step):
+            self.mppi.optimize(rollout_cost)
+        command = self.mppi.command.clone()
+        self.mppi.advance(self.control_dt)
+        return command
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+        """Stable-Baselines3's policy contract: returns (action, state)."""
+        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
+            self.reset(observation)
+        return self.act(observation), state
+
+    @property
+    def report(self):
+        """The scheduler's counts for the episode so far (success, interactions, motions, reach, time)."""
+        return self.scheduler.report

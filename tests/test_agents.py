@@ -1,0 +1,115 @@
+"""Agents as pose proposers, their registry, and the MPPI policy's contract."""
+
+from __future__ import annotations
+
+import math
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import torch
+from conftest import make
+
+import baselines
+from agent_aware_envs.objects.geometry import sample_surface
+from baselines.registry import register_agent
+from policies.geometry import PrimitiveSet, min_signed_distance
+from policies.policy import MPPIPolicy
+from policies.poses import ProposalContext
+
+
+def _sets(primitives):
+    return [PrimitiveSet.from_primitives(primitives, kind, torch.float64) for kind in ("box", "cylinder")]
+
+
+def test_sampled_surface_points_lie_on_the_surface_with_outward_normals(oven):
+    _, base = oven
+    parts = base.object_model.movable_geometry  # one box: every face is outside
+    points, normals = sample_surface(parts, np.random.default_rng(0), 200)
+    sets = _sets(parts)
+    on = min_signed_distance(sets, torch.tensor(points))
+    outside = min_signed_distance(sets, torch.tensor(points + 2e-3 * normals))
+    assert float(on.abs().max()) < 1e-6 and float(outside.min()) > 0.0
+
+
+def test_registry_lists_makes_and_rejects():
+    assert {"random", "oracle"} <= set(baselines.list_agents())
+    with pytest.raises(ValueError, match="valid agents"):
+        baselines.make_agent("telepathic")
+    with pytest.raises(ValueError, match="already registered"):
+        register_agent("random")(object)
+
+
+def test_agents_from_entry_points(tmp_path, monkeypatch):
+    package = tmp_path / "third_party_agent.py"
+    package.write_text(textwrap.dedent("""
+        class Proposer:
+            def __init__(self, env=None, boost=1):
+                self.boost = boost
+    """))
+    dist = tmp_path / "third_party_agent-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: third-party-agent\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text(f"[{baselines.ENTRY_POINT_GROUP}]\nthird = third_party_agent:Proposer\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert "third" in baselines.list_agents()
+    agent = baselines.make_agent("third", boost=3)
+    assert agent.boost == 3
+    sys.modules.pop("third_party_agent", None)
+
+
+def test_random_proposals_face_the_movable_part(oven):
+    _, base = oven
+    model = base.object_model
+    context = ProposalContext(model, 1.0, 1.0, np.random.default_rng(0))
+    poses = baselines.make_agent("random", candidates=50).propose(None, context)
+    sets = _sets(model.movable_geometry + model.handle_geometry)
+    for pose in poses:
+        distance = float(min_signed_distance(sets, torch.tensor(pose.point)))
+        assert 0.0 < distance <= 0.01 + 1e-6  # 1 cm off its face (nearer where another part is close)
+        assert np.allclose(pose.rotation.T @ pose.rotation, np.eye(3), atol=1e-9)
+        # the finger points toward the surface, within the 45 degree cone
+        ahead = float(min_signed_distance(sets, torch.tensor(pose.point + 0.011 * pose.direction / math.cos(math.radians(45)))))
+        assert ahead < distance
+
+
+def test_oracle_hooks_to_open_and_pushes_the_outer_face_to_close():
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    env.reset(seed=0)
+    model = base.object_model
+    opener = baselines.make_agent("oracle").propose(None, ProposalContext(model, 1.5, 1.0))[0]
+    assert np.allclose(opener.point, model.hook_point) and np.allclose(opener.direction, model.hook_direction)
+    env, base = make("AgentAware/CloseOven-v0", protocol="full")
+    env.reset(seed=0)
+    model = base.object_model
+    closer = baselines.make_agent("oracle").propose(None, ProposalContext(model, 0.0, -1.0))[0]
+    sets = _sets(model.movable_geometry)
+    assert float(min_signed_distance(sets, torch.tensor(closer.point))) == pytest.approx(0.01, abs=1e-6)
+    assert float(min_signed_distance(sets, torch.tensor(closer.point + 0.02 * closer.direction))) < 0.0
+
+
+def test_mppi_policy_contract_and_determinism():
+    actions = []
+    for _ in range(2):
+        env, base = make("AgentAware/OpenOven-v0", protocol="full")
+        obs, info = env.reset(seed=1)
+        policy = MPPIPolicy(baselines.make_agent("oracle", env), env, seed=5)
+        policy.reset(obs, info)
+        run = []
+        for step in range(15):
+            action, state = policy.predict(obs, state=None, episode_start=np.array([step == 0]))
+            assert action.shape == (10,) and state is None
+            assert np.all(action >= base.single_action_space.low - 1e-6)
+            assert np.all(action <= base.single_action_space.high + 1e-6)
+            obs, *_ = env.step(action)
+            run.append(action)
+        actions.append(np.stack(run))
+        assert policy.report.interactions == 0 and policy.history[-1]["phase"] == "reaching"
+    assert np.array_equal(actions[0], actions[1])
+
+
+def test_unknown_dynamics_is_rejected(oven):
+    env, _ = oven
+    with pytest.raises(ValueError, match="valid"):
+        MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="mujoco")
