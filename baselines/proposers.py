@@ -19,6 +19,8 @@ CONE_HALF_ANGLE = np.radians(45.0)
 """Paper: random orientations lie within a 45 degree cone around the surface normal."""
 STANDOFF = 0.01
 """Reference finger tip this far (m) off the surface, so reaching ends just before contact."""
+HOOK_TILT = np.tan(np.radians(35.0))
+"""The oracle's finger enters the gap behind a handle tilted 35 degrees toward the face."""
 
 
 def _cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator) -> np.ndarray:
@@ -65,7 +67,9 @@ class OracleProposer:
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
         model = context.object_model
         if context.task_direction > 0:
-            return [InteractionPose(model.hook_point, frame_along(model.hook_direction), score=1.0)]
+            # enter the gap tilted toward the face, so the wrist stays clear of the part
+            direction = model.hook_direction - HOOK_TILT * model.handle_normal
+            return [InteractionPose(model.hook_point, frame_along(direction / np.linalg.norm(direction)), score=1.0)]
         panel = model.movable_geometry[-1] if model.joint_type == "prismatic" else model.movable_geometry[0]
         # the outer face is the panel's local +x face (the front when closed)
         normal = panel.pose[:3, 0]

@@ -19,9 +19,9 @@ from scipy.cluster.vq import kmeans2
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_RADIUS, FINGER_MOUNT_THICKNESS, FINGER_RADIUS
 from policies.kinematics import KinematicChain, rpy_matrix
 
-SPHERE_SPACING = 0.09
+SPHERE_SPACING = 0.045
 """Roughly one sphere per this many metres of a link's largest extent."""
-MAX_SPHERES_PER_LINK = 8
+MAX_SPHERES_PER_LINK = 12
 
 
 def _collision_points(collision: ET.Element, rng: np.random.Generator, count: int = 400) -> np.ndarray:
