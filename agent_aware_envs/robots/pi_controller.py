@@ -111,13 +111,16 @@ class PIJointVelController(BaseController):
             qd_ref[self._indices] = qd_d[env]
             acc = np.zeros_like(q)
             acc[self._indices] = qdd_d[env] - self._kd * err - self._ki * self._integral[env]
-            bias = model.compute_inverse_dynamics(q, qd_ref, np.zeros_like(q))[self._indices]  # C qd_d + g
-            inertial = model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices] - bias  # M a
-            # scale the whole acceleration down until every torque fits its limit: clipping joints one by
-            # one would break the inertial decoupling and can drive the light wrist joints unstable
-            scale = self._feasible_scale(bias, inertial)
+            full = model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices]
+            scale = 1.0
+            if np.any(np.abs(full) > self._effort):
+                # scale the whole acceleration down until every torque fits its limit: clipping joints one
+                # by one would break the inertial decoupling and can drive the light wrist joints unstable
+                bias = model.compute_inverse_dynamics(q, qd_ref, np.zeros_like(q))[self._indices]  # C qd_d + g
+                scale = self._feasible_scale(bias, full - bias)
+                full = bias + scale * (full - bias)
             tau = np.zeros_like(q)
-            tau[self._indices] = np.clip(bias + scale * inertial, -self._effort, self._effort)
+            tau[self._indices] = np.clip(full, -self._effort, self._effort)
             if scale >= 1.0:  # anti-windup: integrate only while the command is realizable
                 self._integral[env] = np.clip(
                     self._integral[env] + err * self._dt, -self.config.integral_limit, self.config.integral_limit
