@@ -11,7 +11,9 @@ import numpy as np
 import torch
 
 from agent_aware_envs.objects.geometry import Box, sample_surface
+from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_RADIUS
 from baselines.registry import register_agent
+from policies.dynamics import ObjectGeometry
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.poses import InteractionPose, ProposalContext, frame_along
 
@@ -19,8 +21,6 @@ CONE_HALF_ANGLE = np.radians(45.0)
 """Paper: random orientations lie within a 45 degree cone around the surface normal."""
 STANDOFF = 0.01
 """Reference finger tip this far (m) off the surface, so reaching ends just before contact."""
-HOOK_TILT = np.tan(np.radians(35.0))
-"""The oracle's finger enters the gap behind a handle tilted 35 degrees toward the face."""
 
 
 def _cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator) -> np.ndarray:
@@ -64,12 +64,37 @@ class OracleProposer:
     def __init__(self, env=None, push_fraction: float = 0.7):
         self.push_fraction = push_fraction
 
+    def _hook_poses(self, model) -> list[InteractionPose]:
+        """Finger tip at the hook point, entering tilted so the finger and wrist keep the most clearance.
+
+        Candidates tilt the entry direction toward the face (the wrist then stays out
+        in front) and sideways along the handle; they are ranked by the smallest
+        distance between the object and the finger's spheres plus a wrist sphere.
+        """
+        geometry = ObjectGeometry(model, torch.float64)
+        entry, normal = model.hook_direction, model.handle_normal
+        side = np.cross(entry, normal)
+        candidates = []
+        for tilt in np.radians([0.0, 20.0, 35.0, 50.0, 65.0]):
+            for lean in np.radians([-25.0, 0.0, 25.0]):
+                direction = np.cos(tilt) * entry - np.sin(tilt) * normal
+                direction = np.cos(lean) * direction + np.sin(lean) * side
+                direction /= np.linalg.norm(direction)
+                along = np.array([0.0, *(FINGER_LENGTH - r for r in (0.0, 0.02, 0.04, 0.06)), FINGER_LENGTH + 0.01,
+                                  FINGER_LENGTH + 0.06])
+                radii = np.array([FINGER_RADIUS] * 5 + [0.03, 0.05])
+                centres = model.hook_point[None] - along[:, None] * direction
+                points = geometry.to_object_frame(torch.tensor(centres))
+                value = torch.tensor(model.qpos, dtype=torch.float64)
+                distance = torch.minimum(geometry.movable_distance(points, value), geometry.base_distance(points))
+                clearance = float((distance - torch.tensor(radii)).min())
+                candidates.append(InteractionPose(model.hook_point, frame_along(direction), score=clearance))
+        return sorted(candidates, key=lambda pose: -pose.score)
+
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
         model = context.object_model
         if context.task_direction > 0:
-            # enter the gap tilted toward the face, so the wrist stays clear of the part
-            direction = model.hook_direction - HOOK_TILT * model.handle_normal
-            return [InteractionPose(model.hook_point, frame_along(direction / np.linalg.norm(direction)), score=1.0)]
+            return self._hook_poses(model)
         panel = model.movable_geometry[-1] if model.joint_type == "prismatic" else model.movable_geometry[0]
         # the outer face is the panel's local +x face (the front when closed)
         normal = panel.pose[:3, 0]

@@ -124,7 +124,7 @@ class PoseReachCost:
     finger is a cylinder, so spinning it about its own axis changes nothing.
     """
 
-    weights: Sequence[float] = (100.0, 100.0, 100.0, 5.0, 5.0, 0.0)
+    weights: Sequence[float] = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 0.0)
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
         error = torch.linalg.inv(reference.pose).to(rollout.ee_pose.dtype) @ rollout.ee_pose

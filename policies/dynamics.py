@@ -8,7 +8,8 @@
   whenever it would penetrate the door, drawer or handle, the joint value moves
   (a few secant steps on the penetration depth) until it does not, within the
   joint limits;
-* the clearance between robot spheres and object geometry feeds the collision cost.
+* the clearance between the robot's spheres (the finger rod excepted: it is the
+  tool) and the object geometry feeds the collision cost.
 
 It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
 :class:`~policies.robot_model.RobotModel`, never from simulator state.
@@ -106,6 +107,7 @@ class KinematicDynamics:
         self._finger_link = robot.chain.link_index("finger")
         rod = (robot.spheres.link_index == self._finger_link) & (robot.spheres.radii < 0.02)
         self._finger_local = robot.spheres.centres[rod]
+        self._body_spheres = ~rod
         self.finger_radius = float(robot.spheres.radii[rod].max())
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
@@ -154,9 +156,11 @@ class KinematicDynamics:
             object_q = torch.stack(values, dim=1)
         # clearance on a strided time grid, held in between (contacts change slowly at these speeds)
         strided = torch.arange(0, T, self.collision_stride)
-        points = self.object.to_object_frame(self.robot.sphere_centres(frames, strided))
+        # the finger rod is the tool: touching the object with it is the point, so it is not a collision
+        points = self.object.to_object_frame(self.robot.sphere_centres(frames, strided))[..., self._body_spheres, :]
         moving = self.object.movable_distance(points, object_q[:, strided])
-        clearance = (torch.minimum(moving, self.object.base_distance(points)) - self.robot.spheres.radii).min(-1).values
+        radii = self.robot.spheres.radii[self._body_spheres]
+        clearance = (torch.minimum(moving, self.object.base_distance(points)) - radii).min(-1).values
         clearance = clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
                        reach=self.robot.reach(frames))

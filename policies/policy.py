@@ -53,7 +53,7 @@ class ControllerConfig:
     """
 
     object_weight: float = 2000.0
-    pose_weights: tuple = (200.0, 200.0, 200.0, 10.0, 10.0, 0.0)
+    pose_weights: tuple = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 0.0)
     interacting_pose_scale: float = 0.05
     collision_weight: float = 1000.0
     reach_position_tolerance: float = 0.02

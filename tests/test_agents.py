@@ -81,7 +81,10 @@ def test_oracle_hooks_to_open_and_pushes_the_outer_face_to_close():
     opener = baselines.make_agent("oracle").propose(None, ProposalContext(model, 1.5, 1.0))[0]
     assert np.allclose(opener.point, model.hook_point)
     tilt = math.degrees(math.acos(opener.direction @ model.hook_direction))
-    assert tilt == pytest.approx(35.0, abs=1e-6) and opener.direction @ model.handle_normal < 0
+    assert tilt <= 66.0 and opener.direction @ model.handle_normal <= 1e-9  # never tilted away from the face
+    # ranked by clearance: the chosen entry keeps the finger off the object
+    candidates = baselines.make_agent("oracle").propose(None, ProposalContext(model, 1.5, 1.0))
+    assert opener.score == max(p.score for p in candidates) and opener.score > 0.0
     env, base = make("AgentAware/CloseOven-v0", protocol="full")
     env.reset(seed=0)
     model = base.object_model

@@ -130,3 +130,4 @@ def test_modes_pick_their_terms():
     assert interacting(rollout, REFERENCE).shape == (K,) and float(reaching(rollout, REFERENCE).max()) == 0.0
     with pytest.raises(ValueError, match="valid modes"):
         mode_cost(3, **pieces)
+

@@ -58,3 +58,16 @@ def test_reaching_rollouts_leave_the_object_still_and_see_collisions(oven):
     assert rollout.q.shape == (2, 30, 10) and rollout.ee_pose.shape == (2, 30, 4, 4)
     assert float(rollout.clearance[0].min()) > 0.5  # standing still, far away
     assert float(rollout.clearance[1, -1]) < 0.0  # 1.5 m later the base is inside the object
+
+
+def test_the_finger_rod_touching_the_object_is_no_collision():
+    env, base = make("AgentAware/OpenOven-v0", robot_uids="floating_finger", protocol="full")
+    env.reset(seed=0)
+    door = base.object_model.movable_geometry[0]
+    face = door.pose[:3, 3] + door.pose[:3, 0] * door.half_size[0]
+    # the tip 2 cm inside the closed door's front face, pointing into it
+    _place_floating_finger(base, face - 0.02 * door.pose[:3, 0], math.pi, 0.0)
+    dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
+    state = State(base.agent.robot.get_qpos()[0], 0.0)
+    rollout = dynamics.rollout(state, torch.zeros(1, 4, 6), 0.015, interacting=False)
+    assert float(rollout.clearance.min()) > -0.005  # the mount stops short; only the rod is inside
