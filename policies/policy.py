@@ -11,7 +11,7 @@ a-priori models (robot URDF, ``object_model``), never hidden simulator state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -50,6 +50,8 @@ class ControllerConfig:
         reach_angle_tolerance: ... and this finger-axis angle (rad).
         back_off_distance: retreat along the finger axis (m) after a stall.
         iterations_per_step: MPPI iterations per control step.
+        mppi: MPPI settings (its noise variance is set per robot by the policy).
+        scheduler: task-scheduler settings (``closed_loop`` is set by the policy's argument).
     """
 
     object_weight: float = 2000.0
@@ -84,14 +86,13 @@ class MPPIPolicy:
         self.env = env
         self.base = env.unwrapped
         self.config = config or ControllerConfig()
-        self.config.scheduler.closed_loop = closed_loop
         self.seed = seed
         self.robot = RobotModel.from_agent(self.base.agent)
+        # the paper's input noise: 0.05 on the three base (or translation) inputs, 0.25 on the rest
         variance = [0.05] * 3 + [0.25] * (self.robot.n - 3)
-        mppi_config = self.config.mppi
-        mppi_config.noise_variance = variance
+        mppi_config = replace(self.config.mppi, noise_variance=variance)
         self.mppi = MPPI(mppi_config, self.robot.velocity_lower, self.robot.velocity_upper)
-        self.scheduler = TaskScheduler(self.config.scheduler)
+        self.scheduler = TaskScheduler(replace(self.config.scheduler, closed_loop=closed_loop))
         self.control_dt = 1.0 / self.base.control_freq
         self.history: list[dict] = []
 
