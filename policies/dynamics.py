@@ -36,10 +36,13 @@ class State:
     Attributes:
         q: (n_q,) robot joint values.
         object_q: object joint value.
+        qd: (n_q,) current robot velocity in input coordinates (base velocities in the base
+            frame), or None for rest.
     """
 
     q: torch.Tensor
     object_q: float
+    qd: torch.Tensor | None = None
 
 
 class Dynamics(Protocol):
@@ -141,7 +144,7 @@ class KinematicDynamics:
 
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
         K, T, _ = inputs.shape
-        q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s)
+        q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s, state.qd)
         frames = self.robot.chain.frames(q)
         value = torch.full((K,), float(state.object_q), dtype=inputs.dtype)
         object_q = value.expand(T, K).T.clone()

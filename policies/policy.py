@@ -127,14 +127,22 @@ class MPPIPolicy:
 
     # ------------------------------------------------------------------ acting
 
-    def _state(self, obs) -> tuple[torch.Tensor, float]:
+    def _state(self, obs) -> State:
+        """Rollout start from an observation: q, object value, and the velocity in input coordinates."""
+        def flat(x):
+            return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
+
         if isinstance(obs, dict):
-            q, o = obs["agent"]["qpos"], obs["extra"]["object_qpos"]
-            q = torch.as_tensor(np.asarray(q, dtype=np.float32)).reshape(-1)
-            return q, float(np.asarray(o).reshape(-1)[0])
-        flat = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1)
-        n = self.robot.n
-        return flat[:n], float(flat[2 * n])
+            q, qd, o = flat(obs["agent"]["qpos"]), flat(obs["agent"]["qvel"]), flat(obs["extra"]["object_qpos"])
+        else:
+            vector, n = flat(obs), self.robot.n
+            q, qd, o = vector[:n], vector[n:2 * n].clone(), vector[2 * n:]
+        if self.robot.base_index is not None:
+            # world-frame base velocity -> base frame, as the inputs are given
+            ix, iy, iyaw = self.robot.base_index
+            c, s = torch.cos(q[iyaw]), torch.sin(q[iyaw])
+            qd[ix], qd[iy] = c * qd[ix] + s * qd[iy], -s * qd[ix] + c * qd[iy]
+        return State(q, float(o[0]), qd)
 
     def _reached(self, q: torch.Tensor) -> bool:
         if self.pose is None:
@@ -146,7 +154,8 @@ class MPPIPolicy:
 
     def act(self, obs) -> np.ndarray:
         """The joint-velocity command (n_u,) for this observation."""
-        q, object_q = self._state(obs)
+        state = self._state(obs)
+        q, object_q = state.q, state.object_q
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
         phase = self.scheduler.update(time_s, object_q, self._reached(q))
         if self.scheduler.needs_pose:
@@ -158,16 +167,16 @@ class MPPIPolicy:
         if phase is Phase.DONE:
             command = torch.zeros(self.robot.n)
         else:
-            command = self._optimize(q, object_q, phase)
+            command = self._optimize(state, phase)
         self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value,
                                  cost=float(self.mppi.last_costs.min()) if len(self.mppi.last_costs) else float("nan")))
         return command.numpy().astype(np.float32)
 
-    def _optimize(self, q: torch.Tensor, object_q: float, phase: Phase) -> torch.Tensor:
+    def _optimize(self, state: State, phase: Phase) -> torch.Tensor:
         interacting = phase is Phase.INTERACTING
         if phase is Phase.BACKING_OFF:
             if self.retreat is None:
-                tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
+                tip = self.robot.ee_pose(self.robot.chain.frames(state.q)).numpy()
                 tip[:3, 3] -= tip[:3, 2] * self.config.back_off_distance
                 self.retreat = tip
             pose = self.retreat
@@ -175,7 +184,6 @@ class MPPIPolicy:
             pose = self.pose.matrix
         reference = Reference(self.scheduler.target, torch.tensor(pose, dtype=torch.float32))
         cost = self.costs[INTERACTING if interacting else REACHING]
-        state = State(q, object_q)
         step = self.mppi.config.step_s
 
         def rollout_cost(samples: torch.Tensor) -> torch.Tensor:

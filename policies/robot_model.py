@@ -93,11 +93,14 @@ class RobotModel:
         base_frame_joints: names of (x, y, yaw) joints whose inputs are base-frame velocities, or None.
         shoulder_link: link whose origin is the arm's reach centre, or None (no arm).
         ee_link: the end-effector link.
+        acceleration_limit: (n,) limits (input units per second) with which the low-level
+            controller lets the velocity follow the inputs, or None for instantaneous velocity.
         dtype: tensor dtype.
     """
 
     def __init__(self, urdf_path: str, joint_names, velocity_lower, velocity_upper, base_frame_joints=None,
-                 shoulder_link: str | None = None, ee_link: str = "finger_tip", dtype=torch.float32):
+                 shoulder_link: str | None = None, ee_link: str = "finger_tip", acceleration_limit=None,
+                 dtype=torch.float32):
         self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype)
         if list(joint_names) != self.chain.active_joint_names:
             raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain {self.chain.active_joint_names}")
@@ -105,6 +108,8 @@ class RobotModel:
         self.n = self.chain.n
         self.velocity_lower = torch.as_tensor(np.asarray(velocity_lower), dtype=dtype)
         self.velocity_upper = torch.as_tensor(np.asarray(velocity_upper), dtype=dtype)
+        self.acceleration_limit = None if acceleration_limit is None else torch.as_tensor(
+            np.broadcast_to(np.asarray(acceleration_limit, dtype=float), self.n).copy(), dtype=dtype)
         self.joint_lower = torch.as_tensor(self.chain.lower, dtype=dtype)
         self.joint_upper = torch.as_tensor(self.chain.upper, dtype=dtype)
         self.base_index = None if base_frame_joints is None else [joint_names.index(n) for n in base_frame_joints]
@@ -119,7 +124,8 @@ class RobotModel:
         return cls(
             agent.urdf_path, agent.joint_names, agent.velocity_lower, agent.velocity_upper,
             base_frame_joints=agent.joint_names[:3] if mobile else None,
-            shoulder_link="panda_link2" if mobile else None, dtype=dtype,
+            shoulder_link="panda_link2" if mobile else None,
+            acceleration_limit=agent._controller_configs["pi_joint_vel"].acceleration_limit, dtype=dtype,
         )
 
     def _fit_spheres(self, urdf_path: str) -> Spheres:
@@ -147,11 +153,24 @@ class RobotModel:
         self._sphere_groups = {link: spheres.centres[spheres.link_index == link] for link in self._sphere_links}
         return spheres
 
-    def integrate(self, q0: torch.Tensor, inputs: torch.Tensor, step_s: float) -> torch.Tensor:
+    def integrate(self, q0: torch.Tensor, inputs: torch.Tensor, step_s: float,
+                  velocity0: torch.Tensor | None = None) -> torch.Tensor:
         """Joint trajectories (K, T, n) from q0 (n,) under velocity inputs (K, T, n), step ``step_s``.
 
-        Base-frame inputs (vx, vy, yaw rate) are rotated by the yaw at each step.
+        As the PI controller's reference does, the realized velocity follows the
+        inputs at the joints' acceleration limits, starting from ``velocity0`` (n,)
+        (the current velocity in input coordinates; default zero). Base-frame inputs
+        (vx, vy, yaw rate) are then rotated by the yaw at each step.
         """
+        if self.acceleration_limit is not None:
+            realized = []
+            velocity = (torch.zeros(self.n, dtype=inputs.dtype) if velocity0 is None else velocity0.to(inputs.dtype))
+            velocity = velocity.expand(inputs.shape[0], -1)
+            change = self.acceleration_limit * step_s
+            for t in range(inputs.shape[1]):
+                velocity = velocity + (inputs[:, t] - velocity).clamp(-change, change)
+                realized.append(velocity)
+            inputs = torch.stack(realized, dim=1)
         velocity = inputs
         if self.base_index is not None:
             ix, iy, iyaw = self.base_index

@@ -54,3 +54,24 @@ def test_joint_order_must_match_the_urdf(oven):
     agent = base.agent
     with pytest.raises(ValueError, match="joint order"):
         RobotModel(agent.urdf_path, agent.joint_names[::-1], agent.velocity_lower, agent.velocity_upper)
+
+
+def test_the_model_follows_jumpy_commands_at_the_acceleration_limits(oven):
+    """Noisy, sampled commands: the model's rate-limited velocity matches what the PI reference does."""
+    env, base = oven
+    model = RobotModel.from_agent(base.agent)
+    q0 = base.agent.robot.get_qpos()[0]
+    rng = np.random.default_rng(1)
+    steps = base.control_freq // 2
+    commands = rng.uniform(0.6 * model.velocity_lower.numpy(), 0.6 * model.velocity_upper.numpy(),
+                           size=(steps, model.n)).astype(np.float32)
+    for command in commands:
+        env.step(command)
+    inputs = torch.tensor(commands)[None]
+    dt = 1.0 / base.control_freq
+    lagged = model.integrate(q0, inputs, dt)[0, -1]
+    instant = RobotModel(base.agent.urdf_path, base.agent.joint_names, model.velocity_lower, model.velocity_upper,
+                         base_frame_joints=base.agent.joint_names[:3]).integrate(q0, inputs, dt)[0, -1]
+    actual = base.agent.robot.get_qpos()[0]
+    assert (lagged - actual).abs().max() < 0.5 * (instant - actual).abs().max()
+    assert (lagged - actual).abs().max() < 0.03
