@@ -6,6 +6,9 @@
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
         the object-joint calibration: speed of a door / drawer under constant pushes.
+    aae bench controller [--seconds S]
+        MPPI iterations/s of the kinematic rollout model at K = 12 and K = 256 (one core),
+        and the real-time factor of the oracle MPPI policy over S simulated seconds.
 """
 
 from __future__ import annotations
@@ -129,6 +132,53 @@ def bench_joints() -> list[dict]:
     return rows
 
 
+def bench_controller(seconds: float, seed: int) -> dict:
+    """MPPI iteration rates (reaching and interacting) and the closed-loop real-time factor, one core."""
+    import torch
+
+    import baselines
+    from policies.costs import INTERACTING, REACHING, Reference
+    from policies.mppi import MPPI, MPPIConfig
+    from policies.policy import MPPIPolicy
+
+    torch.set_num_threads(1)
+    env = gym.make("AgentAware/OpenOven-v0", protocol="full")
+    obs, info = env.reset(seed=seed)
+    policy = MPPIPolicy(baselines.make_agent("oracle", env), env, seed=seed)
+    policy.reset(obs, info)
+    obs, *_ = env.step(policy.act(obs))  # the first step asks the oracle for its pose
+    state = policy._state(obs)
+    reference = Reference(float(policy.scheduler.target), torch.tensor(policy.pose.matrix, dtype=torch.float32))
+    step_s = MPPIConfig().step_s
+    rates = {}
+    for samples in (12, 256):
+        mppi = MPPI(MPPIConfig(num_samples=samples), policy.robot.velocity_lower, policy.robot.velocity_upper)
+        for mode in (REACHING, INTERACTING):
+
+            def rollout_cost(u, mode=mode):
+                return policy.costs[mode](policy.dynamics.rollout(state, u, step_s, mode == INTERACTING), reference)
+
+            mppi.optimize(rollout_cost)
+            start, count = time.perf_counter(), 0
+            while time.perf_counter() - start < 1.0:
+                mppi.optimize(rollout_cost)
+                count += 1
+            rates[(samples, mode)] = count / (time.perf_counter() - start)
+    print("kinematic rollout model, one core, 1 s horizon at 0.015 s (67 steps):")
+    for samples in (12, 256):
+        print(f"  K = {samples:3d}: reaching {rates[(samples, REACHING)]:6.1f} it/s, "
+              f"interacting {rates[(samples, INTERACTING)]:6.1f} it/s   (paper's loop: 66.7 Hz)")
+    steps = int(round(seconds * env.unwrapped.control_freq))
+    start = time.perf_counter()
+    for _ in range(steps):
+        obs, *_ = env.step(policy.act(obs))
+    wall = time.perf_counter() - start
+    print(f"oracle MPPI policy (K = 12), OpenOven seed {seed}: {seconds:.0f} s simulated in {wall:.1f} s "
+          f"= real-time factor {seconds / wall:.2f}")
+    env.close()
+    return dict(rates=rates, real_time_factor=seconds / wall)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -137,17 +187,20 @@ def main(argv: list[str] | None = None) -> None:
     p_demo.add_argument("--seed", type=int, default=0)
     p_demo.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
     p_bench = commands.add_parser("bench", help="benchmarks")
-    p_bench.add_argument("target", choices=["env", "joints"])
+    p_bench.add_argument("target", choices=["env", "joints", "controller"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
     p_bench.add_argument("--steps", type=int, default=500)
     p_bench.add_argument("--seed", type=int, default=0)
+    p_bench.add_argument("--seconds", type=float, default=10.0, help="controller bench: simulated seconds")
     args = parser.parse_args(argv)
     if args.command == "demo":
         demo(args.seconds, args.seed, args.protocol)
     elif args.target == "env":
         bench_env(args.env, args.steps, args.seed)
-    else:
+    elif args.target == "joints":
         bench_joints()
+    else:
+        bench_controller(args.seconds, args.seed)
 
 
 if __name__ == "__main__":
