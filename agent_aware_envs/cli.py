@@ -147,7 +147,7 @@ def bench_controller(seconds: float, seed: int) -> dict:
     policy = MPPIPolicy(baselines.make_agent("oracle", env), env, seed=seed)
     policy.reset(obs, info)
     obs, *_ = env.step(policy.act(obs))  # the first step asks the oracle for its pose
-    state = policy._state(obs)
+    state = policy.observed_state(obs)
     reference = Reference(float(policy.scheduler.target), torch.tensor(policy.pose.matrix, dtype=torch.float32))
     step_s = MPPIConfig().step_s
     rates = {}

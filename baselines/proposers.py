@@ -11,16 +11,19 @@ import numpy as np
 import torch
 
 from agent_aware_envs.objects.geometry import Box, sample_surface
-from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_RADIUS
+from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
 from baselines.registry import register_agent
 from policies.dynamics import ObjectGeometry
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.poses import InteractionPose, ProposalContext, frame_along
+from policies.robot_model import finger_spheres
 
 CONE_HALF_ANGLE = np.radians(45.0)
 """Paper: random orientations lie within a 45 degree cone around the surface normal."""
 STANDOFF = 0.01
 """Reference finger tip this far (m) off the surface, so reaching ends just before contact."""
+WRIST_BEHIND_TIP, WRIST_RADIUS = 0.14, 0.05
+"""The oracle's stand-in for the wrist when it scores hook entries (m)."""
 
 
 def _cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator) -> np.ndarray:
@@ -74,15 +77,18 @@ class OracleProposer:
         geometry = ObjectGeometry(model, torch.float64)
         entry, normal = model.hook_direction, model.handle_normal
         side = np.cross(entry, normal)
+        # the finger's own spheres (mount and rod, from the robot model) plus a wrist sphere 6 cm behind the tip,
+        # as distances back from the tip along the finger
+        finger_centres, finger_radii = finger_spheres()
+        tip = FINGER_MOUNT_THICKNESS + FINGER_LENGTH
+        along = np.append(tip - finger_centres[:, 2], WRIST_BEHIND_TIP)
+        radii = np.append(finger_radii, WRIST_RADIUS)
         candidates = []
         for tilt in np.radians([0.0, 20.0, 35.0, 50.0, 65.0]):
             for lean in np.radians([-25.0, 0.0, 25.0]):
                 direction = np.cos(tilt) * entry - np.sin(tilt) * normal
                 direction = np.cos(lean) * direction + np.sin(lean) * side
                 direction /= np.linalg.norm(direction)
-                along = np.array([0.0, *(FINGER_LENGTH - r for r in (0.0, 0.02, 0.04, 0.06)), FINGER_LENGTH + 0.01,
-                                  FINGER_LENGTH + 0.06])
-                radii = np.array([FINGER_RADIUS] * 5 + [0.03, 0.05])
                 centres = model.hook_point[None] - along[:, None] * direction
                 points = geometry.to_object_frame(torch.tensor(centres))
                 value = torch.tensor(model.qpos, dtype=torch.float64)

@@ -26,7 +26,7 @@ import torch
 from agent_aware_envs.objects.model import ObjectModel
 from policies.costs import Rollout
 from policies.geometry import PrimitiveSet, min_signed_distance
-from policies.robot_model import RobotModel
+from policies.robot_model import RobotModel, link_points
 
 
 @dataclass
@@ -149,8 +149,9 @@ class KinematicDynamics:
         value = torch.full((K,), float(state.object_q), dtype=inputs.dtype)
         object_q = value.expand(T, K).T.clone()
         if interacting:
-            finger = self.object.to_object_frame(self._finger_points(frames))  # (K, T, P, 3)
-            start = self.object.to_object_frame(self._finger_points(self.robot.chain.frames(state.q.to(inputs.dtype))))
+            finger = self.object.to_object_frame(link_points(frames, self._finger_link, self._finger_local))  # (K, T, P, 3)
+            start_frames = self.robot.chain.frames(state.q.to(inputs.dtype))
+            start = self.object.to_object_frame(link_points(start_frames, self._finger_link, self._finger_local))
             motion = torch.diff(finger.mean(-2), dim=1, prepend=start.mean(-2).expand(K, 1, 3))  # (K, T, 3)
             values = []
             for t in range(T):
@@ -167,8 +168,3 @@ class KinematicDynamics:
         clearance = clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
                        reach=self.robot.reach(frames))
-
-    def _finger_points(self, frames) -> torch.Tensor:
-        """World centres (K, T, P, 3) of the finger's rod spheres."""
-        columns, position = frames[self._finger_link]
-        return position[..., None, :] + sum(columns[k][..., None, :] * self._finger_local[:, k, None] for k in range(3))

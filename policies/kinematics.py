@@ -132,19 +132,12 @@ class KinematicChain:
             frames.append((columns, position))
         return frames
 
-    def forward_rp(self, q: torch.Tensor, links: list[int] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """Link rotations (..., L, 3, 3) and positions (..., L, 3) for ``q`` (..., n); ``links`` selects indices."""
-        frames = self.frames(q)
-        chosen = [frames[k] for k in (range(len(frames)) if links is None else links)]
-        rotation = torch.stack([torch.stack(c, dim=-1) for c, _ in chosen], dim=-3)
-        return rotation, torch.stack([p for _, p in chosen], dim=-2)
-
     def forward(self, q: torch.Tensor) -> torch.Tensor:
         """Link poses (..., L, 4, 4) in the root frame for joint values ``q`` (..., n)."""
-        rotation, position = self.forward_rp(q)
-        out = torch.zeros(*rotation.shape[:-2], 4, 4, dtype=q.dtype)
-        out[..., :3, :3] = rotation
-        out[..., :3, 3] = position
+        frames = self.frames(q)
+        out = torch.zeros(*q.shape[:-1], len(frames), 4, 4, dtype=q.dtype)
+        out[..., :3, :3] = torch.stack([torch.stack(columns, dim=-1) for columns, _ in frames], dim=-3)
+        out[..., :3, 3] = torch.stack([position for _, position in frames], dim=-2)
         out[..., 3, 3] = 1.0
         return out
 
@@ -172,21 +165,7 @@ def _rotate_columns(columns: list[torch.Tensor], axis: np.ndarray, angle: torch.
             turned[j] = columns[j] * c - columns[i] * s_signed
             return turned
     # general axis: Rodrigues, R_j = I + sin K + (1 - cos) K^2, applied column by column
-    rotation = _joint_transform("revolute", torch.tensor(axis, dtype=angle.dtype), angle)[..., :3, :3]
-    return [sum(columns[k] * rotation[..., k, m, None] for k in range(3)) for m in range(3)]
-
-
-def _joint_transform(kind: str, axis: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
-    """(..., 4, 4) motion of a prismatic or revolute joint about/along ``axis`` (3,) by ``value`` (...)."""
-    out = torch.zeros(*value.shape, 4, 4, dtype=value.dtype)
-    out[..., 3, 3] = 1.0
-    if kind == "prismatic":
-        out[..., 0, 0] = out[..., 1, 1] = out[..., 2, 2] = 1.0
-        out[..., :3, 3] = value[..., None] * axis
-        return out
-    # Rodrigues: R = I + sin(a) K + (1 - cos(a)) K^2
-    x, y, z = axis
-    k = torch.tensor([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]], dtype=value.dtype)
-    s, c = torch.sin(value)[..., None, None], torch.cos(value)[..., None, None]
-    out[..., :3, :3] = torch.eye(3, dtype=value.dtype) + s * k + (1 - c) * (k @ k)
-    return out
+    x, y, z = (float(v) for v in axis)
+    k = torch.tensor([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]], dtype=angle.dtype)
+    rotation = torch.eye(3, dtype=angle.dtype) + s[..., None] * k + (1 - c[..., None]) * (k @ k)
+    return [sum(columns[m] * rotation[..., m, n, None] for m in range(3)) for n in range(3)]

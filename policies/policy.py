@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import torch
 
+from agent_aware_envs.protocols import MOVED_THRESHOLD_DEG, per_degree
 from policies.costs import (
     INTERACTING,
     REACHING,
@@ -105,8 +106,8 @@ class MPPIPolicy:
         self.rng = np.random.default_rng(self.seed)
         self.mppi.reset(self.seed)
         target = float(self.base.target_qpos[0])
-        self.tolerance = self._tolerance()
-        self.scheduler.reset(target, self.tolerance, 0.0)
+        joint = self.base.object_spec.joint
+        self.scheduler.reset(target, MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range), 0.0)
         self.pose: InteractionPose | None = None
         self.retreat: np.ndarray | None = None
         self.history = []
@@ -120,14 +121,9 @@ class MPPIPolicy:
                 tuple(w * weights.interacting_pose_scale for w in weights.pose_weights)), **pieces),
         }
 
-    def _tolerance(self) -> float:
-        spec = self.base.object_spec
-        unit = math.radians(1.0) if spec.joint.type == "revolute" else spec.joint.range / 90.0
-        return 5.0 * unit
-
     # ------------------------------------------------------------------ acting
 
-    def _state(self, obs) -> State:
+    def observed_state(self, obs) -> State:
         """Rollout start from an observation: q, object value, and the velocity in input coordinates."""
         def flat(x):
             return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
@@ -154,7 +150,7 @@ class MPPIPolicy:
 
     def act(self, obs) -> np.ndarray:
         """The joint-velocity command (n_u,) for this observation."""
-        state = self._state(obs)
+        state = self.observed_state(obs)
         q, object_q = state.q, state.object_q
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
         phase = self.scheduler.update(time_s, object_q, self._reached(q))

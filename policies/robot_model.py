@@ -55,7 +55,7 @@ def fit_spheres(points: np.ndarray, count: int, seed: int = 0) -> tuple[np.ndarr
     return centres[keep], radii
 
 
-def _finger_spheres() -> tuple[np.ndarray, np.ndarray]:
+def finger_spheres() -> tuple[np.ndarray, np.ndarray]:
     """The finger exactly: its mount disk as one sphere, the 8 mm cylinder as a row of 8 mm spheres.
 
     Clustering would merge them into one loose sphere several times the finger's
@@ -66,6 +66,17 @@ def _finger_spheres() -> tuple[np.ndarray, np.ndarray]:
                         int(np.ceil(FINGER_LENGTH / FINGER_RADIUS / 2)) + 1)
     rod = (np.stack([np.zeros_like(along), np.zeros_like(along), along], -1), np.full(along.shape, FINGER_RADIUS))
     return np.concatenate([mount[0], rod[0]]), np.concatenate([mount[1], rod[1]])
+
+
+def link_points(frames, link: int, local: torch.Tensor, time_index: torch.Tensor | None = None) -> torch.Tensor:
+    """World positions (..., P, 3) of points ``local`` (P, 3) fixed in link ``link``, from chain frames.
+
+    ``time_index`` picks entries along dim 1 (the T axis of (K, T) batches) first.
+    """
+    columns, position = frames[link]
+    if time_index is not None:
+        columns, position = [c[:, time_index] for c in columns], position[:, time_index]
+    return position[..., None, :] + sum(columns[k][..., None, :] * local[:, k, None] for k in range(3))
 
 
 @dataclass
@@ -137,7 +148,7 @@ class RobotModel:
             if not collisions:
                 continue
             if name == "finger":
-                c, r = _finger_spheres()
+                c, r = finger_spheres()
             else:
                 points = np.concatenate([_collision_points(c, rng) for c in collisions])
                 extent = float(np.ptp(points, axis=0).max())
@@ -186,15 +197,8 @@ class RobotModel:
 
         ``time_index`` picks entries along dim 1 (the T axis of (K, T) batches) first.
         """
-        groups = []
-        for link in self._sphere_links:
-            columns, position = frames[link]
-            if time_index is not None:
-                columns, position = [c[:, time_index] for c in columns], position[:, time_index]
-            local = self._sphere_groups[link]  # (n_i, 3)
-            centre = position[..., None, :] + sum(columns[k][..., None, :] * local[:, k, None] for k in range(3))
-            groups.append(centre)
-        return torch.cat(groups, dim=-2)
+        return torch.cat([link_points(frames, link, self._sphere_groups[link], time_index)
+                          for link in self._sphere_links], dim=-2)
 
     def reach(self, frames) -> torch.Tensor:
         """Arm reach r(q) (...): shoulder-to-end-effector distance; zero for a robot without an arm."""
