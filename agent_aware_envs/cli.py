@@ -1,6 +1,13 @@
 """The ``aae`` command line.
 
-    aae demo [--seconds S] [--seed N] [--protocol P]
+    aae demo [--seed N] [--output DIR]
+        the main job: the closed-loop oracle agent with the MPPI controller fully opens,
+        then closes, a procedural oven; prints per-phase time, interactions, motions and
+        success, and writes a PNG plot of object angle, target and cost over time.
+    aae run --agent NAME --env ID [--episodes N] [--seed S] [--protocol P] [--fixed-pose] [--output FILE]
+        run a registered agent for N episodes (seeds S, S+1, ...): one line per episode
+        and a summary; --output appends one JSON line per episode.
+    aae tasks [--seconds S] [--seed N] [--protocol P]
         build every task, roll each for a few simulated seconds, print a table.
     aae bench env [--steps N] [--env ID]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
@@ -35,7 +42,7 @@ def _joint_text(value: float, joint_type: str) -> str:
     return f"{math.degrees(value):.1f}deg" if joint_type == "revolute" else f"{value * 100:.1f}cm"
 
 
-def demo(seconds: float, seed: int, protocol: str) -> list[dict]:
+def tasks(seconds: float, seed: int, protocol: str) -> list[dict]:
     """Roll every task for ``seconds`` of simulated time with the zero (hold) command."""
     results = []
     rows = []
@@ -71,6 +78,101 @@ def demo(seconds: float, seed: int, protocol: str) -> list[dict]:
     print(f"protocol={protocol}, seeds {seed}..{seed + len(rows) - 1}: {seconds:.1f} s simulated per task, "
           "zero velocity command (the robot holds still)\n")
     print(_table(rows, header))
+    return results
+
+
+def _episode_line(result) -> str:
+    def text(value):
+        return _joint_text(value, result.joint_type)
+
+    return (f"{result.env_id} seed {result.seed}: success={result.success} "
+            f"start {text(result.start)} -> target {text(result.target)}, final {text(result.final)}; "
+            f"interactions {result.interactions}, motions {result.motions}, reached {sum(result.reached)}/{len(result.reached)}; "
+            f"{result.time_s:.1f} s simulated in {result.wall_s:.1f} s ({result.reason})")
+
+
+def _make_policy(agent: str, env, seed: int, closed_loop: bool = True):
+    import baselines
+    from policies.policy import MPPIPolicy
+
+    return MPPIPolicy(baselines.make_agent(agent, env), env, closed_loop=closed_loop, seed=seed)
+
+
+def run(agent: str, env_id: str, episodes: int, seed: int, protocol: str, fixed_pose: bool = False,
+        output: str | None = None) -> list:
+    """Run ``agent`` with the MPPI controller for ``episodes`` episodes; print each and a summary."""
+    import json
+
+    import torch
+
+    from policies.episode import run_episode
+
+    torch.set_num_threads(1)
+    env = gym.make(env_id, protocol=protocol)
+    results = []
+    for index in range(episodes):
+        policy = _make_policy(agent, env, seed + index, closed_loop=not fixed_pose)
+        result = run_episode(env, policy, seed + index, agent)
+        results.append(result)
+        print(_episode_line(result), flush=True)
+        if output:
+            with open(output, "a") as handle:
+                handle.write(json.dumps(result.summary()) + "\n")
+    env.close()
+    successes = sum(r.success for r in results)
+    proposals = sum(len(r.reached) for r in results)
+    reached = sum(sum(r.reached) for r in results)
+    print(f"\n{agent} on {env_id} ({protocol}, {'fixed pose' if fixed_pose else 'closed loop'}), seeds {seed}..{seed + episodes - 1}: "
+          f"success {successes}/{episodes} = {successes / episodes:.1%}, reach rate {reached}/{proposals} = "
+          f"{reached / max(proposals, 1):.1%}, mean interactions {np.mean([r.interactions for r in results]):.2f}, "
+          f"mean motions {np.mean([r.motions for r in results]):.2f}, mean time {np.mean([r.time_s for r in results]):.1f} s")
+    return results
+
+
+def demo(seed: int, output: str) -> list:
+    """The closed-loop oracle fully opens, then closes, the procedural oven of ``seed``; prints and plots it."""
+    import os
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    from policies.episode import run_episode
+
+    torch.set_num_threads(1)
+    results = []
+    for env_id in ("AgentAware/OpenOven-v0", "AgentAware/CloseOven-v0"):
+        env = gym.make(env_id, protocol="full")
+        result = run_episode(env, _make_policy("oracle", env, seed), seed, "oracle")
+        results.append(result)
+        env.close()
+        print(_episode_line(result), flush=True)
+        phases: dict[str, float] = {}
+        for step in result.history:
+            phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / env.unwrapped.control_freq
+        print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
+    os.makedirs(output, exist_ok=True)
+    path = os.path.join(output, f"demo_oven_seed{seed}.png")
+    figure, (angle_axis, cost_axis) = plt.subplots(2, 1, sharex=True, figsize=(9, 6))
+    offset = 0.0
+    for result in results:
+        times = [offset + step["time"] for step in result.history]
+        angle_axis.plot(times, [math.degrees(step["object_q"]) for step in result.history],
+                        label=f"{result.env_id.split('/')[1]} angle")
+        angle_axis.hlines(math.degrees(result.target), offset, times[-1], linestyles="dashed", colors="gray")
+        cost_axis.semilogy(times, [step["cost"] for step in result.history], label=result.env_id.split("/")[1])
+        offset = times[-1]
+    angle_axis.set_ylabel("door angle (deg); dashed: target")
+    cost_axis.set_ylabel("best rollout cost")
+    cost_axis.set_xlabel("simulated time (s)")
+    angle_axis.legend()
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+    print(f"\nopen: {'success' if results[0].success else 'failure'}, close: {'success' if results[1].success else 'failure'}; "
+          f"plot: {path}")
     return results
 
 
@@ -182,10 +284,21 @@ def bench_controller(seconds: float, seed: int) -> dict:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
-    p_demo = commands.add_parser("demo", help="build and roll every task, print a table")
-    p_demo.add_argument("--seconds", type=float, default=3.0)
-    p_demo.add_argument("--seed", type=int, default=0)
-    p_demo.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
+    p_demo = commands.add_parser("demo", help="the oracle agent opens, then closes, an oven (the main job)")
+    p_demo.add_argument("--seed", type=int, default=1)
+    p_demo.add_argument("--output", default="results/demo")
+    p_run = commands.add_parser("run", help="run an agent with the MPPI controller for some episodes")
+    p_run.add_argument("--agent", required=True)
+    p_run.add_argument("--env", required=True, choices=list(agent_aware_envs.ENV_IDS))
+    p_run.add_argument("--episodes", type=int, default=1)
+    p_run.add_argument("--seed", type=int, default=0)
+    p_run.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
+    p_run.add_argument("--fixed-pose", action="store_true", help="never re-query the agent (open loop)")
+    p_run.add_argument("--output", default=None, help="append one JSON line per episode to this file")
+    p_tasks = commands.add_parser("tasks", help="build and roll every task, print a table")
+    p_tasks.add_argument("--seconds", type=float, default=3.0)
+    p_tasks.add_argument("--seed", type=int, default=0)
+    p_tasks.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
     p_bench = commands.add_parser("bench", help="benchmarks")
     p_bench.add_argument("target", choices=["env", "joints", "controller"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
@@ -194,7 +307,11 @@ def main(argv: list[str] | None = None) -> None:
     p_bench.add_argument("--seconds", type=float, default=10.0, help="controller bench: simulated seconds")
     args = parser.parse_args(argv)
     if args.command == "demo":
-        demo(args.seconds, args.seed, args.protocol)
+        demo(args.seed, args.output)
+    elif args.command == "run":
+        run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
+    elif args.command == "tasks":
+        tasks(args.seconds, args.seed, args.protocol)
     elif args.target == "env":
         bench_env(args.env, args.steps, args.seed)
     elif args.target == "joints":

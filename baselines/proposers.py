@@ -13,10 +13,11 @@ import torch
 from agent_aware_envs.objects.geometry import Box, sample_surface
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
 from baselines.registry import register_agent
-from policies.dynamics import ObjectGeometry
+from policies.dynamics import KinematicDynamics, ObjectGeometry
 from policies.geometry import PrimitiveSet, min_signed_distance
+from policies.ik_prior import ResolvedRatePrior
 from policies.poses import InteractionPose, ProposalContext, frame_along
-from policies.robot_model import finger_spheres
+from policies.robot_model import RobotModel, finger_spheres
 
 CONE_HALF_ANGLE = np.radians(45.0)
 """Paper: random orientations lie within a 45 degree cone around the surface normal."""
@@ -24,6 +25,8 @@ STANDOFF = 0.01
 """Reference finger tip this far (m) off the surface, so reaching ends just before contact."""
 WRIST_BEHIND_TIP, WRIST_RADIUS = 0.14, 0.05
 """The oracle's stand-in for the wrist when it scores hook entries (m)."""
+APPROACH_DISTANCE = 0.08
+"""The oracle checks a pose as the controller reaches it: via a point this far (m) back along the finger."""
 
 
 def _cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator) -> np.ndarray:
@@ -66,6 +69,36 @@ class OracleProposer:
 
     def __init__(self, env=None, push_fraction: float = 0.7):
         self.push_fraction = push_fraction
+        # with the env's robot the oracle checks its candidates the way the controller will reach them
+        self.robot = None if env is None else RobotModel.from_agent(env.unwrapped.agent)
+
+    def rank_by_reach(self, candidates: list[InteractionPose], model, q: np.ndarray) -> list[InteractionPose]:
+        """Candidates re-scored by a resolved-rate reach on the robot model, best first.
+
+        Each is reached from ``q`` (n,) via its approach point and then slid in along
+        the finger; the score is the smallest robot-object clearance (finger included)
+        over the slide, or minus one minus the remaining error where the pose is not reached (or only
+        beyond the joint limits).
+        """
+        prior = ResolvedRatePrior(self.robot)
+        dynamics = KinematicDynamics(self.robot, model)
+        poses = torch.tensor(np.array([c.matrix for c in candidates]), dtype=self.robot.dtype)
+        approach = poses.clone()
+        approach[:, :3, 3] -= poses[:, :3, 2] * APPROACH_DISTANCE
+        start = torch.as_tensor(q, dtype=self.robot.dtype)
+        to_approach = prior.solve(start, approach, duration_s=4.0)
+        slide = prior.solve(to_approach[:, -1], poses, duration_s=2.0)
+        # the slide runs along the finger into free space, so here the finger counts too
+        clearance = dynamics.clearance(slide, torch.full(slide.shape[:2], float(model.qpos)), with_finger=True)
+        clearance = clearance.min(-1).values
+        end = self.robot.ee_pose(self.robot.chain.frames(slide[:, -1]))
+        error = (end[:, :3, 3] - poses[:, :3, 3]).norm(dim=-1)
+        aligned = (end[:, :3, 2] * poses[:, :3, 2]).sum(-1) > np.cos(np.radians(10.0))
+        within = ((slide >= self.robot.joint_lower) & (slide <= self.robot.joint_upper)).all(-1).all(-1)
+        valid = (error < 0.01) & aligned & within
+        score = torch.where(valid, clearance, -1.0 - error).tolist()
+        ranked = [InteractionPose(c.point, c.rotation, score=v) for c, v in zip(candidates, score, strict=True)]
+        return sorted(ranked, key=lambda pose: -pose.score)
 
     def _hook_poses(self, model) -> list[InteractionPose]:
         """Finger tip at the hook point, entering tilted so the finger and wrist keep the most clearance.
@@ -97,20 +130,41 @@ class OracleProposer:
                 candidates.append(InteractionPose(model.hook_point, frame_along(direction), score=clearance))
         return sorted(candidates, key=lambda pose: -pose.score)
 
-    def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
-        model = context.object_model
-        if context.task_direction > 0:
-            return self._hook_poses(model)
+    def _push_poses(self, model) -> list[InteractionPose]:
+        """Finger tip just off the part's outer face, pushing into it, at a few points and tilts.
+
+        For a door the points lie around ``push_fraction`` of the way out from the
+        hinge, where a push has leverage; the finger tilts up to 50 degrees from the
+        face normal (the hand can then stay clear of the part's edge).
+        """
         panel = model.movable_geometry[-1] if model.joint_type == "prismatic" else model.movable_geometry[0]
         # the outer face is the panel's local +x face (the front when closed)
         normal = panel.pose[:3, 0]
         extent = panel.half_size[0] if isinstance(panel, Box) else panel.half_length
-        face = panel.pose[:3, 3] + normal * extent
+        centre = panel.pose[:3, 3] + normal * extent
+        outward = np.zeros(3)
         if model.joint_type == "revolute":
-            # the face centre is half way out from the hinge; slide along the face, away from the
-            # hinge, to push_fraction of the way out, where a push has more leverage
-            on_axis = model.origin + ((face - model.origin) @ model.axis) * model.axis
-            outward = face - on_axis
+            on_axis = model.origin + ((centre - model.origin) @ model.axis) * model.axis
+            outward = centre - on_axis
             outward -= (outward @ normal) * normal
-            face = face + outward * (2 * self.push_fraction - 1)
-        return [InteractionPose(face + normal * STANDOFF, frame_along(-normal), score=1.0)]
+        tangents = [panel.pose[:3, 1], -panel.pose[:3, 1], panel.pose[:3, 2], -panel.pose[:3, 2]]
+        candidates = []
+        for fraction in (self.push_fraction - 0.1, self.push_fraction, self.push_fraction + 0.2):
+            # the face centre is half way out from the hinge
+            face = centre + outward * (2 * fraction - 1) + normal * STANDOFF
+            candidates.append(InteractionPose(face, frame_along(-normal), score=0.0))
+            for tilt in np.radians([25.0, 50.0]):
+                for tangent in tangents:
+                    direction = -np.cos(tilt) * normal + np.sin(tilt) * tangent
+                    candidates.append(InteractionPose(face, frame_along(direction), score=0.0))
+        return candidates
+
+    def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
+        model = context.object_model
+        # a finger hooked behind the handle can pull the part either way, so closing tries it too
+        candidates = self._hook_poses(model)
+        if context.task_direction < 0:
+            candidates = self._push_poses(model) + candidates
+        if self.robot is None or context.robot_q is None:
+            return candidates
+        return self.rank_by_reach(candidates, model, context.robot_q)

@@ -135,14 +135,20 @@ class PoseReachCost:
 
 @dataclass
 class CollisionCost:
-    """c_c = w_c if robot and object overlap, else 0 (plus an optional slope on the penetration depth)."""
+    """c_c = w_c if robot and object overlap, else 0 (plus an optional slope on the penetration depth).
+
+    ``tolerance`` (m) is the overlap that still counts as none: a rollout model whose
+    collision geometry over-approximates the robot (spheres around its links) sets it
+    to how much the geometry bulges beyond the real surfaces.
+    """
 
     weight: float = 1000.0
     depth_weight: float = 0.0
+    tolerance: float = 0.0
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
-        depth = (-rollout.clearance).clamp_min(0.0)
-        return torch.where(rollout.clearance < 0, self.weight + self.depth_weight * depth, torch.zeros_like(depth))
+        depth = (-rollout.clearance - self.tolerance).clamp_min(0.0)
+        return torch.where(depth > 0, self.weight + self.depth_weight * depth, torch.zeros_like(depth))
 
 
 @dataclass

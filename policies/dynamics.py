@@ -9,7 +9,8 @@
   (a few secant steps on the penetration depth) until it does not, within the
   joint limits;
 * the clearance between the robot's spheres (the finger rod excepted: it is the
-  tool) and the object geometry feeds the collision cost.
+  tool) and the object geometry, and between the spheres above the mobile base
+  and the floor, feeds the collision cost.
 
 It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
 :class:`~policies.robot_model.RobotModel`, never from simulator state.
@@ -23,6 +24,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from agent_aware_envs.objects.geometry import Box, bounds
 from agent_aware_envs.objects.model import ObjectModel
 from policies.costs import Rollout
 from policies.geometry import PrimitiveSet, min_signed_distance
@@ -45,6 +47,10 @@ class State:
     qd: torch.Tensor | None = None
 
 
+CLEARANCE_EXACT_WITHIN = 0.1
+"""Robot-object distances are exact up to this (m); beyond it only a lower bound (the collision cost needs the sign)."""
+
+
 class Dynamics(Protocol):
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
         """Predict input sequences (K, T, n_u) from ``state``; ``interacting`` enables object motion."""
@@ -56,6 +62,12 @@ def rotate_about(points: torch.Tensor, axis: torch.Tensor, angle: torch.Tensor) 
     c, s = torch.cos(angle)[..., None, None], torch.sin(angle)[..., None, None]
     along = (points @ axis)[..., None] * axis
     return points * c + torch.cross(axis.expand_as(points), points, dim=-1) * s + along * (1 - c)
+
+
+def _translation(position: np.ndarray) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, 3] = position
+    return matrix
 
 
 class ObjectGeometry:
@@ -73,6 +85,13 @@ class ObjectGeometry:
         self.base = [PrimitiveSet.from_primitives(spec.base_parts, kind, dtype) for kind in ("box", "cylinder")]
         movable = spec.movable_parts + spec.handle_parts
         self.movable = [PrimitiveSet.from_primitives(movable, kind, dtype) for kind in ("box", "cylinder")]
+        # one box around everything the object can occupy (base, and the movable part over its whole
+        # range, sampled every 5 degrees plus a margin for the arcs in between): a cheap first test
+        sweep = np.linspace(self.lower, self.upper, 19)
+        parts = list(spec.base_parts) + [p.moved(spec.joint.motion(v)) for v in sweep for p in movable]
+        lower, upper = bounds(parts)
+        self.bounding_box = PrimitiveSet.from_primitives([Box(tuple((upper - lower) / 2 + 0.01),
+                                                              _translation((upper + lower) / 2))], "box", dtype)
 
     def to_object_frame(self, points: torch.Tensor) -> torch.Tensor:
         return points @ self.world_rotation.T + self.world_offset
@@ -89,6 +108,22 @@ class ObjectGeometry:
 
     def base_distance(self, object_points: torch.Tensor) -> torch.Tensor:
         return min_signed_distance(self.base, object_points)
+
+    def distance(self, object_points: torch.Tensor, value: torch.Tensor, exact_within: float) -> torch.Tensor:
+        """Signed distance (..., P) of object-frame points to the whole object at joint value (...).
+
+        Exact where the point is within ``exact_within`` (m) of the object's bounding box;
+        farther points get their distance to that box, a lower bound that already
+        exceeds ``exact_within``, which saves the per-primitive work for most of the robot.
+        """
+        coarse = self.bounding_box.signed_distance(object_points)[..., 0]
+        near = coarse < exact_within
+        if not bool(near.any()):
+            return coarse
+        values = value[..., None].expand_as(coarse)[near]
+        points = object_points[near]
+        fine = torch.minimum(self.movable_distance(points[:, None], values), self.base_distance(points[:, None]))
+        return coarse.masked_scatter(near, fine[:, 0])
 
 
 class KinematicDynamics:
@@ -111,6 +146,13 @@ class KinematicDynamics:
         rod = (robot.spheres.link_index == self._finger_link) & (robot.spheres.radii < 0.02)
         self._finger_local = robot.spheres.centres[rod]
         self._body_spheres = ~rod
+        # the floor too is an obstacle, for every sphere but those of a mobile base (which stands on it)
+        first_above_base = 0
+        if robot.base_index is not None:
+            yaw_joint = robot.chain.active_joint_names[max(robot.base_index)]
+            base_link = next(j.child for j in robot.chain.joints if j.name == yaw_joint)
+            first_above_base = robot.chain.link_index(base_link) + 1
+        self._floor_spheres = robot.spheres.link_index >= first_above_base
         self.finger_radius = float(robot.spheres.radii[rod].max())
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
@@ -160,11 +202,23 @@ class KinematicDynamics:
             object_q = torch.stack(values, dim=1)
         # clearance on a strided time grid, held in between (contacts change slowly at these speeds)
         strided = torch.arange(0, T, self.collision_stride)
-        # the finger rod is the tool: touching the object with it is the point, so it is not a collision
-        points = self.object.to_object_frame(self.robot.sphere_centres(frames, strided))[..., self._body_spheres, :]
-        moving = self.object.movable_distance(points, object_q[:, strided])
-        radii = self.robot.spheres.radii[self._body_spheres]
-        clearance = (torch.minimum(moving, self.object.base_distance(points)) - radii).min(-1).values
+        centres = self.robot.sphere_centres(frames, strided)
+        clearance = self._clearance(centres, object_q[:, strided])
         clearance = clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
                        reach=self.robot.reach(frames))
+
+    def clearance(self, q: torch.Tensor, object_q: torch.Tensor, with_finger: bool = False) -> torch.Tensor:
+        """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object
+        values ``object_q`` (...); exact below ``CLEARANCE_EXACT_WITHIN``, a lower bound above. The finger
+        rod counts only ``with_finger``."""
+        return self._clearance(self.robot.sphere_centres(self.robot.chain.frames(q)), object_q, with_finger)
+
+    def _clearance(self, centres: torch.Tensor, object_q: torch.Tensor, with_finger: bool = False) -> torch.Tensor:
+        # the finger rod is the tool: touching the object with it is the point, so it is not a collision
+        counted = torch.ones_like(self._body_spheres) if with_finger else self._body_spheres
+        points = self.object.to_object_frame(centres[..., counted, :])
+        radii = self.robot.spheres.radii[counted]
+        to_object = (self.object.distance(points, object_q, CLEARANCE_EXACT_WITHIN + radii) - radii).min(-1).values
+        to_floor = (centres[..., self._floor_spheres, 2] - self.robot.spheres.radii[self._floor_spheres]).min(-1).values
+        return torch.minimum(to_object, to_floor)

@@ -3,14 +3,16 @@
 Shapes: K samples, T steps, n_u inputs. One ``optimize`` call
 
 1. draws K input sequences (K, T, n_u): the nominal sequence itself, the best
-   sequences of the previous call shifted in time (``caching_factor`` of K), and
-   Gaussian perturbations of the nominal sequence for the rest;
+   sequences of the previous call shifted in time (``caching_factor`` of K), any
+   candidates the caller supplies (e.g. a feedback law's), and Gaussian
+   perturbations of the nominal sequence for the rest (white, or drawn at coarser
+   knots and interpolated);
 2. clips them to the input bounds and hands them to a rollout-cost function
    (K, T, n_u) -> (K,) that simulates and scores them (the model is not MPPI's
    business: see ``policies.dynamics``);
 3. weights the samples by w_k = exp(-h (J_k - J_min) / (J_max - J_min)),
    normalized to sum 1 (h is the temperature; the normalization makes h
-   independent of the cost's scale);
+   independent of the cost's scale; optionally J_median replaces J_max);
 4. sets the nominal sequence to the weighted mean, smoothed along time by a
    centred moving average, and returns it.
 
@@ -24,6 +26,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import torch
+
+WEIGHT_SPREADS = ("range", "median")
 
 
 @dataclass
@@ -39,6 +43,14 @@ class MPPIConfig:
             sequences, shifted in time (paper: 0.3).
         noise_variance: per-input variance of the Gaussian perturbation, one value
             or one per input (paper: 0.05 base, 0.25 arm).
+        noise_interval_s: perturbations are drawn every this many seconds and
+            interpolated linearly in between; ``step_s`` gives white noise (the
+            paper). White noise over 67 steps averages out to almost nothing, so
+            samples barely differ in where they take the robot; coarser knots make
+            each sample a distinct sustained motion.
+        weight_spread: the denominator of the weighting: "range" (J_max - J_min,
+            the paper) or "median" (J_median - J_min), which keeps a few colliding
+            outliers from flattening the weights of all the others.
         smoothing_window: length (steps) of the moving average applied to the
             weighted sequence; 1 disables smoothing.
         seed: seed of the sampling generator.
@@ -50,6 +62,8 @@ class MPPIConfig:
     temperature: float = 10.0
     caching_factor: float = 0.3
     noise_variance: float | Sequence[float] = field(default_factory=lambda: [0.05] * 3 + [0.25] * 7)
+    noise_interval_s: float = 0.015
+    weight_spread: str = "range"
     smoothing_window: int = 5
     seed: int = 0
 
@@ -80,6 +94,10 @@ class MPPI:
         if variance.numel() not in (1, self.n_u) or bool((variance < 0).any()):
             raise ValueError(f"noise_variance must be one value or {self.n_u} non-negative values, got {config.noise_variance}")
         self.noise_std = variance.expand(self.n_u).sqrt()
+        if config.weight_spread not in WEIGHT_SPREADS:
+            raise ValueError(f"unknown weight_spread {config.weight_spread!r}; valid: {list(WEIGHT_SPREADS)}")
+        if config.noise_interval_s <= 0:
+            raise ValueError(f"noise_interval_s must be positive, got {config.noise_interval_s}")
         if config.num_samples < 2:
             raise ValueError(f"num_samples must be at least 2, got {config.num_samples}")
         self.dtype = dtype
@@ -98,23 +116,41 @@ class MPPI:
     def num_cached(self) -> int:
         return min(int(round(self.config.caching_factor * self.config.num_samples)), self.config.num_samples - 1)
 
-    def sample(self) -> torch.Tensor:
-        """Candidate sequences (K, T, n_u): nominal, cached best, and perturbations; clipped to the bounds."""
+    def sample(self, candidates: torch.Tensor | None = None) -> torch.Tensor:
+        """Candidate sequences (K, T, n_u): nominal, cached best, ``candidates`` (E, T, n_u) from elsewhere
+        (e.g. a feedback law), and perturbations of the nominal for the rest; clipped to the bounds."""
         K, T = self.config.num_samples, self.config.num_steps
         cached = self.cached[: self.num_cached]
-        n_noisy = K - 1 - cached.shape[0]
-        noise = torch.randn(n_noisy, T, self.n_u, generator=self.generator, dtype=self.dtype) * self.noise_std
-        samples = torch.cat([self.nominal[None], cached, self.nominal[None] + noise])
+        extra = torch.empty(0, T, self.n_u, dtype=self.dtype) if candidates is None else candidates.to(self.dtype)
+        if extra.shape[1:] != (T, self.n_u):
+            raise ValueError(f"candidates must have shape (E, {T}, {self.n_u}), got {tuple(extra.shape)}")
+        n_noisy = K - 1 - cached.shape[0] - extra.shape[0]
+        if n_noisy < 1:
+            raise ValueError(f"{extra.shape[0]} candidates leave no room for perturbed samples among K = {K}")
+        knots = max(2, round((T - 1) * self.config.step_s / self.config.noise_interval_s) + 1)
+        noise = torch.randn(n_noisy, knots, self.n_u, generator=self.generator, dtype=self.dtype) * self.noise_std
+        if knots < T:
+            noise = torch.nn.functional.interpolate(noise.transpose(1, 2), size=T, mode="linear",
+                                                    align_corners=True).transpose(1, 2)
+        else:
+            noise = noise[:, :T]
+        samples = torch.cat([self.nominal[None], cached, extra, self.nominal[None] + noise])
         return samples.clamp(self.lower, self.upper)
 
-    def optimize(self, rollout_cost: Callable[[torch.Tensor], torch.Tensor]) -> torch.Tensor:
-        """One MPPI iteration; returns the new nominal sequence (T, n_u). ``rollout_cost``: (K, T, n_u) -> (K,)."""
-        samples = self.sample()
+    def optimize(self, rollout_cost: Callable[[torch.Tensor], torch.Tensor],
+                 candidates: torch.Tensor | None = None) -> torch.Tensor:
+        """One MPPI iteration; returns the new nominal sequence (T, n_u).
+
+        ``rollout_cost``: (K, T, n_u) -> (K,); ``candidates``: optional (E, T, n_u) sequences scored
+        alongside the samples (see :meth:`sample`).
+        """
+        samples = self.sample(candidates)
         costs = rollout_cost(samples)
         if costs.shape != (samples.shape[0],):
             raise ValueError(f"rollout cost must have shape ({samples.shape[0]},), got {tuple(costs.shape)}")
         costs = torch.nan_to_num(costs.to(self.dtype), nan=torch.finfo(self.dtype).max)
-        spread = (costs.max() - costs.min()).clamp_min(1e-9)
+        top = costs.max() if self.config.weight_spread == "range" else costs.median()
+        spread = (top - costs.min()).clamp_min(1e-9)
         weights = torch.exp(-self.config.temperature * (costs - costs.min()) / spread)
         weights = weights / weights.sum()
         self.nominal = self._smooth((weights[:, None, None] * samples).sum(0)).clamp(self.lower, self.upper)

@@ -29,6 +29,7 @@ from policies.costs import (
     mode_cost,
 )
 from policies.dynamics import KinematicDynamics, State
+from policies.ik_prior import ResolvedRateConfig, ResolvedRatePrior
 from policies.mppi import MPPI, MPPIConfig
 from policies.poses import InteractionPose, ProposalContext
 from policies.robot_model import RobotModel
@@ -47,9 +48,16 @@ class ControllerConfig:
         interacting_pose_scale: the pose-reach cost is scaled by this while interacting,
             so the object cost leads and the finger may follow the part.
         collision_weight: w_c.
+        collision_tolerance: sphere-model overlap (m) that is not yet a collision: the link
+            spheres bulge about this much beyond the links' surfaces.
         reach_position_tolerance: the pose counts as reached within this distance (m) ...
         reach_angle_tolerance: ... and this finger-axis angle (rad).
         back_off_distance: retreat along the finger axis (m) after a stall.
+        approach_distance: reaching first aims at the pose moved this far (m) back along the
+            finger axis, then slides in along the axis (a pre-grasp: the tip does not cut
+            through the handle on its way behind it); 0 aims at the pose directly.
+        guide: settings of the resolved-rate candidate added to MPPI's samples while reaching
+            and backing off (``policies.ik_prior``), or None for plain MPPI.
         iterations_per_step: MPPI iterations per control step.
         mppi: MPPI settings (its noise variance is set per robot by the policy).
         scheduler: task-scheduler settings (``closed_loop`` is set by the policy's argument).
@@ -59,9 +67,12 @@ class ControllerConfig:
     pose_weights: tuple = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 0.0)
     interacting_pose_scale: float = 0.05
     collision_weight: float = 1000.0
+    collision_tolerance: float = 0.02
     reach_position_tolerance: float = 0.02
     reach_angle_tolerance: float = math.radians(20.0)
     back_off_distance: float = 0.25
+    approach_distance: float = 0.08
+    guide: ResolvedRateConfig | None = field(default_factory=ResolvedRateConfig)
     iterations_per_step: int = 1
     mppi: MPPIConfig = field(default_factory=MPPIConfig)
     scheduler: SchedulerConfig = field(default_factory=SchedulerConfig)
@@ -93,6 +104,7 @@ class MPPIPolicy:
         variance = [0.05] * 3 + [0.25] * (self.robot.n - 3)
         mppi_config = replace(self.config.mppi, noise_variance=variance)
         self.mppi = MPPI(mppi_config, self.robot.velocity_lower, self.robot.velocity_upper)
+        self.guide = None if self.config.guide is None else ResolvedRatePrior(self.robot, self.config.guide)
         self.scheduler = TaskScheduler(replace(self.config.scheduler, closed_loop=closed_loop))
         self.control_dt = 1.0 / self.base.control_freq
         self.history: list[dict] = []
@@ -110,10 +122,11 @@ class MPPIPolicy:
         self.scheduler.reset(target, MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range), 0.0)
         self.pose: InteractionPose | None = None
         self.retreat: np.ndarray | None = None
+        self.approached = False
         self.history = []
         weights = self.config
         limits = JointLimitCost(self.robot.joint_lower, self.robot.joint_upper)
-        pieces = dict(object_cost=ObjectCost(weights.object_weight), collision=CollisionCost(weights.collision_weight),
+        pieces = dict(object_cost=ObjectCost(weights.object_weight), collision=CollisionCost(weights.collision_weight, tolerance=weights.collision_tolerance),
                       limits=limits, reach=ArmReachCost())
         self.costs = {
             REACHING: mode_cost(REACHING, pose=PoseReachCost(weights.pose_weights), **pieces),
@@ -140,13 +153,23 @@ class MPPIPolicy:
             qd[ix], qd[iy] = c * qd[ix] + s * qd[iy], -s * qd[ix] + c * qd[iy]
         return State(q, float(o[0]), qd)
 
-    def _reached(self, q: torch.Tensor) -> bool:
-        if self.pose is None:
-            return False
+    def _within(self, q: torch.Tensor, pose: np.ndarray) -> bool:
+        """Whether the finger tip at ``q`` is within the reach tolerances of ``pose`` (4, 4)."""
         tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
-        position_error = np.linalg.norm(tip[:3, 3] - self.pose.point)
-        angle = math.acos(float(np.clip(tip[:3, 2] @ self.pose.direction, -1.0, 1.0)))
+        position_error = np.linalg.norm(tip[:3, 3] - pose[:3, 3])
+        angle = math.acos(float(np.clip(tip[:3, 2] @ pose[:3, 2], -1.0, 1.0)))
         return position_error <= self.config.reach_position_tolerance and angle <= self.config.reach_angle_tolerance
+
+    def _reached(self, q: torch.Tensor) -> bool:
+        return self.pose is not None and self._within(q, self.pose.matrix)
+
+    def _reaching_reference(self, q: torch.Tensor) -> np.ndarray:
+        """The pose to aim at while reaching: the approach pose until it was reached once, then the pose."""
+        pose = self.pose.matrix
+        approach = pose.copy()
+        approach[:3, 3] -= pose[:3, 2] * self.config.approach_distance
+        self.approached = self.approached or self.config.approach_distance <= 0 or self._within(q, approach)
+        return pose if self.approached else approach
 
     def act(self, obs) -> np.ndarray:
         """The joint-velocity command (n_u,) for this observation."""
@@ -155,10 +178,12 @@ class MPPIPolicy:
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
         phase = self.scheduler.update(time_s, object_q, self._reached(q))
         if self.scheduler.needs_pose:
-            context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng)
+            context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
+                                      robot_q=q.numpy())
             self.pose = self.proposer.propose(obs, context)[0]
             self.scheduler.pose_received(time_s)
             self.retreat = None
+            self.approached = False
             phase = self.scheduler.phase
         if phase is Phase.DONE:
             command = torch.zeros(self.robot.n)
@@ -176,8 +201,10 @@ class MPPIPolicy:
                 tip[:3, 3] -= tip[:3, 2] * self.config.back_off_distance
                 self.retreat = tip
             pose = self.retreat
-        else:
+        elif interacting:
             pose = self.pose.matrix
+        else:
+            pose = self._reaching_reference(state.q)
         reference = Reference(self.scheduler.target, torch.tensor(pose, dtype=torch.float32))
         cost = self.costs[INTERACTING if interacting else REACHING]
         step = self.mppi.config.step_s
@@ -186,7 +213,10 @@ class MPPIPolicy:
             return cost(self.dynamics.rollout(state, samples, step, interacting), reference)
 
         for _ in range(self.config.iterations_per_step):
-            self.mppi.optimize(rollout_cost)
+            guided = None
+            if self.guide is not None and not interacting:
+                guided = self.guide.sequence(state.q, reference.pose, self.mppi.config.num_steps)
+            self.mppi.optimize(rollout_cost, guided)
         command = self.mppi.command.clone()
         self.mppi.advance(self.control_dt)
         return command

@@ -56,9 +56,11 @@ class ProposalContext:
         target: o*, the target joint value.
         task_direction: +1 to open, -1 to close.
         rng: the proposer's random generator for this episode.
+        robot_q: (n,) the robot's current joint values, for proposers that check reachability; or None.
     """
 
     object_model: ObjectModel
     target: float
     task_direction: float
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    robot_q: np.ndarray | None = None

@@ -106,12 +106,14 @@ class RobotModel:
         ee_link: the end-effector link.
         acceleration_limit: (n,) limits (input units per second) with which the low-level
             controller lets the velocity follow the inputs, or None for instantaneous velocity.
+        rest: (n,) rest posture, or None.
+        posture_joints: names of the joints that a posture term pulls toward ``rest`` (the arm's).
         dtype: tensor dtype.
     """
 
     def __init__(self, urdf_path: str, joint_names, velocity_lower, velocity_upper, base_frame_joints=None,
                  shoulder_link: str | None = None, ee_link: str = "finger_tip", acceleration_limit=None,
-                 dtype=torch.float32):
+                 rest=None, posture_joints=(), dtype=torch.float32):
         self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype)
         if list(joint_names) != self.chain.active_joint_names:
             raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain {self.chain.active_joint_names}")
@@ -127,6 +129,8 @@ class RobotModel:
         self.ee_index = self.chain.link_index(ee_link)
         self.shoulder_index = None if shoulder_link is None else self.chain.link_index(shoulder_link)
         self.spheres = self._fit_spheres(urdf_path)
+        self.rest = None if rest is None else torch.as_tensor(np.asarray(rest), dtype=dtype)
+        self.posture_mask = torch.tensor([name in posture_joints for name in joint_names], dtype=dtype)
 
     @classmethod
     def from_agent(cls, agent, dtype=torch.float32) -> RobotModel:
@@ -136,7 +140,9 @@ class RobotModel:
             agent.urdf_path, agent.joint_names, agent.velocity_lower, agent.velocity_upper,
             base_frame_joints=agent.joint_names[:3] if mobile else None,
             shoulder_link="panda_link2" if mobile else None,
-            acceleration_limit=agent._controller_configs["pi_joint_vel"].acceleration_limit, dtype=dtype,
+            acceleration_limit=agent._controller_configs["pi_joint_vel"].acceleration_limit,
+            rest=agent.keyframes["rest"].qpos if mobile else None,
+            posture_joints=agent.joint_names[3:] if mobile else (), dtype=dtype,
         )
 
     def _fit_spheres(self, urdf_path: str) -> Spheres:
@@ -191,6 +197,25 @@ class RobotModel:
             velocity[..., ix] = c * inputs[..., ix] - s * inputs[..., iy]
             velocity[..., iy] = s * inputs[..., ix] + c * inputs[..., iy]
         return q0 + torch.cumsum(velocity, dim=-2) * step_s
+
+    def input_to_joint_velocity(self, q: torch.Tensor) -> torch.Tensor:
+        """Matrices (..., n, n) that map inputs to joint velocities at ``q`` (..., n): the base-frame rotation."""
+        matrix = torch.eye(self.n, dtype=self.dtype).expand(*q.shape[:-1], self.n, self.n).clone()
+        if self.base_index is not None:
+            ix, iy, iyaw = self.base_index
+            c, s = torch.cos(q[..., iyaw]), torch.sin(q[..., iyaw])
+            matrix[..., ix, ix], matrix[..., ix, iy], matrix[..., iy, ix], matrix[..., iy, iy] = c, -s, s, c
+        return matrix
+
+    def tip_jacobian(self, q: torch.Tensor, step: float = 1e-3):
+        """Tip positions (..., 3), finger axes (..., 3) and their Jacobians (..., 6, n) with respect to the
+        inputs at ``q`` (..., n): central differences over one batched forward-kinematics call."""
+        offsets = step * self.input_to_joint_velocity(q).transpose(-1, -2)  # row i: the joint change of input i
+        batch = torch.cat([q[..., None, :], q[..., None, :] + offsets, q[..., None, :] - offsets], dim=-2)
+        pose = self.ee_pose(self.chain.frames(batch))
+        features = torch.cat([pose[..., :3, 3], pose[..., :3, 2]], dim=-1)  # (..., 2n + 1, 6)
+        jacobian = (features[..., 1:self.n + 1, :] - features[..., self.n + 1:, :]).transpose(-1, -2) / (2 * step)
+        return features[..., 0, :3], features[..., 0, 3:], jacobian
 
     def sphere_centres(self, frames, time_index: torch.Tensor | None = None) -> torch.Tensor:
         """World centres (..., S, 3) of the spheres, from ``KinematicChain.frames`` output.

@@ -16,7 +16,7 @@ from agent_aware_envs.objects.geometry import sample_surface
 from baselines.registry import register_agent
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.policy import MPPIPolicy
-from policies.poses import ProposalContext
+from policies.poses import InteractionPose, ProposalContext
 
 
 def _sets(primitives):
@@ -118,3 +118,21 @@ def test_unknown_dynamics_is_rejected(oven):
     env, _ = oven
     with pytest.raises(ValueError, match="valid"):
         MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="mujoco")
+
+
+def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    obs, _ = env.reset(seed=1)
+    oracle = baselines.make_agent("oracle", env)
+    model = base.object_model
+    context = ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy())
+    ranked = oracle.propose(obs, context)
+    scores = [p.score for p in ranked]
+    assert scores == sorted(scores, reverse=True) and len(ranked) == 15
+    assert scores[0] > 0.0  # the best entry is reached with the whole robot clear of the oven
+    assert np.allclose(ranked[0].point, model.hook_point)
+    far = oracle.rank_by_reach([InteractionPose(np.array([9.0, 9.0, 3.0]), np.eye(3))], model, obs[0, :10].numpy())
+    assert far[0].score < -1.0  # out of reach: minus one minus the remaining error
+    # closing tries pushes on the outer face and hooks behind the handle
+    closing = oracle.propose(obs, ProposalContext(model, 0.0, -1.0, robot_q=obs[0, :10].numpy()))
+    assert len(closing) == 27 + 15

@@ -6,8 +6,8 @@ from agent_aware_envs import ENV_IDS
 from agent_aware_envs.cli import main
 
 
-def test_demo_prints_a_row_per_task(capsys):
-    main(["demo", "--seconds", "0.2"])
+def test_tasks_prints_a_row_per_task(capsys):
+    main(["tasks", "--seconds", "0.2"])
     out = capsys.readouterr().out
     for env_id in ENV_IDS:
         assert env_id in out

@@ -99,6 +99,10 @@ def test_collision_cost():
            [0.0, 0.02, 0.05])
     touching = CollisionCost()(_rollout(clearance=torch.full((K, T), -1e-3, dtype=torch.float64)), REFERENCE)
     assert torch.all(touching == 1000.0)
+    # within the tolerance an overlap of the (bulging) collision model is no collision; beyond it, it is
+    tolerant = CollisionCost(tolerance=0.02)
+    assert torch.all(tolerant(_rollout(clearance=torch.full((K, T), -0.019, dtype=torch.float64)), REFERENCE) == 0.0)
+    assert torch.all(tolerant(_rollout(clearance=torch.full((K, T), -0.021, dtype=torch.float64)), REFERENCE) == 1000.0)
 
 
 def test_joint_limit_cost_on_both_sides():

@@ -56,7 +56,7 @@ def test_reaching_rollouts_leave_the_object_still_and_see_collisions(oven):
     rollout = dynamics.rollout(State(q0, 0.3), inputs, 0.1, interacting=False)
     assert torch.all(rollout.object_q == 0.3)
     assert rollout.q.shape == (2, 30, 10) and rollout.ee_pose.shape == (2, 30, 4, 4)
-    assert float(rollout.clearance[0].min()) > 0.5  # standing still, far away
+    assert float(rollout.clearance[0].min()) > 0.3  # standing still, far away (the floor counts: ~0.35 m under the arm)
     assert float(rollout.clearance[1, -1]) < 0.0  # 1.5 m later the base is inside the object
 
 
@@ -71,3 +71,32 @@ def test_the_finger_rod_touching_the_object_is_no_collision():
     state = State(base.agent.robot.get_qpos()[0], 0.0)
     rollout = dynamics.rollout(state, torch.zeros(1, 4, 6), 0.015, interacting=False)
     assert float(rollout.clearance.min()) > -0.005  # the mount stops short; only the rod is inside
+
+
+def test_clearance_is_exact_near_the_object_and_a_lower_bound_far_from_it(oven):
+    _, base = oven
+    geometry = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model).object
+    points = torch.rand(4000, 3) * torch.tensor([1.6, 1.6, 1.6]) - torch.tensor([0.8, 0.8, 0.0])
+    values = torch.rand(4000) * 1.5
+    exact = torch.minimum(geometry.movable_distance(points[:, None], values), geometry.base_distance(points[:, None]))[:, 0]
+    fast = geometry.distance(points[:, None], values, exact_within=0.1)[:, 0]  # one point per joint value
+    near = exact < 0.1
+    assert int(near.sum()) > 100
+    assert torch.allclose(fast[near], exact[near], atol=1e-5)
+    assert bool((fast[~near] <= exact[~near] + 1e-5).all())
+
+
+def test_the_floor_is_an_obstacle_except_for_the_base_standing_on_it(oven):
+    _, base = oven
+    dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
+    q = base.agent.robot.get_qpos()[0].clone()
+    q[:2] = torch.tensor([2.5, 2.5])  # far from the object: only the floor is near
+    assert float(dynamics.clearance(q, torch.tensor(0.0))) > 0.2  # the base's own spheres do not count
+    env, finger = make("AgentAware/OpenOven-v0", robot_uids="floating_finger")
+    env.reset(seed=0)
+    floating = KinematicDynamics(RobotModel.from_agent(finger.agent), finger.object_model)
+    q = finger.agent.robot.get_qpos()[0].clone()
+    q[:3] = torch.tensor([2.0, 2.0, 0.01])  # the mount 1 cm above the floor, pointing sideways
+    assert float(floating.clearance(q, torch.tensor(0.0))) < 0.0
+    q[2] = 0.5
+    assert float(floating.clearance(q, torch.tensor(0.0))) > 0.3

@@ -94,3 +94,56 @@ def test_bad_configuration_is_rejected():
     mppi = MPPI(MPPIConfig(noise_variance=0.1), lower=[0.0], upper=[1.0])
     with pytest.raises(ValueError, match="rollout cost must have shape"):
         mppi.optimize(lambda samples: torch.zeros(3))
+
+
+def test_knot_noise_is_piecewise_linear_between_knots():
+    config = MPPIConfig(num_samples=4, caching_factor=0.0, step_s=0.01, horizon_s=1.0, noise_interval_s=0.25,
+                        noise_variance=1.0)
+    mppi = MPPI(config, lower=[-10.0], upper=[10.0])
+    noise = mppi.sample()[1:, :, 0]  # the nominal is zero, so these are the perturbations (3, 100)
+    curvature = noise.diff(n=2, dim=1).abs() > 1e-5
+    # 100 steps over 0.99 s at 0.25 s knots: 5 knots, 3 interior kinks per sample, each showing in at most
+    # two second differences (a knot falls between grid points)
+    assert int(curvature.sum(1).max()) <= 6
+    white = MPPI(MPPIConfig(num_samples=4, caching_factor=0.0, step_s=0.01, noise_variance=1.0), [-10.0], [10.0])
+    assert int((white.sample()[1:, :, 0].diff(n=2, dim=1).abs() > 1e-5).sum(1).min()) > 90
+
+
+def test_candidates_are_scored_with_the_samples():
+    config = MPPIConfig(num_samples=6, caching_factor=0.0, smoothing_window=1, noise_variance=1e-4)
+    mppi = MPPI(config, lower=[-1.0, -1.0], upper=[1.0, 1.0])
+    good = torch.tensor([1.0, -0.5]).expand(1, config.num_steps, 2)
+    samples = mppi.sample(good)
+    assert torch.equal(samples[1], good[0])
+    nominal = mppi.optimize(_integrator_cost(torch.zeros(2), config.step_s), good)
+    # the candidate heads straight for the goal; the noise around zero does not: it takes the weight
+    assert torch.allclose(nominal[0], torch.tensor([1.0, -0.5]), atol=0.05)
+    with pytest.raises(ValueError, match="candidates must have shape"):
+        mppi.sample(torch.zeros(1, 3, 2))
+    with pytest.raises(ValueError, match="leave no room"):
+        mppi.sample(torch.zeros(6, config.num_steps, 2))
+
+
+def test_median_spread_keeps_an_outlier_from_flattening_the_weights():
+    costs = torch.tensor([0.0, 1.0, 2.0, 1000.0])
+    weights = {}
+    for spread in ("range", "median"):
+        config = MPPIConfig(num_samples=4, caching_factor=0.0, smoothing_window=1, noise_variance=1.0,
+                            weight_spread=spread)
+        mppi = MPPI(config, lower=[-10.0], upper=[10.0])
+        captured = {}
+
+        def rollout(samples, captured=captured):
+            captured["samples"] = samples
+            return costs
+
+        nominal = mppi.optimize(rollout)
+        top = costs.max() if spread == "range" else costs.median()
+        w = torch.exp(-10.0 * costs / top)
+        assert torch.allclose(nominal, (w[:, None, None] * captured["samples"]).sum(0) / w.sum(), atol=1e-5)
+        weights[spread] = w / w.sum()
+    # with the range, samples 0..2 weigh nearly alike; with the median the best one dominates
+    assert float(weights["range"][2] / weights["range"][0]) > 0.9
+    assert float(weights["median"][2] / weights["median"][0]) < 1e-3
+    with pytest.raises(ValueError, match="unknown weight_spread"):
+        MPPI(MPPIConfig(weight_spread="mean", noise_variance=0.1), lower=[0.0], upper=[1.0])

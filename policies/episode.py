@@ -1,0 +1,84 @@
+"""Run one episode of an ``MPPIPolicy`` in a task env and report what happened.
+
+The env decides success (its protocol); the policy's scheduler supplies the
+counts of the paper's tables (interactions, motions, reached proposals, time).
+The episode ends when the env terminates or truncates, or when the scheduler is
+done (target reached, poses or interactions used up).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+from policies.scheduler import Phase
+
+
+@dataclass
+class EpisodeResult:
+    """One finished episode.
+
+    Attributes:
+        env_id, seed, protocol, agent: what ran.
+        success: the env's protocol success at the end.
+        joint_type: "revolute" or "prismatic".
+        start, target, final: object joint values (rad or m).
+        interactions, motions: the scheduler's counts.
+        reached: per proposed pose, whether the controller reached it.
+        time_s: simulated time; wall_s: wall-clock time.
+        reason: why the scheduler stopped ("target reached", "time out", ...).
+        history: per control step: time, object value, phase, best rollout cost.
+    """
+
+    env_id: str
+    seed: int
+    protocol: str
+    agent: str
+    success: bool
+    joint_type: str
+    start: float
+    target: float
+    final: float
+    interactions: int
+    motions: int
+    reached: list[bool]
+    time_s: float
+    wall_s: float
+    reason: str
+    history: list[dict] = field(default_factory=list, repr=False)
+
+    @property
+    def reach_rate(self) -> float:
+        """Reached proposals / proposals (the paper's sample reach rate, per episode); nan without proposals."""
+        return sum(self.reached) / len(self.reached) if self.reached else math.nan
+
+    def summary(self) -> dict:
+        """The result without its history (one JSON line)."""
+        out = asdict(self)
+        out.pop("history")
+        return out
+
+
+def run_episode(env, policy, seed: int, agent: str = "") -> EpisodeResult:
+    """Reset ``env`` with ``seed``, act with ``policy`` until the episode ends, return its result."""
+    base = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    policy.reset(obs, info)
+    start_wall = time.perf_counter()
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if bool(terminated[0]) or bool(truncated[0]) or policy.scheduler.phase is Phase.DONE:
+            break
+    time_s = float(base.elapsed_steps[0]) / base.control_freq
+    final = float(info["object_qpos"][0])
+    policy.scheduler.finish(time_s, final, "time out" if bool(truncated[0]) else "episode ended")
+    report = policy.report
+    return EpisodeResult(
+        env_id=base.spec.id if base.spec is not None else type(base).__name__, seed=seed,
+        protocol=base.protocol.name, agent=agent, success=bool(info["success"][0]),
+        joint_type=base.object_spec.joint.type,
+        start=float(info["start_qpos"][0]), target=float(info["target_qpos"][0]), final=final,
+        interactions=report.interactions, motions=report.motions, reached=list(report.reached),
+        time_s=time_s, wall_s=time.perf_counter() - start_wall, reason=report.reason, history=list(policy.history),
+    )
