@@ -24,3 +24,25 @@ def test_bench_controller_prints_rates_at_both_sample_counts(capsys):
     main(["bench", "controller", "--seconds", "0.2"])
     out = capsys.readouterr().out
     assert "K =  12" in out and "K = 256" in out and "real-time factor" in out
+
+
+def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):
+    import json
+
+    output = tmp_path / "episodes.jsonl"
+    for _ in range(2):
+        main(["run", "--agent", "oracle", "--env", "AgentAware/OpenOven-v0", "--episodes", "1", "--seed", "1",
+              "--protocol", "full", "--output", str(output)])
+    out = capsys.readouterr().out
+    assert "AgentAware/OpenOven-v0 seed 1: success=True" in out and "success 1/1 = 100.0%" in out
+    first, second = [json.loads(line) for line in output.read_text().splitlines()]
+    first.pop("wall_s"), second.pop("wall_s")
+    assert first == second  # same seed, same outcome, step for step
+    assert first["interactions"] >= 1 and first["motions"] >= 1 and first["reached"][-1]
+
+
+def test_demo_opens_and_closes_the_oven_and_plots_it(capsys, tmp_path):
+    main(["demo", "--output", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "open: success, close: success" in out and "time per phase: reaching" in out
+    assert (tmp_path / "demo_oven_seed1.png").stat().st_size > 10_000
