@@ -7,6 +7,8 @@ the object model's geometry).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import torch
 
@@ -103,13 +105,14 @@ class OracleProposer:
     def _hook_poses(self, model) -> list[InteractionPose]:
         """Finger tip at the hook point, entering tilted so the finger and wrist keep the most clearance.
 
-        Candidates tilt the entry direction toward the face (the wrist then stays out
-        in front) and sideways along the handle; they are ranked by the smallest
-        distance between the object and the finger's spheres plus a wrist sphere.
+        Candidates enter along the hook direction or against it (a bar's gap is open on
+        both sides; where it is not, the finger collides and the candidate ranks low),
+        tilt toward the face (the wrist then stays out in front) and sideways along the
+        handle; they are ranked by the smallest distance between the object and the
+        finger's spheres plus a wrist sphere.
         """
         geometry = ObjectGeometry(model, torch.float64)
-        entry, normal = model.hook_direction, model.handle_normal
-        side = np.cross(entry, normal)
+        normal = model.handle_normal
         # the finger's own spheres (mount and rod, from the robot model) plus a wrist sphere 6 cm behind the tip,
         # as distances back from the tip along the finger
         finger_centres, finger_radii = finger_spheres()
@@ -117,17 +120,18 @@ class OracleProposer:
         along = np.append(tip - finger_centres[:, 2], WRIST_BEHIND_TIP)
         radii = np.append(finger_radii, WRIST_RADIUS)
         candidates = []
-        for tilt in np.radians([0.0, 20.0, 35.0, 50.0, 65.0]):
-            for lean in np.radians([-25.0, 0.0, 25.0]):
-                direction = np.cos(tilt) * entry - np.sin(tilt) * normal
-                direction = np.cos(lean) * direction + np.sin(lean) * side
-                direction /= np.linalg.norm(direction)
-                centres = model.hook_point[None] - along[:, None] * direction
-                points = geometry.to_object_frame(torch.tensor(centres))
-                value = torch.tensor(model.qpos, dtype=torch.float64)
-                distance = torch.minimum(geometry.movable_distance(points, value), geometry.base_distance(points))
-                clearance = float((distance - torch.tensor(radii)).min())
-                candidates.append(InteractionPose(model.hook_point, frame_along(direction), score=clearance))
+        for entry, tilt, lean in itertools.product((model.hook_direction, -model.hook_direction),
+                                                   np.radians([0.0, 20.0, 35.0, 50.0, 65.0]), np.radians([-25.0, 0.0, 25.0])):
+            side = np.cross(entry, normal)
+            direction = np.cos(tilt) * entry - np.sin(tilt) * normal
+            direction = np.cos(lean) * direction + np.sin(lean) * side
+            direction /= np.linalg.norm(direction)
+            centres = model.hook_point[None] - along[:, None] * direction
+            points = geometry.to_object_frame(torch.tensor(centres))
+            value = torch.tensor(model.qpos, dtype=torch.float64)
+            distance = torch.minimum(geometry.movable_distance(points, value), geometry.base_distance(points))
+            clearance = float((distance - torch.tensor(radii)).min())
+            candidates.append(InteractionPose(model.hook_point, frame_along(direction), score=clearance))
         return sorted(candidates, key=lambda pose: -pose.score)
 
     def _push_poses(self, model) -> list[InteractionPose]:

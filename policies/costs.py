@@ -42,7 +42,8 @@ class Reference:
 
     Attributes:
         object_target: o*, the target object joint value.
-        pose: (4, 4) reference end-effector pose (point p and orientation R), world frame.
+        pose: (4, 4) reference end-effector pose (point p and orientation R), world frame; or
+            (K, T, 4, 4), one per rollout step (a pose attached to the moving part).
     """
 
     object_target: float
@@ -80,6 +81,16 @@ def so3_log(rotation: torch.Tensor) -> torch.Tensor:
     axis_pi = axis_pi / axis_pi.norm(dim=-1, keepdim=True).clamp_min(1e-12)
     axis_pi = torch.where((axis_pi * skew).sum(-1, keepdim=True) < 0, -axis_pi, axis_pi)
     return torch.where(near_pi[..., None], axis_pi * angle[..., None], vector)
+
+
+def rigid_inverse(transform: torch.Tensor) -> torch.Tensor:
+    """Inverses (..., 4, 4) of rigid transforms: (R, p) -> (R^T, -R^T p), exact and cheaper than a general inverse."""
+    inverse = torch.zeros_like(transform)
+    rotation = transform[..., :3, :3].transpose(-1, -2)
+    inverse[..., :3, :3] = rotation
+    inverse[..., :3, 3] = -(rotation @ transform[..., :3, 3:4])[..., 0]
+    inverse[..., 3, 3] = 1.0
+    return inverse
 
 
 def se3_log(transform: torch.Tensor) -> torch.Tensor:
@@ -127,7 +138,7 @@ class PoseReachCost:
     weights: Sequence[float] = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 0.0)
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
-        error = torch.linalg.inv(reference.pose).to(rollout.ee_pose.dtype) @ rollout.ee_pose
+        error = rigid_inverse(reference.pose.to(rollout.ee_pose.dtype)) @ rollout.ee_pose
         twist = se3_log(error)
         weights = torch.as_tensor(self.weights, dtype=twist.dtype)
         return (weights * twist**2).sum(-1)

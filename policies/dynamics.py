@@ -79,6 +79,8 @@ class ObjectGeometry:
         self.lower, self.upper = spec.joint.limits
         self.axis = torch.tensor(spec.joint.axis, dtype=dtype)
         self.origin = torch.tensor(spec.joint.origin, dtype=dtype)
+        self.world_axis = torch.tensor(model.axis, dtype=dtype)
+        self.world_origin = torch.tensor(model.origin, dtype=dtype)
         inverse = np.linalg.inv(model.pose)
         self.world_rotation = torch.tensor(inverse[:3, :3], dtype=dtype)
         self.world_offset = torch.tensor(inverse[:3, 3], dtype=dtype)
@@ -92,6 +94,26 @@ class ObjectGeometry:
         lower, upper = bounds(parts)
         self.bounding_box = PrimitiveSet.from_primitives([Box(tuple((upper - lower) / 2 + 0.01),
                                                               _translation((upper + lower) / 2))], "box", dtype)
+
+    def part_motion(self, change: torch.Tensor) -> torch.Tensor:
+        """World transforms (..., 4, 4) that carry the movable part through a joint change (...) (rad or m).
+
+        A one-parameter motion (rotation about, or translation along, the fixed joint axis),
+        so it does not depend on where the joint starts.
+        """
+        motion = torch.zeros(*change.shape, 4, 4, dtype=change.dtype)
+        motion[..., 3, 3] = 1.0
+        if self.joint_type == "prismatic":
+            motion[..., :3, :3] = torch.eye(3, dtype=change.dtype)
+            motion[..., :3, 3] = change[..., None] * self.world_axis
+            return motion
+        a = self.world_axis
+        hat = torch.tensor([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dtype=change.dtype)
+        c, s = torch.cos(change)[..., None, None], torch.sin(change)[..., None, None]
+        rotation = torch.eye(3, dtype=change.dtype) + s * hat + (1 - c) * (hat @ hat)
+        motion[..., :3, :3] = rotation
+        motion[..., :3, 3] = self.world_origin - (rotation @ self.world_origin[:, None])[..., 0]
+        return motion
 
     def to_object_frame(self, points: torch.Tensor) -> torch.Tensor:
         return points @ self.world_rotation.T + self.world_offset

@@ -46,7 +46,12 @@ class ControllerConfig:
         object_weight: W_o of the object cost (per rad^2 or m^2).
         pose_weights: W_t of the pose-reach cost (3 translation, 3 rotation).
         interacting_pose_scale: the pose-reach cost is scaled by this while interacting,
-            so the object cost leads and the finger may follow the part.
+            so the object cost leads. While interacting the reference pose is attached to
+            the movable part: in every rollout step it is where the interaction point has
+            moved with the predicted joint value, so the finger is asked to stay on the part.
+        interacting_guide_step_deg: while interacting, the resolved-rate candidate aims at the
+            interaction pose carried this far toward the target (degrees, or the prismatic
+            equivalent): it drags the contact along the part's path.
         collision_weight: w_c.
         collision_tolerance: sphere-model overlap (m) that is not yet a collision: the link
             spheres bulge about this much beyond the links' surfaces.
@@ -66,6 +71,7 @@ class ControllerConfig:
     object_weight: float = 2000.0
     pose_weights: tuple = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 0.0)
     interacting_pose_scale: float = 0.05
+    interacting_guide_step_deg: float = 15.0
     collision_weight: float = 1000.0
     collision_tolerance: float = 0.02
     reach_position_tolerance: float = 0.02
@@ -121,6 +127,7 @@ class MPPIPolicy:
         joint = self.base.object_spec.joint
         self.scheduler.reset(target, MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range), 0.0)
         self.pose: InteractionPose | None = None
+        self.pose_object_q = 0.0
         self.retreat: np.ndarray | None = None
         self.approached = False
         self.history = []
@@ -182,6 +189,7 @@ class MPPIPolicy:
                                       robot_q=q.numpy())
             self.pose = self.proposer.propose(obs, context)[0]
             self.scheduler.pose_received(time_s)
+            self.pose_object_q = object_q  # the pose is attached to the part as it is now
             self.retreat = None
             self.approached = False
             phase = self.scheduler.phase
@@ -203,19 +211,29 @@ class MPPIPolicy:
             pose = self.retreat
         elif interacting:
             pose = self.pose.matrix
+            pose = self.dynamics.object.part_motion(torch.tensor(state.object_q - self.pose_object_q)).numpy() @ pose
         else:
             pose = self._reaching_reference(state.q)
-        reference = Reference(self.scheduler.target, torch.tensor(pose, dtype=torch.float32))
+        pose = torch.tensor(pose, dtype=torch.float32)
+        target = self.scheduler.target
         cost = self.costs[INTERACTING if interacting else REACHING]
         step = self.mppi.config.step_s
+        part = self.dynamics.object
 
         def rollout_cost(samples: torch.Tensor) -> torch.Tensor:
-            return cost(self.dynamics.rollout(state, samples, step, interacting), reference)
+            rollout = self.dynamics.rollout(state, samples, step, interacting)
+            # interacting: the reference rides on the part, to where each step's predicted joint value has carried it
+            reference = part.part_motion(rollout.object_q - state.object_q) @ pose if interacting else pose
+            return cost(rollout, Reference(target, reference))
 
+        guide_pose = pose
+        if interacting:
+            joint = self.base.object_spec.joint
+            reach = self.config.interacting_guide_step_deg * per_degree(joint.type, joint.range)
+            towards = float(np.clip(target - state.object_q, -reach, reach))
+            guide_pose = part.part_motion(torch.tensor(towards)) @ pose
         for _ in range(self.config.iterations_per_step):
-            guided = None
-            if self.guide is not None and not interacting:
-                guided = self.guide.sequence(state.q, reference.pose, self.mppi.config.num_steps)
+            guided = None if self.guide is None else self.guide.sequence(state.q, guide_pose, self.mppi.config.num_steps)
             self.mppi.optimize(rollout_cost, guided)
         command = self.mppi.command.clone()
         self.mppi.advance(self.control_dt)

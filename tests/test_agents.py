@@ -80,7 +80,7 @@ def test_oracle_hooks_to_open_and_pushes_the_outer_face_to_close():
     model = base.object_model
     opener = baselines.make_agent("oracle").propose(None, ProposalContext(model, 1.5, 1.0))[0]
     assert np.allclose(opener.point, model.hook_point)
-    tilt = math.degrees(math.acos(opener.direction @ model.hook_direction))
+    tilt = math.degrees(math.acos(abs(opener.direction @ model.hook_direction)))  # along or against the entry
     assert tilt <= 66.0 and opener.direction @ model.handle_normal <= 1e-9  # never tilted away from the face
     # ranked by clearance: the chosen entry keeps the finger off the object
     candidates = baselines.make_agent("oracle").propose(None, ProposalContext(model, 1.5, 1.0))
@@ -128,11 +128,11 @@ def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():
     context = ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy())
     ranked = oracle.propose(obs, context)
     scores = [p.score for p in ranked]
-    assert scores == sorted(scores, reverse=True) and len(ranked) == 15
+    assert scores == sorted(scores, reverse=True) and len(ranked) == 30
     assert scores[0] > 0.0  # the best entry is reached with the whole robot clear of the oven
     assert np.allclose(ranked[0].point, model.hook_point)
     far = oracle.rank_by_reach([InteractionPose(np.array([9.0, 9.0, 3.0]), np.eye(3))], model, obs[0, :10].numpy())
     assert far[0].score < -1.0  # out of reach: minus one minus the remaining error
     # closing tries pushes on the outer face and hooks behind the handle
     closing = oracle.propose(obs, ProposalContext(model, 0.0, -1.0, robot_q=obs[0, :10].numpy()))
-    assert len(closing) == 27 + 15
+    assert len(closing) == 27 + 30
