@@ -78,8 +78,8 @@ class OracleProposer:
         """Candidates re-scored by a resolved-rate reach on the robot model, best first.
 
         Each is reached from ``q`` (n,) via its approach point and then slid in along
-        the finger; the score is the smallest robot-object clearance (finger included)
-        over the slide, or minus one minus the remaining error where the pose is not reached (or only
+        the finger; the score is the smallest robot-object clearance over the slide,
+        or minus one minus the remaining error where the pose is not reached (or only
         beyond the joint limits).
         """
         prior = ResolvedRatePrior(self.robot)
@@ -90,9 +90,7 @@ class OracleProposer:
         start = torch.as_tensor(q, dtype=self.robot.dtype)
         to_approach = prior.solve(start, approach, duration_s=4.0)
         slide = prior.solve(to_approach[:, -1], poses, duration_s=2.0)
-        # the slide runs along the finger into free space, so here the finger counts too
-        clearance = dynamics.clearance(slide, torch.full(slide.shape[:2], float(model.qpos)), with_finger=True)
-        clearance = clearance.min(-1).values
+        clearance = dynamics.clearance(slide, torch.full(slide.shape[:2], float(model.qpos))).min(-1).values
         end = self.robot.ee_pose(self.robot.chain.frames(slide[:, -1]))
         error = (end[:, :3, 3] - poses[:, :3, 3]).norm(dim=-1)
         aligned = (end[:, :3, 2] * poses[:, :3, 2]).sum(-1) > np.cos(np.radians(10.0))

@@ -8,9 +8,10 @@
   whenever it would penetrate the door, drawer or handle, the joint value moves
   (a few secant steps on the penetration depth) until it does not, within the
   joint limits;
-* the clearance between the robot's spheres (the finger rod excepted: it is the
-  tool) and the object geometry, and between the spheres above the mobile base
-  and the floor, feeds the collision cost.
+* the clearance between the robot's spheres (the finger's included: a finger
+  sweeping through the part while reaching would push it) and the object
+  geometry, and between the spheres above the mobile base and the floor, feeds
+  the collision cost (used while reaching only).
 
 It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
 :class:`~policies.robot_model.RobotModel`, never from simulator state.
@@ -167,7 +168,6 @@ class KinematicDynamics:
         self._finger_link = robot.chain.link_index("finger")
         rod = (robot.spheres.link_index == self._finger_link) & (robot.spheres.radii < 0.02)
         self._finger_local = robot.spheres.centres[rod]
-        self._body_spheres = ~rod
         # the floor too is an obstacle, for every sphere but those of a mobile base (which stands on it)
         first_above_base = 0
         if robot.base_index is not None:
@@ -230,17 +230,16 @@ class KinematicDynamics:
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
                        reach=self.robot.reach(frames))
 
-    def clearance(self, q: torch.Tensor, object_q: torch.Tensor, with_finger: bool = False) -> torch.Tensor:
-        """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object
-        values ``object_q`` (...); exact below ``CLEARANCE_EXACT_WITHIN``, a lower bound above. The finger
-        rod counts only ``with_finger``."""
-        return self._clearance(self.robot.sphere_centres(self.robot.chain.frames(q)), object_q, with_finger)
+    def clearance(self, q: torch.Tensor, object_q: torch.Tensor) -> torch.Tensor:
+        """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object values
+        ``object_q`` (...); exact below ``CLEARANCE_EXACT_WITHIN``, a lower bound above."""
+        return self._clearance(self.robot.sphere_centres(self.robot.chain.frames(q)), object_q)
 
-    def _clearance(self, centres: torch.Tensor, object_q: torch.Tensor, with_finger: bool = False) -> torch.Tensor:
-        # the finger rod is the tool: touching the object with it is the point, so it is not a collision
-        counted = torch.ones_like(self._body_spheres) if with_finger else self._body_spheres
-        points = self.object.to_object_frame(centres[..., counted, :])
-        radii = self.robot.spheres.radii[counted]
-        to_object = (self.object.distance(points, object_q, CLEARANCE_EXACT_WITHIN + radii) - radii).min(-1).values
-        to_floor = (centres[..., self._floor_spheres, 2] - self.robot.spheres.radii[self._floor_spheres]).min(-1).values
+    def _clearance(self, centres: torch.Tensor, object_q: torch.Tensor) -> torch.Tensor:
+        # the finger counts too: while reaching, a finger that sweeps through the part would push it
+        # (interacting, where touching is the point, has no collision cost)
+        radii = self.robot.spheres.radii
+        to_object = (self.object.distance(self.object.to_object_frame(centres), object_q, CLEARANCE_EXACT_WITHIN + radii)
+                     - radii).min(-1).values
+        to_floor = (centres[..., self._floor_spheres, 2] - radii[self._floor_spheres]).min(-1).values
         return torch.minimum(to_object, to_floor)

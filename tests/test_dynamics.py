@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 from conftest import make
 from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
@@ -60,17 +61,21 @@ def test_reaching_rollouts_leave_the_object_still_and_see_collisions(oven):
     assert float(rollout.clearance[1, -1]) < 0.0  # 1.5 m later the base is inside the object
 
 
-def test_the_finger_rod_touching_the_object_is_no_collision():
+def test_the_finger_inside_the_part_is_a_collision_and_at_the_standoff_is_not():
     env, base = make("AgentAware/OpenOven-v0", robot_uids="floating_finger", protocol="full")
     env.reset(seed=0)
     door = base.object_model.movable_geometry[0]
     face = door.pose[:3, 3] + door.pose[:3, 0] * door.half_size[0]
-    # the tip 2 cm inside the closed door's front face, pointing into it
-    _place_floating_finger(base, face - 0.02 * door.pose[:3, 0], math.pi, 0.0)
     dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
-    state = State(base.agent.robot.get_qpos()[0], 0.0)
-    rollout = dynamics.rollout(state, torch.zeros(1, 4, 6), 0.015, interacting=False)
-    assert float(rollout.clearance.min()) > -0.005  # the mount stops short; only the rod is inside
+    clearance = {}
+    for offset in (-0.02, 0.01):  # the tip 2 cm inside the closed door's front face, or 1 cm in front of it
+        _place_floating_finger(base, face + offset * door.pose[:3, 0], math.pi, 0.0)
+        state = State(base.agent.robot.get_qpos()[0], 0.0)
+        clearance[offset] = float(dynamics.rollout(state, torch.zeros(1, 4, 6), 0.015, interacting=False).clearance.min())
+    # the finger's 8 mm spheres end at the tip, so the clearance is the tip's signed distance
+    assert clearance[-0.02] == pytest.approx(-0.02, abs=0.002)
+    assert clearance[0.01] == pytest.approx(0.01, abs=0.002)
+
 
 
 def test_clearance_is_exact_near_the_object_and_a_lower_bound_far_from_it(oven):
