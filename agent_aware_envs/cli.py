@@ -14,8 +14,8 @@
     aae bench joints
         the object-joint calibration: speed of a door / drawer under constant pushes.
     aae bench controller [--seconds S]
-        MPPI iterations/s of the kinematic rollout model at K = 12 and K = 256 (one core),
-        and the real-time factor of the oracle MPPI policy over S simulated seconds.
+        MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256
+        (one core), and the real-time factor of the oracle MPPI policy over S simulated seconds.
 """
 
 from __future__ import annotations
@@ -235,12 +235,14 @@ def bench_joints() -> list[dict]:
 
 
 def bench_controller(seconds: float, seed: int) -> dict:
-    """MPPI iteration rates (reaching and interacting) and the closed-loop real-time factor, one core."""
+    """MPPI iteration rates (both rollout models, reaching and interacting) and the real-time factor, one core."""
     import torch
 
     import baselines
     from policies.costs import INTERACTING, REACHING, Reference
+    from policies.dynamics import KinematicDynamics
     from policies.mppi import MPPI, MPPIConfig
+    from policies.physx_dynamics import PhysxDynamics
     from policies.policy import MPPIPolicy
 
     torch.set_num_threads(1)
@@ -252,30 +254,35 @@ def bench_controller(seconds: float, seed: int) -> dict:
     state = policy.observed_state(obs)
     reference = Reference(float(policy.scheduler.target), torch.tensor(policy.pose.matrix, dtype=torch.float32))
     step_s = MPPIConfig().step_s
+    model = env.unwrapped.object_model
     rates = {}
-    for samples in (12, 256):
-        mppi = MPPI(MPPIConfig(num_samples=samples), policy.robot.velocity_lower, policy.robot.velocity_upper)
-        for mode in (REACHING, INTERACTING):
+    for name in ("kinematic", "physx"):
+        for samples in (12, 256):
+            if name == "physx":
+                dynamics = PhysxDynamics(policy.robot, model, samples)
+            else:
+                dynamics = KinematicDynamics(policy.robot, model)
+            mppi = MPPI(MPPIConfig(num_samples=samples), policy.robot.velocity_lower, policy.robot.velocity_upper)
+            for mode in (REACHING, INTERACTING):
 
-            def rollout_cost(u, mode=mode):
-                return policy.costs[mode](policy.dynamics.rollout(state, u, step_s, mode == INTERACTING), reference)
+                def rollout_cost(u, mode=mode, dynamics=dynamics):
+                    return policy.costs[mode](dynamics.rollout(state, u, step_s, mode == INTERACTING), reference)
 
-            mppi.optimize(rollout_cost)
-            start, count = time.perf_counter(), 0
-            while time.perf_counter() - start < 1.0:
                 mppi.optimize(rollout_cost)
-                count += 1
-            rates[(samples, mode)] = count / (time.perf_counter() - start)
-    print("kinematic rollout model, one core, 1 s horizon at 0.015 s (67 steps):")
-    for samples in (12, 256):
-        print(f"  K = {samples:3d}: reaching {rates[(samples, REACHING)]:6.1f} it/s, "
-              f"interacting {rates[(samples, INTERACTING)]:6.1f} it/s   (paper's loop: 66.7 Hz)")
+                start, count = time.perf_counter(), 0
+                while time.perf_counter() - start < 1.0:
+                    mppi.optimize(rollout_cost)
+                    count += 1
+                rates[(name, samples, mode)] = count / (time.perf_counter() - start)
+            print(f"{name:9s} rollout model, K = {samples:3d}, one core, 1 s horizon at 0.015 s (67 steps): "
+                  f"reaching {rates[(name, samples, REACHING)]:6.1f} it/s, interacting "
+                  f"{rates[(name, samples, INTERACTING)]:6.1f} it/s   (paper's loop: 66.7 Hz)", flush=True)
     steps = int(round(seconds * env.unwrapped.control_freq))
     start = time.perf_counter()
     for _ in range(steps):
         obs, *_ = env.step(policy.act(obs))
     wall = time.perf_counter() - start
-    print(f"oracle MPPI policy (K = 12), OpenOven seed {seed}: {seconds:.0f} s simulated in {wall:.1f} s "
+    print(f"oracle MPPI policy (kinematic, K = 12), OpenOven seed {seed}: {seconds:.0f} s simulated in {wall:.1f} s "
           f"= real-time factor {seconds / wall:.2f}")
     env.close()
     return dict(rates=rates, real_time_factor=seconds / wall)

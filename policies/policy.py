@@ -28,14 +28,15 @@ from policies.costs import (
     Reference,
     mode_cost,
 )
-from policies.dynamics import KinematicDynamics, State
+from policies.dynamics import KinematicDynamics, ObjectGeometry, State
 from policies.ik_prior import ResolvedRateConfig, ResolvedRatePrior
 from policies.mppi import MPPI, MPPIConfig
+from policies.physx_dynamics import PhysxDynamics
 from policies.poses import InteractionPose, ProposalContext
 from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 
-DYNAMICS = ("kinematic",)
+DYNAMICS = ("kinematic", "physx")
 
 
 @dataclass
@@ -101,6 +102,7 @@ class MPPIPolicy:
         if dynamics not in DYNAMICS:
             raise ValueError(f"unknown dynamics {dynamics!r}; valid: {list(DYNAMICS)}")
         self.proposer = proposer
+        self.dynamics_name = dynamics
         self.env = env
         self.base = env.unwrapped
         self.config = config or ControllerConfig()
@@ -120,7 +122,11 @@ class MPPIPolicy:
     def reset(self, obs=None, info=None) -> None:
         """Start an episode (call after ``env.reset``)."""
         model = self.base.object_model
-        self.dynamics = KinematicDynamics(self.robot, model)
+        self.part = ObjectGeometry(model)  # where interaction poses attached to the part move to
+        if self.dynamics_name == "physx":
+            self.dynamics = PhysxDynamics(self.robot, model, self.mppi.config.num_samples)
+        else:
+            self.dynamics = KinematicDynamics(self.robot, model)
         self.rng = np.random.default_rng(self.seed)
         self.mppi.reset(self.seed)
         target = float(self.base.target_qpos[0])
@@ -211,14 +217,14 @@ class MPPIPolicy:
             pose = self.retreat
         elif interacting:
             pose = self.pose.matrix
-            pose = self.dynamics.object.part_motion(torch.tensor(state.object_q - self.pose_object_q)).numpy() @ pose
+            pose = self.part.part_motion(torch.tensor(state.object_q - self.pose_object_q)).numpy() @ pose
         else:
             pose = self._reaching_reference(state.q)
         pose = torch.tensor(pose, dtype=torch.float32)
         target = self.scheduler.target
         cost = self.costs[INTERACTING if interacting else REACHING]
         step = self.mppi.config.step_s
-        part = self.dynamics.object
+        part = self.part
 
         def rollout_cost(samples: torch.Tensor) -> torch.Tensor:
             rollout = self.dynamics.rollout(state, samples, step, interacting)

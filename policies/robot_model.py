@@ -114,6 +114,7 @@ class RobotModel:
     def __init__(self, urdf_path: str, joint_names, velocity_lower, velocity_upper, base_frame_joints=None,
                  shoulder_link: str | None = None, ee_link: str = "finger_tip", acceleration_limit=None,
                  rest=None, posture_joints=(), dtype=torch.float32):
+        self.urdf_path = urdf_path
         self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype)
         if list(joint_names) != self.chain.active_joint_names:
             raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain {self.chain.active_joint_names}")

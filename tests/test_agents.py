@@ -116,8 +116,20 @@ def test_mppi_policy_contract_and_determinism():
 
 def test_unknown_dynamics_is_rejected(oven):
     env, _ = oven
-    with pytest.raises(ValueError, match="valid"):
+    with pytest.raises(ValueError, match="valid: \\['kinematic', 'physx'\\]"):
         MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="mujoco")
+
+
+def test_policy_acts_with_the_physx_model():
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    obs, info = env.reset(seed=1)
+    policy = MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="physx", seed=1)
+    policy.reset(obs, info)
+    for _ in range(3):
+        action = policy.act(obs)
+        obs, *_ = env.step(action)
+    assert action.shape == (10,) and np.all(np.abs(action) <= policy.robot.velocity_upper.numpy() + 1e-6)
+    assert len(policy.dynamics.robots) == policy.mppi.config.num_samples
 
 
 def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():

@@ -11,11 +11,13 @@ from conftest import make
 from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
 
 from policies.dynamics import KinematicDynamics, State
+from policies.physx_dynamics import PhysxDynamics
 from policies.robot_model import RobotModel
 
 
-def _predict_and_simulate(base, env, action: np.ndarray, steps: int):
-    dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
+def _predict_and_simulate(base, env, action: np.ndarray, steps: int, model=None):
+    robot = RobotModel.from_agent(base.agent)
+    dynamics = KinematicDynamics(robot, base.object_model) if model is None else model(robot, base.object_model, 1)
     state = State(base.agent.robot.get_qpos()[0], float(base.object.get_qpos()[0, 0]))
     inputs = torch.tensor(action).expand(1, steps, -1).contiguous()
     rollout = dynamics.rollout(state, inputs, 1.0 / base.control_freq, interacting=True)
@@ -36,13 +38,15 @@ def test_finger_pushing_a_drawer_is_predicted():
     assert np.abs(predicted - simulated).max() < 0.03  # within 3 cm all along
 
 
-def test_finger_lifting_a_door_is_predicted():
+@pytest.mark.parametrize("model", ["kinematic", "physx"])
+def test_finger_lifting_a_door_is_predicted(model):
     env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full")
     env.reset(seed=0)
     door = base.object_model.movable_geometry[0]
     underside = door.pose[:3, 3] + door.pose[:3, :3] @ np.array([door.half_size[0], 0.0, 0.6 * door.half_size[2]])
     _place_floating_finger(base, underside - np.array([0.0, 0.0, 0.03]), 0.0, -math.pi / 2)
-    rollout, simulated = _predict_and_simulate(base, env, np.array([0, 0, 0.25, 0, 0, 0], dtype=np.float32), 60)
+    dynamics = PhysxDynamics if model == "physx" else None
+    rollout, simulated = _predict_and_simulate(base, env, np.array([0, 0, 0.25, 0, 0, 0], dtype=np.float32), 60, dynamics)
     predicted = rollout.object_q[0].numpy()
     assert predicted[-1] < math.radians(60) and simulated[-1] < math.radians(70)
     assert np.abs(predicted - simulated).max() < math.radians(12)
@@ -105,3 +109,17 @@ def test_the_floor_is_an_obstacle_except_for_the_base_standing_on_it(oven):
     assert float(floating.clearance(q, torch.tensor(0.0))) < 0.0
     q[2] = 0.5
     assert float(floating.clearance(q, torch.tensor(0.0))) > 0.3
+
+
+def test_physx_copies_track_the_inputs_like_the_kinematic_model(oven):
+    _, base = oven
+    robot = RobotModel.from_agent(base.agent)
+    state = State(base.agent.robot.get_qpos()[0], 0.0)
+    inputs = torch.zeros(3, 40, 10)
+    inputs[1, :, 0], inputs[1, :, 2], inputs[2, :, 5] = 0.3, 0.4, -0.5  # drive and turn; bend the arm
+    physx = PhysxDynamics(robot, base.object_model, 3).rollout(state, inputs, 0.015, interacting=False)
+    kinematic = KinematicDynamics(robot, base.object_model).rollout(state, inputs, 0.015, interacting=False)
+    assert torch.allclose(physx.q, kinematic.q, atol=5e-3)
+    assert bool((physx.object_q == 0.0).all())  # far from the oven: nothing touches it
+    with pytest.raises(ValueError, match="copies"):
+        PhysxDynamics(robot, base.object_model, 2).rollout(state, inputs, 0.015, interacting=False)

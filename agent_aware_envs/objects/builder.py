@@ -40,14 +40,9 @@ def _add(link_builder, part: Primitive, material, density: float, color, visual:
                                              material=sapien.render.RenderMaterial(base_color=color))
 
 
-def build_object(scene, spec: ObjectSpec, name: str, scene_idxs=None):
-    """Build ``spec`` into ``scene`` (a ManiSkillScene); returns the ManiSkill Articulation."""
-    visual = scene.can_render()
+def _describe(builder, spec: ObjectSpec, visual: bool) -> None:
+    """Links, shapes and joint of ``spec`` into an (empty) articulation builder."""
     material = physx.PhysxMaterial(**CONTACT_MATERIAL)
-    builder = scene.create_articulation_builder()
-    if scene_idxs is not None:
-        builder.set_scene_idxs(scene_idxs)
-    builder.initial_pose = sapien.Pose(p=[0.0, 0.0, float(np.mean(spec.center_z_range))])
     base = builder.create_link_builder()
     base.set_name("base")
     for part in spec.base_parts:
@@ -70,16 +65,40 @@ def build_object(scene, spec: ObjectSpec, name: str, scene_idxs=None):
         friction=0.0,
         damping=0.0,
     )
-    articulation = builder.build(name=name, fix_root_link=True)
-    joint = articulation.active_joints[0]
+
+
+def _finish(spec: ObjectSpec, joint, links) -> None:
+    """Joint friction, counterbalance and link damping of a built object (SAPIEN or ManiSkill handles)."""
     # Coulomb friction: a zero-speed velocity drive whose force saturates at the friction value
     joint.set_drive_properties(stiffness=0.0, damping=spec.physics.stiction_damping,
                                force_limit=spec.physics.friction, mode="force")
     joint.set_drive_velocity_target(np.zeros(1))
-    # counterbalanced part: gravity acts on the fixed base only
-    articulation.links_map["movable"].disable_gravity = True
-    # PhysX's default link damping would add an undocumented drag on top of the calibrated joint damping
-    for link in articulation.links:
+    for link in links:
+        # counterbalanced part: gravity acts on the fixed base only
+        if link.name == "movable":
+            link.disable_gravity = True
+        # PhysX's default link damping would add an undocumented drag on top of the calibrated joint damping
         link.set_linear_damping(0.0)
         link.set_angular_damping(0.0)
+
+
+def build_object(scene, spec: ObjectSpec, name: str, scene_idxs=None):
+    """Build ``spec`` into ``scene`` (a ManiSkillScene); returns the ManiSkill Articulation."""
+    builder = scene.create_articulation_builder()
+    if scene_idxs is not None:
+        builder.set_scene_idxs(scene_idxs)
+    builder.initial_pose = sapien.Pose(p=[0.0, 0.0, float(np.mean(spec.center_z_range))])
+    _describe(builder, spec, scene.can_render())
+    articulation = builder.build(name=name, fix_root_link=True)
+    _finish(spec, articulation.active_joints[0], articulation.links)
+    return articulation
+
+
+def build_physx_object(scene: sapien.Scene, spec: ObjectSpec, pose: np.ndarray) -> physx.PhysxArticulation:
+    """Build ``spec`` at world ``pose`` (4, 4) into a plain SAPIEN scene (collision only); the physx rollout model's copies."""
+    builder = scene.create_articulation_builder()
+    builder.initial_pose = _pose(pose)
+    _describe(builder, spec, visual=False)
+    articulation = builder.build(fix_root_link=True)
+    _finish(spec, articulation.get_active_joints()[0], articulation.get_links())
     return articulation

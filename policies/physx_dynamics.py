@@ -1,0 +1,125 @@
+"""The ``physx`` rollout model: the physics engine as the model, as in the paper.
+
+One plain SAPIEN scene (PhysX CPU, collision shapes only) holds K copies of the
+robot and the object, ``spacing`` metres apart, so one ``scene.step()`` advances
+all samples. Each rollout copies the state in (robot joints and velocities,
+object joint value), then steps every copy under its own input sequence:
+
+* the robot is loaded from its URDF with gravity off (the real robot's low-level
+  controller compensates gravity) and velocity-tracking joint drives; the drive
+  targets follow the inputs at the controller's acceleration limits, as the PI
+  controller's reference does (base inputs rotated from the base frame by the
+  copy's current yaw);
+* the object is built from the :class:`~agent_aware_envs.ObjectModel` (its spec
+  and pose) with the same joint friction and counterbalance as the task's, and
+  its viscous damping applied as a joint force every sub-step;
+* finger-object contact, and every other contact, is PhysX's.
+
+The copies are built only from the object model and the robot model, never from
+the task's simulator. The clearance for the collision cost comes from the robot
+model's spheres on the simulated joint trajectories, as in the kinematic model.
+Shapes: K samples, T steps, n inputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+import sapien.physx as physx
+import torch
+
+from agent_aware_envs.objects.builder import CONTACT_MATERIAL, build_physx_object
+from agent_aware_envs.objects.model import ObjectModel
+from policies.costs import Rollout
+from policies.dynamics import KinematicDynamics, State
+from policies.robot_model import RobotModel
+
+DRIVE_DAMPING = 1e4
+"""Joint-drive damping (N s/m or N m s/rad): stiff velocity tracking, as the PI controller gives."""
+
+
+class PhysxDynamics:
+    """K physics copies of robot and object (see the module docstring).
+
+    Args:
+        robot: the robot model (its URDF, inputs and acceleration limits).
+        object_model: the object snapshot (spec and pose).
+        num_copies: K, the samples one rollout simulates.
+        sim_freq: physics rate (Hz); each input step is split into whole sub-steps near it.
+        spacing: distance (m) between copies along x.
+    """
+
+    def __init__(self, robot: RobotModel, object_model: ObjectModel, num_copies: int, sim_freq: float = 500.0,
+                 spacing: float = 20.0):
+        self.robot = robot
+        self.num_copies = num_copies
+        self.sim_freq = sim_freq
+        self.damping = object_model.spec.physics.damping
+        self.kinematic = KinematicDynamics(robot, object_model)  # for the sphere clearance
+        self.scene = sapien.Scene([physx.PhysxCpuSystem()])
+        ground = self.scene.create_actor_builder()
+        # SAPIEN planes have their normal along local +x
+        ground.add_plane_collision(sapien.Pose(q=[0.7071068, 0.0, -0.7071068, 0.0]),
+                                   material=physx.PhysxMaterial(**CONTACT_MATERIAL))
+        ground.build_static()
+        loader = self.scene.create_urdf_loader()
+        loader.fix_root_link = True
+        self.robots, self.objects = [], []
+        for k in range(num_copies):
+            offset = np.eye(4)
+            offset[0, 3] = k * spacing
+            self.objects.append(build_physx_object(self.scene, object_model.spec, offset @ object_model.pose))
+            copy = loader.load(robot.urdf_path)
+            copy.set_root_pose(sapien.Pose(p=offset[:3, 3].astype(np.float32)))
+            for link in copy.get_links():
+                link.disable_gravity = True
+            joints = copy.get_active_joints()
+            if [j.name for j in joints] != robot.chain.active_joint_names:
+                raise ValueError(f"URDF joints {[j.name for j in joints]} differ from the robot model's")
+            for joint in joints:
+                joint.set_drive_properties(stiffness=0.0, damping=DRIVE_DAMPING, force_limit=1e6, mode="force")
+            self.robots.append((copy, joints))
+
+    def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
+        """Simulate input sequences (K, T, n); ``interacting`` is accepted for the protocol (physics always acts)."""
+        K, T, n = inputs.shape
+        if K != self.num_copies:
+            raise ValueError(f"this model has {self.num_copies} copies, got {K} input sequences")
+        substeps = max(1, round(step_s * self.sim_freq))
+        self.scene.set_timestep(step_s / substeps)
+        q0 = state.q.numpy().astype(np.float32)
+        velocity = np.zeros((K, n), dtype=np.float32) if state.qd is None else np.tile(state.qd.numpy(), (K, 1))
+        for (copy, _), part in zip(self.robots, self.objects, strict=True):
+            copy.set_qpos(q0)
+            copy.set_qvel(self._joint_velocity(q0, velocity[0]))
+            part.set_qpos(np.array([state.object_q], dtype=np.float32))
+            part.set_qvel(np.zeros(1, dtype=np.float32))
+        u = inputs.numpy()
+        change = None if self.robot.acceleration_limit is None else self.robot.acceleration_limit.numpy() * step_s
+        q = np.empty((K, T, n), dtype=np.float32)
+        object_q = np.empty((K, T), dtype=np.float32)
+        for t in range(T):
+            velocity = u[:, t] if change is None else velocity + np.clip(u[:, t] - velocity, -change, change)
+            for k, (copy, joints) in enumerate(self.robots):
+                target = self._joint_velocity(copy.get_qpos(), velocity[k])
+                for joint, value in zip(joints, target, strict=True):
+                    joint.set_drive_velocity_target(float(value))
+            for _ in range(substeps):
+                for part in self.objects:
+                    part.set_qf(-self.damping * part.get_qvel())
+                self.scene.step()
+            for k, ((copy, _), part) in enumerate(zip(self.robots, self.objects, strict=True)):
+                q[k, t] = copy.get_qpos()
+                object_q[k, t] = part.get_qpos()[0]
+        q = torch.from_numpy(q).to(inputs.dtype)
+        frames = self.robot.chain.frames(q)
+        object_q = torch.from_numpy(object_q).to(inputs.dtype)
+        strided = torch.arange(0, T, self.kinematic.collision_stride)
+        clearance = self.kinematic._clearance(self.robot.sphere_centres(frames, strided), object_q[:, strided])
+        clearance = clearance.repeat_interleave(self.kinematic.collision_stride, dim=1)[:, :T]
+        return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
+                       reach=self.robot.reach(frames))
+
+    def _joint_velocity(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """Joint velocities (n,) for inputs (n,) at joint values ``q`` (n,) (base inputs are base-frame)."""
+        return (self.robot.input_to_joint_velocity(torch.as_tensor(q)) @ torch.as_tensor(inputs)).numpy()
