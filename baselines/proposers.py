@@ -167,6 +167,13 @@ class OracleProposer:
         candidates = self._hook_poses(model)
         if context.task_direction < 0:
             candidates = self._push_poses(model) + candidates
-        if self.robot is None or context.robot_q is None:
-            return candidates
-        return self.rank_by_reach(candidates, model, context.robot_q)
+        if self.robot is not None and context.robot_q is not None:
+            candidates = self.rank_by_reach(candidates, model, context.robot_q)
+        # a re-query follows a failure: poses like the ones tried go to the back, the least tried first
+        return sorted(candidates, key=lambda pose: times_tried(pose, context.tried))
+
+
+def times_tried(pose: InteractionPose, tried) -> int:
+    """How many of ``tried`` lie within 2 cm and 10 degrees of ``pose``."""
+    return sum(np.linalg.norm(pose.point - other.point) < 0.02 and pose.direction @ other.direction > np.cos(np.radians(10.0))
+               for other in tried)

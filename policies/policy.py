@@ -134,6 +134,7 @@ class MPPIPolicy:
         self.scheduler.reset(target, MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range), 0.0)
         self.pose: InteractionPose | None = None
         self.pose_object_q = 0.0
+        self.tried: list[InteractionPose] = []
         self.retreat: np.ndarray | None = None
         self.approached = False
         self.history = []
@@ -192,8 +193,9 @@ class MPPIPolicy:
         phase = self.scheduler.update(time_s, object_q, self._reached(q))
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
-                                      robot_q=q.numpy())
+                                      robot_q=q.numpy(), tried=tuple(self.tried))
             self.pose = self.proposer.propose(obs, context)[0]
+            self.tried.append(self.pose)
             self.scheduler.pose_received(time_s)
             self.pose_object_q = object_q  # the pose is attached to the part as it is now
             self.retreat = None

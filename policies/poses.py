@@ -57,6 +57,8 @@ class ProposalContext:
         task_direction: +1 to open, -1 to close.
         rng: the proposer's random generator for this episode.
         robot_q: (n,) the robot's current joint values, for proposers that check reachability; or None.
+        tried: the poses already proposed in this task (oldest first), so a re-query after a
+            failure can offer something else.
     """
 
     object_model: ObjectModel
@@ -64,3 +66,4 @@ class ProposalContext:
     task_direction: float
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
     robot_q: np.ndarray | None = None
+    tried: tuple[InteractionPose, ...] = ()

@@ -13,6 +13,7 @@ from conftest import make
 
 import baselines
 from agent_aware_envs.objects.geometry import sample_surface
+from baselines.proposers import times_tried
 from baselines.registry import register_agent
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.policy import MPPIPolicy
@@ -143,6 +144,13 @@ def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():
     assert scores == sorted(scores, reverse=True) and len(ranked) == 30
     assert scores[0] > 0.0  # the best entry is reached with the whole robot clear of the oven
     assert np.allclose(ranked[0].point, model.hook_point)
+    # a re-query after a failure offers something else first; the tried pose goes to the back
+    again = oracle.propose(obs, ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy(), tried=(ranked[0],)))
+    assert again[0].direction @ ranked[0].direction < math.cos(math.radians(10.0)) or \
+        np.linalg.norm(again[0].point - ranked[0].point) > 0.02
+    position = next(i for i, p in enumerate(again) if np.allclose(p.rotation, ranked[0].rotation))
+    untried = sum(times_tried(p, (ranked[0],)) == 0 for p in again)
+    assert position >= untried  # behind every candidate unlike it
     far = oracle.rank_by_reach([InteractionPose(np.array([9.0, 9.0, 3.0]), np.eye(3))], model, obs[0, :10].numpy())
     assert far[0].score < -1.0  # out of reach: minus one minus the remaining error
     # closing tries pushes on the outer face and hooks behind the handle
