@@ -60,19 +60,22 @@ class EpisodeResult:
         return out
 
 
-def run_episode(env, policy, seed: int, agent: str = "") -> EpisodeResult:
-    """Reset ``env`` with ``seed``, act with ``policy`` until the episode ends, return its result."""
+def run_episode(env, policy, seed: int, agent: str = "", max_time_s: float | None = None) -> EpisodeResult:
+    """Reset ``env`` with ``seed``, act with ``policy`` until the episode ends (or ``max_time_s`` of
+    simulated time pass), return its result."""
     base = env.unwrapped
     obs, info = env.reset(seed=seed)
     policy.reset(obs, info)
     start_wall = time.perf_counter()
     while True:
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
-        if bool(terminated[0]) or bool(truncated[0]) or policy.scheduler.phase is Phase.DONE:
+        capped = max_time_s is not None and float(base.elapsed_steps[0]) / base.control_freq >= max_time_s
+        if bool(terminated[0]) or bool(truncated[0]) or capped or policy.scheduler.phase is Phase.DONE:
             break
     time_s = float(base.elapsed_steps[0]) / base.control_freq
     final = float(info["object_qpos"][0])
-    policy.scheduler.finish(time_s, final, "time out" if bool(truncated[0]) else "episode ended")
+    reason = "time out" if bool(truncated[0]) else "time cap" if capped else "episode ended"
+    policy.scheduler.finish(time_s, final, reason)
     report = policy.report
     return EpisodeResult(
         env_id=base.spec.id if base.spec is not None else type(base).__name__, seed=seed,

@@ -167,15 +167,16 @@ class MPPIPolicy:
             qd[ix], qd[iy] = c * qd[ix] + s * qd[iy], -s * qd[ix] + c * qd[iy]
         return State(q, float(o[0]), qd)
 
+    def _errors(self, q: torch.Tensor, pose: np.ndarray) -> tuple[float, float]:
+        """Finger-tip distance (m) and finger-axis angle (rad) at ``q`` from ``pose`` (4, 4)."""
+        tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
+        return (float(np.linalg.norm(tip[:3, 3] - pose[:3, 3])),
+                math.acos(float(np.clip(tip[:3, 2] @ pose[:3, 2], -1.0, 1.0))))
+
     def _within(self, q: torch.Tensor, pose: np.ndarray) -> bool:
         """Whether the finger tip at ``q`` is within the reach tolerances of ``pose`` (4, 4)."""
-        tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
-        position_error = np.linalg.norm(tip[:3, 3] - pose[:3, 3])
-        angle = math.acos(float(np.clip(tip[:3, 2] @ pose[:3, 2], -1.0, 1.0)))
-        return position_error <= self.config.reach_position_tolerance and angle <= self.config.reach_angle_tolerance
-
-    def _reached(self, q: torch.Tensor) -> bool:
-        return self.pose is not None and self._within(q, self.pose.matrix)
+        distance, angle = self._errors(q, pose)
+        return distance <= self.config.reach_position_tolerance and angle <= self.config.reach_angle_tolerance
 
     def _reaching_reference(self, q: torch.Tensor) -> np.ndarray:
         """The pose to aim at while reaching: the approach pose until it was reached once, then the pose."""
@@ -190,7 +191,11 @@ class MPPIPolicy:
         state = self.observed_state(obs)
         q, object_q = state.q, state.object_q
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
-        phase = self.scheduler.update(time_s, object_q, self._reached(q))
+        reached, distance = False, None
+        if self.pose is not None:
+            distance = self._errors(q, self.pose.matrix)[0]
+            reached = self._within(q, self.pose.matrix)
+        phase = self.scheduler.update(time_s, object_q, reached, distance)
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
                                       robot_q=q.numpy(), tried=tuple(self.tried))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from agent_aware_envs import ENV_IDS
 from agent_aware_envs.cli import main
 
@@ -47,3 +49,16 @@ def test_demo_opens_and_closes_the_oven_and_plots_it(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "open: success, close: success" in out and "time per phase: reaching" in out
     assert (tmp_path / "demo_oven_seed1.png").stat().st_size > 10_000
+
+
+def test_run_episode_stops_at_a_time_cap():
+    import gymnasium as gym
+
+    import baselines
+    from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
+
+    env = gym.make("AgentAware/OpenOven-v0", protocol="full")
+    result = run_episode(env, MPPIPolicy(baselines.make_agent("random", env), env, seed=0), 0, "random", max_time_s=1.0)
+    assert result.reason == "time cap" and result.time_s == pytest.approx(1.0, abs=0.03) and not result.success
+    assert len(result.history) == 50 and result.summary().keys() == {*result.__dict__} - {"history"}
