@@ -62,8 +62,8 @@ class ControllerConfig:
         approach_distance: reaching first aims at the pose moved this far (m) back along the
             finger axis, then slides in along the axis (a pre-grasp: the tip does not cut
             through the handle on its way behind it); 0 aims at the pose directly.
-        guide: settings of the resolved-rate candidate added to MPPI's samples while reaching
-            and backing off (``policies.ik_prior``), or None for plain MPPI.
+        guide: settings of the resolved-rate candidate added to MPPI's samples in every phase
+            (``policies.ik_prior``; see ``interacting_guide_step_deg``), or None for plain MPPI.
         iterations_per_step: MPPI iterations per control step.
         mppi: MPPI settings (its noise variance is set per robot by the policy).
         scheduler: task-scheduler settings (``closed_loop`` is set by the policy's argument).
@@ -140,8 +140,9 @@ class MPPIPolicy:
         self.history = []
         weights = self.config
         limits = JointLimitCost(self.robot.joint_lower, self.robot.joint_upper)
-        pieces = dict(object_cost=ObjectCost(weights.object_weight), collision=CollisionCost(weights.collision_weight, tolerance=weights.collision_tolerance),
-                      limits=limits, reach=ArmReachCost())
+        collision = CollisionCost(weights.collision_weight, tolerance=weights.collision_tolerance)
+        pieces = dict(object_cost=ObjectCost(weights.object_weight), collision=collision, limits=limits,
+                      reach=ArmReachCost())
         self.costs = {
             REACHING: mode_cost(REACHING, pose=PoseReachCost(weights.pose_weights), **pieces),
             INTERACTING: mode_cost(INTERACTING, pose=PoseReachCost(
@@ -173,9 +174,8 @@ class MPPIPolicy:
         return (float(np.linalg.norm(tip[:3, 3] - pose[:3, 3])),
                 math.acos(float(np.clip(tip[:3, 2] @ pose[:3, 2], -1.0, 1.0))))
 
-    def _within(self, q: torch.Tensor, pose: np.ndarray) -> bool:
-        """Whether the finger tip at ``q`` is within the reach tolerances of ``pose`` (4, 4)."""
-        distance, angle = self._errors(q, pose)
+    def _within(self, distance: float, angle: float) -> bool:
+        """Whether tip errors (from :meth:`_errors`) are within the reach tolerances."""
         return distance <= self.config.reach_position_tolerance and angle <= self.config.reach_angle_tolerance
 
     def _reaching_reference(self, q: torch.Tensor) -> np.ndarray:
@@ -183,7 +183,8 @@ class MPPIPolicy:
         pose = self.pose.matrix
         approach = pose.copy()
         approach[:3, 3] -= pose[:3, 2] * self.config.approach_distance
-        self.approached = self.approached or self.config.approach_distance <= 0 or self._within(q, approach)
+        self.approached = (self.approached or self.config.approach_distance <= 0
+                           or self._within(*self._errors(q, approach)))
         return pose if self.approached else approach
 
     def act(self, obs) -> np.ndarray:
@@ -193,8 +194,8 @@ class MPPIPolicy:
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
         reached, distance = False, None
         if self.pose is not None:
-            distance = self._errors(q, self.pose.matrix)[0]
-            reached = self._within(q, self.pose.matrix)
+            distance, angle = self._errors(q, self.pose.matrix)
+            reached = self._within(distance, angle)
         phase = self.scheduler.update(time_s, object_q, reached, distance)
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
