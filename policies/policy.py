@@ -192,11 +192,8 @@ class MPPIPolicy:
         state = self.observed_state(obs)
         q, object_q = state.q, state.object_q
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
-        reached, distance = False, None
-        if self.pose is not None:
-            distance, angle = self._errors(q, self.pose.matrix)
-            reached = self._within(distance, angle)
-        phase = self.scheduler.update(time_s, object_q, reached, distance)
+        reached = self.pose is not None and self._within(*self._errors(q, self.pose.matrix))
+        phase = self.scheduler.update(time_s, object_q, reached)
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
                                       robot_q=q.numpy(), tried=tuple(self.tried))

@@ -37,10 +37,6 @@ class SchedulerConfig:
         stall_improvement: minimal relative improvement over the window (10%).
         max_interactions: most interactions (poses) per task (6).
         reach_time_s: time allowed to reach one pose (paper: 40 s).
-        reach_stall_s: a reach whose pose error (when the caller reports it) shrank by less
-            than ``stall_improvement`` over this long is given up early, like a stalled
-            interaction (not in the paper: a finger blocked a few centimetres short would
-            otherwise hold on for the whole reach time).
         back_off_s: time spent retreating before the new observation.
         motion_threshold: an interaction that moved the object at least this much is a "motion"
             (5 deg, in joint units: radians or the prismatic equivalent).
@@ -51,7 +47,6 @@ class SchedulerConfig:
     stall_improvement: float = 0.10
     max_interactions: int = 6
     reach_time_s: float = 40.0
-    reach_stall_s: float = 8.0
     back_off_s: float = 1.0
     motion_threshold: float = math.radians(5.0)
 
@@ -83,18 +78,15 @@ class TaskScheduler:
         self.needs_pose = True
         self.report = SchedulerReport()
         self._costs: deque[tuple[float, float]] = deque()
-        self._errors: deque[tuple[float, float]] = deque()
         self._interaction_start_value = 0.0
 
     def pose_received(self, time_s: float) -> None:
         """A proposer delivered a pose: reach it."""
         self.needs_pose = False
         self.phase, self.phase_start = Phase.REACHING, time_s
-        self._errors.clear()
 
-    def update(self, time_s: float, object_q: float, pose_reached: bool, pose_error: float | None = None) -> Phase:
-        """Advance the state machine with the current time, object value, reach flag and (optionally) the
-        distance to the pose (m); returns the phase."""
+    def update(self, time_s: float, object_q: float, pose_reached: bool) -> Phase:
+        """Advance the state machine with the current time, object value and reach flag; returns the phase."""
         self.report.time_s = time_s
         if self.phase is Phase.DONE:
             return self.phase
@@ -109,7 +101,7 @@ class TaskScheduler:
                 self.report.reached.append(True)
                 self._interaction_start_value = object_q
                 self._costs.clear()
-            elif time_s - self.phase_start > config.reach_time_s or self._reach_stalled(time_s, pose_error):
+            elif time_s - self.phase_start > config.reach_time_s:
                 self.report.reached.append(False)
                 if not config.closed_loop or len(self.report.reached) >= config.max_interactions:
                     return self._finish(False, "pose not reached")
@@ -138,15 +130,6 @@ class TaskScheduler:
             if self.phase is Phase.INTERACTING:
                 self._close_interaction(object_q)
             self._finish(abs(object_q - self.target) <= self.tolerance, reason)
-
-    def _reach_stalled(self, time_s: float, pose_error: float | None) -> bool:
-        if pose_error is None or not self.config.closed_loop:
-            return False
-        self._errors.append((time_s, pose_error))
-        while self._errors and self._errors[0][0] < time_s - self.config.reach_stall_s:
-            self._errors.popleft()
-        return (time_s - self.phase_start >= self.config.reach_stall_s
-                and pose_error > (1.0 - self.config.stall_improvement) * self._errors[0][1])
 
     def _close_interaction(self, object_q: float) -> None:
         if self.phase is Phase.INTERACTING and abs(object_q - self._interaction_start_value) >= self.config.motion_threshold:

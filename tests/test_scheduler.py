@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 
 DT = 0.1
@@ -91,21 +89,3 @@ def test_a_moving_interaction_counts_as_a_motion():
     values = [math.radians(20)] * 2 + [math.radians(30)] * 60  # one 10 deg push, then a stall
     _run(scheduler, values)
     assert scheduler.report.motions == 1
-
-
-def test_a_reach_stuck_short_of_the_pose_is_given_up_after_the_stall_window():
-    closed = _new()
-    closed.pose_received(0.0)
-    t = 0.0
-    for t in np.arange(0.0, 4.0, 0.1):  # approaching: the error shrinks steadily
-        assert closed.update(float(t), 0.0, False, pose_error=1.0 - 0.2 * float(t)) is Phase.REACHING
-    for t in np.arange(4.0, 12.1, 0.1):  # blocked 4 cm short
-        closed.update(float(t), 0.0, False, pose_error=0.04)
-        if closed.needs_pose:
-            break
-    assert closed.needs_pose and closed.report.reached == [False]
-    assert 4.0 + closed.config.reach_stall_s - 0.2 < t < 12.1  # after the 8 s window, long before 40 s
-    fixed = _new(closed_loop=False)  # a fixed pose keeps trying for the whole reach time
-    fixed.pose_received(0.0)
-    for t in np.arange(0.0, 20.0, 0.1):
-        assert fixed.update(float(t), 0.0, False, pose_error=0.04) is Phase.REACHING
