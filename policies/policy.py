@@ -131,7 +131,8 @@ class MPPIPolicy:
         self.mppi.reset(self.seed)
         target = float(self.base.target_qpos[0])
         joint = self.base.object_spec.joint
-        self.scheduler.reset(target, MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range), 0.0)
+        five_degrees = MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range)
+        self.scheduler.reset(target, five_degrees, 0.0, motion_threshold=five_degrees)
         self.pose: InteractionPose | None = None
         self.pose_object_q = 0.0
         self.tried: list[InteractionPose] = []

@@ -38,8 +38,9 @@ class SchedulerConfig:
         max_interactions: most interactions (poses) per task (6).
         reach_time_s: time allowed to reach one pose (paper: 40 s).
         back_off_s: time spent retreating before the new observation.
-        motion_threshold: an interaction that moved the object at least this much is a "motion"
-            (5 deg, in joint units: radians or the prismatic equivalent).
+        motion_threshold: an interaction that brought the object at least this much closer to the
+            target is a "motion" (paper: an interaction that improved the articulation state;
+            5 deg, in joint units; ``reset`` may give the prismatic equivalent).
     """
 
     closed_loop: bool = True
@@ -70,9 +71,13 @@ class TaskScheduler:
         self.config = config or SchedulerConfig()
         self.reset(target=0.0, tolerance=math.radians(5.0), time_s=0.0)
 
-    def reset(self, target: float, tolerance: float, time_s: float) -> None:
-        """Start a task toward ``target`` with success ``tolerance``; the first pose is needed now."""
+    def reset(self, target: float, tolerance: float, time_s: float, motion_threshold: float | None = None) -> None:
+        """Start a task toward ``target`` with success ``tolerance``; the first pose is needed now.
+
+        ``motion_threshold`` replaces the config's for this task (joint units, e.g. for a drawer).
+        """
         self.target, self.tolerance = target, tolerance
+        self.motion_threshold = self.config.motion_threshold if motion_threshold is None else motion_threshold
         self.phase = Phase.REACHING
         self.phase_start = time_s
         self.needs_pose = True
@@ -132,7 +137,8 @@ class TaskScheduler:
             self._finish(abs(object_q - self.target) <= self.tolerance, reason)
 
     def _close_interaction(self, object_q: float) -> None:
-        if self.phase is Phase.INTERACTING and abs(object_q - self._interaction_start_value) >= self.config.motion_threshold:
+        gained = abs(self._interaction_start_value - self.target) - abs(object_q - self.target)
+        if self.phase is Phase.INTERACTING and gained >= self.motion_threshold:
             self.report.motions += 1
 
     def _finish(self, success: bool, reason: str) -> Phase:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 
 DT = 0.1
@@ -89,3 +91,14 @@ def test_a_moving_interaction_counts_as_a_motion():
     values = [math.radians(20)] * 2 + [math.radians(30)] * 60  # one 10 deg push, then a stall
     _run(scheduler, values)
     assert scheduler.report.motions == 1
+
+
+def test_only_progress_toward_the_target_is_a_motion():
+    away = _new(back_off_s=0.0)
+    away.reset(math.radians(90), TOLERANCE, 0.0)
+    _run(away, [math.radians(40)] * 2 + [math.radians(30)] * 60)  # pushed 10 deg the wrong way, then a stall
+    assert away.report.interactions >= 1 and away.report.motions == 0
+    drawer = _new(back_off_s=0.0)
+    drawer.reset(0.4, 0.02, 0.0, motion_threshold=0.4 / 18)  # 5 deg of a 0.4 m drawer's range
+    _run(drawer, [0.1] * 2 + [0.13] * 60)  # 3 cm toward the target: a motion for a drawer
+    assert drawer.report.motions == 1 and drawer.motion_threshold == pytest.approx(0.4 / 18)
