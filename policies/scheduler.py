@@ -134,6 +134,8 @@ class TaskScheduler:
             self.report.time_s = time_s
             if self.phase is Phase.INTERACTING:
                 self._close_interaction(object_q)
+            elif self.phase is Phase.REACHING and not self.needs_pose:
+                self.report.reached.append(False)  # the pose being reached was a proposal too
             self._finish(abs(object_q - self.target) <= self.tolerance, reason)
 
     def _close_interaction(self, object_q: float) -> None:

@@ -102,3 +102,11 @@ def test_only_progress_toward_the_target_is_a_motion():
     drawer.reset(0.4, 0.02, 0.0, motion_threshold=0.4 / 18)  # 5 deg of a 0.4 m drawer's range
     _run(drawer, [0.1] * 2 + [0.13] * 60)  # 3 cm toward the target: a motion for a drawer
     assert drawer.report.motions == 1 and drawer.motion_threshold == pytest.approx(0.4 / 18)
+
+
+def test_an_episode_ending_mid_reach_counts_the_pose_as_not_reached():
+    scheduler = _new()
+    scheduler.pose_received(0.0)
+    scheduler.update(1.0, 0.0, pose_reached=False)
+    scheduler.finish(1.0, math.radians(10), "episode ended")
+    assert scheduler.report.reached == [False] and scheduler.phase is Phase.DONE
