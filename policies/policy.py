@@ -55,7 +55,7 @@ class ControllerConfig:
             equivalent): it drags the contact along the part's path.
         collision_weight: w_c.
         collision_tolerance: sphere-model overlap (m) that is not yet a collision: the link
-            spheres bulge about this much beyond the links' surfaces.
+            spheres bulge beyond the links' surfaces (2 cm is a chosen bound, not measured per link).
         reach_position_tolerance: the pose counts as reached within this distance (m) ...
         reach_angle_tolerance: ... and this finger-axis angle (rad).
         back_off_distance: retreat along the finger axis (m) after a stall.
