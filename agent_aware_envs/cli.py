@@ -240,10 +240,8 @@ def bench_controller(seconds: float, seed: int) -> dict:
 
     import baselines
     from policies.costs import INTERACTING, REACHING, Reference
-    from policies.dynamics import KinematicDynamics
     from policies.mppi import MPPI, MPPIConfig
-    from policies.physx_dynamics import PhysxDynamics
-    from policies.policy import MPPIPolicy
+    from policies.policy import DYNAMICS, MPPIPolicy, make_dynamics
 
     torch.set_num_threads(1)
     env = gym.make("AgentAware/OpenOven-v0", protocol="full")
@@ -256,12 +254,9 @@ def bench_controller(seconds: float, seed: int) -> dict:
     step_s = MPPIConfig().step_s
     model = env.unwrapped.object_model
     rates = {}
-    for name in ("kinematic", "physx"):
+    for name in DYNAMICS:
         for samples in (12, 256):
-            if name == "physx":
-                dynamics = PhysxDynamics(policy.robot, model, samples)
-            else:
-                dynamics = KinematicDynamics(policy.robot, model)
+            dynamics = make_dynamics(name, policy.robot, model, samples)
             mppi = MPPI(MPPIConfig(num_samples=samples), policy.robot.velocity_lower, policy.robot.velocity_upper)
             for mode in (REACHING, INTERACTING):
 

@@ -222,13 +222,16 @@ class KinematicDynamics:
                 value = self.push(finger[:, t], motion[:, t], value)
                 values.append(value)
             object_q = torch.stack(values, dim=1)
-        # clearance on a strided time grid, held in between (contacts change slowly at these speeds)
+        return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q,
+                       clearance=self.strided_clearance(frames, object_q), reach=self.robot.reach(frames))
+
+    def strided_clearance(self, frames, object_q: torch.Tensor) -> torch.Tensor:
+        """Clearance (K, T) of trajectories (chain frames of (K, T) joint values, object values (K, T)),
+        evaluated every ``collision_stride`` steps and held in between (contacts change slowly at these speeds)."""
+        T = object_q.shape[1]
         strided = torch.arange(0, T, self.collision_stride)
-        centres = self.robot.sphere_centres(frames, strided)
-        clearance = self._clearance(centres, object_q[:, strided])
-        clearance = clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
-        return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
-                       reach=self.robot.reach(frames))
+        clearance = self._clearance(self.robot.sphere_centres(frames, strided), object_q[:, strided])
+        return clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
 
     def clearance(self, q: torch.Tensor, object_q: torch.Tensor) -> torch.Tensor:
         """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object values

@@ -28,7 +28,7 @@ import sapien
 import sapien.physx as physx
 import torch
 
-from agent_aware_envs.objects.builder import CONTACT_MATERIAL, build_physx_object
+from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_physx_object
 from agent_aware_envs.objects.model import ObjectModel
 from policies.costs import Rollout
 from policies.dynamics import KinematicDynamics, State
@@ -58,9 +58,7 @@ class PhysxDynamics:
         self.kinematic = KinematicDynamics(robot, object_model)  # for the sphere clearance
         self.scene = sapien.Scene([physx.PhysxCpuSystem()])
         ground = self.scene.create_actor_builder()
-        # SAPIEN planes have their normal along local +x
-        ground.add_plane_collision(sapien.Pose(q=[0.7071068, 0.0, -0.7071068, 0.0]),
-                                   material=physx.PhysxMaterial(**CONTACT_MATERIAL))
+        ground.add_plane_collision(GROUND_PLANE_POSE, material=physx.PhysxMaterial(**CONTACT_MATERIAL))
         ground.build_static()
         loader = self.scene.create_urdf_loader()
         loader.fix_root_link = True
@@ -89,9 +87,10 @@ class PhysxDynamics:
         self.scene.set_timestep(step_s / substeps)
         q0 = state.q.numpy().astype(np.float32)
         velocity = np.zeros((K, n), dtype=np.float32) if state.qd is None else np.tile(state.qd.numpy(), (K, 1))
+        start_velocity = self._joint_velocity(q0[None], velocity[:1])[0]
         for (copy, _), part in zip(self.robots, self.objects, strict=True):
             copy.set_qpos(q0)
-            copy.set_qvel(self._joint_velocity(q0, velocity[0]))
+            copy.set_qvel(start_velocity)
             part.set_qpos(np.array([state.object_q], dtype=np.float32))
             part.set_qvel(np.zeros(1, dtype=np.float32))
         u = inputs.numpy()
@@ -100,8 +99,8 @@ class PhysxDynamics:
         object_q = np.empty((K, T), dtype=np.float32)
         for t in range(T):
             velocity = u[:, t] if change is None else velocity + np.clip(u[:, t] - velocity, -change, change)
-            for k, (copy, joints) in enumerate(self.robots):
-                target = self._joint_velocity(copy.get_qpos(), velocity[k])
+            targets = self._joint_velocity(np.stack([copy.get_qpos() for copy, _ in self.robots]), velocity)
+            for (_, joints), target in zip(self.robots, targets, strict=True):
                 for joint, value in zip(joints, target, strict=True):
                     joint.set_drive_velocity_target(float(value))
             for _ in range(substeps):
@@ -114,12 +113,10 @@ class PhysxDynamics:
         q = torch.from_numpy(q).to(inputs.dtype)
         frames = self.robot.chain.frames(q)
         object_q = torch.from_numpy(object_q).to(inputs.dtype)
-        strided = torch.arange(0, T, self.kinematic.collision_stride)
-        clearance = self.kinematic._clearance(self.robot.sphere_centres(frames, strided), object_q[:, strided])
-        clearance = clearance.repeat_interleave(self.kinematic.collision_stride, dim=1)[:, :T]
-        return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q, clearance=clearance,
-                       reach=self.robot.reach(frames))
+        return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q,
+                       clearance=self.kinematic.strided_clearance(frames, object_q), reach=self.robot.reach(frames))
 
     def _joint_velocity(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        """Joint velocities (n,) for inputs (n,) at joint values ``q`` (n,) (base inputs are base-frame)."""
-        return (self.robot.input_to_joint_velocity(torch.as_tensor(q)) @ torch.as_tensor(inputs)).numpy()
+        """Joint velocities (K, n) for inputs (K, n) at joint values ``q`` (K, n) (base inputs are base-frame)."""
+        matrices = self.robot.input_to_joint_velocity(torch.as_tensor(q, dtype=self.robot.dtype))
+        return (matrices @ torch.as_tensor(inputs, dtype=self.robot.dtype)[..., None])[..., 0].numpy()

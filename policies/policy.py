@@ -39,6 +39,15 @@ from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 DYNAMICS = ("kinematic", "physx")
 
 
+def make_dynamics(name: str, robot: RobotModel, object_model, num_samples: int):
+    """The rollout model ``name`` (one of ``DYNAMICS``) for ``num_samples`` samples."""
+    if name not in DYNAMICS:
+        raise ValueError(f"unknown dynamics {name!r}; valid: {list(DYNAMICS)}")
+    if name == "physx":
+        return PhysxDynamics(robot, object_model, num_samples)
+    return KinematicDynamics(robot, object_model)
+
+
 @dataclass
 class ControllerConfig:
     """Cost weights and thresholds of the whole-body controller.
@@ -123,10 +132,7 @@ class MPPIPolicy:
         """Start an episode (call after ``env.reset``)."""
         model = self.base.object_model
         self.part = ObjectGeometry(model)  # where interaction poses attached to the part move to
-        if self.dynamics_name == "physx":
-            self.dynamics = PhysxDynamics(self.robot, model, self.mppi.config.num_samples)
-        else:
-            self.dynamics = KinematicDynamics(self.robot, model)
+        self.dynamics = make_dynamics(self.dynamics_name, self.robot, model, self.mppi.config.num_samples)
         self.rng = np.random.default_rng(self.seed)
         self.mppi.reset(self.seed)
         target = float(self.base.target_qpos[0])

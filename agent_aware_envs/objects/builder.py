@@ -17,6 +17,9 @@ from agent_aware_envs.objects.procedural import ObjectSpec
 CONTACT_MATERIAL = dict(static_friction=0.01, dynamic_friction=0.01, restitution=0.0)
 """Paper setting: low friction (0.01) between contacting surfaces."""
 
+GROUND_PLANE_POSE = sapien.Pose(q=[0.7071068, 0.0, -0.7071068, 0.0])
+"""The floor plane at z = 0 (SAPIEN planes have their normal along local +x)."""
+
 BASE_COLOR = (0.75, 0.75, 0.78, 1.0)
 MOVABLE_COLOR = (0.25, 0.45, 0.75, 1.0)
 HANDLE_COLOR = (0.85, 0.35, 0.2, 1.0)

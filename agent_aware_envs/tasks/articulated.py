@@ -18,7 +18,7 @@ from mani_skill.utils.structs import Articulation
 from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from agent_aware_envs.objects.builder import CONTACT_MATERIAL, build_object
+from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_object
 from agent_aware_envs.objects.model import ObjectModel
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
 from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_degree
@@ -172,8 +172,7 @@ class ArticulatedObjectEnv(BaseEnv):
     def _build_ground(self):
         builder = self.scene.create_actor_builder()
         builder.initial_pose = sapien.Pose()
-        # SAPIEN planes have their normal along local +x
-        plane_pose = sapien.Pose(q=[0.7071068, 0.0, -0.7071068, 0.0])
+        plane_pose = GROUND_PLANE_POSE
         builder.add_plane_collision(plane_pose, material=physx.PhysxMaterial(**CONTACT_MATERIAL))
         if self.scene.can_render():
             builder.add_plane_visual(plane_pose, scale=[1.0, 20.0, 20.0],
