@@ -13,9 +13,10 @@
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
         the object-joint calibration: speed of a door / drawer under constant pushes.
-    aae bench controller [--seconds S]
+    aae bench controller [--seed N] [--seconds S]
         MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256
-        (one core), and the real-time factor of the oracle MPPI policy over S simulated seconds.
+        (one core), and the real-time factor (simulated / wall time) of one full-open oven
+        episode of the closed-loop oracle (seed N, default 1; capped at S simulated seconds).
 """
 
 from __future__ import annotations
@@ -234,12 +235,14 @@ def bench_joints() -> list[dict]:
     return rows
 
 
-def bench_controller(seconds: float, seed: int) -> dict:
-    """MPPI iteration rates (both rollout models, reaching and interacting) and the real-time factor, one core."""
+def bench_controller(seconds: float | None, seed: int) -> dict:
+    """MPPI iteration rates (both rollout models, reaching and interacting), one core, and the real-time
+    factor of one full-open episode of the oracle (capped at ``seconds`` of simulated time if given)."""
     import torch
 
     import baselines
     from policies.costs import INTERACTING, REACHING, Reference
+    from policies.episode import run_episode
     from policies.mppi import MPPI, MPPIConfig
     from policies.policy import DYNAMICS, MPPIPolicy, make_dynamics
 
@@ -272,15 +275,12 @@ def bench_controller(seconds: float, seed: int) -> dict:
             print(f"{name:9s} rollout model, K = {samples:3d}, one core, 1 s horizon at 0.015 s (67 steps): "
                   f"reaching {rates[(name, samples, REACHING)]:6.1f} it/s, interacting "
                   f"{rates[(name, samples, INTERACTING)]:6.1f} it/s   (paper's loop: 66.7 Hz)", flush=True)
-    steps = int(round(seconds * env.unwrapped.control_freq))
-    start = time.perf_counter()
-    for _ in range(steps):
-        obs, *_ = env.step(policy.act(obs))
-    wall = time.perf_counter() - start
-    print(f"oracle MPPI policy (kinematic, K = 12), OpenOven seed {seed}: {seconds:.0f} s simulated in {wall:.1f} s "
-          f"= real-time factor {seconds / wall:.2f}")
+    result = run_episode(env, policy, seed, "oracle", max_time_s=seconds)
+    factor = result.time_s / result.wall_s
+    print(f"one full-open episode, oracle MPPI policy (kinematic, K = 12), OpenOven seed {seed}: success={result.success}, "
+          f"{result.time_s:.1f} s simulated in {result.wall_s:.1f} s = real-time factor {factor:.2f}")
     env.close()
-    return dict(rates=rates, real_time_factor=seconds / wall)
+    return dict(rates=rates, real_time_factor=factor)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -305,8 +305,9 @@ def main(argv: list[str] | None = None) -> None:
     p_bench.add_argument("target", choices=["env", "joints", "controller"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
     p_bench.add_argument("--steps", type=int, default=500)
-    p_bench.add_argument("--seed", type=int, default=0)
-    p_bench.add_argument("--seconds", type=float, default=10.0, help="controller bench: simulated seconds")
+    p_bench.add_argument("--seed", type=int, default=None, help="default: 0 (env bench), 1 (controller: the demo oven)")
+    p_bench.add_argument("--seconds", type=float, default=None,
+                         help="controller bench: cap on the episode's simulated seconds (default: the whole episode)")
     args = parser.parse_args(argv)
     if args.command == "demo":
         demo(args.seed, args.output)
@@ -315,11 +316,11 @@ def main(argv: list[str] | None = None) -> None:
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
     elif args.target == "env":
-        bench_env(args.env, args.steps, args.seed)
+        bench_env(args.env, args.steps, 0 if args.seed is None else args.seed)
     elif args.target == "joints":
         bench_joints()
     else:
-        bench_controller(args.seconds, args.seed)
+        bench_controller(args.seconds, 1 if args.seed is None else args.seed)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,8 @@ STANDOFF = 0.01
 """Reference finger tip this far (m) off the surface, so reaching ends just before contact."""
 WRIST_BEHIND_TIP, WRIST_RADIUS = 0.14, 0.05
 """The oracle's stand-in for the wrist when it scores hook entries (m)."""
+AJAR = np.radians(15.0)
+"""A door open this far (rad) leaves room for the finger behind it."""
 APPROACH_DISTANCE = 0.08
 """The oracle checks a pose as the controller reaches it: via a point this far (m) back along the finger."""
 
@@ -93,7 +95,7 @@ class OracleProposer:
         clearance = dynamics.clearance(slide, torch.full(slide.shape[:2], float(model.qpos))).min(-1).values
         end = self.robot.ee_pose(self.robot.chain.frames(slide[:, -1]))
         error = (end[:, :3, 3] - poses[:, :3, 3]).norm(dim=-1)
-        aligned = (end[:, :3, 2] * poses[:, :3, 2]).sum(-1) > np.cos(np.radians(10.0))
+        aligned = (end[:, :3, 2] * poses[:, :3, 2]).sum(-1) > np.cos(np.radians(20.0))
         within = ((slide >= self.robot.joint_lower) & (slide <= self.robot.joint_upper)).all(-1).all(-1)
         valid = (error < 0.01) & aligned & within
         score = torch.where(valid, clearance, -1.0 - error).tolist()
@@ -132,16 +134,18 @@ class OracleProposer:
             candidates.append(InteractionPose(model.hook_point, frame_along(direction), score=clearance))
         return sorted(candidates, key=lambda pose: -pose.score)
 
-    def _push_poses(self, model) -> list[InteractionPose]:
-        """Finger tip just off the part's outer face, pushing into it, at a few points and tilts.
+    def _push_poses(self, model, face: int) -> list[InteractionPose]:
+        """Finger tip just off one face of the part, pushing into it, at a few points and tilts.
 
-        For a door the points lie around ``push_fraction`` of the way out from the
-        hinge, where a push has leverage; the finger tilts up to 50 degrees from the
-        face normal (the hand can then stay clear of the part's edge).
+        ``face`` +1 is the part's outer face (the front when closed; pushing it closes),
+        -1 its inner face (pushing it from inside opens an ajar door). For a door the
+        points lie around ``push_fraction`` of the way out from the hinge, where a push
+        has leverage; the finger tilts up to 50 degrees from the face normal (the hand
+        can then stay clear of the part's edge).
         """
         panel = model.movable_geometry[-1] if model.joint_type == "prismatic" else model.movable_geometry[0]
-        # the outer face is the panel's local +x face (the front when closed)
-        normal = panel.pose[:3, 0]
+        # the outer face is the panel's local +x face
+        normal = face * panel.pose[:3, 0]
         extent = panel.half_size[0] if isinstance(panel, Box) else panel.half_length
         centre = panel.pose[:3, 3] + normal * extent
         outward = np.zeros(3)
@@ -153,12 +157,12 @@ class OracleProposer:
         candidates = []
         for fraction in (self.push_fraction - 0.1, self.push_fraction, self.push_fraction + 0.2):
             # the face centre is half way out from the hinge
-            face = centre + outward * (2 * fraction - 1) + normal * STANDOFF
-            candidates.append(InteractionPose(face, frame_along(-normal), score=0.0))
+            point = centre + outward * (2 * fraction - 1) + normal * STANDOFF
+            candidates.append(InteractionPose(point, frame_along(-normal), score=0.0))
             for tilt in np.radians([25.0, 50.0]):
                 for tangent in tangents:
                     direction = -np.cos(tilt) * normal + np.sin(tilt) * tangent
-                    candidates.append(InteractionPose(face, frame_along(direction), score=0.0))
+                    candidates.append(InteractionPose(point, frame_along(direction), score=0.0))
         return candidates
 
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
@@ -166,7 +170,10 @@ class OracleProposer:
         # a finger hooked behind the handle can pull the part either way, so closing tries it too
         candidates = self._hook_poses(model)
         if context.task_direction < 0:
-            candidates = self._push_poses(model) + candidates
+            candidates = self._push_poses(model, +1) + candidates
+        elif model.joint_type == "revolute" and model.qpos - model.limits[0] >= AJAR:
+            # a hook slips off a handle swinging toward the robot: an ajar door is pushed open from inside
+            candidates = self._push_poses(model, -1) + candidates
         if self.robot is not None and context.robot_q is not None:
             candidates = self.rank_by_reach(candidates, model, context.robot_q)
         # a re-query follows a failure: poses like the ones tried go to the back, the least tried first

@@ -25,15 +25,21 @@ class Rollout:
         q: (K, T, n_q) robot joint values.
         ee_pose: (K, T, 4, 4) end-effector (finger tip) poses in the world frame.
         object_q: (K, T) object joint values.
-        clearance: (K, T) smallest signed distance between robot and object geometry (m); < 0 is penetration.
+        clearance: (K, T) smallest signed distance between robot and object geometry (m); < 0 is
+            penetration. None in an interacting rollout: that mode's cost has no collision term
+            (touching is the point), so the rollout models skip the distance work.
         reach: (K, T) arm reach r(q): distance from the arm's shoulder to the end effector (m).
+        step_weight: (T,) how many integration steps each entry stands for, where a rollout
+            model evaluates only every few steps (see ``policies.dynamics.evaluated_steps``);
+            None: every step is evaluated.
     """
 
     q: torch.Tensor
     ee_pose: torch.Tensor
     object_q: torch.Tensor
-    clearance: torch.Tensor
+    clearance: torch.Tensor | None
     reach: torch.Tensor
+    step_weight: torch.Tensor | None = None
 
 
 @dataclass
@@ -158,6 +164,8 @@ class CollisionCost:
     tolerance: float = 0.0
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        if rollout.clearance is None:
+            raise ValueError("the collision cost needs a rollout with clearance (a reaching rollout, interacting=False)")
         depth = (-rollout.clearance - self.tolerance).clamp_min(0.0)
         return torch.where(depth > 0, self.weight + self.depth_weight * depth, torch.zeros_like(depth))
 
@@ -194,7 +202,8 @@ class ArmReachCost:
 
 @dataclass
 class CostFunction:
-    """Sum of stage-cost terms over time: (K, T) per term -> (K,)."""
+    """Sum of stage-cost terms over time: (K, T) per term -> (K,), each step weighted by the
+    integration steps it stands for (``Rollout.step_weight``)."""
 
     terms: list[CostTerm] = field(default_factory=list)
 
@@ -206,7 +215,8 @@ class CostFunction:
         return total
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
-        return self.stage(rollout, reference).sum(-1)
+        stage = self.stage(rollout, reference)
+        return stage.sum(-1) if rollout.step_weight is None else stage @ rollout.step_weight.to(stage.dtype)
 
 
 REACHING = 1

@@ -13,6 +13,11 @@
   geometry, and between the spheres above the mobile base and the floor, feeds
   the collision cost (used while reaching only).
 
+The inputs are integrated at every step; kinematics, contacts and costs are
+evaluated every ``cost_stride``-th step (:func:`evaluated_steps`), each such step
+standing for the ones since the last: at the robot's speeds a contact or a
+cost changes little over 0.06 s, and the evaluation is where the time goes.
+
 It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
 :class:`~policies.robot_model.RobotModel`, never from simulator state.
 """
@@ -25,7 +30,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from agent_aware_envs.objects.geometry import Box, bounds
+from agent_aware_envs.objects.geometry import bounds
 from agent_aware_envs.objects.model import ObjectModel
 from policies.costs import Rollout
 from policies.geometry import PrimitiveSet, min_signed_distance
@@ -48,27 +53,26 @@ class State:
     qd: torch.Tensor | None = None
 
 
-CLEARANCE_EXACT_WITHIN = 0.1
+def evaluated_steps(num_steps: int, stride: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Indices (T',) of the steps a rollout evaluates (every ``stride``-th, always the last) and
+    how many steps each stands for (T',), summing to ``num_steps``."""
+    if stride < 1:
+        raise ValueError(f"stride must be at least 1, got {stride}")
+    index = torch.arange(stride - 1, num_steps, stride)
+    if len(index) == 0 or int(index[-1]) != num_steps - 1:
+        index = torch.cat([index, torch.tensor([num_steps - 1])])
+    return index, torch.diff(index, prepend=torch.tensor([-1]))
+
+
+CLEARANCE_EXACT_WITHIN = 0.05
 """Robot-object distances are exact up to this (m); beyond it only a lower bound (the collision cost needs the sign)."""
 
 
 class Dynamics(Protocol):
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
-        """Predict input sequences (K, T, n_u) from ``state``; ``interacting`` enables object motion."""
+        """Predict input sequences (K, T, n_u) from ``state``; ``interacting`` enables object motion
+        (and leaves out the clearance: that mode has no collision cost)."""
         ...
-
-
-def rotate_about(points: torch.Tensor, axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
-    """Rotate points (..., P, 3) about the unit ``axis`` (3,) through the origin by ``angle`` (...)."""
-    c, s = torch.cos(angle)[..., None, None], torch.sin(angle)[..., None, None]
-    along = (points @ axis)[..., None] * axis
-    return points * c + torch.cross(axis.expand_as(points), points, dim=-1) * s + along * (1 - c)
-
-
-def _translation(position: np.ndarray) -> np.ndarray:
-    matrix = np.eye(4)
-    matrix[:3, 3] = position
-    return matrix
 
 
 class ObjectGeometry:
@@ -88,13 +92,12 @@ class ObjectGeometry:
         self.base = [PrimitiveSet.from_primitives(spec.base_parts, kind, dtype) for kind in ("box", "cylinder")]
         movable = spec.movable_parts + spec.handle_parts
         self.movable = [PrimitiveSet.from_primitives(movable, kind, dtype) for kind in ("box", "cylinder")]
-        # one box around everything the object can occupy (base, and the movable part over its whole
-        # range, sampled every 5 degrees plus a margin for the arcs in between): a cheap first test
-        sweep = np.linspace(self.lower, self.upper, 19)
-        parts = list(spec.base_parts) + [p.moved(spec.joint.motion(v)) for v in sweep for p in movable]
-        lower, upper = bounds(parts)
-        self.bounding_box = PrimitiveSet.from_primitives([Box(tuple((upper - lower) / 2 + 0.01),
-                                                              _translation((upper + lower) / 2))], "box", dtype)
+        # a box around the base (object frame) and one around the movable part (its closed placement): a
+        # point's gaps to them bound its distance from below, and only points near a box need its primitives
+        self.boxes = []
+        for parts in (spec.base_parts, movable):
+            lower, upper = bounds(parts)
+            self.boxes.append((torch.tensor((upper + lower) / 2, dtype=dtype), torch.tensor((upper - lower) / 2, dtype=dtype)))
 
     def part_motion(self, change: torch.Tensor) -> torch.Tensor:
         """World transforms (..., 4, 4) that carry the movable part through a joint change (...) (rad or m).
@@ -119,11 +122,22 @@ class ObjectGeometry:
     def to_object_frame(self, points: torch.Tensor) -> torch.Tensor:
         return points @ self.world_rotation.T + self.world_offset
 
+    def closed_part_transform(self, value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(rotation (..., 3, 3), offset (..., 3)) taking object-frame points into the movable part's
+        closed placement, x' = rotation x + offset, with the part at joint value (...)."""
+        eye = torch.eye(3, dtype=value.dtype)
+        if self.joint_type == "prismatic":
+            return eye.expand(*value.shape, 3, 3), -value[..., None] * self.axis
+        a = self.axis
+        hat = torch.tensor([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dtype=value.dtype)
+        c, s = torch.cos(value)[..., None, None], torch.sin(value)[..., None, None]
+        rotation = eye - s * hat + (1 - c) * (hat @ hat)  # Rodrigues for the angle -value
+        return rotation, self.origin - rotation @ self.origin
+
     def to_closed_part(self, object_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Object-frame points (..., P, 3) expressed in the movable part's closed placement at joint value (...)."""
-        if self.joint_type == "prismatic":
-            return object_points - value[..., None, None] * self.axis
-        return rotate_about(object_points - self.origin, self.axis, -value) + self.origin
+        rotation, offset = self.closed_part_transform(value)
+        return torch.einsum("...ij,...pj->...pi", rotation, object_points) + offset[..., None, :]
 
     def movable_distance(self, object_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Signed distance (..., P) of object-frame points to the movable part at joint value (...)."""
@@ -132,21 +146,42 @@ class ObjectGeometry:
     def base_distance(self, object_points: torch.Tensor) -> torch.Tensor:
         return min_signed_distance(self.base, object_points)
 
-    def distance(self, object_points: torch.Tensor, value: torch.Tensor, exact_within: float) -> torch.Tensor:
+    @staticmethod
+    def _gap(points: torch.Tensor, box) -> torch.Tensor:
+        """Largest per-axis gap (...) from points (..., 3) to ``box`` (centre, half size) (negative inside):
+        a lower bound on the distance to anything in the box, as cheap as a distance gets."""
+        centre, half_size = box
+        return ((points - centre).abs() - half_size).amax(-1)
+
+    def box_gap(self, object_points: torch.Tensor, closed_points: torch.Tensor) -> torch.Tensor:
+        """A lower bound (...) on the distance of points to the object: the smaller gap to the base's box,
+        of the points (..., 3) in the object frame, and to the movable part's box, of the same points
+        (..., 3) in the part's closed placement (:meth:`closed_part_transform`)."""
+        base_box, movable_box = self.boxes
+        return torch.minimum(self._gap(object_points, base_box), self._gap(closed_points, movable_box))
+
+    def distance(self, object_points: torch.Tensor, value: torch.Tensor, exact_within) -> torch.Tensor:
         """Signed distance (..., P) of object-frame points to the whole object at joint value (...).
 
-        Exact where the point is within ``exact_within`` (m) of the object's bounding box;
-        farther points get their distance to that box, a lower bound that already
-        exceeds ``exact_within``, which saves the per-primitive work for most of the robot.
+        Exact where the point is within ``exact_within`` (m, a float or (P,)) of the box
+        around the base or around the movable part; elsewhere the gap to that box, a
+        lower bound that already exceeds ``exact_within``: most of the robot then skips
+        the per-primitive work.
         """
-        coarse = self.bounding_box.signed_distance(object_points)[..., 0]
-        near = coarse < exact_within
-        if not bool(near.any()):
-            return coarse
-        values = value[..., None].expand_as(coarse)[near]
-        points = object_points[near]
-        fine = torch.minimum(self.movable_distance(points[:, None], values), self.base_distance(points[:, None]))
-        return coarse.masked_scatter(near, fine[:, 0])
+        return self.distance_in_frames(object_points, self.to_closed_part(object_points, value), exact_within)
+
+    def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor, exact_within) -> torch.Tensor:
+        """:meth:`distance` of points given in the object frame (..., P, 3) and in the part's closed placement."""
+        base_box, movable_box = self.boxes
+        closed = closed_points
+        parts = []
+        for points, box, primitives in ((object_points, base_box, self.base), (closed, movable_box, self.movable)):
+            coarse = self._gap(points, box)
+            near = coarse < exact_within
+            if bool(near.any()):
+                coarse = coarse.masked_scatter(near, min_signed_distance(primitives, points[near]))
+            parts.append(coarse)
+        return torch.minimum(*parts)
 
 
 class KinematicDynamics:
@@ -155,15 +190,15 @@ class KinematicDynamics:
     Args:
         robot: the robot model.
         object_model: the object snapshot (geometry and pose; the joint value comes with each state).
-        collision_stride: evaluate robot-object clearance every this many steps (held in between).
-        push_iterations: secant steps per time step that resolve finger penetration.
+        cost_stride: evaluate kinematics, contacts and costs every this many steps (see the module docstring).
+        push_iterations: secant steps per evaluated step that resolve finger penetration.
     """
 
-    def __init__(self, robot: RobotModel, object_model: ObjectModel, collision_stride: int = 4,
+    def __init__(self, robot: RobotModel, object_model: ObjectModel, cost_stride: int = 4,
                  push_iterations: int = 3):
         self.robot = robot
         self.object = ObjectGeometry(object_model, robot.dtype)
-        self.collision_stride = collision_stride
+        self.cost_stride = cost_stride
         self.push_iterations = push_iterations
         self._finger_link = robot.chain.link_index("finger")
         rod = (robot.spheres.link_index == self._finger_link) & (robot.spheres.radii < 0.02)
@@ -174,8 +209,15 @@ class KinematicDynamics:
             yaw_joint = robot.chain.active_joint_names[max(robot.base_index)]
             base_link = next(j.child for j in robot.chain.joints if j.name == yaw_joint)
             first_above_base = robot.chain.link_index(base_link) + 1
-        self._floor_spheres = robot.spheres.link_index >= first_above_base
         self.finger_radius = float(robot.spheres.radii[rod].max())
+        # per link: its spheres, the radius of a ball about the link origin that holds them all, and whether
+        # the floor stops it; a link whose ball is far from object and floor skips the per-sphere work
+        self._sphere_links = []
+        for link in sorted(set(robot.spheres.link_index.tolist())):
+            mine = robot.spheres.link_index == link
+            local, radii = robot.spheres.centres[mine], robot.spheres.radii[mine]
+            self._sphere_links.append((link, local, radii, float((local.norm(dim=-1) + radii).max()),
+                                       link >= first_above_base))
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Joint values (K,) after the finger pushes the part from ``value`` (K,).
@@ -183,11 +225,13 @@ class KinematicDynamics:
         ``finger_points`` (K, P, 3) are the finger's sphere centres (object frame) now,
         ``finger_motion`` (K, 3) their displacement over the last step. A penetrated
         part gives way in the direction the finger pushes it (the sign of the finger's
-        motion along the part's surface velocity at the contact), by secant steps on
-        the penetration depth.
+        motion along the part's surface velocity at the contact). It first follows the
+        finger, by the finger's motion along that velocity but at most the penetration
+        (so a finger that keeps pushing, or pulls on a hook, carries the part along
+        and never sinks into it), then secant steps on the depth resolve what is left.
         """
         step = 1e-2 if self.object.joint_type == "revolute" else 3e-3
-        for _ in range(self.push_iterations):
+        for iteration in range(self.push_iterations):
             distance = self.object.movable_distance(finger_points, value)
             depth, contact = (self.finger_radius - distance).max(-1)
             if not bool((depth > 0).any()):
@@ -197,8 +241,13 @@ class KinematicDynamics:
                 surface_velocity = torch.cross(self.object.axis.expand_as(point), point - self.object.origin, dim=-1)
             else:
                 surface_velocity = self.object.axis.expand_as(point)
-            direction = torch.sign((finger_motion * surface_velocity).sum(-1))
-            direction = torch.where(direction == 0, torch.ones_like(direction), direction)
+            along = (finger_motion * surface_velocity).sum(-1)
+            direction = torch.where(along == 0, torch.ones_like(along), torch.sign(along))
+            if iteration == 0:
+                speed = surface_velocity.norm(dim=-1).clamp_min(1e-6)  # contact motion per unit joint value
+                carry = torch.minimum(along.abs() / speed, depth.clamp_min(0.0)) / speed
+                value = torch.where(depth > 0, value + direction * carry, value).clamp(self.object.lower, self.object.upper)
+                continue
             moved = self.finger_radius - self.object.movable_distance(finger_points, value + direction * step).max(-1).values
             slope = (depth - moved).clamp_min(1e-3) / step
             move = (depth.clamp_min(0.0) / slope).clamp_max(0.25)
@@ -208,41 +257,55 @@ class KinematicDynamics:
 
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
         K, T, _ = inputs.shape
-        q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s, state.qd)
+        index, weight = evaluated_steps(T, self.cost_stride)
+        q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s, state.qd)[:, index]
         frames = self.robot.chain.frames(q)
         value = torch.full((K,), float(state.object_q), dtype=inputs.dtype)
-        object_q = value.expand(T, K).T.clone()
+        object_q = value.expand(len(index), K).T.clone()
         if interacting:
-            finger = self.object.to_object_frame(link_points(frames, self._finger_link, self._finger_local))  # (K, T, P, 3)
+            finger = self.object.to_object_frame(link_points(frames, self._finger_link, self._finger_local))  # (K, T', P, 3)
             start_frames = self.robot.chain.frames(state.q.to(inputs.dtype))
             start = self.object.to_object_frame(link_points(start_frames, self._finger_link, self._finger_local))
-            motion = torch.diff(finger.mean(-2), dim=1, prepend=start.mean(-2).expand(K, 1, 3))  # (K, T, 3)
+            motion = torch.diff(finger.mean(-2), dim=1, prepend=start.mean(-2).expand(K, 1, 3))  # (K, T', 3)
             values = []
-            for t in range(T):
+            for t in range(len(index)):
                 value = self.push(finger[:, t], motion[:, t], value)
                 values.append(value)
             object_q = torch.stack(values, dim=1)
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q,
-                       clearance=self.strided_clearance(frames, object_q), reach=self.robot.reach(frames))
+                       clearance=None if interacting else self.frame_clearance(frames, object_q),
+                       reach=self.robot.reach(frames), step_weight=weight.to(inputs.dtype))
 
-    def strided_clearance(self, frames, object_q: torch.Tensor) -> torch.Tensor:
-        """Clearance (K, T) of trajectories (chain frames of (K, T) joint values, object values (K, T)),
-        evaluated every ``collision_stride`` steps and held in between (contacts change slowly at these speeds)."""
-        T = object_q.shape[1]
-        strided = torch.arange(0, T, self.collision_stride)
-        clearance = self._clearance(self.robot.sphere_centres(frames, strided), object_q[:, strided])
-        return clearance.repeat_interleave(self.collision_stride, dim=1)[:, :T]
+    def frame_clearance(self, frames, object_q: torch.Tensor) -> torch.Tensor:
+        """Clearance (...) from chain frames (``KinematicChain.frames`` of (...) joint values) and object values (...)."""
+        geometry = self.object
+        to_object = geometry.world_rotation, geometry.world_offset
+        # world -> the movable part's closed placement, per joint value: links are moved there, not points
+        closed_rotation, closed_offset = geometry.closed_part_transform(object_q)
+        to_closed = (closed_rotation @ to_object[0], (closed_rotation @ to_object[1]) + closed_offset)
+        near = CLEARANCE_EXACT_WITHIN
+        clearance = None
+        for link, local, radii, ball, on_floor in self._sphere_links:
+            columns, position = frames[link]
+            # lower bounds for every sphere of the link, from its origin and ball alone
+            origins = [torch.einsum("...ij,...j->...i", r, position) + t for r, t in (to_object, to_closed)]
+            bound = geometry.box_gap(*origins) - ball
+            floor_bound = position[..., 2] - ball
+            needed = bool((bound < near).any()) or (on_floor and bool((floor_bound < near).any()))
+            if needed:
+                # the finger counts too: while reaching, a finger that sweeps through the part would push it
+                centres = [link_points(frames, link, local, r, t) for r, t in (to_object, to_closed)]
+                bound = (geometry.distance_in_frames(*centres, near + radii) - radii).min(-1).values
+                if on_floor:
+                    row = torch.stack([column[..., 2] for column in columns], dim=-1)  # world z of the link axes
+                    height = position[..., 2:3] + torch.einsum("...j,pj->...p", row, local)
+                    floor_bound = (height - radii).min(-1).values
+            if on_floor:
+                bound = torch.minimum(bound, floor_bound)
+            clearance = bound if clearance is None else torch.minimum(clearance, bound)
+        return clearance
 
     def clearance(self, q: torch.Tensor, object_q: torch.Tensor) -> torch.Tensor:
         """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object values
         ``object_q`` (...); exact below ``CLEARANCE_EXACT_WITHIN``, a lower bound above."""
-        return self._clearance(self.robot.sphere_centres(self.robot.chain.frames(q)), object_q)
-
-    def _clearance(self, centres: torch.Tensor, object_q: torch.Tensor) -> torch.Tensor:
-        # the finger counts too: while reaching, a finger that sweeps through the part would push it
-        # (interacting, where touching is the point, has no collision cost)
-        radii = self.robot.spheres.radii
-        to_object = (self.object.distance(self.object.to_object_frame(centres), object_q, CLEARANCE_EXACT_WITHIN + radii)
-                     - radii).min(-1).values
-        to_floor = (centres[..., self._floor_spheres, 2] - radii[self._floor_spheres]).min(-1).values
-        return torch.minimum(to_object, to_floor)
+        return self.frame_clearance(self.robot.chain.frames(q), object_q)

@@ -31,7 +31,7 @@ import torch
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_physx_object
 from agent_aware_envs.objects.model import ObjectModel
 from policies.costs import Rollout
-from policies.dynamics import KinematicDynamics, State
+from policies.dynamics import KinematicDynamics, State, evaluated_steps
 from policies.robot_model import RobotModel
 
 DRIVE_DAMPING = 1e4
@@ -79,7 +79,7 @@ class PhysxDynamics:
             self.robots.append((copy, joints))
 
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
-        """Simulate input sequences (K, T, n); ``interacting`` is accepted for the protocol (physics always acts)."""
+        """Simulate input sequences (K, T, n); physics always acts, ``interacting`` only drops the clearance."""
         K, T, n = inputs.shape
         if K != self.num_copies:
             raise ValueError(f"this model has {self.num_copies} copies, got {K} input sequences")
@@ -110,11 +110,14 @@ class PhysxDynamics:
             for k, ((copy, _), part) in enumerate(zip(self.robots, self.objects, strict=True)):
                 q[k, t] = copy.get_qpos()
                 object_q[k, t] = part.get_qpos()[0]
-        q = torch.from_numpy(q).to(inputs.dtype)
+        # simulated at every step, evaluated at the kinematic model's steps
+        index, weight = evaluated_steps(T, self.kinematic.cost_stride)
+        q = torch.from_numpy(q[:, index.numpy()]).to(inputs.dtype)
         frames = self.robot.chain.frames(q)
-        object_q = torch.from_numpy(object_q).to(inputs.dtype)
+        object_q = torch.from_numpy(object_q[:, index.numpy()]).to(inputs.dtype)
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q,
-                       clearance=self.kinematic.strided_clearance(frames, object_q), reach=self.robot.reach(frames))
+                       clearance=None if interacting else self.kinematic.frame_clearance(frames, object_q),
+                       reach=self.robot.reach(frames), step_weight=weight.to(inputs.dtype))
 
     def _joint_velocity(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """Joint velocities (K, n) for inputs (K, n) at joint values ``q`` (K, n) (base inputs are base-frame)."""

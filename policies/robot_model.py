@@ -68,15 +68,17 @@ def finger_spheres() -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([mount[0], rod[0]]), np.concatenate([mount[1], rod[1]])
 
 
-def link_points(frames, link: int, local: torch.Tensor, time_index: torch.Tensor | None = None) -> torch.Tensor:
-    """World positions (..., P, 3) of points ``local`` (P, 3) fixed in link ``link``, from chain frames.
-
-    ``time_index`` picks entries along dim 1 (the T axis of (K, T) batches) first.
-    """
+def link_points(frames, link: int, local: torch.Tensor, rotation: torch.Tensor | None = None,
+                offset: torch.Tensor | None = None) -> torch.Tensor:
+    """Positions (..., P, 3) of points ``local`` (P, 3) fixed in link ``link``, from chain frames: in the
+    world frame, or in the frame x' = rotation x + offset if given (rotation (3, 3) or (..., 3, 3),
+    offset (3,) or (..., 3), per batch entry)."""
     columns, position = frames[link]
-    if time_index is not None:
-        columns, position = [c[:, time_index] for c in columns], position[:, time_index]
-    return position[..., None, :] + sum(columns[k][..., None, :] * local[:, k, None] for k in range(3))
+    matrix = torch.stack(columns, dim=-1)
+    if rotation is not None:
+        # move the link frame first: the per-point work stays one product
+        matrix, position = rotation @ matrix, torch.einsum("...ij,...j->...i", rotation, position) + offset
+    return position[..., None, :] + torch.einsum("...ij,pj->...pi", matrix, local)
 
 
 @dataclass
@@ -218,12 +220,9 @@ class RobotModel:
         jacobian = (features[..., 1:self.n + 1, :] - features[..., self.n + 1:, :]).transpose(-1, -2) / (2 * step)
         return features[..., 0, :3], features[..., 0, 3:], jacobian
 
-    def sphere_centres(self, frames, time_index: torch.Tensor | None = None) -> torch.Tensor:
-        """World centres (..., S, 3) of the spheres, from ``KinematicChain.frames`` output.
-
-        ``time_index`` picks entries along dim 1 (the T axis of (K, T) batches) first.
-        """
-        return torch.cat([link_points(frames, link, self._sphere_groups[link], time_index)
+    def sphere_centres(self, frames) -> torch.Tensor:
+        """World centres (..., S, 3) of the spheres, from ``KinematicChain.frames`` output."""
+        return torch.cat([link_points(frames, link, self._sphere_groups[link])
                           for link in self._sphere_links], dim=-2)
 
     def reach(self, frames) -> torch.Tensor:

@@ -10,12 +10,13 @@ import torch
 from conftest import make
 from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
 
-from policies.dynamics import KinematicDynamics, State
+from policies.dynamics import CLEARANCE_EXACT_WITHIN, KinematicDynamics, State, evaluated_steps
 from policies.physx_dynamics import PhysxDynamics
 from policies.robot_model import RobotModel
 
 
 def _predict_and_simulate(base, env, action: np.ndarray, steps: int, model=None):
+    """The rollout and the simulated object values at the steps the rollout evaluates."""
     robot = RobotModel.from_agent(base.agent)
     dynamics = KinematicDynamics(robot, base.object_model) if model is None else model(robot, base.object_model, 1)
     state = State(base.agent.robot.get_qpos()[0], float(base.object.get_qpos()[0, 0]))
@@ -25,7 +26,8 @@ def _predict_and_simulate(base, env, action: np.ndarray, steps: int, model=None)
     for _ in range(steps):
         *_, info = env.step(action)
         simulated.append(float(info["object_qpos"][0]))
-    return rollout, np.array(simulated)
+    index, _ = evaluated_steps(steps, KinematicDynamics(robot, base.object_model).cost_stride)
+    return rollout, np.array(simulated)[index.numpy()]
 
 
 def test_finger_pushing_a_drawer_is_predicted():
@@ -60,7 +62,9 @@ def test_reaching_rollouts_leave_the_object_still_and_see_collisions(oven):
     inputs[1, :, 0] = 0.5  # drive straight at the object (the robot faces it)
     rollout = dynamics.rollout(State(q0, 0.3), inputs, 0.1, interacting=False)
     assert torch.all(rollout.object_q == 0.3)
-    assert rollout.q.shape == (2, 30, 10) and rollout.ee_pose.shape == (2, 30, 4, 4)
+    # every 4th step evaluated (and the last): 8 steps standing for 30
+    assert rollout.q.shape == (2, 8, 10) and rollout.ee_pose.shape == (2, 8, 4, 4)
+    assert rollout.step_weight.tolist() == [4] * 7 + [2]
     assert float(rollout.clearance[0].min()) > 0.3  # standing still, far away (the floor counts: ~0.35 m under the arm)
     assert float(rollout.clearance[1, -1]) < 0.0  # 1.5 m later the base is inside the object
 
@@ -95,12 +99,39 @@ def test_clearance_is_exact_near_the_object_and_a_lower_bound_far_from_it(oven):
     assert bool((fast[~near] <= exact[~near] + 1e-5).all())
 
 
+def test_robot_clearance_matches_every_sphere_checked_exactly(oven):
+    _, base = oven
+    robot = RobotModel.from_agent(base.agent)
+    dynamics = KinematicDynamics(robot, base.object_model)
+    geometry = dynamics.object
+    generator = torch.Generator().manual_seed(0)
+    q = base.agent.robot.get_qpos()[0].expand(400, -1).clone()
+    # the base 0.5-1.2 m in front of the object, facing it, the arm anywhere within its limits
+    q[:, 0] = 0.5 + 0.7 * torch.rand(400, generator=generator)
+    q[:, 1] = 0.4 * torch.rand(400, generator=generator) - 0.2
+    arm = slice(3, robot.n)
+    q[:, arm] = robot.joint_lower[arm] + (robot.joint_upper[arm] - robot.joint_lower[arm]) * torch.rand(400, 7, generator=generator)
+    values = 1.5 * torch.rand(400, generator=generator)
+    fast = dynamics.clearance(q, values)
+    centres = geometry.to_object_frame(robot.sphere_centres(robot.chain.frames(q)))
+    radii = robot.spheres.radii
+    exact = torch.minimum(geometry.movable_distance(centres, values), geometry.base_distance(centres)) - radii
+    world = robot.sphere_centres(robot.chain.frames(q))
+    floor = robot.spheres.link_index > robot.chain.link_index("base_link")  # what stands on the floor does not count
+    exact = torch.minimum(exact.min(-1).values, (world[..., floor, 2] - radii[floor]).min(-1).values)
+    near = exact < CLEARANCE_EXACT_WITHIN
+    assert int(near.sum()) > 50 and int((~near).sum()) > 50
+    assert torch.allclose(fast[near], exact[near], atol=1e-5)
+    assert bool((fast[~near] <= exact[~near] + 1e-5).all())
+
+
 def test_the_floor_is_an_obstacle_except_for_the_base_standing_on_it(oven):
     _, base = oven
     dynamics = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)
     q = base.agent.robot.get_qpos()[0].clone()
     q[:2] = torch.tensor([2.5, 2.5])  # far from the object: only the floor is near
-    assert float(dynamics.clearance(q, torch.tensor(0.0))) > 0.2  # the base's own spheres do not count
+    # the base's own spheres do not count (they would give ~0); far from everything the value is a lower bound
+    assert float(dynamics.clearance(q, torch.tensor(0.0))) > 0.15
     env, finger = make("AgentAware/OpenOven-v0", robot_uids="floating_finger")
     env.reset(seed=0)
     floating = KinematicDynamics(RobotModel.from_agent(finger.agent), finger.object_model)

@@ -12,7 +12,7 @@ from agent_aware_envs.objects.geometry import bounds
 from agent_aware_envs.tasks.registration import env_id
 
 REALISTIC_SIZE = dict(  # (min, max) of the largest dimension, metres
-    oven=(0.5, 0.9), dishwasher=(0.75, 0.95), safe=(0.35, 0.85), table=(0.8, 1.45), washing_machine=(0.8, 0.95),
+    oven=(0.5, 0.9), dishwasher=(0.44, 0.65), safe=(0.35, 0.85), table=(0.8, 1.45), washing_machine=(0.8, 0.95),
 )
 
 
@@ -85,7 +85,7 @@ def test_object_placement_follows_the_paper(oven):
 
 
 def test_floor_standing_objects_stand_on_the_floor():
-    env, base = make("AgentAware/OpenDishwasher-v0")
+    env, base = make("AgentAware/OpenWashingMachine-v0")
     env.reset(seed=0)
     lo, _ = bounds(base.object_model.base_geometry)
     assert lo[2] == pytest.approx(0.0, abs=1e-4)

@@ -41,7 +41,6 @@ REVOLUTE_RANGE = math.pi / 2
 """Paper setting: the articulation joint moves over 90 degrees."""
 FLOOR_CLEARANCE = 0.005
 """The movable part must stay this far (m) above the floor over its whole range."""
-MAX_DRAWS = 100
 
 
 @dataclass(frozen=True)
@@ -204,12 +203,20 @@ FINGER_CLEARANCE = 0.025
 """Smallest gap behind a handle (m): the 16 mm finger plus margin."""
 
 
-def _bar_handle(center, length, along: str, radius, standoff):
-    """A cylindrical bar held ``standoff`` in front of a face at ``center`` (x = face) by two posts."""
+def _bar_handle(center, length, along: str, radius, standoff, flat: bool = False):
+    """A bar held ``standoff`` in front of a face at ``center`` (x = face) by two posts: round (a cylinder
+    of ``radius``) or flat (a slat 1.2 ``radius`` deep and 3 ``radius`` wide)."""
     cx, cy, cz = center
-    rotation = Y_AXIS_CYLINDER if along == "y" else Z_AXIS_CYLINDER
     bar_x = cx + standoff
-    parts: list[Primitive] = [Cylinder(radius, length / 2, transform((bar_x, cy, cz), rotation), "handle_bar")]
+    if flat:
+        depth = 0.6 * radius  # half extent toward the face
+        half = (depth, length / 2, 1.5 * radius) if along == "y" else (depth, 1.5 * radius, length / 2)
+        bar: Primitive = Box(half, transform((bar_x, cy, cz)), "handle_bar")
+    else:
+        depth = radius
+        bar = Cylinder(radius, length / 2, transform((bar_x, cy, cz), Y_AXIS_CYLINDER if along == "y" else Z_AXIS_CYLINDER),
+                       "handle_bar")
+    parts: list[Primitive] = [bar]
     post_half = (standoff / 2, radius * 0.8, radius * 0.8)
     for sign in (-1, 1):
         offset = np.array([0.0, sign * (length / 2 - radius), 0.0]) if along == "y" else np.array(
@@ -217,9 +224,9 @@ def _bar_handle(center, length, along: str, radius, standoff):
         )
         parts.append(Box(post_half, transform((cx + standoff / 2, cy + offset[1], cz + offset[2])), "handle_post"))
     # the gap between face and bar is open across the bar: from above for a horizontal bar, from the side otherwise
-    hook = np.array([cx + (standoff - radius) / 2, cy, cz])
+    hook = np.array([cx + (standoff - depth) / 2, cy, cz])
     entry = np.array([0.0, 0.0, -1.0]) if along == "y" else np.array([0.0, -1.0, 0.0])
-    return parts, np.array([bar_x + radius, cy, cz]), hook, entry
+    return parts, np.array([bar_x + depth, cy, cz]), hook, entry
 
 
 def _lip_handle(center, length, along: str, thickness, reach, depth):
@@ -260,11 +267,12 @@ def _handle(kind: str, rng: np.random.Generator, center, span: float, along: str
     3 cm diameter) off the face, lips and knob caps stand off at least that far.
     """
     params["handle_type"] = kind
-    if kind == "bar":
+    if kind in ("bar", "flat_bar"):
         params["handle_length"] = float(span * rng.uniform(0.5, 0.85))
         params["handle_radius"] = float(rng.uniform(0.008, 0.015))
         params["handle_standoff"] = float(rng.uniform(*standoff))
-        return _bar_handle(center, params["handle_length"], along, params["handle_radius"], params["handle_standoff"])
+        return _bar_handle(center, params["handle_length"], along, params["handle_radius"], params["handle_standoff"],
+                           flat=kind == "flat_bar")
     if kind == "lip":
         params["handle_length"] = float(span * rng.uniform(0.4, 0.8))
         params["handle_thickness"] = float(rng.uniform(0.008, 0.012))
@@ -322,25 +330,33 @@ def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_t
 
 
 def sample_oven(rng: np.random.Generator) -> ObjectSpec:
-    """Wall oven at counter height: bottom-hinged door, bar or lip handle near its top."""
+    """Wall oven at counter height: bottom-hinged door, a round or flat bar handle near its top.
+
+    Bars, as DESIGN gives for ovens and dishwashers: a lip on a bottom-hinged door opens
+    downward, and the finger, entering it from below, could not reach in past the door.
+    """
     width, depth, height = (float(rng.uniform(*r)) for r in ((0.55, 0.76), (0.48, 0.62), (0.45, 0.70)))
     panel = float(rng.uniform(0.0, 0.12))
     params: dict = dict(control_panel=panel)
     z = (0.75, 0.95)
     return _front_door_appliance(rng, params, width, depth, height, -height / 2, height / 2 - panel,
-                                 ["bar", "lip"], z, "oven")
+                                 ["bar", "flat_bar"], z, "oven")
 
 
 def sample_dishwasher(rng: np.random.Generator) -> ObjectSpec:
-    """Floor-standing dishwasher: toe kick below a bottom-hinged door, handle at the top."""
-    width, depth, height = (float(rng.uniform(*r)) for r in ((0.55, 0.62), (0.55, 0.63), (0.80, 0.88)))
-    kick = float(rng.uniform(0.09, 0.13))
+    """Compact (countertop) dishwasher: a base strip below a thin bottom-hinged door, a bar handle at the top.
+
+    Placed as the paper places its dishwashers: at 45-55% of the unit-sphere
+    size, centre 0.75-0.95 m up (a full-size floor-standing door opened flat
+    lies 5-10 cm above the floor, where no arm reaches under it to close it).
+    """
+    width, depth, height = (float(rng.uniform(*r)) for r in ((0.50, 0.60), (0.45, 0.55), (0.44, 0.60)))
+    kick = float(rng.uniform(0.03, 0.06))
     panel = float(rng.uniform(0.0, 0.04))
     params: dict = dict(kick=kick, control_panel=panel)
-    z = (height / 2, height / 2)
-    # thin door: opened flat, door and handle must clear the floor above the toe kick
+    z = (0.75, 0.95)
     return _front_door_appliance(rng, params, width, depth, height, -height / 2 + kick, height / 2 - panel,
-                                 ["bar", "lip"], z, "dishwasher", door_thickness=(0.03, 0.045),
+                                 ["bar", "flat_bar"], z, "dishwasher", door_thickness=(0.03, 0.045),
                                  standoff=(0.035, 0.05))
 
 
@@ -471,11 +487,6 @@ def sample_object(category: str, rng: np.random.Generator) -> ObjectSpec:
     """Sample and validate one variant of ``category``."""
     if category not in GENERATORS:
         raise ValueError(f"unknown object category {category!r}; valid categories: {list(GENERATORS)}")
-    # a few parameter combinations (a thick door with a deep handle over a low toe kick) would
-    # hit the floor when open; those draws are rejected, as a designer would reject them
-    for _ in range(MAX_DRAWS):
-        spec = GENERATORS[category](rng)
-        if spec.lowest_moving_point() >= FLOOR_CLEARANCE:
-            break
+    spec = GENERATORS[category](rng)
     spec.validate()
     return spec
