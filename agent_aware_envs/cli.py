@@ -15,7 +15,7 @@
         the object-joint calibration: speed of a door / drawer under constant pushes.
     aae bench controller [--seed N] [--seconds S]
         MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256
-        (one core), and the real-time factor (simulated / wall time) of one full-open oven
+        (one core; at the start pose and with the finger at the handle), and the real-time factor (simulated / wall time) of one full-open oven
         episode of the closed-loop oracle (seed N, default 1; capped at S simulated seconds).
 """
 
@@ -242,7 +242,9 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
 
     import baselines
     from policies.costs import INTERACTING, REACHING, Reference
+    from policies.dynamics import State
     from policies.episode import run_episode
+    from policies.ik_prior import ResolvedRatePrior
     from policies.mppi import MPPI, MPPIConfig
     from policies.policy import DYNAMICS, MPPIPolicy, make_dynamics
 
@@ -252,8 +254,12 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
     policy = MPPIPolicy(baselines.make_agent("oracle", env), env, seed=seed)
     policy.reset(obs, info)
     obs, *_ = env.step(policy.act(obs))  # the first step asks the oracle for its pose
-    state = policy.observed_state(obs)
-    reference = Reference(float(policy.scheduler.target), torch.tensor(policy.pose.matrix, dtype=torch.float32))
+    start_state = policy.observed_state(obs)
+    pose = torch.tensor(policy.pose.matrix, dtype=torch.float32)
+    reference = Reference(float(policy.scheduler.target), pose)
+    # the second state: the finger at the oracle's pose (the IK law run on the model), where contacts cost most
+    at_handle = ResolvedRatePrior(policy.robot).solve(start_state.q, pose[None], duration_s=8.0)[0, -1]
+    states = {"start pose": start_state, "at the handle": State(at_handle, start_state.object_q)}
     step_s = MPPIConfig().step_s
     model = env.unwrapped.object_model
     rates = {}
@@ -261,20 +267,22 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
         for samples in (12, 256):
             dynamics = make_dynamics(name, policy.robot, model, samples)
             mppi = MPPI(MPPIConfig(num_samples=samples), policy.robot.velocity_lower, policy.robot.velocity_upper)
-            for mode in (REACHING, INTERACTING):
+            for where, state in states.items():
+                for mode in (REACHING, INTERACTING):
 
-                def rollout_cost(u, mode=mode, dynamics=dynamics):
-                    return policy.costs[mode](dynamics.rollout(state, u, step_s, mode == INTERACTING), reference)
+                    def rollout_cost(u, mode=mode, dynamics=dynamics, state=state):
+                        return policy.costs[mode](dynamics.rollout(state, u, step_s, mode == INTERACTING), reference)
 
-                mppi.optimize(rollout_cost)
-                start, count = time.perf_counter(), 0
-                while time.perf_counter() - start < 1.0:
                     mppi.optimize(rollout_cost)
-                    count += 1
-                rates[(name, samples, mode)] = count / (time.perf_counter() - start)
-            print(f"{name:9s} rollout model, K = {samples:3d}, one core, 1 s horizon at 0.015 s (67 steps): "
-                  f"reaching {rates[(name, samples, REACHING)]:6.1f} it/s, interacting "
-                  f"{rates[(name, samples, INTERACTING)]:6.1f} it/s   (paper's loop: 66.7 Hz)", flush=True)
+                    start, count = time.perf_counter(), 0
+                    while time.perf_counter() - start < 1.0:
+                        mppi.optimize(rollout_cost)
+                        count += 1
+                    rates[(name, samples, where, mode)] = count / (time.perf_counter() - start)
+            print(f"{name:9s} rollout model, K = {samples:3d}, one core, 1 s horizon at 0.015 s (67 steps), it/s "
+                  "reaching / interacting: " + ", ".join(
+                      f"{where} {rates[(name, samples, where, REACHING)]:6.1f} / {rates[(name, samples, where, INTERACTING)]:6.1f}"
+                      for where in states) + "   (paper's loop: 66.7 Hz)", flush=True)
     result = run_episode(env, policy, seed, "oracle", max_time_s=seconds)
     factor = result.time_s / result.wall_s
     print(f"one full-open episode, oracle MPPI policy (kinematic, K = 12), OpenOven seed {seed}: success={result.success}, "

@@ -84,6 +84,9 @@ class ObjectGeometry:
         self.lower, self.upper = spec.joint.limits
         self.axis = torch.tensor(spec.joint.axis, dtype=dtype)
         self.origin = torch.tensor(spec.joint.origin, dtype=dtype)
+        a = spec.joint.axis
+        hat = torch.tensor([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dtype=dtype)
+        self._rodrigues = (torch.eye(3, dtype=dtype), hat, hat @ hat)
         self.world_axis = torch.tensor(model.axis, dtype=dtype)
         self.world_origin = torch.tensor(model.origin, dtype=dtype)
         inverse = np.linalg.inv(model.pose)
@@ -125,13 +128,11 @@ class ObjectGeometry:
     def closed_part_transform(self, value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(rotation (..., 3, 3), offset (..., 3)) taking object-frame points into the movable part's
         closed placement, x' = rotation x + offset, with the part at joint value (...)."""
-        eye = torch.eye(3, dtype=value.dtype)
+        eye, hat, hat_squared = self._rodrigues
         if self.joint_type == "prismatic":
             return eye.expand(*value.shape, 3, 3), -value[..., None] * self.axis
-        a = self.axis
-        hat = torch.tensor([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]], dtype=value.dtype)
         c, s = torch.cos(value)[..., None, None], torch.sin(value)[..., None, None]
-        rotation = eye - s * hat + (1 - c) * (hat @ hat)  # Rodrigues for the angle -value
+        rotation = eye - s * hat + (1 - c) * hat_squared  # Rodrigues for the angle -value
         return rotation, self.origin - rotation @ self.origin
 
     def to_closed_part(self, object_points: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
@@ -191,7 +192,8 @@ class KinematicDynamics:
         robot: the robot model.
         object_model: the object snapshot (geometry and pose; the joint value comes with each state).
         cost_stride: evaluate kinematics, contacts and costs every this many steps (see the module docstring).
-        push_iterations: secant steps per evaluated step that resolve finger penetration.
+        push_iterations: distance evaluations per evaluated step that resolve finger penetration (the first
+            carries the part along with the finger, each further one is a secant step).
     """
 
     def __init__(self, robot: RobotModel, object_model: ObjectModel, cost_stride: int = 4,
@@ -231,28 +233,30 @@ class KinematicDynamics:
         and never sinks into it), then secant steps on the depth resolve what is left.
         """
         step = 1e-2 if self.object.joint_type == "revolute" else 3e-3
-        for iteration in range(self.push_iterations):
-            distance = self.object.movable_distance(finger_points, value)
-            depth, contact = (self.finger_radius - distance).max(-1)
+        depth, contact = (self.finger_radius - self.object.movable_distance(finger_points, value)).max(-1)
+        if not bool((depth > 0).any()):
+            return value
+        point = finger_points[torch.arange(len(value)), contact]
+        if self.object.joint_type == "revolute":
+            surface_velocity = torch.cross(self.object.axis.expand_as(point), point - self.object.origin, dim=-1)
+        else:
+            surface_velocity = self.object.axis.expand_as(point)
+        along = (finger_motion * surface_velocity).sum(-1)
+        direction = torch.where(along == 0, torch.ones_like(along), torch.sign(along))
+        speed = surface_velocity.norm(dim=-1).clamp_min(1e-6)  # contact motion per unit joint value
+        carry = torch.minimum(along.abs() / speed, depth.clamp_min(0.0)) / speed
+        value = torch.where(depth > 0, value + direction * carry, value).clamp(self.object.lower, self.object.upper)
+        K = len(value)
+        both_points = torch.cat([finger_points, finger_points])
+        for _ in range(self.push_iterations - 1):
+            # the depth at the value and a small step further, in one call
+            distance = self.object.movable_distance(both_points, torch.cat([value, value + direction * step]))
+            depth, moved = (self.finger_radius - distance).max(-1).values.split(K)
             if not bool((depth > 0).any()):
                 break
-            point = finger_points[torch.arange(len(value)), contact]
-            if self.object.joint_type == "revolute":
-                surface_velocity = torch.cross(self.object.axis.expand_as(point), point - self.object.origin, dim=-1)
-            else:
-                surface_velocity = self.object.axis.expand_as(point)
-            along = (finger_motion * surface_velocity).sum(-1)
-            direction = torch.where(along == 0, torch.ones_like(along), torch.sign(along))
-            if iteration == 0:
-                speed = surface_velocity.norm(dim=-1).clamp_min(1e-6)  # contact motion per unit joint value
-                carry = torch.minimum(along.abs() / speed, depth.clamp_min(0.0)) / speed
-                value = torch.where(depth > 0, value + direction * carry, value).clamp(self.object.lower, self.object.upper)
-                continue
-            moved = self.finger_radius - self.object.movable_distance(finger_points, value + direction * step).max(-1).values
             slope = (depth - moved).clamp_min(1e-3) / step
             move = (depth.clamp_min(0.0) / slope).clamp_max(0.25)
-            value = torch.where(depth > 0, value + direction * move, value)
-            value = value.clamp(self.object.lower, self.object.upper)
+            value = torch.where(depth > 0, value + direction * move, value).clamp(self.object.lower, self.object.upper)
         return value
 
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
