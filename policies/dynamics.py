@@ -174,9 +174,8 @@ class ObjectGeometry:
     def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor, exact_within) -> torch.Tensor:
         """:meth:`distance` of points given in the object frame (..., P, 3) and in the part's closed placement."""
         base_box, movable_box = self.boxes
-        closed = closed_points
         parts = []
-        for points, box, primitives in ((object_points, base_box, self.base), (closed, movable_box, self.movable)):
+        for points, box, primitives in ((object_points, base_box, self.base), (closed_points, movable_box, self.movable)):
             coarse = self._gap(points, box)
             near = coarse < exact_within
             if bool(near.any()):

@@ -12,6 +12,7 @@ import torch
 from conftest import make
 
 import baselines
+from agent_aware_envs import ObjectModel
 from agent_aware_envs.objects.geometry import sample_surface
 from baselines.proposers import times_tried
 from baselines.registry import register_agent
@@ -131,6 +132,26 @@ def test_policy_acts_with_the_physx_model():
         obs, *_ = env.step(action)
     assert action.shape == (10,) and np.all(np.abs(action) <= policy.robot.velocity_upper.numpy() + 1e-6)
     assert len(policy.dynamics.robots) == policy.mppi.config.num_samples
+
+
+def test_oracle_pushes_an_ajar_door_open_from_inside():
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    env.reset(seed=0)
+    closed = base.object_model
+    oracle = baselines.make_agent("oracle")
+
+    def pushes_outward(model):
+        outward = model.movable_geometry[0].pose[:3, 0]  # the door's outer normal
+        return [p for p in oracle.propose(None, ProposalContext(model, 1.5, 1.0)) if p.direction @ outward > 0.5]
+
+    assert pushes_outward(closed) == []  # a closed door is hooked only
+    ajar = ObjectModel.from_state(closed.spec, closed.pose, math.radians(30.0), 0.0)
+    pushes = pushes_outward(ajar)
+    assert len(pushes) == 27
+    sets = _sets(ajar.movable_geometry)
+    for pose in pushes:  # just off the inner face, pushing into it
+        assert float(min_signed_distance(sets, torch.tensor(pose.point))) == pytest.approx(0.01, abs=1e-6)
+        assert float(min_signed_distance(sets, torch.tensor(pose.point + 0.02 * pose.direction))) < 0.0
 
 
 def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():

@@ -27,6 +27,7 @@ def test_bench_controller_prints_rates_at_both_sample_counts(capsys):
     out = capsys.readouterr().out
     assert "K =  12" in out and "K = 256" in out and "real-time factor" in out
     assert "kinematic rollout model" in out and "physx     rollout model" in out
+    assert "start pose" in out and "at the handle" in out and "one full-open episode" in out
 
 
 def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):

@@ -14,6 +14,7 @@ from policies.costs import (
     REACHING,
     ArmReachCost,
     CollisionCost,
+    CostFunction,
     JointLimitCost,
     ObjectCost,
     PoseReachCost,
@@ -103,6 +104,19 @@ def test_collision_cost():
     tolerant = CollisionCost(tolerance=0.02)
     assert torch.all(tolerant(_rollout(clearance=torch.full((K, T), -0.019, dtype=torch.float64)), REFERENCE) == 0.0)
     assert torch.all(tolerant(_rollout(clearance=torch.full((K, T), -0.021, dtype=torch.float64)), REFERENCE) == 1000.0)
+
+
+def test_collision_cost_needs_a_rollout_with_clearance():
+    with pytest.raises(ValueError, match="clearance"):
+        CollisionCost()(_rollout(clearance=None), REFERENCE)
+
+
+def test_stage_costs_are_weighted_by_the_steps_they_stand_for():
+    cost = CostFunction([ObjectCost(weight=1.0)])
+    ones = torch.ones(K, T, dtype=torch.float64)
+    assert torch.allclose(cost(_rollout(object_q=ones), REFERENCE), torch.full((K,), 4.0, dtype=torch.float64))
+    weighted = _rollout(object_q=ones, step_weight=torch.tensor([4, 4, 4, 2]))
+    assert torch.allclose(cost(weighted, REFERENCE), torch.full((K,), 14.0, dtype=torch.float64))
 
 
 def test_joint_limit_cost_on_both_sides():

@@ -99,6 +99,15 @@ def test_clearance_is_exact_near_the_object_and_a_lower_bound_far_from_it(oven):
     assert bool((fast[~near] <= exact[~near] + 1e-5).all())
 
 
+def test_evaluated_steps_end_on_the_last_and_cover_every_step():
+    index, weight = evaluated_steps(67, 4)
+    assert index.tolist() == list(range(3, 67, 4)) + [66] and int(weight.sum()) == 67
+    assert evaluated_steps(8, 4)[0].tolist() == [3, 7] and evaluated_steps(3, 4)[0].tolist() == [2]
+    assert evaluated_steps(5, 1)[1].tolist() == [1] * 5
+    with pytest.raises(ValueError, match="stride"):
+        evaluated_steps(10, 0)
+
+
 def test_robot_clearance_matches_every_sphere_checked_exactly(oven):
     _, base = oven
     robot = RobotModel.from_agent(base.agent)
