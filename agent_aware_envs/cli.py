@@ -15,8 +15,9 @@
         the object-joint calibration: speed of a door / drawer under constant pushes.
     aae bench controller [--seed N] [--seconds S]
         MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256
-        (one core; at the start pose and with the finger at the handle), and the real-time factor (simulated / wall time) of one full-open oven
-        episode of the closed-loop oracle (seed N, default 1; capped at S simulated seconds).
+        (one core; at the start pose and with the finger at the handle), and the real-time
+        factor (simulated / wall time) of one full-open oven episode of the closed-loop
+        oracle (seed N, default 1; capped at S simulated seconds).
 """
 
 from __future__ import annotations

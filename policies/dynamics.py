@@ -161,18 +161,15 @@ class ObjectGeometry:
         base_box, movable_box = self.boxes
         return torch.minimum(self._gap(object_points, base_box), self._gap(closed_points, movable_box))
 
-    def distance(self, object_points: torch.Tensor, value: torch.Tensor, exact_within) -> torch.Tensor:
-        """Signed distance (..., P) of object-frame points to the whole object at joint value (...).
+    def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor, exact_within) -> torch.Tensor:
+        """Signed distance (..., P) to the whole object of points given in the object frame (..., P, 3) and in
+        the movable part's closed placement (:meth:`to_closed_part`).
 
         Exact where the point is within ``exact_within`` (m, a float or (P,)) of the box
         around the base or around the movable part; elsewhere the gap to that box, a
         lower bound that already exceeds ``exact_within``: most of the robot then skips
         the per-primitive work.
         """
-        return self.distance_in_frames(object_points, self.to_closed_part(object_points, value), exact_within)
-
-    def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor, exact_within) -> torch.Tensor:
-        """:meth:`distance` of points given in the object frame (..., P, 3) and in the part's closed placement."""
         base_box, movable_box = self.boxes
         parts = []
         for points, box, primitives in ((object_points, base_box, self.base), (closed_points, movable_box, self.movable)):
@@ -213,12 +210,8 @@ class KinematicDynamics:
         self.finger_radius = float(robot.spheres.radii[rod].max())
         # per link: its spheres, the radius of a ball about the link origin that holds them all, and whether
         # the floor stops it; a link whose ball is far from object and floor skips the per-sphere work
-        self._sphere_links = []
-        for link in sorted(set(robot.spheres.link_index.tolist())):
-            mine = robot.spheres.link_index == link
-            local, radii = robot.spheres.centres[mine], robot.spheres.radii[mine]
-            self._sphere_links.append((link, local, radii, float((local.norm(dim=-1) + radii).max()),
-                                       link >= first_above_base))
+        self._sphere_links = [(link, local, radii, float((local.norm(dim=-1) + radii).max()), link >= first_above_base)
+                              for link, local, radii in robot.sphere_groups]
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Joint values (K,) after the finger pushes the part from ``value`` (K,).

@@ -168,9 +168,10 @@ class RobotModel:
             radii.append(r)
         spheres = Spheres(torch.tensor(index), torch.tensor(np.concatenate(centres), dtype=self.dtype),
                           torch.tensor(np.concatenate(radii), dtype=self.dtype))
-        # spheres are stored grouped by link, in chain order, so per-link results concatenate in sphere order
-        self._sphere_links = sorted(set(index))
-        self._sphere_groups = {link: spheres.centres[spheres.link_index == link] for link in self._sphere_links}
+        # per link with spheres, in chain order: (link index, centres (P, 3), radii (P,)); the spheres are stored
+        # grouped so, so per-link results concatenate in sphere order
+        self.sphere_groups = [(link, spheres.centres[spheres.link_index == link], spheres.radii[spheres.link_index == link])
+                              for link in sorted(set(index))]
         return spheres
 
     def integrate(self, q0: torch.Tensor, inputs: torch.Tensor, step_s: float,
@@ -222,8 +223,7 @@ class RobotModel:
 
     def sphere_centres(self, frames) -> torch.Tensor:
         """World centres (..., S, 3) of the spheres, from ``KinematicChain.frames`` output."""
-        return torch.cat([link_points(frames, link, self._sphere_groups[link])
-                          for link in self._sphere_links], dim=-2)
+        return torch.cat([link_points(frames, link, centres) for link, centres, _ in self.sphere_groups], dim=-2)
 
     def reach(self, frames) -> torch.Tensor:
         """Arm reach r(q) (...): shoulder-to-end-effector distance; zero for a robot without an arm."""

@@ -92,7 +92,8 @@ def test_clearance_is_exact_near_the_object_and_a_lower_bound_far_from_it(oven):
     points = torch.rand(4000, 3) * torch.tensor([1.6, 1.6, 1.6]) - torch.tensor([0.8, 0.8, 0.0])
     values = torch.rand(4000) * 1.5
     exact = torch.minimum(geometry.movable_distance(points[:, None], values), geometry.base_distance(points[:, None]))[:, 0]
-    fast = geometry.distance(points[:, None], values, exact_within=0.1)[:, 0]  # one point per joint value
+    # one point per joint value
+    fast = geometry.distance_in_frames(points[:, None], geometry.to_closed_part(points[:, None], values), 0.1)[:, 0]
     near = exact < 0.1
     assert int(near.sum()) > 100
     assert torch.allclose(fast[near], exact[near], atol=1e-5)
