@@ -32,6 +32,7 @@ import torch
 
 from agent_aware_envs.objects.geometry import bounds
 from agent_aware_envs.objects.model import ObjectModel
+from policies import native
 from policies.costs import Rollout
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.robot_model import RobotModel, link_points
@@ -190,10 +191,12 @@ class KinematicDynamics:
         cost_stride: evaluate kinematics, contacts and costs every this many steps (see the module docstring).
         push_iterations: distance evaluations per evaluated step that resolve finger penetration (the first
             carries the part along with the finger, each further one is a secant step).
+        use_native: run the clearance and the push in the native kernels (``policies.native``) where they
+            build and the robot model is float32; False: always the torch code here.
     """
 
     def __init__(self, robot: RobotModel, object_model: ObjectModel, cost_stride: int = 4,
-                 push_iterations: int = 3):
+                 push_iterations: int = 3, use_native: bool = True):
         self.robot = robot
         self.object = ObjectGeometry(object_model, robot.dtype)
         self.cost_stride = cost_stride
@@ -212,6 +215,25 @@ class KinematicDynamics:
         # the floor stops it; a link whose ball is far from object and floor skips the per-sphere work
         self._sphere_links = [(link, local, radii, float((local.norm(dim=-1) + radii).max()), link >= first_above_base)
                               for link, local, radii in robot.sphere_groups]
+        self._native = native.library() if use_native and robot.dtype == torch.float32 else None
+        if self._native is not None:
+            self._pack_native()
+
+    def _pack_native(self) -> None:
+        """The constant inputs of the native kernels, as contiguous float32 / int32 tensors."""
+        geometry, f32 = self.object, torch.float32
+        self._native_base = native.pack_primitives(geometry.base)
+        self._native_movable = native.pack_primitives(geometry.movable)
+        self._native_boxes = torch.cat([torch.cat(box) for box in geometry.boxes]).to(f32).reshape(2, 6).contiguous()
+        self._native_links = [link for link, *_ in self._sphere_links]
+        self._native_spheres = (
+            torch.cat([torch.full((len(radii),), i, dtype=torch.int32) for i, (_, _, radii, _, _) in enumerate(self._sphere_links)]),
+            torch.cat([local for _, local, _, _, _ in self._sphere_links]).to(f32).contiguous(),
+            torch.cat([radii for _, _, radii, _, _ in self._sphere_links]).to(f32).contiguous(),
+        )
+        self._native_balls = torch.tensor([ball for *_, ball, _ in self._sphere_links], dtype=f32)
+        self._native_floor = torch.tensor([on_floor for *_, on_floor in self._sphere_links], dtype=torch.int32)
+        self._native_joint = (geometry.axis.to(f32).contiguous(), geometry.origin.to(f32).contiguous())
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Joint values (K,) after the finger pushes the part from ``value`` (K,).
@@ -263,23 +285,53 @@ class KinematicDynamics:
             start_frames = self.robot.chain.frames(state.q.to(inputs.dtype))
             start = self.object.to_object_frame(link_points(start_frames, self._finger_link, self._finger_local))
             motion = torch.diff(finger.mean(-2), dim=1, prepend=start.mean(-2).expand(K, 1, 3))  # (K, T', 3)
-            values = []
-            for t in range(len(index)):
-                value = self.push(finger[:, t], motion[:, t], value)
-                values.append(value)
-            object_q = torch.stack(values, dim=1)
+            if self._native is not None:
+                object_q = self._native_push(finger, motion, value).to(inputs.dtype)
+            else:
+                values = []
+                for t in range(len(index)):
+                    value = self.push(finger[:, t], motion[:, t], value)
+                    values.append(value)
+                object_q = torch.stack(values, dim=1)
         return Rollout(q=q, ee_pose=self.robot.ee_pose(frames), object_q=object_q,
-                       clearance=None if interacting else self.frame_clearance(frames, object_q),
+                       clearance=None if interacting else self.frame_clearance(frames, object_q, exact_within=0.0),
                        reach=self.robot.reach(frames), step_weight=weight.to(inputs.dtype))
 
-    def frame_clearance(self, frames, object_q: torch.Tensor) -> torch.Tensor:
-        """Clearance (...) from chain frames (``KinematicChain.frames`` of (...) joint values) and object values (...)."""
+    def _native_push(self, finger: torch.Tensor, motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
+        """:meth:`push` along all evaluated steps in the native kernel: finger points (K, T', P, 3), their
+        motions (K, T', 3), start values (K,) -> joint values (K, T')."""
+        axis, origin = self._native_joint
+        box = self._native_boxes[1]
+        return native.push(self._native, finger, motion, value, revolute=self.object.joint_type == "revolute",
+                           axis=axis, origin=origin, lower=self.object.lower, upper=self.object.upper,
+                           finger_radius=self.finger_radius, iterations=self.push_iterations,
+                           movable=self._native_movable, box=box)
+
+    def frame_clearance(self, frames, object_q: torch.Tensor, exact_within: float = CLEARANCE_EXACT_WITHIN) -> torch.Tensor:
+        """Clearance (...) from chain frames (``KinematicChain.frames`` of (...) joint values) and object values
+        (broadcast to (...)): exact below ``exact_within`` (m), elsewhere a lower bound of at least that.
+
+        Rollouts ask for exact values below 0 only: the collision cost needs no more, and
+        far fewer spheres need their exact distance.
+        """
         geometry = self.object
         to_object = geometry.world_rotation, geometry.world_offset
         # world -> the movable part's closed placement, per joint value: links are moved there, not points
         closed_rotation, closed_offset = geometry.closed_part_transform(object_q)
         to_closed = (closed_rotation @ to_object[0], (closed_rotation @ to_object[1]) + closed_offset)
-        near = CLEARANCE_EXACT_WITHIN
+        if self._native is not None:
+            batch = frames[0][1].shape[:-1]
+            rotation = torch.stack([torch.stack(frames[link][0], dim=-1) for link in self._native_links], dim=-3)
+            position = torch.stack([frames[link][1] for link in self._native_links], dim=-2)
+            closed = [part.expand(*batch, *part.shape[object_q.dim():]).reshape(-1, *part.shape[object_q.dim():])
+                      for part in to_closed]
+            value = native.clearance(
+                self._native, rotation.reshape(-1, *rotation.shape[-3:]), position.reshape(-1, *position.shape[-2:]),
+                to_object[0].float().contiguous(), to_object[1].float().contiguous(), *closed, self._native_balls,
+                self._native_floor, *self._native_spheres, self._native_boxes, self._native_base,
+                self._native_movable, exact_within)
+            return value.reshape(batch).to(frames[0][1].dtype)
+        near = exact_within
         clearance = None
         for link, local, radii, ball, on_floor in self._sphere_links:
             columns, position = frames[link]
@@ -304,4 +356,4 @@ class KinematicDynamics:
     def clearance(self, q: torch.Tensor, object_q: torch.Tensor) -> torch.Tensor:
         """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object values
         ``object_q`` (...); exact below ``CLEARANCE_EXACT_WITHIN``, a lower bound above."""
-        return self.frame_clearance(self.robot.chain.frames(q), object_q)
+        return self.frame_clearance(self.robot.chain.frames(q), torch.as_tensor(object_q, dtype=q.dtype))

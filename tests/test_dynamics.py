@@ -65,7 +65,10 @@ def test_reaching_rollouts_leave_the_object_still_and_see_collisions(oven):
     # every 4th step evaluated (and the last): 8 steps standing for 30
     assert rollout.q.shape == (2, 8, 10) and rollout.ee_pose.shape == (2, 8, 4, 4)
     assert rollout.step_weight.tolist() == [4] * 7 + [2]
-    assert float(rollout.clearance[0].min()) > 0.3  # standing still, far away (the floor counts: ~0.35 m under the arm)
+    # standing still, far away: no collision (rollouts give exact values below 0 only, and clearance() below
+    # CLEARANCE_EXACT_WITHIN: beyond it, a lower bound)
+    assert float(rollout.clearance[0].min()) > 0.0
+    assert float(dynamics.clearance(rollout.q[0], rollout.object_q[0]).min()) > CLEARANCE_EXACT_WITHIN
     assert float(rollout.clearance[1, -1]) < 0.0  # 1.5 m later the base is inside the object
 
 
@@ -79,10 +82,12 @@ def test_the_finger_inside_the_part_is_a_collision_and_at_the_standoff_is_not():
     for offset in (-0.02, 0.01):  # the tip 2 cm inside the closed door's front face, or 1 cm in front of it
         _place_floating_finger(base, face + offset * door.pose[:3, 0], math.pi, 0.0)
         state = State(base.agent.robot.get_qpos()[0], 0.0)
-        clearance[offset] = float(dynamics.rollout(state, torch.zeros(1, 4, 6), 0.015, interacting=False).clearance.min())
-    # the finger's 8 mm spheres end at the tip, so the clearance is the tip's signed distance
-    assert clearance[-0.02] == pytest.approx(-0.02, abs=0.002)
-    assert clearance[0.01] == pytest.approx(0.01, abs=0.002)
+        rollout = dynamics.rollout(state, torch.zeros(1, 4, 6), 0.015, interacting=False)
+        clearance[offset] = (float(rollout.clearance.min()), float(dynamics.clearance(state.q, 0.0)))
+    # the finger's 8 mm spheres end at the tip, so the clearance is the tip's signed distance; rollouts give
+    # it exactly where it is negative (all the collision cost needs), a lower bound of at least 0 elsewhere
+    assert clearance[-0.02][0] == pytest.approx(-0.02, abs=0.002) and clearance[-0.02][1] == clearance[-0.02][0]
+    assert clearance[0.01][1] == pytest.approx(0.01, abs=0.002) and 0.0 <= clearance[0.01][0] <= clearance[0.01][1]
 
 
 

@@ -1,0 +1,125 @@
+"""Native kernels of the kinematic rollout model: the robot-object clearance and the finger push.
+
+``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
+``cc``) into a cache folder (``$AAE_CACHE_DIR``, default ``~/.cache/agent_aware_envs``)
+and loaded with ctypes; a changed source gets a new file. Without a compiler
+:func:`library` returns None and the rollout model uses its torch code, which
+defines what the kernels compute (``tests/test_native.py`` holds them to it).
+They take float32 tensors and run on one thread.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import torch
+
+from policies.geometry import PrimitiveSet
+
+SOURCE = Path(__file__).with_name("kernels.c")
+FLAGS = ("-O3", "-shared", "-fPIC", "-fno-fast-math")
+PRIMITIVE_FLOATS = 20
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("AAE_CACHE_DIR") or Path.home() / ".cache" / "agent_aware_envs")
+
+
+def _compile(compiler: str) -> Path:
+    source = SOURCE.read_bytes()
+    key = hashlib.sha256(source + " ".join((compiler, *FLAGS)).encode()).hexdigest()[:16]
+    target = _cache_dir() / f"kernels-{key}.so"
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        # build beside the target and rename: parallel processes never load a half-written file
+        with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
+            built = Path(scratch) / target.name
+            subprocess.run([compiler, *FLAGS, "-o", str(built), str(SOURCE), "-lm"], check=True, capture_output=True)
+            os.replace(built, target)
+    return target
+
+
+@functools.cache
+def library() -> ctypes.CDLL | None:
+    """The loaded kernels, or None (with a warning) where no C compiler builds them."""
+    compiler = os.environ.get("CC", "cc")
+    if shutil.which(compiler) is None:
+        warnings.warn(f"no C compiler {compiler!r}: the kinematic rollout model runs its slower torch code", stacklevel=2)
+        return None
+    try:
+        path = _compile(compiler)
+    except (OSError, subprocess.CalledProcessError) as error:
+        detail = getattr(error, "stderr", b"") or b""
+        warnings.warn(f"building {SOURCE.name} failed ({error}; {detail.decode(errors='replace')[:500]}): "
+                      "the kinematic rollout model runs its slower torch code", stacklevel=2)
+        return None
+    lib = ctypes.CDLL(str(path))
+    pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
+    lib.clearance.argtypes = [integer, integer, pointer, pointer, pointer, pointer, pointer, pointer, pointer, pointer,
+                              integer, pointer, pointer, pointer, pointer, pointer, integer, pointer, integer, real, pointer]
+    lib.clearance.restype = None
+    lib.push.argtypes = [integer, integer, integer, pointer, pointer, pointer, integer, pointer, pointer, real, real, real,
+                         integer, pointer, integer, pointer, pointer]
+    lib.push.restype = None
+    return lib
+
+
+def pack_primitives(sets: list[PrimitiveSet]) -> torch.Tensor:
+    """The primitives of ``sets`` as rows (M, 20) of the kernels' layout (see ``kernels.c``)."""
+    rows = []
+    for primitive_set in sets:
+        for inverse, size in zip(primitive_set.inverse_poses.double(), primitive_set.sizes.double(), strict=True):
+            rotation, translation = inverse[:3, :3], inverse[:3, 3]
+            centre = -rotation.T @ translation
+            if primitive_set.kind == "box":
+                extent, ball, kind = size, size.norm(), 0.0
+            else:
+                extent, ball, kind = torch.cat([size, size.new_zeros(1)]), size.norm(), 1.0
+            rows.append(torch.cat([rotation.reshape(9), translation, extent, centre, ball[None], size.new_tensor([kind])]))
+    packed = torch.stack(rows) if rows else torch.zeros(0, PRIMITIVE_FLOATS, dtype=torch.float64)
+    return packed.float().contiguous()
+
+
+def _ptr(tensor: torch.Tensor) -> int:
+    return tensor.data_ptr()
+
+
+def _f32(tensor: torch.Tensor) -> torch.Tensor:
+    return tensor.to(torch.float32).contiguous()
+
+
+def clearance(lib: ctypes.CDLL, link_rotation, link_position, object_rotation, object_offset, closed_rotation,
+              closed_offset, link_ball, link_floor, sphere_link, sphere_local, sphere_radius, boxes, base, movable,
+              exact_within: float) -> torch.Tensor:
+    """``kernels.c: clearance`` on tensors: link poses (N, L, 3, 3) and (N, L, 3), world -> closed-part
+    transforms (N, 3, 3) and (N, 3); returns (N,)."""
+    link_rotation, link_position = _f32(link_rotation), _f32(link_position)
+    closed_rotation, closed_offset = _f32(closed_rotation), _f32(closed_offset)
+    n, links = link_position.shape[:2]
+    out = torch.empty(n, dtype=torch.float32)
+    lib.clearance(n, links, *map(_ptr, (link_rotation, link_position, object_rotation, object_offset, closed_rotation,
+                                        closed_offset, link_ball, link_floor)),
+                  len(sphere_radius), _ptr(sphere_link), _ptr(sphere_local), _ptr(sphere_radius), _ptr(boxes),
+                  _ptr(base), len(base), _ptr(movable), len(movable), float(exact_within), _ptr(out))
+    return out
+
+
+def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origin, lower: float, upper: float,
+         finger_radius: float, iterations: int, movable, box) -> torch.Tensor:
+    """``kernels.c: push`` on tensors: finger points (K, T, P, 3), motions (K, T, 3), start values (K,);
+    returns the joint values (K, T)."""
+    finger, motion, value = _f32(finger), _f32(motion), _f32(value)
+    samples, steps, count = finger.shape[:3]
+    out = torch.empty(samples, steps, dtype=torch.float32)
+    lib.push(samples, steps, count, _ptr(finger), _ptr(motion), _ptr(value), int(revolute), _ptr(axis), _ptr(origin),
+             float(lower), float(upper), float(finger_radius), int(iterations), _ptr(movable), len(movable), _ptr(box),
+             _ptr(out))
+    return out

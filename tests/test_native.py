@@ -1,0 +1,92 @@
+"""The native kernels compute what the torch code of the kinematic rollout model defines."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import make
+from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
+
+from policies import native
+from policies.dynamics import CLEARANCE_EXACT_WITHIN, KinematicDynamics, State
+from policies.robot_model import RobotModel
+
+pytestmark = pytest.mark.skipif(native.library() is None, reason="no C compiler builds the native kernels")
+
+
+def _pair(base):
+    robot = RobotModel.from_agent(base.agent)
+    return (KinematicDynamics(robot, base.object_model), KinematicDynamics(robot, base.object_model, use_native=False))
+
+
+@pytest.mark.parametrize("env_id", ["AgentAware/OpenOven-v0", "AgentAware/CloseTable-v0", "AgentAware/OpenSafe-v0"])
+@pytest.mark.parametrize("exact_within", [CLEARANCE_EXACT_WITHIN, 0.0])
+def test_native_clearance_equals_the_torch_one_where_exact(env_id, exact_within):
+    env, base = make(env_id, protocol="full")
+    env.reset(seed=3)
+    fast, reference = _pair(base)
+    assert fast._native is not None and reference._native is None
+    robot = fast.robot
+    generator = torch.Generator().manual_seed(1)
+    # the base 0.4-1.2 m in front of the object, facing it, the arm anywhere within its limits
+    q = base.agent.robot.get_qpos()[0].expand(600, -1).clone()
+    q[:, 0] = 0.4 + 0.8 * torch.rand(600, generator=generator)
+    q[:, 1] = 0.4 * torch.rand(600, generator=generator) - 0.2
+    arm = slice(3, robot.n)
+    q[:, arm] = robot.joint_lower[arm] + (robot.joint_upper[arm] - robot.joint_lower[arm]) * torch.rand(600, 7, generator=generator)
+    values = fast.object.lower + (fast.object.upper - fast.object.lower) * torch.rand(600, generator=generator)
+    frames = robot.chain.frames(q)
+    ours = fast.frame_clearance(frames, values, exact_within=exact_within)
+    theirs = reference.frame_clearance(frames, values, exact_within=exact_within)
+    exact = theirs < exact_within
+    assert int(exact.sum()) > 30 and int((~exact).sum()) > 30
+    assert torch.allclose(ours[exact], theirs[exact], atol=1e-5)
+    assert bool((ours[~exact] >= exact_within - 1e-6).all())  # a lower bound of at least the threshold
+    # one value broadcast over a batch, as the oracle's reach check asks
+    ours, theirs = fast.clearance(q[:40], 0.2), reference.clearance(q[:40], 0.2)
+    exact = theirs < CLEARANCE_EXACT_WITHIN
+    assert bool(exact.any()) and torch.allclose(ours[exact], theirs[exact], atol=1e-5)
+
+
+def _finger_inputs(samples: int, steps: int, along: np.ndarray, seed: int) -> torch.Tensor:
+    """Floating-finger velocity sequences (K, T, 6): a push ``along`` plus smooth random wobble."""
+    generator = torch.Generator().manual_seed(seed)
+    knots = torch.randn(samples, 4, 6, generator=generator) * 0.1
+    wobble = torch.nn.functional.interpolate(knots.transpose(1, 2), size=steps, mode="linear", align_corners=True)
+    return torch.tensor(along, dtype=torch.float32) + wobble.transpose(1, 2)
+
+
+def test_native_push_equals_the_torch_one_on_a_door_and_a_drawer():
+    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full")
+    env.reset(seed=0)
+    door = base.object_model.movable_geometry[0]
+    underside = door.pose[:3, 3] + door.pose[:3, :3] @ np.array([door.half_size[0], 0.0, 0.6 * door.half_size[2]])
+    _place_floating_finger(base, underside - np.array([0.0, 0.0, 0.03]), 0.0, -math.pi / 2)
+    cases = [(base, float(base.object.get_qpos()[0, 0]), np.array([0, 0, 0.25, 0, 0, 0]))]
+    env, drawer = make("AgentAware/CloseTable-v0", robot_uids="floating_finger", protocol="full")
+    env.reset(seed=TABLE_DRAWER_SEED)
+    _place_floating_finger(drawer, drawer.object_model.handle_point + np.array([0.05, 0.0, 0.0]), math.pi, 0.0)
+    cases.append((drawer, float(drawer.object.get_qpos()[0, 0]), np.array([-0.2, 0, 0, 0, 0, 0])))
+    for task, value, along in cases:
+        fast, reference = _pair(task)
+        state = State(task.agent.robot.get_qpos()[0], value)
+        inputs = _finger_inputs(16, 67, along, seed=2)
+        ours = fast.rollout(state, inputs, 0.015, interacting=True).object_q
+        theirs = reference.rollout(state, inputs, 0.015, interacting=True).object_q
+        assert float((theirs[:, -1] - value).abs().max()) > 0.05  # the part really moved
+        assert torch.allclose(ours, theirs, atol=1e-4)
+
+
+def test_without_a_compiler_the_torch_code_runs(monkeypatch, oven):
+    _, base = oven
+    monkeypatch.setenv("CC", "no-such-compiler-aae")
+    native.library.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match="no C compiler"):
+            assert native.library() is None
+        assert KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)._native is None
+    finally:
+        native.library.cache_clear()
