@@ -4,7 +4,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need_apt=()
-for pkg in libusb-1.0-0 libgomp1; do
+# gcc + libc6-dev build the controller's native kernels on first use (policies/native)
+for pkg in libusb-1.0-0 libgomp1 gcc libc6-dev; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need_apt+=("$pkg")
 done
 if [ ${#need_apt[@]} -gt 0 ]; then

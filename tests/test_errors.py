@@ -78,8 +78,6 @@ def test_unknown_kwarg_is_rejected():
 
 
 @pytest.mark.skipif(render_device_available(), reason="checks the error raised when no render device exists")
-def test_render_without_render_device_is_a_clear_error():
-    env = gym.make("AgentAware/OpenOven-v0", render_mode="rgb_array")
-    env.reset(seed=0)
-    with pytest.raises(RuntimeError, match="needs a SAPIEN render device"):
-        env.render()
+def test_a_viewer_without_render_device_is_a_clear_error():
+    with pytest.raises(RuntimeError, match="needs a SAPIEN render device.*'rgb_array' works without one"):
+        gym.make("AgentAware/OpenOven-v0", render_mode="human")

@@ -7,6 +7,7 @@ import sys
 import warnings
 
 import gymnasium as gym
+import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -31,13 +32,21 @@ def test_ten_ids_registered_with_gymnasium_and_maniskill():
         assert REGISTERED_ENVS[env_id].asset_download_ids == []
 
 
+@pytest.mark.parametrize("obs_mode", ["state", "pointcloud"])
 @pytest.mark.parametrize("env_id", sorted(EXPECTED_IDS))
-def test_gymnasium_and_sb3_check_env(env_id):
-    env = make_numpy_env(env_id)
+def test_gymnasium_and_sb3_check_env(env_id, obs_mode):
+    env = make_numpy_env(env_id, obs_mode=obs_mode)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gym_check_env(env, skip_render_check=True)
         sb3_check_env(env, warn=False)
+    if obs_mode == "pointcloud":
+        # the space describes the cloud exactly: its shapes, dtypes and bounds
+        space, (obs, _) = env.observation_space, env.reset(seed=0)
+        assert list(space.keys()) == ["state", "xyz", "normal", "segmentation", "movable_mask"]
+        assert space["xyz"].shape == (10000, 3) and space["normal"].high.max() == 1.0
+        assert space["segmentation"].dtype == np.int32 and space["segmentation"].high.max() == 3
+        assert space["movable_mask"].dtype == np.bool_ and space.contains(obs)
     env.close()
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import functools
+import logging
 import math
 from typing import Any
 
+import mani_skill
 import numpy as np
 import sapien
 import sapien.physx as physx
@@ -13,7 +15,7 @@ import torch
 from gymnasium.utils import seeding
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
-from mani_skill.utils import sapien_utils
+from mani_skill.utils import common, sapien_utils
 from mani_skill.utils.structs import Articulation
 from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
@@ -23,6 +25,15 @@ from agent_aware_envs.objects.model import ObjectModel
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
 from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_degree
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
+from agent_aware_envs.sensors import (
+    CLOUD_KEYS,
+    DepthCameraConfig,
+    PointCloudSensor,
+    RaycastCamera,
+    cloud_spaces,
+    task_bodies,
+)
+from agent_aware_envs.sensors.render import VIEW_CAMERA, VIEW_EYE, VIEW_TARGET, look_at, shade
 
 SIM_FREQ = 500
 CONTROL_FREQ = 50
@@ -69,7 +80,7 @@ class ArticulatedObjectEnv(BaseEnv):
     """
 
     SUPPORTED_ROBOTS = list(ROBOTS)
-    SUPPORTED_OBS_MODES = ["state", "state_dict"]
+    SUPPORTED_OBS_MODES = ["state", "state_dict", "pointcloud"]
     SUPPORTED_REWARD_MODES = ["normalized_dense", "dense", "sparse", "none"]
     CATEGORY: str = "oven"
     TASK: str = "open"
@@ -78,6 +89,7 @@ class ArticulatedObjectEnv(BaseEnv):
         self,
         *args,
         protocol: str = "sample",
+        camera: DepthCameraConfig | None = None,
         robot_uids: str = "mobile_panda_finger",
         obs_mode: str | None = None,
         control_mode: str | None = None,
@@ -97,6 +109,13 @@ class ArticulatedObjectEnv(BaseEnv):
             raise ValueError(f"unknown control mode {control_mode!r} for {robot_uids}; valid control modes: {modes}")
         if obs_mode is not None and obs_mode not in self.SUPPORTED_OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {self.SUPPORTED_OBS_MODES}")
+        if obs_mode == "pointcloud" and num_envs > 1:
+            raise ValueError("obs_mode='pointcloud' ray-casts one scene; use num_envs=1 and worker processes for more")
+        self.camera_config = DepthCameraConfig() if camera is None else camera
+        if not isinstance(self.camera_config, DepthCameraConfig):
+            raise TypeError(f"camera must be a DepthCameraConfig, got {type(camera).__name__}")
+        self._sensor: PointCloudSensor | None = None
+        self._view: RaycastCamera | None = None
         if num_envs > 1 and not torch.cuda.is_available():
             raise RuntimeError(
                 f"num_envs={num_envs} needs ManiSkill's GPU backend (physx_cuda), but no CUDA device is available. "
@@ -104,6 +123,11 @@ class ArticulatedObjectEnv(BaseEnv):
             )
         if render_backend == "auto":
             render_backend = "gpu" if render_device_available() else "none"
+        if render_backend == "none" and kwargs.get("render_mode") not in (None, "rgb_array"):
+            raise RuntimeError(
+                f"render_mode={kwargs['render_mode']!r} needs a SAPIEN render device (Vulkan) and none was found; "
+                "render_mode='rgb_array' works without one (ray-cast images)"
+            )
         if reconfiguration_freq is None:
             # one new object per episode; on the GPU backend the parallel scenes keep theirs
             reconfiguration_freq = 1 if num_envs == 1 else 0
@@ -129,8 +153,9 @@ class ArticulatedObjectEnv(BaseEnv):
     def _default_human_render_camera_configs(self):
         if not self.scene.can_render():
             return []
-        pose = sapien_utils.look_at(eye=[3.2, -2.2, 2.2], target=[0.6, 0.0, 0.6])
-        return CameraConfig("render_camera", pose=pose, width=512, height=512, fov=1.0, near=0.01, far=20)
+        pose = sapien_utils.look_at(eye=list(VIEW_EYE), target=list(VIEW_TARGET))
+        return CameraConfig("render_camera", pose=pose, width=VIEW_CAMERA.width, height=VIEW_CAMERA.height,
+                            fov=math.radians(VIEW_CAMERA.fov_y_deg), near=VIEW_CAMERA.near, far=VIEW_CAMERA.far)
 
     @property
     def max_episode_steps(self) -> int:
@@ -138,6 +163,17 @@ class ArticulatedObjectEnv(BaseEnv):
         return int(round(self.protocol.time_limit_s * self.control_freq))
 
     # ------------------------------------------------------------------ scene
+
+    def _setup_scene(self):
+        if self.render_mode != "rgb_array":
+            return super()._setup_scene()
+        # without a render device, rgb_array images are ray-cast: ManiSkill's "does not support rendering" does not apply
+        level = mani_skill.logger.level
+        mani_skill.logger.setLevel(logging.ERROR)
+        try:
+            super()._setup_scene()
+        finally:
+            mani_skill.logger.setLevel(level)
 
     def _load_lighting(self, options: dict):
         if self.scene.can_render():
@@ -157,6 +193,7 @@ class ArticulatedObjectEnv(BaseEnv):
             idxs = None if self.num_envs == 1 else [env]
             objects.append(build_object(self.scene, specs[-1], f"object-{env}", scene_idxs=idxs))
         self._specs = specs
+        self._sensor = self._view = None  # a new scene: the cameras are rebuilt over its bodies on first use
         # per-sub-scene joint data, so evaluation and damping are batched (a GPU batch may mix joint types)
         tensor = functools.partial(torch.tensor, dtype=torch.float32, device=self.device)
         self._joint_lower = tensor([s.joint.limits[0] for s in specs])
@@ -279,6 +316,45 @@ class ArticulatedObjectEnv(BaseEnv):
             task_direction=torch.full((n, 1), self.task_direction, device=self.device),
         )
 
+    # ------------------------------------------------------------------ point clouds
+
+    @property
+    def sensor(self) -> PointCloudSensor:
+        """The robot's depth camera over the current scene (built on first use after each new scene)."""
+        if self._sensor is None:
+            mount = self.agent.robot.links_map[self.camera_config.link]._objs[0]
+            self._sensor = PointCloudSensor(self.camera_config, task_bodies(self), mount)
+        return self._sensor
+
+    def _observe_cloud(self) -> dict[str, torch.Tensor]:
+        # seeded by episode and step: the same seed gives the same clouds
+        rng = np.random.default_rng([int(self._episode_seed[0]), int(self.elapsed_steps[0]), 2])
+        cloud = self.sensor.observe(rng)
+        return {key: torch.from_numpy(cloud[key])[None].to(self.device) for key in CLOUD_KEYS}
+
+    def get_obs(self, info: dict | None = None, unflattened: bool = False):
+        """``pointcloud`` mode: ``state`` (the ``state`` mode's vector; with ``unflattened``, its
+        ``agent`` / ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and
+        ``movable_mask`` (see ``agent_aware_envs.sensors``), each with a leading num_envs dim."""
+        if self._obs_mode != "pointcloud":
+            return super().get_obs(info, unflattened)
+        obs = {**self._get_obs_state_dict(self.get_info() if info is None else info), **self._observe_cloud()}
+        return obs if unflattened else self._flatten_raw_obs(obs)
+
+    def _flatten_raw_obs(self, obs: Any):
+        if self._obs_mode != "pointcloud":
+            return super()._flatten_raw_obs(obs)
+        state = dict(agent=obs.pop("agent"), extra=obs.pop("extra"))
+        return {"state": common.flatten_state_dict(state, use_torch=True, device=self.device), **obs}
+
+    @functools.cached_property
+    def single_observation_space(self):
+        space = BaseEnv.single_observation_space.func(self)
+        if self._obs_mode == "pointcloud":
+            for key, exact in cloud_spaces(self.camera_config.num_points).items():
+                space[key] = exact
+        return space
+
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         return info["progress"].clamp(0.0, 1.0) + info["success"].float()
 
@@ -295,12 +371,15 @@ class ArticulatedObjectEnv(BaseEnv):
         return super().reset(seed=seed, options=options)
 
     def render(self):
-        if not self.scene.can_render():
-            raise RuntimeError(
-                f"render_mode={self.render_mode!r} needs a SAPIEN render device (Vulkan) and none was found "
-                "(render_backend='none'); state observations work without one"
-            )
-        return super().render()
+        """``render_mode="rgb_array"``: a (num_envs, H, W, 3) uint8 image, from SAPIEN's render camera where a
+        render device exists, else ray-cast from the same viewpoint and shaded by segmentation
+        (``agent_aware_envs.sensors.render``)."""
+        if self.scene.can_render() or self.render_mode != "rgb_array":
+            return super().render()
+        if self._view is None:
+            self._view = RaycastCamera(VIEW_CAMERA, task_bodies(self))
+        image = shade(self._view.capture(look_at(VIEW_EYE, VIEW_TARGET)), VIEW_CAMERA)
+        return torch.from_numpy(image)[None].to(self.device)
 
     def step(self, action):
         if action is not None and not isinstance(action, dict):

@@ -1,0 +1,8 @@
+"""Sensors: the robot's depth camera and the point-cloud observation (``obs_mode="pointcloud"``)."""
+
+from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
+from agent_aware_envs.sensors.pointcloud import CLOUD_KEYS, PointCloudSensor, cloud_spaces, task_bodies
+from agent_aware_envs.sensors.raycast import RaycastCamera, shape_mesh
+
+__all__ = ["CLOUD_KEYS", "SEGMENTATION_IDS", "DepthCameraConfig", "PointCloudSensor", "RaycastCamera",
+           "cloud_spaces", "shape_mesh", "task_bodies"]

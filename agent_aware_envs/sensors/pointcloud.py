@@ -1,0 +1,76 @@
+"""The point-cloud observation of a task: the robot's depth camera over the scene, a fixed number of points.
+
+:class:`PointCloudSensor` sees the task's robot links, the object's base and movable
+part and the ground (segmentation ids :data:`SEGMENTATION_IDS`) through a
+:class:`RaycastCamera` fixed to a robot link, and returns ``num_points`` of the
+valid returns, drawn uniformly (with repetition only where there are fewer), by a
+generator the caller seeds: the same episode seed and step give the same cloud.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien.physx as physx
+from gymnasium import spaces
+
+from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
+from agent_aware_envs.sensors.raycast import RaycastCamera
+
+CLOUD_KEYS = ("xyz", "normal", "segmentation", "movable_mask")
+
+
+def cloud_spaces(num_points: int) -> dict[str, spaces.Box]:
+    """The exact spaces of one cloud's arrays (no batch dimension)."""
+    return dict(
+        xyz=spaces.Box(-np.inf, np.inf, shape=(num_points, 3), dtype=np.float32),
+        normal=spaces.Box(-1.0, 1.0, shape=(num_points, 3), dtype=np.float32),
+        segmentation=spaces.Box(0, max(SEGMENTATION_IDS.values()), shape=(num_points,), dtype=np.int32),
+        movable_mask=spaces.Box(0, 1, shape=(num_points,), dtype=np.bool_),
+    )
+
+
+def task_bodies(task) -> list[tuple[physx.PhysxRigidBaseComponent, int]]:
+    """(component, segmentation id) of every body of a single-scene task: robot links, object links, ground."""
+    bodies = [(link._objs[0], SEGMENTATION_IDS["robot"]) for link in task.agent.robot.links]
+    for link in task.object.links:
+        bodies.append((link._objs[0], SEGMENTATION_IDS["movable" if link.name == "movable" else "object_base"]))
+    bodies.append((task.ground._objs[0].find_component_by_type(physx.PhysxRigidStaticComponent), SEGMENTATION_IDS["ground"]))
+    return bodies
+
+
+class PointCloudSensor:
+    """A depth camera on a robot link, giving fixed-size clouds.
+
+    Args:
+        config: the camera (its ``link`` names the robot link it is fixed to).
+        bodies: (component, segmentation id) of what it sees (:func:`task_bodies`).
+        mount: the PhysX component of the link the camera is fixed to.
+    """
+
+    def __init__(self, config: DepthCameraConfig, bodies, mount: physx.PhysxRigidBaseComponent):
+        self.config = config
+        self.camera = RaycastCamera(config, bodies)
+        self._mount = mount
+        self._mount_pose = config.mount_pose()
+
+    def camera_pose(self) -> np.ndarray:
+        """(4, 4) camera frame (OpenCV axes) -> world, now."""
+        return self._mount.get_pose().to_transformation_matrix() @ self._mount_pose
+
+    def observe(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """One cloud: ``xyz`` (N, 3) world frame, ``normal`` (N, 3) unit and facing the camera,
+        ``segmentation`` (N,) int32 ids, ``movable_mask`` (N,) bool."""
+        hits = self.camera.capture(self.camera_pose())
+        valid = np.flatnonzero(hits.valid)
+        if len(valid) == 0:
+            raise RuntimeError(f"the depth camera sees nothing within [{self.config.near}, {self.config.far}] m; "
+                               f"check its mount ({self.config.mount_xyz}, tilt {self.config.tilt_deg} deg)")
+        n = self.config.num_points
+        if len(valid) > n:
+            # n distinct returns, uniformly: the n smallest of uniform keys (cheaper than a permutation)
+            chosen = valid[np.argpartition(rng.random(len(valid)), n)[:n]]
+        else:
+            chosen = np.concatenate([valid, rng.choice(valid, size=n - len(valid), replace=True)])
+        cloud = hits.points(chosen)
+        cloud["movable_mask"] = cloud["segmentation"] == SEGMENTATION_IDS["movable"]
+        return cloud

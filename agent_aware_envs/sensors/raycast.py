@@ -1,0 +1,140 @@
+"""Depth images and point clouds by ray casting the simulator's collision geometry with Open3D.
+
+The render-device-free backend: every collision shape of the scene's bodies (robot
+links, the object's base and movable part, the ground plane) becomes a triangle
+mesh once, in its body's frame; each capture moves the meshes to the bodies' current
+poses, builds one Open3D ``RaycastingScene`` and casts one ray per pixel. Returns
+carry the hit point, the surface normal (facing the camera) and the segmentation id
+of the body hit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+import sapien.physx as physx
+import trimesh
+
+from agent_aware_envs.sensors.camera import DepthCameraConfig
+
+CYLINDER_SECTIONS = 32
+GROUND_HALF_EXTENT = 25.0
+"""Half side (m) of the square that stands for the ground plane."""
+
+
+def _turned_to_x(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """A trimesh primitive built along z, turned so its axis is x (SAPIEN's cylinder and capsule axis)."""
+    return mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0.0, 1.0, 0.0]))
+
+
+def shape_mesh(shape: physx.PhysxCollisionShape) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) in the body frame and triangles (F, 3) of one PhysX collision shape."""
+    if isinstance(shape, physx.PhysxCollisionShapeBox):
+        mesh = trimesh.creation.box(extents=2 * np.asarray(shape.half_size))
+    elif isinstance(shape, physx.PhysxCollisionShapeCylinder):
+        mesh = _turned_to_x(trimesh.creation.cylinder(radius=shape.radius, height=2 * shape.half_length,
+                                                      sections=CYLINDER_SECTIONS))
+    elif isinstance(shape, physx.PhysxCollisionShapeCapsule):
+        mesh = _turned_to_x(trimesh.creation.capsule(height=2 * shape.half_length, radius=shape.radius))
+    elif isinstance(shape, physx.PhysxCollisionShapeSphere):
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=shape.radius)
+    elif isinstance(shape, physx.PhysxCollisionShapeConvexMesh | physx.PhysxCollisionShapeTriangleMesh):
+        mesh = trimesh.Trimesh(np.asarray(shape.get_vertices()) * np.asarray(shape.get_scale()),
+                               np.asarray(shape.get_triangles()), process=False)
+    elif isinstance(shape, physx.PhysxCollisionShapePlane):
+        # the plane's normal is its local x; a large square in local y-z stands for it
+        e = GROUND_HALF_EXTENT
+        vertices = np.array([[0.0, -e, -e], [0.0, e, -e], [0.0, e, e], [0.0, -e, e]])
+        mesh = trimesh.Trimesh(vertices, np.array([[0, 1, 2], [0, 2, 3]]), process=False)
+    else:
+        raise TypeError(f"no triangle mesh for collision shape {type(shape).__name__}")
+    local = shape.get_local_pose().to_transformation_matrix()
+    vertices = np.asarray(mesh.vertices) @ local[:3, :3].T + local[:3, 3]
+    return vertices.astype(np.float32), np.asarray(mesh.faces, dtype=np.uint32)
+
+
+@dataclass
+class _Body:
+    component: physx.PhysxRigidBaseComponent
+    vertices: np.ndarray  # (V, 3) body frame
+    triangles: np.ndarray  # (F, 3), indices into this body's vertices
+    segment: int
+
+
+class RaycastCamera:
+    """A depth camera over a set of simulator bodies.
+
+    Args:
+        config: the camera.
+        bodies: (component, segmentation id) pairs: PhysX rigid components (links, actors) whose
+            collision shapes are seen.
+    """
+
+    def __init__(self, config: DepthCameraConfig, bodies):
+        self.config = config
+        self._intrinsic = o3d.core.Tensor(config.intrinsic)
+        self._bodies = []
+        for component, segment in bodies:
+            meshes = [shape_mesh(shape) for shape in component.get_collision_shapes()]
+            if not meshes:
+                continue
+            offsets = np.cumsum([0] + [len(v) for v, _ in meshes[:-1]])
+            vertices = np.concatenate([v for v, _ in meshes])
+            triangles = np.concatenate([t + np.uint32(o) for (_, t), o in zip(meshes, offsets, strict=True)])
+            self._bodies.append(_Body(component, vertices, triangles, int(segment)))
+        if not self._bodies:
+            raise ValueError("a ray-cast camera needs at least one body with collision shapes")
+        self._triangle_segment = np.concatenate([np.full(len(b.triangles), b.segment, dtype=np.int32) for b in self._bodies])
+
+    def capture(self, camera_pose: np.ndarray) -> RayHits:
+        """Cast one ray per pixel from camera pose (4, 4) (camera frame, OpenCV axes -> world)."""
+        vertices, triangles, offset = [], [], 0
+        for body in self._bodies:
+            pose = body.component.entity_pose.to_transformation_matrix().astype(np.float32)
+            vertices.append(body.vertices @ pose[:3, :3].T + pose[:3, 3])
+            triangles.append(body.triangles + np.uint32(offset))
+            offset += len(body.vertices)
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(o3d.core.Tensor(np.concatenate(vertices)), o3d.core.Tensor(np.concatenate(triangles)))
+        # Open3D builds the rays (through pixel centres, unit depth): a numpy product here would be
+        # several times slower on a busy machine (BLAS threads)
+        rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+            self._intrinsic, o3d.core.Tensor(np.linalg.inv(camera_pose)), self.config.width, self.config.height)
+        rays = rays.reshape((-1, 6))
+        hits = scene.cast_rays(rays)
+        depth = hits["t_hit"].numpy()  # directions have unit depth: the ray parameter is the depth
+        valid = (depth >= self.config.near) & (depth <= self.config.far)  # inf (no hit) fails both
+        return RayHits(camera_pose[:3, 3].astype(np.float32), rays[:, 3:].numpy(), depth, valid, hits["primitive_ids"].numpy(),
+                       hits["primitive_normals"].numpy(), self._triangle_segment)
+
+
+@dataclass
+class RayHits:
+    """One image's ray-cast returns, per pixel (H * W, row by row); per-point values on request.
+
+    Attributes:
+        origin: (3,) camera centre, world frame.
+        directions: (H * W, 3) world-frame ray directions (unit depth).
+        depth: (H * W,) depth along the optical axis (m); inf where no hit.
+        valid: (H * W,) returns within the camera's [near, far].
+    """
+
+    origin: np.ndarray
+    directions: np.ndarray
+    depth: np.ndarray
+    valid: np.ndarray
+    _primitive: np.ndarray
+    _normal: np.ndarray
+    _triangle_segment: np.ndarray
+
+    def points(self, pixels: np.ndarray) -> dict[str, np.ndarray]:
+        """At valid pixel indices (M,): ``xyz`` (M, 3) world frame, ``normal`` (M, 3) unit, facing the
+        camera, ``segmentation`` (M,) int32 body ids."""
+        directions = self.directions[pixels]
+        normal = self._normal[pixels]
+        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+        normal = np.where(((normal * directions).sum(-1) > 0)[:, None], -normal, normal).clip(-1.0, 1.0)
+        return dict(xyz=(self.origin + directions * self.depth[pixels, None]).astype(np.float32),
+                    normal=normal.astype(np.float32), segmentation=self._triangle_segment[self._primitive[pixels]])

@@ -1,0 +1,47 @@
+"""``render_mode="rgb_array"`` without a render device: ray-cast images, shaded by segmentation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import make
+
+from agent_aware_envs.sensors.render import BACKGROUND, SEGMENT_COLOURS, VIEW_CAMERA, look_at
+from agent_aware_envs.tasks.articulated import render_device_available
+from agent_aware_envs.wrappers import make_numpy_env
+
+
+@pytest.mark.skipif(render_device_available(), reason="the ray-cast images stand in where no render device exists")
+def test_rgb_array_is_a_shaded_segmentation_image():
+    env = make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    image = env.render()
+    assert image.shape == (VIEW_CAMERA.height, VIEW_CAMERA.width, 3) and image.dtype == np.uint8
+    # sky above the horizon, and the door's orange (lit somewhere between 35% and 100%) on screen
+    assert np.all(image[0] == BACKGROUND)
+    orange = np.array(SEGMENT_COLOURS[3], dtype=float)
+    ratio = image.reshape(-1, 3) / orange
+    door = (np.ptp(ratio, axis=1) < 0.05) & (ratio[:, 0] > 0.3)
+    assert door.sum() > 200
+    # the image follows the scene: driving the robot changes it
+    before = image.copy()
+    for _ in range(20):
+        env.step(np.array([0.5] + [0.0] * 9, dtype=np.float32))
+    assert np.any(env.render() != before)
+
+
+def test_look_at_points_the_optical_axis_at_the_target():
+    pose = look_at((3.0, -2.0, 2.0), (0.0, 0.0, 0.5))
+    assert np.allclose(pose[:3, :3] @ pose[:3, :3].T, np.eye(3))
+    assert np.isclose(np.linalg.det(pose[:3, :3]), 1.0)
+    forward = pose[:3, 2]
+    assert np.allclose(forward, -np.array([3.0, -2.0, 1.5]) / np.linalg.norm([3.0, -2.0, 1.5]))
+    assert pose[2, 1] < 0  # image y (down) points down in the world
+    with pytest.raises(ValueError, match="parallel"):
+        look_at((0.0, 0.0, 2.0), (0.0, 0.0, 0.0))
+
+
+def test_raw_env_renders_batched():
+    env, _ = make("AgentAware/CloseSafe-v0", render_mode="rgb_array")
+    env.reset(seed=2)
+    assert tuple(env.render().shape) == (1, VIEW_CAMERA.height, VIEW_CAMERA.width, 3)
