@@ -2,7 +2,7 @@
 
 from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
 from agent_aware_envs.sensors.pointcloud import CLOUD_KEYS, PointCloudSensor, cloud_spaces, task_bodies
-from agent_aware_envs.sensors.raycast import RaycastCamera, shape_mesh
+from agent_aware_envs.sensors.raycast import RaycastCamera, component_bodies, primitive_bodies, shape_mesh
 
 __all__ = ["CLOUD_KEYS", "SEGMENTATION_IDS", "DepthCameraConfig", "PointCloudSensor", "RaycastCamera",
-           "cloud_spaces", "shape_mesh", "task_bodies"]
+           "cloud_spaces", "component_bodies", "primitive_bodies", "shape_mesh", "task_bodies"]

@@ -14,7 +14,7 @@ import sapien.physx as physx
 from gymnasium import spaces
 
 from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
-from agent_aware_envs.sensors.raycast import RaycastCamera
+from agent_aware_envs.sensors.raycast import RaycastCamera, component_bodies
 
 CLOUD_KEYS = ("xyz", "normal", "segmentation", "movable_mask")
 
@@ -43,13 +43,13 @@ class PointCloudSensor:
 
     Args:
         config: the camera (its ``link`` names the robot link it is fixed to).
-        bodies: (component, segmentation id) of what it sees (:func:`task_bodies`).
+        bodies: (PhysX component, segmentation id) of what it sees (:func:`task_bodies`).
         mount: the PhysX component of the link the camera is fixed to.
     """
 
     def __init__(self, config: DepthCameraConfig, bodies, mount: physx.PhysxRigidBaseComponent):
         self.config = config
-        self.camera = RaycastCamera(config, bodies)
+        self.camera = RaycastCamera(config, component_bodies(bodies))
         self._mount = mount
         self._mount_pose = config.mount_pose()
 

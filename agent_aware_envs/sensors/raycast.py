@@ -1,15 +1,16 @@
 """Depth images and point clouds by ray casting the simulator's collision geometry with Open3D.
 
 The render-device-free backend: every collision shape of the scene's bodies (robot
-links, the object's base and movable part, the ground plane) becomes a triangle
-mesh once, in its body's frame; each capture moves the meshes to the bodies' current
-poses, builds one Open3D ``RaycastingScene`` and casts one ray per pixel. Returns
-carry the hit point, the surface normal (facing the camera) and the segmentation id
-of the body hit.
+links, the object's base and movable part, the ground plane), or every primitive of
+an object model, becomes a triangle mesh once, in its body's frame; each capture
+moves the meshes to the bodies' current poses, builds one Open3D ``RaycastingScene``
+and casts one ray per pixel. Returns carry the hit point, the surface normal
+(facing the camera) and the segmentation id of the body hit.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,7 @@ import open3d as o3d
 import sapien.physx as physx
 import trimesh
 
+from agent_aware_envs.objects.geometry import Box, Cylinder, Primitive
 from agent_aware_envs.sensors.camera import DepthCameraConfig
 
 CYLINDER_SECTIONS = 32
@@ -27,6 +29,11 @@ GROUND_HALF_EXTENT = 25.0
 def _turned_to_x(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     """A trimesh primitive built along z, turned so its axis is x (SAPIEN's cylinder and capsule axis)."""
     return mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0.0, 1.0, 0.0]))
+
+
+def _placed(mesh: trimesh.Trimesh, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    vertices = np.asarray(mesh.vertices) @ pose[:3, :3].T + pose[:3, 3]
+    return vertices.astype(np.float32), np.asarray(mesh.faces, dtype=np.uint32)
 
 
 def shape_mesh(shape: physx.PhysxCollisionShape) -> tuple[np.ndarray, np.ndarray]:
@@ -50,49 +57,76 @@ def shape_mesh(shape: physx.PhysxCollisionShape) -> tuple[np.ndarray, np.ndarray
         mesh = trimesh.Trimesh(vertices, np.array([[0, 1, 2], [0, 2, 3]]), process=False)
     else:
         raise TypeError(f"no triangle mesh for collision shape {type(shape).__name__}")
-    local = shape.get_local_pose().to_transformation_matrix()
-    vertices = np.asarray(mesh.vertices) @ local[:3, :3].T + local[:3, 3]
-    return vertices.astype(np.float32), np.asarray(mesh.faces, dtype=np.uint32)
+    return _placed(mesh, shape.get_local_pose().to_transformation_matrix())
+
+
+def primitive_mesh(primitive: Primitive) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) in the primitive's frame of reference and triangles (F, 3) of a model box or cylinder."""
+    if isinstance(primitive, Box):
+        mesh = trimesh.creation.box(extents=2 * np.asarray(primitive.half_size))
+    elif isinstance(primitive, Cylinder):
+        mesh = _turned_to_x(trimesh.creation.cylinder(radius=primitive.radius, height=2 * primitive.half_length,
+                                                      sections=CYLINDER_SECTIONS))
+    else:
+        raise TypeError(f"no triangle mesh for primitive {type(primitive).__name__}")
+    return _placed(mesh, primitive.pose)
 
 
 @dataclass
-class _Body:
-    component: physx.PhysxRigidBaseComponent
-    vertices: np.ndarray  # (V, 3) body frame
-    triangles: np.ndarray  # (F, 3), indices into this body's vertices
+class Body:
+    """A rigid body as the ray caster sees it.
+
+    Attributes:
+        vertices: (V, 3) body-frame vertices; triangles: (F, 3) indices into them.
+        segment: segmentation id of its returns.
+        pose: returns the body's (4, 4) world pose now.
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
     segment: int
+    pose: Callable[[], np.ndarray]
+
+
+def _merged(meshes) -> tuple[np.ndarray, np.ndarray]:
+    offsets = np.cumsum([0] + [len(v) for v, _ in meshes[:-1]])
+    triangles = [t + np.uint32(o) for (_, t), o in zip(meshes, offsets, strict=True)]
+    return np.concatenate([v for v, _ in meshes]), np.concatenate(triangles)
+
+
+def component_bodies(components) -> list[Body]:
+    """Bodies of (PhysX rigid component, segmentation id) pairs: their collision shapes, at their current poses."""
+    bodies = []
+    for component, segment in components:
+        meshes = [shape_mesh(shape) for shape in component.get_collision_shapes()]
+        if meshes:
+            bodies.append(Body(*_merged(meshes), int(segment),
+                               lambda c=component: c.entity_pose.to_transformation_matrix()))
+    return bodies
+
+
+def primitive_bodies(parts) -> list[Body]:
+    """Static bodies of (world-frame primitives, segmentation id) pairs, e.g. an ObjectModel's geometry."""
+    return [Body(*_merged([primitive_mesh(p) for p in primitives]), int(segment), lambda: np.eye(4))
+            for primitives, segment in parts if primitives]
 
 
 class RaycastCamera:
-    """A depth camera over a set of simulator bodies.
+    """A depth camera over a set of bodies (:func:`component_bodies`, :func:`primitive_bodies`)."""
 
-    Args:
-        config: the camera.
-        bodies: (component, segmentation id) pairs: PhysX rigid components (links, actors) whose
-            collision shapes are seen.
-    """
-
-    def __init__(self, config: DepthCameraConfig, bodies):
+    def __init__(self, config: DepthCameraConfig, bodies: list[Body]):
         self.config = config
         self._intrinsic = o3d.core.Tensor(config.intrinsic)
-        self._bodies = []
-        for component, segment in bodies:
-            meshes = [shape_mesh(shape) for shape in component.get_collision_shapes()]
-            if not meshes:
-                continue
-            offsets = np.cumsum([0] + [len(v) for v, _ in meshes[:-1]])
-            vertices = np.concatenate([v for v, _ in meshes])
-            triangles = np.concatenate([t + np.uint32(o) for (_, t), o in zip(meshes, offsets, strict=True)])
-            self._bodies.append(_Body(component, vertices, triangles, int(segment)))
+        self._bodies = list(bodies)
         if not self._bodies:
-            raise ValueError("a ray-cast camera needs at least one body with collision shapes")
+            raise ValueError("a ray-cast camera needs at least one body with geometry")
         self._triangle_segment = np.concatenate([np.full(len(b.triangles), b.segment, dtype=np.int32) for b in self._bodies])
 
     def capture(self, camera_pose: np.ndarray) -> RayHits:
         """Cast one ray per pixel from camera pose (4, 4) (camera frame, OpenCV axes -> world)."""
         vertices, triangles, offset = [], [], 0
         for body in self._bodies:
-            pose = body.component.entity_pose.to_transformation_matrix().astype(np.float32)
+            pose = body.pose().astype(np.float32)
             vertices.append(body.vertices @ pose[:3, :3].T + pose[:3, 3])
             triangles.append(body.triangles + np.uint32(offset))
             offset += len(body.vertices)

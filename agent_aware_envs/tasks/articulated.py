@@ -31,6 +31,7 @@ from agent_aware_envs.sensors import (
     PointCloudSensor,
     RaycastCamera,
     cloud_spaces,
+    component_bodies,
     task_bodies,
 )
 from agent_aware_envs.sensors.render import VIEW_CAMERA, VIEW_EYE, VIEW_TARGET, look_at, shade
@@ -377,7 +378,7 @@ class ArticulatedObjectEnv(BaseEnv):
         if self.scene.can_render() or self.render_mode != "rgb_array":
             return super().render()
         if self._view is None:
-            self._view = RaycastCamera(VIEW_CAMERA, task_bodies(self))
+            self._view = RaycastCamera(VIEW_CAMERA, component_bodies(task_bodies(self)))
         image = shade(self._view.capture(look_at(VIEW_EYE, VIEW_TARGET)), VIEW_CAMERA)
         return torch.from_numpy(image)[None].to(self.device)
 
