@@ -1,9 +1,11 @@
 """The ``aae`` command line.
 
-    aae demo [--seed N] [--output DIR]
+    aae demo [--seed N] [--output DIR] [--video FILE.mp4]
         the main job: the closed-loop oracle agent with the MPPI controller fully opens,
         then closes, a procedural oven; prints per-phase time, interactions, motions and
-        success, and writes a PNG plot of object angle, target and cost over time.
+        success, and writes a PNG plot of object angle, target and cost over time and a PNG
+        of the point cloud the robot observed at the start, coloured actionability-style by
+        closeness to the oracle's chosen point; --video records both episodes (10 fps).
     aae run --agent NAME --env ID [--episodes N] [--seed S] [--protocol P] [--fixed-pose] [--output FILE]
         run a registered agent for N episodes (seeds S, S+1, ...): one line per episode
         and a summary; --output appends one JSON line per episode.
@@ -13,6 +15,9 @@
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
         the object-joint calibration: speed of a door / drawer under constant pushes.
+    aae bench perception [--env ID] [--steps N]
+        the cost of one point-cloud observation (per available backend) beside one env.step
+        in state mode.
     aae bench controller [--seed N] [--seconds S]
         MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256
         (one core; at the start pose and with the finger at the handle), and the real-time
@@ -131,8 +136,12 @@ def run(agent: str, env_id: str, episodes: int, seed: int, protocol: str, fixed_
     return results
 
 
-def demo(seed: int, output: str) -> list:
-    """The closed-loop oracle fully opens, then closes, the procedural oven of ``seed``; prints and plots it."""
+DEMO_VIDEO_FPS = 10
+
+
+def demo(seed: int, output: str, video: str | None = None) -> list:
+    """The closed-loop oracle fully opens, then closes, the procedural oven of ``seed``; prints and plots it
+    (and records it to the MP4 file ``video``)."""
     import os
 
     import matplotlib
@@ -144,10 +153,26 @@ def demo(seed: int, output: str) -> list:
     from policies.episode import run_episode
 
     torch.set_num_threads(1)
+    os.makedirs(output, exist_ok=True)
+    writer = None
+    if video is not None:
+        import imageio.v2 as imageio
+
+        os.makedirs(os.path.dirname(os.path.abspath(video)), exist_ok=True)
+        writer = imageio.get_writer(video, fps=DEMO_VIDEO_FPS, codec="libx264")
     results = []
     for env_id in ("AgentAware/OpenOven-v0", "AgentAware/CloseOven-v0"):
-        env = gym.make(env_id, protocol="full")
-        result = run_episode(env, _make_policy("oracle", env, seed), seed, "oracle")
+        env = gym.make(env_id, protocol="full", render_mode=None if writer is None else "rgb_array")
+        base = env.unwrapped
+        env.reset(seed=seed)  # the start the episode below resets to: the cloud the robot sees first
+        cloud = base.sensor.observe(np.random.default_rng(seed))
+
+        def record(env=env, base=base):
+            if writer is not None and int(base.elapsed_steps[0]) % (base.control_freq // DEMO_VIDEO_FPS) == 0:
+                writer.append_data(env.render()[0].cpu().numpy())
+
+        policy = _make_policy("oracle", env, seed)
+        result = run_episode(env, policy, seed, "oracle", on_step=record)
         results.append(result)
         env.close()
         print(_episode_line(result), flush=True)
@@ -155,6 +180,11 @@ def demo(seed: int, output: str) -> list:
         for step in result.history:
             phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / env.unwrapped.control_freq
         print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
+        if policy.tried:
+            print(f"  observed cloud, oracle's first pose: {_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
+    if writer is not None:
+        writer.close()
+        print(f"  video: {video}")
     os.makedirs(output, exist_ok=True)
     path = os.path.join(output, f"demo_oven_seed{seed}.png")
     figure, (angle_axis, cost_axis) = plt.subplots(2, 1, sharex=True, figsize=(9, 6))
@@ -176,6 +206,53 @@ def demo(seed: int, output: str) -> list:
     print(f"\nopen: {'success' if results[0].success else 'failure'}, close: {'success' if results[1].success else 'failure'}; "
           f"plot: {path}")
     return results
+
+
+def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: int) -> str:
+    """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point`` (the
+    oracle's chosen tip position; an agent with an affordance model would plot its actionability)."""
+    import os
+
+    from agent_aware_envs.sensors import SEGMENTATION_IDS
+    from agent_aware_envs.sensors.plots import plot_point_scores
+
+    movable = cloud["movable_mask"]
+    base_points = cloud["xyz"][cloud["segmentation"] == SEGMENTATION_IDS["object_base"]]
+    closeness = np.exp(-np.linalg.norm(cloud["xyz"][movable] - point, axis=1) / 0.1)
+    name = env_id.split("/")[1].split("-")[0]
+    return plot_point_scores(cloud["xyz"][movable], closeness, os.path.join(output, f"cloud_{name}_seed{seed}.png"),
+                             title=f"{name} seed {seed}: observed cloud (base grey), oracle's point (x)",
+                             marker=point, context=base_points, score_label="closeness to the oracle's point")
+
+
+def bench_perception(env_id: str, steps: int, seed: int) -> dict:
+    """Time one point-cloud observation (ray-cast backend) beside one env.step in state mode, side by side."""
+    from agent_aware_envs.tasks.articulated import render_device_available
+
+    env = gym.make(env_id)
+    base = env.unwrapped
+    env.reset(seed=seed)
+    action = np.zeros(base.single_action_space.shape, dtype=np.float32)
+    rng = np.random.default_rng(seed)
+    base.sensor.observe(rng)  # builds the camera's meshes once per scene
+    step_s = observe_s = 0.0
+    for _ in range(steps):
+        start = time.perf_counter()
+        env.step(action)
+        middle = time.perf_counter()
+        cloud = base.sensor.observe(rng)
+        observe_s += time.perf_counter() - middle
+        step_s += middle - start
+    env.close()
+    config = base.camera_config
+    result = dict(step_ms=1e3 * step_s / steps, raycast_ms=1e3 * observe_s / steps, ratio=observe_s / step_s)
+    print(f"{env_id}, {steps} steps; camera {config.width} x {config.height} px, {config.num_points} points "
+          f"({int(cloud['movable_mask'].sum())} on the movable part in the last)")
+    print(f"  env.step, state mode:               {result['step_ms']:7.2f} ms")
+    print(f"  point-cloud observation, ray cast:  {result['raycast_ms']:7.2f} ms  = {result['ratio']:.1f} env.steps")
+    print("  point-cloud observation, SAPIEN camera: "
+          + ("not built yet" if render_device_available() else "no render device here"))
+    return result
 
 
 def bench_env(env_id: str, steps: int, seed: int) -> dict:
@@ -298,6 +375,7 @@ def main(argv: list[str] | None = None) -> None:
     p_demo = commands.add_parser("demo", help="the oracle agent opens, then closes, an oven (the main job)")
     p_demo.add_argument("--seed", type=int, default=1)
     p_demo.add_argument("--output", default="results/demo")
+    p_demo.add_argument("--video", default=None, help="record both episodes to this MP4 file")
     p_run = commands.add_parser("run", help="run an agent with the MPPI controller for some episodes")
     p_run.add_argument("--agent", required=True)
     p_run.add_argument("--env", required=True, choices=list(agent_aware_envs.ENV_IDS))
@@ -311,23 +389,25 @@ def main(argv: list[str] | None = None) -> None:
     p_tasks.add_argument("--seed", type=int, default=0)
     p_tasks.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
     p_bench = commands.add_parser("bench", help="benchmarks")
-    p_bench.add_argument("target", choices=["env", "joints", "controller"])
+    p_bench.add_argument("target", choices=["env", "joints", "controller", "perception"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
-    p_bench.add_argument("--steps", type=int, default=500)
+    p_bench.add_argument("--steps", type=int, default=None, help="default: 500 (env bench), 100 (perception)")
     p_bench.add_argument("--seed", type=int, default=None, help="default: 0 (env bench), 1 (controller: the demo oven)")
     p_bench.add_argument("--seconds", type=float, default=None,
                          help="controller bench: cap on the episode's simulated seconds (default: the whole episode)")
     args = parser.parse_args(argv)
     if args.command == "demo":
-        demo(args.seed, args.output)
+        demo(args.seed, args.output, args.video)
     elif args.command == "run":
         run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
     elif args.target == "env":
-        bench_env(args.env, args.steps, 0 if args.seed is None else args.seed)
+        bench_env(args.env, 500 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     elif args.target == "joints":
         bench_joints()
+    elif args.target == "perception":
+        bench_perception(args.env, 100 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     else:
         bench_controller(args.seconds, 1 if args.seed is None else args.seed)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 from policies.scheduler import Phase
@@ -60,15 +61,21 @@ class EpisodeResult:
         return out
 
 
-def run_episode(env, policy, seed: int, agent: str = "", max_time_s: float | None = None) -> EpisodeResult:
+def run_episode(env, policy, seed: int, agent: str = "", max_time_s: float | None = None,
+                on_step: Callable[[], None] | None = None) -> EpisodeResult:
     """Reset ``env`` with ``seed``, act with ``policy`` until the episode ends (or ``max_time_s`` of
-    simulated time pass), return its result."""
+    simulated time pass), return its result. ``on_step`` is called after the reset and after every
+    step (e.g. to record video frames)."""
     base = env.unwrapped
     obs, info = env.reset(seed=seed)
     policy.reset(obs, info)
+    if on_step is not None:
+        on_step()
     start_wall = time.perf_counter()
     while True:
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if on_step is not None:
+            on_step()
         capped = max_time_s is not None and float(base.elapsed_steps[0]) / base.control_freq >= max_time_s
         if bool(terminated[0]) or bool(truncated[0]) or capped or policy.scheduler.phase is Phase.DONE:
             break

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from agent_aware_envs import ENV_IDS
@@ -45,11 +46,29 @@ def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):
     assert first["interactions"] >= 1 and first["motions"] >= 1 and first["reached"][-1]
 
 
-def test_demo_opens_and_closes_the_oven_and_plots_it(capsys, tmp_path):
-    main(["demo", "--output", str(tmp_path)])
+def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path):
+    import imageio.v2 as imageio
+
+    video = tmp_path / "video" / "demo.mp4"
+    main(["demo", "--output", str(tmp_path), "--video", str(video)])
     out = capsys.readouterr().out
     assert "open: success, close: success" in out and "time per phase: reaching" in out
     assert (tmp_path / "demo_oven_seed1.png").stat().st_size > 10_000
+    for name in ("OpenOven", "CloseOven"):
+        assert (tmp_path / f"cloud_{name}_seed1.png").stat().st_size > 10_000
+    # a playable H.264 MP4 at 10 fps: both episodes, and the scene moves in it
+    reader = imageio.get_reader(video)
+    assert reader.get_meta_data()["codec"] == "h264" and reader.get_meta_data()["fps"] == 10.0
+    frames = reader.count_frames()
+    assert frames > 100 and str(video) in out
+    first, last = reader.get_data(0), reader.get_data(frames - 1)
+    assert first.shape == (512, 512, 3) and np.abs(first.astype(int) - last).mean() > 1.0
+
+
+def test_bench_perception_prints_the_cloud_cost_in_env_steps(capsys):
+    main(["bench", "perception", "--steps", "5"])
+    out = capsys.readouterr().out
+    assert "env.step, state mode:" in out and "point-cloud observation, ray cast:" in out and "env.steps" in out
 
 
 def test_run_episode_stops_at_a_time_cap():

@@ -45,3 +45,29 @@ def test_raw_env_renders_batched():
     env, _ = make("AgentAware/CloseSafe-v0", render_mode="rgb_array")
     env.reset(seed=2)
     assert tuple(env.render().shape) == (1, VIEW_CAMERA.height, VIEW_CAMERA.width, 3)
+
+
+def test_point_scores_plot(tmp_path):
+    from agent_aware_envs.sensors.plots import plot_point_scores
+
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.3, 0.3, size=(500, 3))
+    path = plot_point_scores(points, rng.uniform(size=500), str(tmp_path / "scores.png"), title="t",
+                             marker=points[0], context=points[:50] + 0.5)
+    assert (tmp_path / "scores.png").stat().st_size > 10_000 and path.endswith("scores.png")
+    with pytest.raises(ValueError, match="points"):
+        plot_point_scores(points[:, :2], np.zeros(500), str(tmp_path / "bad.png"))
+
+
+def test_gymnasium_record_video_writes_an_mp4(tmp_path):
+    import gymnasium as gym
+    import imageio.v2 as imageio
+
+    env = gym.wrappers.RecordVideo(make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array"),
+                                   str(tmp_path), episode_trigger=lambda episode: True)
+    env.reset(seed=0)
+    for _ in range(15):
+        env.step(np.zeros(10, dtype=np.float32))
+    env.close()
+    (video,) = tmp_path.glob("*.mp4")
+    assert imageio.get_reader(video).count_frames() == 16  # the reset frame and one per step
