@@ -22,8 +22,9 @@ def test_the_cloud_lies_on_the_geometry_and_the_mask_selects_exactly_the_door():
     env, base = make("AgentAware/OpenOven-v0", obs_mode="pointcloud", protocol="full")
     obs, _ = env.reset(seed=4)
     model = base.object_model
-    # put the camera 2 m in front of the door, facing it (the object's front faces +x)
-    front = model.pose[:3, 3] + np.array([2.0 + base.camera_config.mount_xyz[0], 0.0, 0.0])
+    # put the camera 2 m in front of the closed door's face, facing it (the object's front faces +x)
+    face = max(float(p.corners()[:, 0].max()) for p in model.movable_geometry)
+    front = np.array([face + 2.0 + base.camera_config.mount_xyz[0], model.pose[1, 3]])
     q = base.agent.robot.get_qpos().clone()
     q[0, :3] = torch.tensor([front[0], front[1], math.pi])
     base.agent.robot.set_qpos(q)
@@ -33,10 +34,10 @@ def test_the_cloud_lies_on_the_geometry_and_the_mask_selects_exactly_the_door():
     door = _distance(model.movable_geometry + model.handle_geometry, xyz)
     frame = _distance(model.base_geometry, xyz)
     on_door, on_frame, on_ground = mask, segmentation == SEGMENTATION_IDS["object_base"], segmentation == SEGMENTATION_IDS["ground"]
-    assert on_door.sum() > 1000 and on_frame.sum() > 100 and on_ground.sum() > 1000
+    assert on_door.sum() > 1000 and on_frame.sum() > 50 and on_ground.sum() > 1000
     # every point on its body's surface to < 5 mm, seen from 2 m
     camera = base.sensor.camera_pose()[:3, 3]
-    assert np.median(np.linalg.norm(xyz[on_door] - camera, axis=1)) == pytest.approx(2.0, abs=0.3)
+    assert np.median(np.linalg.norm(xyz[on_door] - camera, axis=1)) == pytest.approx(2.0, abs=0.1)
     assert np.abs(door[on_door]).max() < 0.005
     assert np.abs(frame[on_frame]).max() < 0.005
     assert np.abs(xyz[on_ground, 2]).max() < 0.005
