@@ -11,6 +11,11 @@
         and a summary; --output appends one JSON line per episode.
     aae tasks [--seconds S] [--seed N] [--protocol P]
         build every task, roll each for a few simulated seconds, print a table.
+    aae assets export --category C [--n N] [--seed S] --out DIR
+        write N procedural objects of category C (seeds S, S+1, ...) as PartNet-Mobility model
+        directories DIR/<category>_<seed> (load them with asset_source="partnet").
+    aae assets list
+        the model directories found under $AAE_ASSET_DIR and $MS_ASSET_DIR, and their categories.
     aae bench env [--steps N] [--env ID]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
@@ -208,6 +213,32 @@ def demo(seed: int, output: str, video: str | None = None) -> list:
     return results
 
 
+def assets_export(category: str, n: int, seed: int, out: str) -> list:
+    """Export ``n`` procedural objects of ``category`` in the PartNet-Mobility layout; prints one line each."""
+    from agent_aware_envs.objects.partnet import export_object
+    from agent_aware_envs.objects.procedural import sample_object
+
+    paths = []
+    for s in range(seed, seed + n):
+        spec = sample_object(category, np.random.default_rng(s))
+        paths.append(export_object(spec, out, f"{category}_{s}"))
+        size = " x ".join(f"{v:.2f}" for v in spec.size)
+        print(f"{paths[-1]}  {spec.joint.type} joint, {size} m, "
+              f"{len(spec.base_parts) + len(spec.movable_parts) + len(spec.handle_parts)} meshes")
+    return paths
+
+
+def assets_list() -> list:
+    """Print the model directories found where the suite looks, and their categories."""
+    from agent_aware_envs.objects.partnet import asset_roots, list_models
+
+    print("looking in: " + ", ".join(str(root) + ("" if root.is_dir() else " (absent)") for root in asset_roots()))
+    models = list_models()
+    print(_table([[asset_id, category, str(path)] for asset_id, category, path in models], ["asset id", "category", "directory"])
+          if models else "no model directories found")
+    return models
+
+
 def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: int) -> str:
     """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point`` (the
     oracle's chosen tip position; an agent with an affordance model would plot its actionability)."""
@@ -388,6 +419,14 @@ def main(argv: list[str] | None = None) -> None:
     p_tasks.add_argument("--seconds", type=float, default=3.0)
     p_tasks.add_argument("--seed", type=int, default=0)
     p_tasks.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
+    p_assets = commands.add_parser("assets", help="objects as PartNet-Mobility model directories")
+    assets = p_assets.add_subparsers(dest="assets_command", required=True)
+    p_export = assets.add_parser("export", help="write procedural objects in the PartNet-Mobility layout")
+    p_export.add_argument("--category", required=True, choices=list(agent_aware_envs.CATEGORIES))
+    p_export.add_argument("--n", type=int, default=5)
+    p_export.add_argument("--seed", type=int, default=0)
+    p_export.add_argument("--out", required=True)
+    assets.add_parser("list", help="the model directories found, and their categories")
     p_bench = commands.add_parser("bench", help="benchmarks")
     p_bench.add_argument("target", choices=["env", "joints", "controller", "perception"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
@@ -402,6 +441,11 @@ def main(argv: list[str] | None = None) -> None:
         run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
+    elif args.command == "assets":
+        if args.assets_command == "export":
+            assets_export(args.category, args.n, args.seed, args.out)
+        else:
+            assets_list()
     elif args.target == "env":
         bench_env(args.env, 500 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     elif args.target == "joints":

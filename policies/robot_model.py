@@ -16,8 +16,9 @@ import torch
 import trimesh
 from scipy.cluster.vq import kmeans2
 
+from agent_aware_envs.objects.geometry import rpy_matrix
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_RADIUS, FINGER_MOUNT_THICKNESS, FINGER_RADIUS
-from policies.kinematics import KinematicChain, rpy_matrix
+from policies.kinematics import KinematicChain
 
 SPHERE_SPACING = 0.045
 """Roughly one sphere per this many metres of a link's largest extent."""

@@ -82,3 +82,16 @@ def test_run_episode_stops_at_a_time_cap():
     result = run_episode(env, MPPIPolicy(baselines.make_agent("random", env), env, seed=0), 0, "random", max_time_s=1.0)
     assert result.reason == "time cap" and result.time_s == pytest.approx(1.0, abs=0.03) and not result.success
     assert len(result.history) == 50 and result.summary().keys() == {*result.__dict__} - {"history"}
+
+
+def test_assets_export_then_list(capsys, tmp_path, monkeypatch):
+    main(["assets", "export", "--category", "table", "--n", "2", "--seed", "3", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert str(tmp_path / "table_3") in out and str(tmp_path / "table_4") in out
+    for name in ("mobility.urdf", "meta.json", "semantics.txt", "aae.json"):
+        assert (tmp_path / "table_3" / name).is_file()
+    assert any((tmp_path / "table_3" / "textured_objs").glob("original-*.obj"))
+    monkeypatch.setenv("AAE_ASSET_DIR", str(tmp_path))
+    main(["assets", "list"])
+    out = capsys.readouterr().out
+    assert f"looking in: {tmp_path}" in out and "table_3" in out and "table_4" in out and "table " in out

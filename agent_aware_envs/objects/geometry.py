@@ -7,9 +7,11 @@ primitive's local x axis.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
 
 
 def transform(position=(0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> np.ndarray:
@@ -19,6 +21,17 @@ def transform(position=(0.0, 0.0, 0.0), rotation: np.ndarray | None = None) -> n
     if rotation is not None:
         matrix[:3, :3] = rotation
     return matrix
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
 
 
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -136,3 +149,30 @@ def sample_surface(primitives, rng: np.random.Generator, count: int) -> tuple[np
         points[i] = pose[:3, :3] @ local + pose[:3, 3]
         normals[i] = pose[:3, :3] @ local_normal
     return points, normals
+
+
+CYLINDER_SECTIONS = 32
+"""Sides of the polygon that stands for a cylinder in a triangle mesh."""
+
+
+def turned_to_x(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """A trimesh primitive built along z, turned so its axis is x (SAPIEN's cylinder and capsule axis)."""
+    return mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0.0, 1.0, 0.0]))
+
+
+def placed_mesh(mesh: trimesh.Trimesh, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) float32 of ``mesh`` moved by ``pose`` (4, 4), and its triangles (F, 3) uint32."""
+    vertices = np.asarray(mesh.vertices) @ pose[:3, :3].T + pose[:3, 3]
+    return vertices.astype(np.float32), np.asarray(mesh.faces, dtype=np.uint32)
+
+
+def primitive_mesh(primitive: Primitive) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) in the primitive's frame of reference and triangles (F, 3) of a model box or cylinder."""
+    if isinstance(primitive, Box):
+        mesh = trimesh.creation.box(extents=2 * np.asarray(primitive.half_size))
+    elif isinstance(primitive, Cylinder):
+        mesh = turned_to_x(trimesh.creation.cylinder(radius=primitive.radius, height=2 * primitive.half_length,
+                                                      sections=CYLINDER_SECTIONS))
+    else:
+        raise TypeError(f"no triangle mesh for primitive {type(primitive).__name__}")
+    return placed_mesh(mesh, primitive.pose)

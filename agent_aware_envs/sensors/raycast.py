@@ -18,22 +18,11 @@ import open3d as o3d
 import sapien.physx as physx
 import trimesh
 
-from agent_aware_envs.objects.geometry import Box, Cylinder, Primitive
+from agent_aware_envs.objects.geometry import CYLINDER_SECTIONS, placed_mesh, primitive_mesh, turned_to_x
 from agent_aware_envs.sensors.camera import DepthCameraConfig
 
-CYLINDER_SECTIONS = 32
 GROUND_HALF_EXTENT = 25.0
 """Half side (m) of the square that stands for the ground plane."""
-
-
-def _turned_to_x(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """A trimesh primitive built along z, turned so its axis is x (SAPIEN's cylinder and capsule axis)."""
-    return mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0.0, 1.0, 0.0]))
-
-
-def _placed(mesh: trimesh.Trimesh, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    vertices = np.asarray(mesh.vertices) @ pose[:3, :3].T + pose[:3, 3]
-    return vertices.astype(np.float32), np.asarray(mesh.faces, dtype=np.uint32)
 
 
 def shape_mesh(shape: physx.PhysxCollisionShape) -> tuple[np.ndarray, np.ndarray]:
@@ -41,10 +30,10 @@ def shape_mesh(shape: physx.PhysxCollisionShape) -> tuple[np.ndarray, np.ndarray
     if isinstance(shape, physx.PhysxCollisionShapeBox):
         mesh = trimesh.creation.box(extents=2 * np.asarray(shape.half_size))
     elif isinstance(shape, physx.PhysxCollisionShapeCylinder):
-        mesh = _turned_to_x(trimesh.creation.cylinder(radius=shape.radius, height=2 * shape.half_length,
+        mesh = turned_to_x(trimesh.creation.cylinder(radius=shape.radius, height=2 * shape.half_length,
                                                       sections=CYLINDER_SECTIONS))
     elif isinstance(shape, physx.PhysxCollisionShapeCapsule):
-        mesh = _turned_to_x(trimesh.creation.capsule(height=2 * shape.half_length, radius=shape.radius))
+        mesh = turned_to_x(trimesh.creation.capsule(height=2 * shape.half_length, radius=shape.radius))
     elif isinstance(shape, physx.PhysxCollisionShapeSphere):
         mesh = trimesh.creation.icosphere(subdivisions=2, radius=shape.radius)
     elif isinstance(shape, physx.PhysxCollisionShapeConvexMesh | physx.PhysxCollisionShapeTriangleMesh):
@@ -57,19 +46,7 @@ def shape_mesh(shape: physx.PhysxCollisionShape) -> tuple[np.ndarray, np.ndarray
         mesh = trimesh.Trimesh(vertices, np.array([[0, 1, 2], [0, 2, 3]]), process=False)
     else:
         raise TypeError(f"no triangle mesh for collision shape {type(shape).__name__}")
-    return _placed(mesh, shape.get_local_pose().to_transformation_matrix())
-
-
-def primitive_mesh(primitive: Primitive) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (V, 3) in the primitive's frame of reference and triangles (F, 3) of a model box or cylinder."""
-    if isinstance(primitive, Box):
-        mesh = trimesh.creation.box(extents=2 * np.asarray(primitive.half_size))
-    elif isinstance(primitive, Cylinder):
-        mesh = _turned_to_x(trimesh.creation.cylinder(radius=primitive.radius, height=2 * primitive.half_length,
-                                                      sections=CYLINDER_SECTIONS))
-    else:
-        raise TypeError(f"no triangle mesh for primitive {type(primitive).__name__}")
-    return _placed(mesh, primitive.pose)
+    return placed_mesh(mesh, shape.get_local_pose().to_transformation_matrix())
 
 
 @dataclass

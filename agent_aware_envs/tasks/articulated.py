@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+from pathlib import Path
 from typing import Any
 
 import mani_skill
@@ -22,6 +23,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_object
 from agent_aware_envs.objects.model import ObjectModel
+from agent_aware_envs.objects.partnet import ASSET_SOURCES, AssetError, cached_object, find_model, read_category
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
 from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_degree
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
@@ -90,6 +92,10 @@ class ArticulatedObjectEnv(BaseEnv):
         self,
         *args,
         protocol: str = "sample",
+        asset_source: str = "procedural",
+        asset_ids=None,
+        asset_path=None,
+        asset_joint: str | None = None,
         camera: DepthCameraConfig | None = None,
         robot_uids: str = "mobile_panda_finger",
         obs_mode: str | None = None,
@@ -110,6 +116,8 @@ class ArticulatedObjectEnv(BaseEnv):
             raise ValueError(f"unknown control mode {control_mode!r} for {robot_uids}; valid control modes: {modes}")
         if obs_mode is not None and obs_mode not in self.SUPPORTED_OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {self.SUPPORTED_OBS_MODES}")
+        self._models = self._asset_models(asset_source, asset_ids, asset_path, asset_joint)
+        self._asset_joint = asset_joint
         if obs_mode == "pointcloud" and num_envs > 1:
             raise ValueError("obs_mode='pointcloud' ray-casts one scene; use num_envs=1 and worker processes for more")
         self.camera_config = DepthCameraConfig() if camera is None else camera
@@ -138,6 +146,29 @@ class ArticulatedObjectEnv(BaseEnv):
             sim_backend=sim_backend, render_backend=render_backend,
             reconfiguration_freq=reconfiguration_freq, **kwargs,
         )
+
+    def _asset_models(self, source: str, ids, path, joint: str | None) -> list[str]:
+        """The model sources of a ``partnet`` env (directories or URDFs), each loaded once here so a bad one
+        fails at ``gym.make``; empty for procedural objects."""
+        if source not in ASSET_SOURCES:
+            raise ValueError(f"unknown asset_source {source!r}; valid asset sources: {list(ASSET_SOURCES)}")
+        if path is not None:
+            if ids is not None:
+                raise ValueError("give asset_path= (one model) or asset_ids= (models found by id), not both")
+            models = [str(Path(path))]
+        elif source == "partnet":
+            if not ids:
+                raise ValueError("asset_source='partnet' needs asset_ids=[...] (ids under AAE_ASSET_DIR or MS_ASSET_DIR)")
+            models = [str(find_model(i)) for i in ([ids] if isinstance(ids, str | int) else ids)]
+        elif ids is not None:
+            raise ValueError(f"asset_ids= needs asset_source='partnet' (got asset_source={source!r})")
+        else:
+            return []
+        for model in models:
+            if Path(model).is_dir() and read_category(model) != self.CATEGORY:
+                raise AssetError(f"{model}: a {read_category(model)} model; this task needs a {self.CATEGORY}")
+            cached_object(model, self.CATEGORY, joint)
+        return models
 
     # ------------------------------------------------------------------ config
 
@@ -190,7 +221,11 @@ class ArticulatedObjectEnv(BaseEnv):
         objects = []
         for env in range(self.num_envs):
             rng = np.random.default_rng([int(self._episode_seed[env]), 0])
-            specs.append(sample_object(self.CATEGORY, rng))
+            if self._models:
+                model = self._models[int(rng.integers(len(self._models)))]
+                specs.append(cached_object(model, self.CATEGORY, self._asset_joint))
+            else:
+                specs.append(sample_object(self.CATEGORY, rng))
             idxs = None if self.num_envs == 1 else [env]
             objects.append(build_object(self.scene, specs[-1], f"object-{env}", scene_idxs=idxs))
         self._specs = specs
