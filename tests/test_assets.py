@@ -52,7 +52,13 @@ def test_exported_objects_pass_check_env_in_every_task(exported, category):
             warnings.simplefilter("ignore")
             gym_check_env(env, skip_render_check=True)
             sb3_check_env(env, warn=False)
-        assert env.unwrapped.object_spec.params["source"] == str(exported[category][0][1])
+        base = env.unwrapped
+        assert base.object_spec.params["source"] == str(exported[category][0][1])
+        # the simulator collides with the model's own meshes (one convex shape per piece), as many as it has
+        shapes = [s for link in base.object.links for s in link._objs[0].get_collision_shapes()]
+        assert {type(s).__name__ for s in shapes} == {"PhysxCollisionShapeConvexMesh"}
+        spec = base.object_spec
+        assert len(shapes) == len(spec.base_parts) + len(spec.movable_parts) + len(spec.handle_parts)
         env.close()
 
 

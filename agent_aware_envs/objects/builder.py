@@ -29,33 +29,43 @@ def _pose(matrix: np.ndarray) -> sapien.Pose:
     return sapien.Pose(matrix.astype(np.float32))
 
 
-def _add(link_builder, part: Primitive, material, density: float, color, visual: bool) -> None:
+def _add(link_builder, part: Primitive, material, density: float, color, visual: bool, collision: bool = True) -> None:
     pose = _pose(part.pose)
     if isinstance(part, Box):
-        link_builder.add_box_collision(pose, half_size=part.half_size, material=material, density=density)
+        if collision:
+            link_builder.add_box_collision(pose, half_size=part.half_size, material=material, density=density)
         if visual:
             link_builder.add_box_visual(pose, half_size=part.half_size, material=sapien.render.RenderMaterial(base_color=color))
     else:
-        link_builder.add_cylinder_collision(pose, radius=part.radius, half_length=part.half_length,
-                                            material=material, density=density)
+        if collision:
+            link_builder.add_cylinder_collision(pose, radius=part.radius, half_length=part.half_length,
+                                                material=material, density=density)
         if visual:
             link_builder.add_cylinder_visual(pose, radius=part.radius, half_length=part.half_length,
                                              material=sapien.render.RenderMaterial(base_color=color))
 
 
 def _describe(builder, spec: ObjectSpec, visual: bool) -> None:
-    """Links, shapes and joint of ``spec`` into an (empty) articulation builder."""
+    """Links, shapes and joint of ``spec`` into an (empty) articulation builder.
+
+    Collision comes from the spec's mesh files where it has them (a loaded model: each connected piece a
+    convex shape), else from its primitives; visuals (with a render device) from the primitives.
+    """
     material = physx.PhysxMaterial(**CONTACT_MATERIAL)
+    meshes = bool(spec.collision_meshes)
     base = builder.create_link_builder()
     base.set_name("base")
     for part in spec.base_parts:
-        _add(base, part, material, spec.base_density, BASE_COLOR, visual)
+        _add(base, part, material, spec.base_density, BASE_COLOR, visual, collision=not meshes)
     movable = builder.create_link_builder(base)
     movable.set_name("movable")
     for part in spec.movable_parts:
-        _add(movable, part, material, spec.movable_density, MOVABLE_COLOR, visual)
+        _add(movable, part, material, spec.movable_density, MOVABLE_COLOR, visual, collision=not meshes)
     for part in spec.handle_parts:
-        _add(movable, part, material, spec.movable_density, HANDLE_COLOR, visual)
+        _add(movable, part, material, spec.movable_density, HANDLE_COLOR, visual, collision=not meshes)
+    for mesh in spec.collision_meshes:
+        link, density = (base, spec.base_density) if mesh.part == "base" else (movable, spec.movable_density)
+        link.add_multiple_convex_collisions_from_file(mesh.path, _pose(mesh.pose), mesh.scale, material, density)
     joint_frame = np.eye(4)
     joint_frame[:3, :3] = frame_with_x_axis(spec.joint.axis)
     joint_frame[:3, 3] = spec.joint.origin

@@ -94,6 +94,26 @@ class Cylinder:
 Primitive = Box | Cylinder
 
 
+@dataclass(frozen=True)
+class MeshFile:
+    """A collision mesh file of a loaded model: each connected piece of it is one convex collision shape.
+
+    Attributes:
+        path: the mesh file.
+        pose: (4, 4) placement in the object frame (the movable part's at joint value 0), applied after ``scale``.
+        scale: (3,) per-axis scale of the file's vertices.
+        part: "base" or "movable" (a handle's meshes are the movable part's).
+    """
+
+    path: str
+    pose: np.ndarray = field(compare=False)
+    scale: tuple[float, float, float]
+    part: str
+
+    def moved(self, matrix: np.ndarray) -> MeshFile:
+        return MeshFile(self.path, matrix @ self.pose, self.scale, self.part)
+
+
 def bounds(primitives) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned bounds (lower (3,), upper (3,)) of a collection of primitives."""
     points = np.concatenate([p.corners() for p in primitives])

@@ -30,6 +30,7 @@ import trimesh
 from agent_aware_envs.objects.geometry import (
     Box,
     Cylinder,
+    MeshFile,
     Primitive,
     bounds,
     frame_with_x_axis,
@@ -370,7 +371,8 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
             moving[j["child"]] = moving[j["parent"]] or j is chosen
             pending.remove(j)
     handle_files = set(extra.get("handle_objs", ()))
-    pieces = []  # (vertices in the root frame, name, role)
+    pieces = []  # (vertices in the root frame, name, role), one per connected piece of a collision mesh
+    files = []  # (path, pose in the root frame, per-axis scale, role)
     for link, meshes in links.items():
         for file, pose, mesh_scale, name in meshes:
             try:
@@ -380,16 +382,23 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
             if len(mesh.vertices) < 4:
                 raise AssetError(f"{file}: a mesh with {len(mesh.vertices)} vertices encloses nothing")
             world = poses[link] @ pose
-            vertices = (np.asarray(mesh.vertices) * mesh_scale) @ world[:3, :3].T + world[:3, 3]
             # PartNet-Mobility names a handle's meshes "handle-<id>"; the exporter lists its own
             handle = file.name in handle_files or name.split("-")[0] == "handle"
-            pieces.append((vertices, name, "handle" if handle else "movable" if moving[link] else "base"))
+            role = "handle" if handle else "movable" if moving[link] else "base"
+            files.append((file, world, mesh_scale, role))
+            # one convex shape per connected piece, as the simulator builds them (a decomposed mesh holds many)
+            for piece in mesh.split(only_watertight=False) or [mesh]:
+                vertices = (np.asarray(piece.vertices) * mesh_scale) @ world[:3, :3].T + world[:3, 3]
+                pieces.append((vertices, name, role))
     if scale is None:
         scale = float(extra["scale"]) if "scale" in extra else PAPER_SCALE[category] / _sphere_radius(pieces) \
             if source.is_dir() else 1.0
     parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
     for vertices, name, role in pieces:
         parts[role].append(_fit(vertices * scale, name or role))
+    scaling = np.diag([scale, scale, scale, 1.0])
+    collision = [MeshFile(str(file), scaling @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale),
+                          "base" if role == "base" else "movable") for file, world, mesh_scale, role in files]
     if not parts["movable"] and not parts["handle"]:
         raise AssetError(f"{urdf}: the moving joint {chosen['name']!r} carries no collision mesh")
     if not parts["base"]:
@@ -401,6 +410,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         centre = np.mean(bounds(parts["base"] + parts["movable"] + parts["handle"]), axis=0)
         shift = transform(-centre)
         parts = {role: [p.moved(shift) for p in items] for role, items in parts.items()}
+        collision = [mesh.moved(shift) for mesh in collision]
         frame = shift @ frame
     axis = frame[:3, :3] @ (chosen["axis"] / np.linalg.norm(chosen["axis"]))
     kind = "prismatic" if chosen["type"] == "prismatic" else "revolute"
@@ -427,6 +437,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         physics=JointPhysics(**extra["physics"]) if "physics" in extra else (
             REVOLUTE_PHYSICS if kind == "revolute" else PRISMATIC_PHYSICS),
         center_z_range=tuple(extra.get("center_z_range", CENTER_Z.get(category, (floor, floor)))),
+        collision_meshes=tuple(collision),
     )
     try:
         spec.validate()

@@ -30,6 +30,7 @@ from agent_aware_envs.objects.geometry import (
     Z_AXIS_CYLINDER,
     Box,
     Cylinder,
+    MeshFile,
     Primitive,
     bounds,
     rotation_about,
@@ -116,6 +117,9 @@ class ObjectSpec:
         physics: the joint's resistance.
         center_z_range: (low, high) of the object's centre height above the floor (m).
         movable_density: density of the movable part (kg/m^3).
+        base_density: density of the base (kg/m^3).
+        collision_meshes: where given (a loaded model), the simulator's collision shapes are the convex
+            pieces of these files instead of the primitives, which then stand for them in the controller.
     """
 
     category: str
@@ -132,6 +136,7 @@ class ObjectSpec:
     center_z_range: tuple[float, float]
     movable_density: float = 400.0
     base_density: float = 800.0
+    collision_meshes: tuple[MeshFile, ...] = ()
     size: np.ndarray = field(init=False)
 
     def __post_init__(self):
