@@ -264,5 +264,22 @@ def test_a_partnet_style_model_loads_with_the_papers_scale(tmp_path):
     assert np.linalg.norm(corners - (low + high) / 2, axis=1).max() == pytest.approx(0.5, abs=0.01)
     assert spec.handle_point[0] == pytest.approx(high[0], abs=1e-6)
     env, base = make("AgentAware/OpenOven-v0", asset_path=str(model))
-    env.reset(seed=0)
-    assert np.allclose(base.object_spec.size, spec.size) and base.object_spec.joint.limits == spec.joint.limits
+    # each episode scales it once more, by 0.9-1.1 (the paper's 45-55% of the unit sphere), uniformly
+    factors = set()
+    for seed in range(4):
+        env.reset(seed=seed)
+        factor = base.object_spec.size / spec.size
+        assert np.allclose(factor, factor[0]) and 0.9 <= factor[0] <= 1.1
+        assert base.object_spec.joint.limits == spec.joint.limits
+        factors.add(round(float(factor[0]), 6))
+    assert len(factors) == 4
+
+
+def test_split_names_draw_every_model_found_of_the_category(exported, monkeypatch):
+    monkeypatch.setenv("AAE_ASSET_DIR", str(exported["oven"][0][1].parent))
+    _, base = make("AgentAware/OpenDishwasher-v0", asset_source="partnet", asset_ids="train")
+    assert sorted(base._models) == sorted(str(d) for _, d in exported["dishwasher"])
+    _, base = make("AgentAware/CloseSafe-v0", asset_source="partnet", asset_ids="all")
+    assert len(base._models) == 2
+    with pytest.raises(AssetError, match="safe is in the paper's 'test' split, not 'train'"):
+        make("AgentAware/OpenSafe-v0", asset_source="partnet", asset_ids="train")

@@ -17,6 +17,7 @@ point and hook, joint physics, placement), so the object loads back as it was.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -57,6 +58,8 @@ MOVABLE_LABELS = {"revolute": ("door", "rotation_door", "lid"), "prismatic": ("d
 """Part labels (``semantics.txt``) that a task may move, per joint type."""
 CENTER_Z = {"oven": (0.75, 0.95), "dishwasher": (0.75, 0.95)}
 """Placement of the object's centre (m) where not standing on the floor (paper appendix)."""
+PAPER_SCALE_JITTER = {"oven": (0.9, 1.1), "dishwasher": (0.9, 1.1)}
+"""Per-episode factor on :data:`PAPER_SCALE` (the paper's 45-55% for ovens and dishwashers)."""
 PAPER_SCALE = {"oven": 0.5, "dishwasher": 0.5, "safe": 0.5, "washing_machine": 0.5, "table": 1.0}
 """Bounding-sphere radius (m) of a PartNet-Mobility model once placed: the paper scales the unit-sphere-normalized
 models by 45-55% (ovens, dishwashers; here the middle), 50% (safes, washing machines), 100% (tables)."""
@@ -67,6 +70,9 @@ CYLINDER_VOLUME_RATIO = (0.74, 0.83)
 ASSET_SOURCES = ("procedural", "partnet")
 PAPER_SPLITS = {"train": ("oven", "dishwasher"), "test": ("safe", "table", "washing_machine")}
 """The paper trains on ovens and dishwashers and tests on the other three categories."""
+SPLIT_NAMES = ("all", *PAPER_SPLITS)
+"""``asset_ids=`` names for every usable model found of the task's category ("all"), or only if the category
+belongs to that split of the paper's."""
 
 
 class AssetError(ValueError):
@@ -178,6 +184,19 @@ def list_models() -> list[tuple[str, str, Path]]:
             except AssetError as error:
                 category = f"unusable: {str(error).split(': ', 1)[-1]}"
             found.append((directory.name, category, directory))
+    return found
+
+
+def models_of_split(split: str, category: str) -> list[Path]:
+    """The model directories found (:func:`list_models`) of ``category`` for ``asset_ids=split`` (:data:`SPLIT_NAMES`)."""
+    if split not in SPLIT_NAMES:
+        raise AssetError(f"unknown split {split!r}; valid: {list(SPLIT_NAMES)}")
+    if split != "all" and category not in PAPER_SPLITS[split]:
+        other = next(name for name, members in PAPER_SPLITS.items() if category in members)
+        raise AssetError(f"{category} is in the paper's {other!r} split, not {split!r}")
+    found = [path for _, found_category, path in list_models() if found_category == category]
+    if not found:
+        raise AssetError(f"no {category} models found for split {split!r}; looked in {[str(r) for r in asset_roots()]}")
     return found
 
 
@@ -334,7 +353,8 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         joint: the name of the joint to move where several match the category's part labels.
         scale: length factor applied to the model. Default: the exporter's (``aae.json``, 1: its objects
             are life-size); for another model directory the paper's (:data:`PAPER_SCALE` of the model
-            normalized to a unit bounding sphere); for a bare URDF 1 (a CAD model is life-size).
+            normalized to a unit bounding sphere; ``params["scale_jitter"]`` then holds the range an env
+            draws a further factor from per episode); for a bare URDF 1 (a CAD model is life-size).
     """
     source = Path(source)
     if source.is_dir():
@@ -390,9 +410,12 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
             for piece in mesh.split(only_watertight=False) or [mesh]:
                 vertices = (np.asarray(piece.vertices) * mesh_scale) @ world[:3, :3].T + world[:3, 3]
                 pieces.append((vertices, name, role))
+    jitter = None
     if scale is None:
-        scale = float(extra["scale"]) if "scale" in extra else PAPER_SCALE[category] / _sphere_radius(pieces) \
-            if source.is_dir() else 1.0
+        if "scale" in extra or not source.is_dir():
+            scale = float(extra.get("scale", 1.0))
+        else:
+            scale, jitter = PAPER_SCALE[category] / _sphere_radius(pieces), PAPER_SCALE_JITTER.get(category)
     parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
     for vertices, name, role in pieces:
         parts[role].append(_fit(vertices * scale, name or role))
@@ -427,7 +450,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     default_point = np.array([h_high[0], (h_low[1] + h_high[1]) / 2, (h_low[2] + h_high[2]) / 2])
     floor = (high[2] - low[2]) / 2
     spec = ObjectSpec(
-        category=category, params=dict(extra.get("params", {}), source=str(source), scale=scale),
+        category=category, params=dict(extra.get("params", {}), source=str(source), scale=scale, scale_jitter=jitter),
         base_parts=tuple(parts["base"]), movable_parts=tuple(parts["movable"]), handle_parts=tuple(parts["handle"]),
         handle_point=np.asarray(extra.get("handle_point", default_point), dtype=float),
         handle_normal=np.asarray(extra.get("handle_normal", (1.0, 0.0, 0.0)), dtype=float),
@@ -450,3 +473,29 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
 def cached_object(source: str, category: str | None, joint: str | None) -> ObjectSpec:
     """:func:`load_object`, once per (source, category, joint) in a process: an env reloads its models every reset."""
     return load_object(source, category, joint=joint)
+
+
+def scaled_object(spec: ObjectSpec, factor: float) -> ObjectSpec:
+    """``spec`` with every length times ``factor`` (about the object frame's origin)."""
+    def primitive(p: Primitive) -> Primitive:
+        pose = p.pose.copy()
+        pose[:3, 3] *= factor
+        if isinstance(p, Box):
+            return Box(tuple(factor * h for h in p.half_size), pose, p.name)
+        return Cylinder(factor * p.radius, factor * p.half_length, pose, p.name)
+
+    def mesh(m: MeshFile) -> MeshFile:
+        pose = m.pose.copy()
+        pose[:3, 3] *= factor
+        return MeshFile(m.path, pose, tuple(factor * v for v in m.scale), m.part)
+
+    joint = spec.joint
+    limits = joint.limits if joint.type == "revolute" else tuple(factor * v for v in joint.limits)
+    return dataclasses.replace(
+        spec, params=dict(spec.params, scale=spec.params.get("scale", 1.0) * factor),
+        base_parts=tuple(map(primitive, spec.base_parts)), movable_parts=tuple(map(primitive, spec.movable_parts)),
+        handle_parts=tuple(map(primitive, spec.handle_parts)), handle_point=factor * spec.handle_point,
+        hook_point=factor * spec.hook_point, joint=JointSpec(joint.type, factor * joint.origin, joint.axis, limits),
+        collision_meshes=tuple(map(mesh, spec.collision_meshes)),
+        center_z_range=spec.center_z_range if spec.category in CENTER_Z else tuple(factor * z for z in spec.center_z_range),
+    )

@@ -23,7 +23,16 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_object
 from agent_aware_envs.objects.model import ObjectModel
-from agent_aware_envs.objects.partnet import ASSET_SOURCES, AssetError, cached_object, find_model, read_category
+from agent_aware_envs.objects.partnet import (
+    ASSET_SOURCES,
+    SPLIT_NAMES,
+    AssetError,
+    cached_object,
+    find_model,
+    models_of_split,
+    read_category,
+    scaled_object,
+)
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
 from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_degree
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
@@ -158,8 +167,12 @@ class ArticulatedObjectEnv(BaseEnv):
             models = [str(Path(path))]
         elif source == "partnet":
             if not ids:
-                raise ValueError("asset_source='partnet' needs asset_ids=[...] (ids under AAE_ASSET_DIR or MS_ASSET_DIR)")
-            models = [str(find_model(i)) for i in ([ids] if isinstance(ids, str | int) else ids)]
+                raise ValueError("asset_source='partnet' needs asset_ids=[...] (ids under AAE_ASSET_DIR or MS_ASSET_DIR) "
+                                 f"or a split name ({', '.join(SPLIT_NAMES)})")
+            if isinstance(ids, str) and ids in SPLIT_NAMES:
+                models = [str(p) for p in models_of_split(ids, self.CATEGORY)]
+            else:
+                models = [str(find_model(i)) for i in ([ids] if isinstance(ids, str | int) else ids)]
         elif ids is not None:
             raise ValueError(f"asset_ids= needs asset_source='partnet' (got asset_source={source!r})")
         else:
@@ -223,7 +236,9 @@ class ArticulatedObjectEnv(BaseEnv):
             rng = np.random.default_rng([int(self._episode_seed[env]), 0])
             if self._models:
                 model = self._models[int(rng.integers(len(self._models)))]
-                specs.append(cached_object(model, self.CATEGORY, self._asset_joint))
+                spec = cached_object(model, self.CATEGORY, self._asset_joint)
+                jitter = spec.params.get("scale_jitter")
+                specs.append(spec if jitter is None else scaled_object(spec, float(rng.uniform(*jitter))))
             else:
                 specs.append(sample_object(self.CATEGORY, rng))
             idxs = None if self.num_envs == 1 else [env]
