@@ -41,3 +41,17 @@ def oven():
     env.reset(seed=0)
     yield env, base
     env.close()
+
+
+def configurations_in_front(base, robot, count: int, generator, x=(0.5, 1.2)):
+    """Robot joint values (count, n): the base x in ``x`` (m) in front of the object, |y| < 0.2 m, facing it
+    (as it starts), the arm anywhere within its limits."""
+    import torch
+
+    q = base.agent.robot.get_qpos()[0].expand(count, -1).clone()
+    q[:, 0] = x[0] + (x[1] - x[0]) * torch.rand(count, generator=generator)
+    q[:, 1] = 0.4 * torch.rand(count, generator=generator) - 0.2
+    arm = slice(3, robot.n)
+    span = robot.joint_upper[arm] - robot.joint_lower[arm]
+    q[:, arm] = robot.joint_lower[arm] + span * torch.rand(count, robot.n - 3, generator=generator)
+    return q

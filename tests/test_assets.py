@@ -283,3 +283,17 @@ def test_split_names_draw_every_model_found_of_the_category(exported, monkeypatc
     assert len(base._models) == 2
     with pytest.raises(AssetError, match="safe is in the paper's 'test' split, not 'train'"):
         make("AgentAware/OpenSafe-v0", asset_source="partnet", asset_ids="train")
+
+
+def test_the_where2act_test_split_takes_the_ids_found(tmp_path, monkeypatch):
+    from agent_aware_envs.objects.partnet import WHERE2ACT_TEST_IDS
+
+    assert {k: len(v) for k, v in WHERE2ACT_TEST_IDS.items()} == {"safe": 29, "table": 95, "washing_machine": 16}
+    monkeypatch.setenv("AAE_ASSET_DIR", str(tmp_path))
+    with pytest.raises(AssetError, match="none of Where2Act's 29 safe test ids found"):
+        make("AgentAware/OpenSafe-v0", asset_source="partnet", asset_ids="where2act_test")
+    export_object(sample_object("safe", np.random.default_rng(0)), tmp_path, "101363")  # one of them, as a stand-in
+    _, base = make("AgentAware/OpenSafe-v0", asset_source="partnet", asset_ids="where2act_test")
+    assert base._models == [str(tmp_path / "101363")]
+    with pytest.raises(AssetError, match="no oven models"):
+        make("AgentAware/OpenOven-v0", asset_source="partnet", asset_ids="where2act_test")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import make
+from conftest import configurations_in_front, make
 from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
 
 from policies.dynamics import CLEARANCE_EXACT_WITHIN, KinematicDynamics, State, evaluated_steps
@@ -120,12 +120,7 @@ def test_robot_clearance_matches_every_sphere_checked_exactly(oven):
     dynamics = KinematicDynamics(robot, base.object_model)
     geometry = dynamics.object
     generator = torch.Generator().manual_seed(0)
-    q = base.agent.robot.get_qpos()[0].expand(400, -1).clone()
-    # the base 0.5-1.2 m in front of the object, facing it, the arm anywhere within its limits
-    q[:, 0] = 0.5 + 0.7 * torch.rand(400, generator=generator)
-    q[:, 1] = 0.4 * torch.rand(400, generator=generator) - 0.2
-    arm = slice(3, robot.n)
-    q[:, arm] = robot.joint_lower[arm] + (robot.joint_upper[arm] - robot.joint_lower[arm]) * torch.rand(400, 7, generator=generator)
+    q = configurations_in_front(base, robot, 400, generator)
     values = 1.5 * torch.rand(400, generator=generator)
     fast = dynamics.clearance(q, values)
     centres = geometry.to_object_frame(robot.sphere_centres(robot.chain.frames(q)))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import make
+from conftest import configurations_in_front, make
 from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
 
 from policies import native
@@ -31,12 +31,7 @@ def test_native_clearance_equals_the_torch_one_where_exact(env_id, exact_within)
     assert fast._native is not None and reference._native is None
     robot = fast.robot
     generator = torch.Generator().manual_seed(1)
-    # the base 0.4-1.2 m in front of the object, facing it, the arm anywhere within its limits
-    q = base.agent.robot.get_qpos()[0].expand(600, -1).clone()
-    q[:, 0] = 0.4 + 0.8 * torch.rand(600, generator=generator)
-    q[:, 1] = 0.4 * torch.rand(600, generator=generator) - 0.2
-    arm = slice(3, robot.n)
-    q[:, arm] = robot.joint_lower[arm] + (robot.joint_upper[arm] - robot.joint_lower[arm]) * torch.rand(600, 7, generator=generator)
+    q = configurations_in_front(base, robot, 600, generator, x=(0.4, 1.2))
     values = fast.object.lower + (fast.object.upper - fast.object.lower) * torch.rand(600, generator=generator)
     frames = robot.chain.frames(q)
     ours = fast.frame_clearance(frames, values, exact_within=exact_within)

@@ -70,9 +70,12 @@ CYLINDER_VOLUME_RATIO = (0.74, 0.83)
 ASSET_SOURCES = ("procedural", "partnet")
 PAPER_SPLITS = {"train": ("oven", "dishwasher"), "test": ("safe", "table", "washing_machine")}
 """The paper trains on ovens and dishwashers and tests on the other three categories."""
-SPLIT_NAMES = ("all", *PAPER_SPLITS)
-"""``asset_ids=`` names for every usable model found of the task's category ("all"), or only if the category
-belongs to that split of the paper's."""
+WHERE2ACT_TEST_IDS = json.loads((Path(__file__).parent / "data" / "where2act_test_ids.json").read_text())["ids"]
+"""PartNet-Mobility ids of Where2Act's test split in the paper's test categories (safe 29, table 95, washing
+machine 16); its source is in the file."""
+SPLIT_NAMES = ("all", *PAPER_SPLITS, "where2act_test")
+"""``asset_ids=`` names: every usable model found of the task's category ("all"; "train" / "test": only if
+the category belongs to that split of the paper's), or the Where2Act test ids of it that are found."""
 
 
 class AssetError(ValueError):
@@ -191,6 +194,19 @@ def models_of_split(split: str, category: str) -> list[Path]:
     """The model directories found (:func:`list_models`) of ``category`` for ``asset_ids=split`` (:data:`SPLIT_NAMES`)."""
     if split not in SPLIT_NAMES:
         raise AssetError(f"unknown split {split!r}; valid: {list(SPLIT_NAMES)}")
+    if split == "where2act_test":
+        if category not in WHERE2ACT_TEST_IDS:
+            raise AssetError(f"Where2Act's test split has no {category} models (it has {sorted(WHERE2ACT_TEST_IDS)})")
+        found = []
+        for asset_id in WHERE2ACT_TEST_IDS[category]:
+            try:
+                found.append(find_model(asset_id))
+            except AssetError:  # a user's copy may hold only some of them
+                continue
+        if not found:
+            raise AssetError(f"none of Where2Act's {len(WHERE2ACT_TEST_IDS[category])} {category} test ids found; "
+                             f"looked in {[str(r) for r in asset_roots()]}")
+        return found
     if split != "all" and category not in PAPER_SPLITS[split]:
         other = next(name for name, members in PAPER_SPLITS.items() if category in members)
         raise AssetError(f"{category} is in the paper's {other!r} split, not {split!r}")
@@ -304,8 +320,10 @@ def _pick_joint(path: Path, joints, labels, joint_type: str | None, joint_name: 
         return chosen[0]
     if not movable:
         raise AssetError(f"{path}: no movable (revolute, continuous or prismatic) joint")
+
     def kind(j):
         return "prismatic" if j["type"] == "prismatic" else "revolute"
+
     candidates = [j for j in movable if joint_type is None or kind(j) == joint_type]
     if labels:
         labelled = [j for j in candidates if labels.get(j["child"], ("", ""))[1] in MOVABLE_LABELS[kind(j)]]
@@ -313,7 +331,7 @@ def _pick_joint(path: Path, joints, labels, joint_type: str | None, joint_name: 
     if not candidates:
         raise AssetError(f"{path}: no {joint_type} joint; movable joints: {[(j['name'], j['type']) for j in movable]}")
     if len(candidates) > 1:
-        raise AssetError(f"{path}: {len(candidates)} joints could move ({[j['name'] for j in candidates]}); choose one with joint=")
+        raise AssetError(f"{path}: {len(candidates)} joints could move ({[j['name'] for j in candidates]}); choose one with joint= (asset_joint= on an env)")
     return candidates[0]
 
 
