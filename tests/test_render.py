@@ -64,10 +64,10 @@ def test_gymnasium_record_video_writes_an_mp4(tmp_path):
     import imageio.v2 as imageio
 
     env = gym.wrappers.RecordVideo(make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array"),
-                                   str(tmp_path), episode_trigger=lambda episode: True)
+                                   str(tmp_path / "videos"), episode_trigger=lambda episode: True)
     env.reset(seed=0)
     for _ in range(15):
         env.step(np.zeros(10, dtype=np.float32))
     env.close()
-    (video,) = tmp_path.glob("*.mp4")
+    (video,) = (tmp_path / "videos").glob("*.mp4")
     assert imageio.get_reader(video).count_frames() == 16  # the reset frame and one per step
