@@ -1,0 +1,150 @@
+"""PointNet++ (single-scale grouping) in plain PyTorch: per-point features of a point cloud.
+
+No custom CUDA ops: farthest-point sampling is a loop over the samples with every
+cloud of the batch updated at once, the ball query a masked sort. Shapes: B clouds,
+N points, S sampled centroids, K neighbours per centroid, C channels.
+
+The layer sizes are Where2Act's segmentation backbone (the encoder the paper
+takes): four set-abstraction levels (1024, 256, 64, 16 centroids; radii 0.1,
+0.2, 0.4, 0.8 in a unit-sphere-normalized cloud), four feature-propagation
+levels back to every input point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+
+def farthest_point_sample(xyz: torch.Tensor, count: int) -> torch.Tensor:
+    """Indices (B, count) of ``count`` points of ``xyz`` (B, N, 3), each the farthest from those before
+    (the first: point 0, so the result is deterministic)."""
+    batch, n, _ = xyz.shape
+    chosen = torch.zeros(batch, count, dtype=torch.long, device=xyz.device)
+    nearest = torch.full((batch, n), torch.inf, dtype=xyz.dtype, device=xyz.device)
+    latest = torch.zeros(batch, dtype=torch.long, device=xyz.device)
+    rows = torch.arange(batch, device=xyz.device)
+    for i in range(count):
+        chosen[:, i] = latest
+        distance = ((xyz - xyz[rows, latest][:, None]) ** 2).sum(-1)
+        nearest = torch.minimum(nearest, distance)
+        latest = nearest.argmax(-1)
+    return chosen
+
+
+def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, count: int) -> torch.Tensor:
+    """Indices (B, S, count) of points of ``xyz`` (B, N, 3) within ``radius`` of each centre (B, S, 3): the
+    first ``count`` in index order, repeated (the first of them) where fewer lie within. Each centre is one
+    of the points, so none is empty."""
+    n = xyz.shape[1]
+    distance = torch.cdist(centres, xyz)  # (B, S, N)
+    index = torch.arange(n, device=xyz.device).expand_as(distance)
+    index = torch.where(distance <= radius, index, n)
+    index = index.topk(min(count, n), dim=-1, largest=False).values  # the smallest indices: the first within
+    first = index[..., :1].expand_as(index)
+    return torch.where(index == n, first, index)
+
+
+def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """values (B, N, C) at index (B, ...) -> (B, ..., C)."""
+    batch = values.shape[0]
+    flat = index.reshape(batch, -1)
+    out = torch.gather(values, 1, flat[..., None].expand(-1, -1, values.shape[-1]))
+    return out.reshape(*index.shape, values.shape[-1])
+
+
+def _mlp(channels: Sequence[int]) -> nn.Sequential:
+    layers = []
+    for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
+        layers += [nn.Linear(c_in, c_out), nn.LayerNorm(c_out), nn.ReLU()]
+    return nn.Sequential(*layers)
+
+
+class SetAbstraction(nn.Module):
+    """Sample S centroids, group K neighbours within a radius, a shared MLP on (offset, feature), max-pool."""
+
+    def __init__(self, centroids: int, radius: float, neighbours: int, channels: Sequence[int]):
+        super().__init__()
+        self.centroids, self.radius, self.neighbours = centroids, radius, neighbours
+        self.mlp = _mlp([channels[0] + 3, *channels[1:]])
+
+    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """xyz (B, N, 3), features (B, N, C) or None -> centroids (B, S, 3), their features (B, S, C')."""
+        centres = _gather(xyz, farthest_point_sample(xyz, min(self.centroids, xyz.shape[1])))
+        group = ball_query(xyz, centres, self.radius, self.neighbours)  # (B, S, K)
+        local = (_gather(xyz, group) - centres[:, :, None]) / self.radius
+        grouped = local if features is None else torch.cat([local, _gather(features, group)], dim=-1)
+        return centres, self.mlp(grouped).max(dim=2).values
+
+
+class FeaturePropagation(nn.Module):
+    """Carry coarse features (B, S, C) to finer points by inverse-distance weights of the 3 nearest, then an MLP."""
+
+    def __init__(self, channels: Sequence[int]):
+        super().__init__()
+        self.mlp = _mlp(channels)
+
+    def forward(self, fine_xyz, coarse_xyz, fine_features, coarse_features) -> torch.Tensor:
+        distance, nearest = torch.cdist(fine_xyz, coarse_xyz).topk(min(3, coarse_xyz.shape[1]), dim=-1, largest=False)
+        weight = 1.0 / distance.clamp_min(1e-8)
+        weight = weight / weight.sum(-1, keepdim=True)
+        carried = (_gather(coarse_features, nearest) * weight[..., None]).sum(2)
+        stacked = carried if fine_features is None else torch.cat([fine_features, carried], dim=-1)
+        return self.mlp(stacked)
+
+
+@dataclass
+class PointNet2Config:
+    """Encoder sizes (defaults: Where2Act's backbone).
+
+    Attributes:
+        centroids, radii, neighbours: per set-abstraction level.
+        sa_channels: per level, the MLP's output channels.
+        fp_channels: per feature-propagation level (coarsest first), the MLP's output channels;
+            the last is the per-point feature size F.
+    """
+
+    centroids: tuple[int, ...] = (1024, 256, 64, 16)
+    radii: tuple[float, ...] = (0.1, 0.2, 0.4, 0.8)
+    neighbours: tuple[int, ...] = (32, 32, 32, 32)
+    sa_channels: tuple[tuple[int, ...], ...] = ((32, 32, 64), (64, 64, 128), (128, 128, 256), (256, 256, 512))
+    fp_channels: tuple[tuple[int, ...], ...] = field(
+        default_factory=lambda: ((256, 256), (256, 256), (256, 128), (128, 128, 128)))
+
+
+class PointNet2(nn.Module):
+    """Per-point features (B, N, F) of clouds (B, N, 3) (see the module docstring)."""
+
+    def __init__(self, config: PointNet2Config | None = None):
+        super().__init__()
+        self.config = config = PointNet2Config() if config is None else config
+        levels = len(config.centroids)
+        if not (len(config.radii) == len(config.neighbours) == len(config.sa_channels) == len(config.fp_channels) == levels):
+            raise ValueError(f"every per-level setting needs {levels} entries: {config}")
+        widths = [0]
+        self.abstractions = nn.ModuleList()
+        for s, r, k, channels in zip(config.centroids, config.radii, config.neighbours, config.sa_channels, strict=True):
+            self.abstractions.append(SetAbstraction(s, r, k, [widths[-1], *channels]))
+            widths.append(channels[-1])
+        self.propagations = nn.ModuleList()
+        carried = widths[-1]
+        for level, channels in enumerate(config.fp_channels):
+            skip = widths[levels - 1 - level]  # the finer level's own features (none for the input points)
+            self.propagations.append(FeaturePropagation([skip + carried, *channels]))
+            carried = channels[-1]
+        self.feature_size = carried
+
+    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
+        points, features = [xyz], [None]
+        for abstraction in self.abstractions:
+            centres, pooled = abstraction(points[-1], features[-1])
+            points.append(centres)
+            features.append(pooled)
+        carried = features[-1]
+        for level, propagation in enumerate(self.propagations):
+            fine = len(points) - 2 - level
+            carried = propagation(points[fine], points[fine + 1], features[fine], carried)
+        return carried
