@@ -16,6 +16,9 @@
         directories DIR/<category>_<seed> (load them with asset_source="partnet").
     aae assets list
         the model directories found under $AAE_ASSET_DIR and $MS_ASSET_DIR, and their categories.
+    aae collect --task open|close --robot R --episodes N [--workers W] [--seed S] [--shard-size K] --out DIR
+        training data for the pose module: random poses on the observed movable part, tried by the full
+        robot (mobile_panda_finger) or the bare finger (floating_finger); resumable (see baselines.collect).
     aae bench env [--steps N] [--env ID]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
@@ -239,6 +242,19 @@ def assets_list() -> list:
     return models
 
 
+def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard_size: int, out: str) -> dict:
+    """Collect (or finish collecting) a pose-module dataset; prints progress and a summary."""
+    from baselines.collect import CollectConfig
+    from baselines.collect import collect as run_collection
+
+    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, shard_size=shard_size)
+    result = run_collection(config, out, workers=workers)
+    rate = result["collected"] / result["seconds"] * 3600 if result["collected"] else 0.0
+    print(f"{out}: {result['total']}/{episodes} episodes ({result['collected']} collected now, {rate:.0f}/h with "
+          f"{workers} worker(s)); successes {result['successes']} = {result['successes'] / max(result['total'], 1):.1%}")
+    return result
+
+
 def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: int) -> str:
     """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point`` (the
     oracle's chosen tip position; an agent with an affordance model would plot its actionability)."""
@@ -427,6 +443,14 @@ def main(argv: list[str] | None = None) -> None:
     p_export.add_argument("--seed", type=int, default=0)
     p_export.add_argument("--out", required=True)
     assets.add_parser("list", help="the model directories found, and their categories")
+    p_collect = commands.add_parser("collect", help="collect pose-module training data (resumable)")
+    p_collect.add_argument("--task", required=True, choices=["open", "close"])
+    p_collect.add_argument("--robot", default="mobile_panda_finger", choices=["mobile_panda_finger", "floating_finger"])
+    p_collect.add_argument("--episodes", type=int, required=True)
+    p_collect.add_argument("--workers", type=int, default=1)
+    p_collect.add_argument("--seed", type=int, default=0)
+    p_collect.add_argument("--shard-size", type=int, default=50)
+    p_collect.add_argument("--out", required=True)
     p_bench = commands.add_parser("bench", help="benchmarks")
     p_bench.add_argument("target", choices=["env", "joints", "controller", "perception"])
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
@@ -441,6 +465,8 @@ def main(argv: list[str] | None = None) -> None:
         run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
+    elif args.command == "collect":
+        collect(args.task, args.robot, args.episodes, args.workers, args.seed, args.shard_size, args.out)
     elif args.command == "assets":
         if args.assets_command == "export":
             assets_export(args.category, args.n, args.seed, args.out)

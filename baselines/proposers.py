@@ -33,7 +33,7 @@ APPROACH_DISTANCE = 0.08
 """The oracle checks a pose as the controller reaches it: via a point this far (m) back along the finger."""
 
 
-def _cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator) -> np.ndarray:
+def cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator) -> np.ndarray:
     """A unit vector uniformly distributed (by solid angle) within ``half_angle`` of ``axis``."""
     cos_theta = rng.uniform(np.cos(half_angle), 1.0)
     phi = rng.uniform(0, 2 * np.pi)
@@ -59,7 +59,7 @@ class RandomProposer:
         points, normals = points[outside][: self.candidates], normals[outside][: self.candidates]
         poses = []
         for point, normal in zip(points, normals, strict=True):
-            direction = _cone_direction(-normal, CONE_HALF_ANGLE, context.rng)
+            direction = cone_direction(-normal, CONE_HALF_ANGLE, context.rng)
             poses.append(InteractionPose(point + normal * STANDOFF, frame_along(direction), score=0.0))
         return poses
 

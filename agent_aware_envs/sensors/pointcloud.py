@@ -9,6 +9,8 @@ generator the caller seeds: the same episode seed and step give the same cloud.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import sapien.physx as physx
 from gymnasium import spaces
@@ -42,12 +44,13 @@ class PointCloudSensor:
     """A depth camera on a robot link, giving fixed-size clouds.
 
     Args:
-        config: the camera (its ``link`` names the robot link it is fixed to).
+        config: the camera.
         bodies: (PhysX component, segmentation id) of what it sees (:func:`task_bodies`).
-        mount: the PhysX component of the link the camera is fixed to.
+        mount: returns the (4, 4) world pose of the frame the camera is fixed to (``config.mount_pose()``
+            places it there), now.
     """
 
-    def __init__(self, config: DepthCameraConfig, bodies, mount: physx.PhysxRigidBaseComponent):
+    def __init__(self, config: DepthCameraConfig, bodies, mount: Callable[[], np.ndarray]):
         self.config = config
         self.camera = RaycastCamera(config, component_bodies(bodies))
         self._mount = mount
@@ -55,7 +58,7 @@ class PointCloudSensor:
 
     def camera_pose(self) -> np.ndarray:
         """(4, 4) camera frame (OpenCV axes) -> world, now."""
-        return self._mount.get_pose().to_transformation_matrix() @ self._mount_pose
+        return self._mount() @ self._mount_pose
 
     def observe(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """One cloud: ``xyz`` (N, 3) world frame, ``normal`` (N, 3) unit and facing the camera,

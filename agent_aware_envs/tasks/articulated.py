@@ -283,6 +283,9 @@ class ArticulatedObjectEnv(BaseEnv):
             distance = rng.uniform(*ROBOT_DISTANCE)
             bearing = math.radians(rng.uniform(-ROBOT_BEARING_DEG, ROBOT_BEARING_DEG))
             xy = [distance * math.cos(bearing), distance * math.sin(bearing)]
+            self._start_base = np.eye(4)  # the mobile base's start frame: on the floor, facing the origin
+            self._start_base[:2, 3], yaw = xy, bearing + math.pi
+            self._start_base[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
             if self.robot_uids == "mobile_panda_finger":
                 robot_qpos.append([*xy, bearing + math.pi, *ARM_REST])
             else:
@@ -373,7 +376,16 @@ class ArticulatedObjectEnv(BaseEnv):
     def sensor(self) -> PointCloudSensor:
         """The robot's depth camera over the current scene (built on first use after each new scene)."""
         if self._sensor is None:
-            mount = self.agent.robot.links_map[self.camera_config.link]._objs[0]
+            links = self.agent.robot.links_map
+            component = links[self.camera_config.link]._objs[0] if self.camera_config.link in links else None
+
+            def mount() -> np.ndarray:
+                if component is None:
+                    # a robot without that link (the floating finger): the camera stands where a mobile base
+                    # would have started this episode, so both robots' data see the object alike
+                    return self._start_base
+                return component.entity_pose.to_transformation_matrix()
+
             self._sensor = PointCloudSensor(self.camera_config, task_bodies(self), mount)
         return self._sensor
 

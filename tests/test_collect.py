@@ -1,0 +1,75 @@
+"""Pose-module data collection: records, shards with checksums, workers, and resume after a kill."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from baselines.collect import CollectConfig, Collection, collect
+
+
+def _episodes(directory) -> list[int]:
+    manifest = json.loads((directory / "manifest.json").read_text())
+    found = []
+    for name in sorted(manifest):
+        found += np.load(directory / name)["episode"].tolist()
+    return found
+
+
+def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
+    config = CollectConfig(task="close", robot="floating_finger", episodes=3, shard_size=2)
+    result = collect(config, tmp_path, quiet=True)
+    assert result["collected"] == 3 and result["total"] == 3 and _episodes(tmp_path) == [0, 1, 2]
+    shard = np.load(tmp_path / "shard-00000.npz")
+    offsets = shard["offsets"]
+    assert len(offsets) == 3 and offsets[-1] == len(shard["xyz"]) == len(shard["movable"])
+    for i in range(2):  # every pose is at a movable point of its own cloud, within 45 deg of the inward normal
+        cloud = slice(offsets[i], offsets[i + 1])
+        point = shard["point"][i]
+        assert shard["movable"][cloud][point]
+        normal = shard["normal"][cloud][point].astype(float)
+        finger = shard["rotation"][i][:, 2]
+        assert float(finger @ -normal) / np.linalg.norm(normal) >= np.cos(np.radians(45.0)) - 1e-3
+    assert shard["task"][0] < 0 and set(shard["reward"].tolist()) <= {0, 1}
+    assert json.loads(str(shard["params"][0]))["category"] == "oven"
+    # a second run of the same settings has nothing left to do; other settings are refused
+    assert collect(config, tmp_path, quiet=True)["collected"] == 0
+    with pytest.raises(ValueError, match="another run's settings"):
+        Collection.create(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=3, shard_size=2))
+    # a corrupted shard is caught by its checksum
+    (tmp_path / "shard-00001.npz").write_bytes(b"broken")
+    with pytest.raises(ValueError, match="checksum mismatch"):
+        Collection(tmp_path, config).verify()
+
+
+def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
+    command = [sys.executable, "-m", "agent_aware_envs.cli", "collect", "--task", "open", "--robot", "floating_finger",
+               "--episodes", "5", "--shard-size", "2", "--out", str(tmp_path)]
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline and not list(tmp_path.glob("shard-00000*/ep-*.npz")) + list(tmp_path.glob("shard-*.npz")):
+        time.sleep(0.05)
+    os.killpg(run.pid, signal.SIGKILL)  # mid-way: at least one episode written, not all
+    run.wait()
+    assert "5/5 episodes" not in run.stdout.read().decode()
+    before = sum(len(list(tmp_path.glob(f"shard-{k:05d}/ep-*.npz"))) for k in range(3))
+    assert before >= 1 or (tmp_path / "manifest.json").exists()
+    out = subprocess.run(command, capture_output=True, text=True, timeout=600).stdout
+    assert f"{tmp_path}: 5/5 episodes" in out
+    assert _episodes(tmp_path) == [0, 1, 2, 3, 4]
+    assert Collection(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=5, shard_size=2)).verify() == 5
+    assert not list(tmp_path.glob("shard-*/"))  # staging folders merged away
+
+
+def test_parallel_workers_split_the_shards(tmp_path):
+    config = CollectConfig(task="open", robot="floating_finger", episodes=4, shard_size=2, seed=10)
+    result = collect(config, tmp_path, workers=2, quiet=True)
+    assert result["collected"] == 4 and sorted(_episodes(tmp_path)) == [0, 1, 2, 3]
+    assert np.load(tmp_path / "shard-00001.npz")["seed"].tolist() == [12, 13]
