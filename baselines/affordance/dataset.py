@@ -1,0 +1,114 @@
+"""Collected episodes (``baselines.collect`` shards) as training samples for the pose module.
+
+Each sample is one interaction: its object cloud resampled to ``points`` points (the
+interaction point first), centred and scaled into the unit sphere; the finger
+orientation as a unit quaternion (w, x, y, z); the task; the reward. Objects are
+told apart by their generator parameters, so a validation split never shares an
+object with training.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from baselines.affordance.network import Batch, normalize_cloud
+from baselines.collect import CollectConfig, Collection
+
+
+def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) (w, x, y, z; w >= 0) of rotation matrices (..., 3, 3)."""
+    r = np.asarray(rotation, dtype=np.float64)
+    w = np.sqrt(np.clip(1.0 + r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2], 0.0, None)) / 2
+    x = np.sqrt(np.clip(1.0 + r[..., 0, 0] - r[..., 1, 1] - r[..., 2, 2], 0.0, None)) / 2
+    y = np.sqrt(np.clip(1.0 - r[..., 0, 0] + r[..., 1, 1] - r[..., 2, 2], 0.0, None)) / 2
+    z = np.sqrt(np.clip(1.0 - r[..., 0, 0] - r[..., 1, 1] + r[..., 2, 2], 0.0, None)) / 2
+    x = np.copysign(x, r[..., 2, 1] - r[..., 1, 2])
+    y = np.copysign(y, r[..., 0, 2] - r[..., 2, 0])
+    z = np.copysign(z, r[..., 1, 0] - r[..., 0, 1])
+    q = np.stack([w, x, y, z], axis=-1)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def object_key(params: str) -> str:
+    """An object's identity from its recorded parameters (the variant, not the episode)."""
+    fields = {k: v for k, v in json.loads(params).items() if k not in ("per_degree",)}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
+
+
+class PoseDataset(torch.utils.data.Dataset):
+    """Samples from collection directories.
+
+    Args:
+        directories: ``aae collect`` output folders (their checksums are verified).
+        points: cloud size per sample.
+        objects: keep only the objects whose keys (:func:`object_key`) are in this set; None keeps all.
+        balance: drop samples of the larger class (seeded) so successes and failures are equal.
+        seed: for balancing and for the clouds' resampling (sample i draws with ``seed + i``).
+    """
+
+    def __init__(self, directories, points: int = 4096, objects: set[str] | None = None, balance: bool = True,
+                 seed: int = 0):
+        self.points, self.seed = points, seed
+        self.provenance = {}
+        records = []
+        for directory in map(Path, directories):
+            settings = json.loads((directory / "config.json").read_text())
+            Collection(directory, CollectConfig(**{**settings, "categories": tuple(settings["categories"])})).verify()
+            manifest = json.loads((directory / "manifest.json").read_text())
+            self.provenance[str(directory)] = {name: entry["sha256"] for name, entry in sorted(manifest.items())}
+            for name in sorted(manifest):
+                shard = dict(np.load(directory / name))
+                for i in range(len(shard["episode"])):
+                    key = object_key(str(shard["params"][i]))
+                    if objects is None or key in objects:
+                        start, end = shard["offsets"][i], shard["offsets"][i + 1]
+                        records.append(dict(xyz=shard["xyz"][start:end], point=int(shard["point"][i]),
+                                            quaternion=rotation_to_quaternion(shard["rotation"][i]),
+                                            task=float(shard["task"][i]), reward=float(shard["reward"][i]), object=key))
+        if balance:
+            rng = np.random.default_rng(seed)
+            wins = [r for r in records if r["reward"] > 0.5]
+            losses = [r for r in records if r["reward"] <= 0.5]
+            keep = min(len(wins), len(losses))
+            records = []
+            for group in (wins, losses):
+                records += [group[i] for i in sorted(rng.choice(len(group), keep, replace=False))]
+        self.records = records
+
+    @property
+    def objects(self) -> list[str]:
+        return sorted({r["object"] for r in self.records})
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        record = self.records[index]
+        xyz = record["xyz"].astype(np.float32)
+        rng = np.random.default_rng(self.seed + index)
+        others = np.delete(np.arange(len(xyz)), record["point"])
+        chosen = rng.choice(others, size=self.points - 1, replace=len(others) < self.points - 1)
+        cloud = torch.from_numpy(xyz[np.concatenate([[record["point"]], chosen])])
+        return dict(xyz=cloud, quaternion=torch.tensor(record["quaternion"], dtype=torch.float32),
+                    task=torch.tensor(record["task"], dtype=torch.float32),
+                    reward=torch.tensor(record["reward"], dtype=torch.float32))
+
+
+def to_batch(samples: dict[str, torch.Tensor]) -> Batch:
+    """A collated batch of :class:`PoseDataset` samples as the network's :class:`Batch` (point 0 of each cloud)."""
+    xyz, _, _ = normalize_cloud(samples["xyz"])
+    return Batch(xyz=xyz, point=torch.zeros(len(xyz), dtype=torch.long), quaternion=samples["quaternion"],
+                 task=samples["task"], reward=samples["reward"])
+
+
+def split_objects(objects: list[str], validation: float, seed: int = 0) -> tuple[set[str], set[str]]:
+    """(training, validation) object keys: a seeded ``validation`` share of the objects (at least one) held out."""
+    rng = np.random.default_rng(seed)
+    order = list(rng.permutation(sorted(objects)))
+    held = max(1, int(round(validation * len(order)))) if len(order) > 1 else 0
+    return set(order[held:]), set(order[:held])

@@ -1,0 +1,144 @@
+"""Training the pose module (paper appendix, "Network training").
+
+Adam (learning rate 1e-4), batches of 10, the learning rate cut by 0.2 when the
+validation loss has not improved by 2% for 5 epochs (down to 1e-6), and training
+stopped when it has not improved by 5% for 12 epochs. Validation holds out whole
+objects. Every epoch appends a row to ``log.csv`` and saves ``last.pt``; the best
+validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
+``torch.load(path, weights_only=True)`` reads them, with the network's config and
+the data's provenance (each collection's shard checksums). Training resumes from
+``last.pt`` when one is there.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from baselines.affordance.dataset import PoseDataset, split_objects, to_batch
+from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses
+from baselines.affordance.pointnet2 import PointNet2Config
+
+
+@dataclass
+class TrainConfig:
+    """Training settings (defaults: the paper's).
+
+    Attributes:
+        learning_rate, batch_size: Adam's rate and the batch size.
+        plateau_patience, plateau_factor, plateau_threshold, min_learning_rate: the learning-rate schedule
+            (ReduceLROnPlateau on the validation loss, relative threshold).
+        stop_patience, stop_threshold: early stopping (epochs without a relative improvement of this much).
+        max_epochs: a hard cap.
+        validation: share of the objects held out.
+        points: cloud size per sample.
+        balance: equal successes and failures (the paper); off only for tests on a handful of episodes.
+        seed: for the split, the balancing, the sampling and the initial weights.
+    """
+
+    learning_rate: float = 1e-4
+    batch_size: int = 10
+    plateau_patience: int = 5
+    plateau_factor: float = 0.2
+    plateau_threshold: float = 0.02
+    min_learning_rate: float = 1e-6
+    stop_patience: int = 12
+    stop_threshold: float = 0.05
+    max_epochs: int = 200
+    validation: float = 0.1
+    points: int = 4096
+    balance: bool = True
+    seed: int = 0
+
+
+def network_from_config(values: dict) -> AffordanceNetwork:
+    """The network a checkpoint's ``network`` entry describes."""
+    encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
+    return AffordanceNetwork(AffordanceConfig(encoder=PointNet2Config(**encoder), hidden=values["hidden"],
+                                              proposals=values["proposals"]))
+
+
+def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
+    totals, count = {}, 0
+    for samples in loader:
+        terms = losses(network, to_batch(samples), generator)
+        if optimizer is not None:
+            optimizer.zero_grad()
+            terms["total"].backward()
+            optimizer.step()
+        for key, value in terms.items():
+            totals[key] = totals.get(key, 0.0) + float(value.detach()) * len(samples["reward"])
+        count += len(samples["reward"])
+    return {key: value / max(count, 1) for key, value in totals.items()}
+
+
+def train(data, out: str | Path, config: TrainConfig | None = None, network_config: AffordanceConfig | None = None,
+          quiet: bool = False) -> dict:
+    """Train on the collections ``data`` (folders) into ``out``; returns the last epoch's row and the best."""
+    config = TrainConfig() if config is None else config
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(config.seed)
+    everything = PoseDataset(data, config.points, balance=False, seed=config.seed)
+    training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
+    training = PoseDataset(data, config.points, objects=training_objects, balance=config.balance, seed=config.seed)
+    validation = PoseDataset(data, config.points, objects=validation_objects, balance=config.balance, seed=config.seed + 1)
+    if len(training) == 0 or len(validation) == 0:
+        raise ValueError(f"{data}: {len(training)} training and {len(validation)} validation samples after balancing "
+                         "(both classes are needed, on several objects)")
+    last = out / "last.pt"
+    state = torch.load(last, weights_only=True) if last.exists() else None
+    network = network_from_config(state["network"]) if state else AffordanceNetwork(network_config)
+    optimizer = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
+    schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        optimizer, factor=config.plateau_factor, patience=config.plateau_patience, threshold=config.plateau_threshold,
+        min_lr=config.min_learning_rate)
+    epoch, best, stale = 0, math.inf, 0
+    if state:
+        network.load_state_dict(state["weights"])
+        optimizer.load_state_dict(state["optimizer"])
+        schedule.load_state_dict(state["schedule"])
+        epoch, best, stale = state["epoch"], state["best"], state["stale"]
+    generator = torch.Generator().manual_seed(config.seed + epoch)
+    loader = torch.utils.data.DataLoader(training, batch_size=config.batch_size, shuffle=True,
+                                         generator=torch.Generator().manual_seed(config.seed + epoch))
+    checking = torch.utils.data.DataLoader(validation, batch_size=config.batch_size)
+    row = {}
+    while epoch < config.max_epochs and stale < config.stop_patience:
+        start = time.perf_counter()
+        network.train()
+        trained = _epoch(network, loader, optimizer, generator)
+        network.eval()
+        with torch.no_grad():
+            checked = _epoch(network, checking, None, torch.Generator().manual_seed(config.seed))
+        epoch += 1
+        schedule.step(checked["total"])
+        improved = checked["total"] < best * (1 - config.stop_threshold)
+        stale = 0 if improved else stale + 1
+        row = dict(epoch=epoch, **{f"train_{k}": v for k, v in trained.items()},
+                   **{f"val_{k}": v for k, v in checked.items()}, learning_rate=optimizer.param_groups[0]["lr"],
+                   seconds=time.perf_counter() - start)
+        checkpoint = dict(weights=network.state_dict(), optimizer=optimizer.state_dict(), schedule=schedule.state_dict(),
+                          epoch=epoch, best=min(best, checked["total"]), stale=stale,
+                          network=dataclasses.asdict(network.config), training=dataclasses.asdict(config),
+                          provenance=everything.provenance, samples=dict(training=len(training), validation=len(validation)),
+                          metrics=row)
+        if checked["total"] < best:
+            best = checked["total"]
+            torch.save(checkpoint, out / "best.pt")
+        torch.save(checkpoint, last)
+        with open(out / "log.csv", "a", newline="") as log:
+            writer = csv.DictWriter(log, fieldnames=list(row))
+            if log.tell() == 0:
+                writer.writeheader()
+            writer.writerow(row)
+        if not quiet:
+            print(f"epoch {epoch}: train {trained['total']:.4f}, validation {checked['total']:.4f}, "
+                  f"lr {row['learning_rate']:.1e}, {row['seconds']:.0f} s", flush=True)
+    return dict(last=row, best=best, epochs=epoch)

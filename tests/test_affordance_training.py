@@ -1,0 +1,52 @@
+"""Collected episodes train the pose module end to end: data, epochs, checkpoints, resume."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import torch
+from test_affordance_network import TINY
+
+from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects
+from baselines.affordance.network import AffordanceConfig
+from baselines.affordance.train import TrainConfig, network_from_config, train
+from baselines.collect import CollectConfig, collect
+from policies.poses import frame_along
+
+
+def test_quaternions_of_rotations():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        rotation = frame_along(rng.normal(size=3), rng.normal(size=3))
+        w, x, y, z = rotation_to_quaternion(rotation)
+        back = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        assert np.allclose(back, rotation, atol=1e-6) and w >= 0
+
+
+def test_collect_then_train_then_resume(tmp_path):
+    data = tmp_path / "data"
+    collect(CollectConfig(task="open", robot="floating_finger", episodes=6, shard_size=3), data, quiet=True)
+    dataset = PoseDataset([data], points=128, balance=False)
+    assert len(dataset) == 6 and len(dataset.objects) == 6  # every episode a new procedural object
+    sample = dataset[0]
+    assert sample["xyz"].shape == (128, 3) and torch.isclose(sample["quaternion"].norm(), torch.tensor(1.0))
+    training, held_out = split_objects(dataset.objects, 0.34)
+    assert len(held_out) == 2 and not training & held_out
+    settings = TrainConfig(max_epochs=2, batch_size=2, points=128, validation=0.34, balance=False, learning_rate=1e-3)
+    network = AffordanceConfig(encoder=TINY, hidden=16, proposals=2)
+    out = tmp_path / "run"
+    result = train([data], out, settings, network, quiet=True)
+    assert result["epochs"] == 2
+    state = torch.load(out / "last.pt", weights_only=True)
+    assert state["epoch"] == 2 and state["samples"] == {"training": 4, "validation": 2}
+    assert list(state["provenance"]) == [str(data)] and len(state["provenance"][str(data)]) == 2
+    restored = network_from_config(state["network"])
+    restored.load_state_dict(state["weights"])
+    assert torch.load(out / "best.pt", weights_only=True)["epoch"] in (1, 2)
+    # a later run continues from the last epoch
+    train([data], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
+    with open(out / "log.csv") as log:
+        assert [int(row["epoch"]) for row in csv.DictReader(log)] == [1, 2, 3]
