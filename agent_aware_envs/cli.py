@@ -19,6 +19,11 @@
     aae collect --task open|close --robot R --episodes N [--workers W] [--seed S] [--shard-size K] --out DIR
         training data for the pose module: random poses on the observed movable part, tried by the full
         robot (mobile_panda_finger) or the bare finger (floating_finger); resumable (see baselines.collect).
+    aae train --data DIR [DIR ...] --out DIR [--epochs N] [--points N]
+        train the pose module on collected data (resumes from DIR/last.pt; see baselines.affordance.train).
+    aae bench affordance [--episodes N]
+        collection throughput (episodes per hour per core, both robots) beside the paper's, and the
+        inference latency of one cloud.
     aae bench env [--steps N] [--env ID]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
@@ -255,6 +260,52 @@ def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard
     return result
 
 
+def train_pose_module(data: list[str], out: str, epochs: int, points: int) -> dict:
+    """Train (or resume training) the pose module; prints one line per epoch."""
+    from baselines.affordance.train import TrainConfig, train
+
+    result = train(data, out, TrainConfig(max_epochs=epochs, points=points))
+    print(f"{out}: {result['epochs']} epochs, best validation loss {result['best']:.4f}")
+    return result
+
+
+PAPER_COLLECTION_RATE = 12000 / 15.0 / 4
+"""Paper: 12 000 episodes in about 15 h on a 4-core laptop CPU (episodes per hour per core)."""
+
+
+def bench_affordance(episodes: int) -> dict:
+    """Collection throughput per core for both robots, and one cloud's inference latency, side by side."""
+    import tempfile
+
+    import torch
+
+    from baselines.affordance.inference import AffordanceModel
+    from baselines.affordance.network import AffordanceNetwork
+    from baselines.collect import CollectConfig
+    from baselines.collect import collect as run_collection
+
+    result = {}
+    for robot in ("mobile_panda_finger", "floating_finger"):
+        with tempfile.TemporaryDirectory() as scratch:
+            done = run_collection(CollectConfig(robot=robot, episodes=episodes, shard_size=episodes), scratch, quiet=True)
+        result[robot] = done["collected"] / done["seconds"] * 3600
+        print(f"collection, {robot:19s}: {result[robot]:6.0f} episodes/h on one core "
+              f"= {result[robot] / PAPER_COLLECTION_RATE:.1f}x the paper's {PAPER_COLLECTION_RATE:.0f}/h per core")
+    torch.set_num_threads(1)
+    model = AffordanceModel(AffordanceNetwork())
+    env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud")
+    obs, _ = env.reset(seed=0)
+    cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
+    model.propose(cloud, 0.5)
+    start = time.perf_counter()
+    for _ in range(3):
+        model.propose(cloud, 0.5)
+    result["inference_ms"] = (time.perf_counter() - start) / 3 * 1e3
+    print(f"inference, one cloud ({model.points} points, {model.orientations} orientations), one core: "
+          f"{result['inference_ms']:.0f} ms")
+    return result
+
+
 def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: int) -> str:
     """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point`` (the
     oracle's chosen tip position; an agent with an affordance model would plot its actionability)."""
@@ -451,8 +502,14 @@ def main(argv: list[str] | None = None) -> None:
     p_collect.add_argument("--seed", type=int, default=0)
     p_collect.add_argument("--shard-size", type=int, default=50)
     p_collect.add_argument("--out", required=True)
+    p_train = commands.add_parser("train", help="train the pose module on collected data (resumable)")
+    p_train.add_argument("--data", nargs="+", required=True)
+    p_train.add_argument("--out", required=True)
+    p_train.add_argument("--epochs", type=int, default=200, help="at most this many (early stopping may end sooner)")
+    p_train.add_argument("--points", type=int, default=4096)
     p_bench = commands.add_parser("bench", help="benchmarks")
-    p_bench.add_argument("target", choices=["env", "joints", "controller", "perception"])
+    p_bench.add_argument("target", choices=["env", "joints", "controller", "perception", "affordance"])
+    p_bench.add_argument("--episodes", type=int, default=6, help="affordance bench: episodes per robot")
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
     p_bench.add_argument("--steps", type=int, default=None, help="default: 500 (env bench), 100 (perception)")
     p_bench.add_argument("--seed", type=int, default=None, help="default: 0 (env bench), 1 (controller: the demo oven)")
@@ -465,6 +522,8 @@ def main(argv: list[str] | None = None) -> None:
         run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
+    elif args.command == "train":
+        train_pose_module(args.data, args.out, args.epochs, args.points)
     elif args.command == "collect":
         collect(args.task, args.robot, args.episodes, args.workers, args.seed, args.shard_size, args.out)
     elif args.command == "assets":
@@ -476,6 +535,8 @@ def main(argv: list[str] | None = None) -> None:
         bench_env(args.env, 500 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     elif args.target == "joints":
         bench_joints()
+    elif args.target == "affordance":
+        bench_affordance(args.episodes)
     elif args.target == "perception":
         bench_perception(args.env, 100 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     else:

@@ -159,14 +159,15 @@ class MPPIPolicy:
     # ------------------------------------------------------------------ acting
 
     def observed_state(self, obs) -> State:
-        """Rollout start from an observation: q, object value, and the velocity in input coordinates."""
+        """Rollout start from an observation (``state``, ``state_dict`` or ``pointcloud`` mode): q, object
+        value, and the velocity in input coordinates."""
         def flat(x):
             return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
 
-        if isinstance(obs, dict):
+        if isinstance(obs, dict) and "agent" in obs:
             q, qd, o = flat(obs["agent"]["qpos"]), flat(obs["agent"]["qvel"]), flat(obs["extra"]["object_qpos"])
         else:
-            vector, n = flat(obs), self.robot.n
+            vector, n = flat(obs["state"] if isinstance(obs, dict) else obs), self.robot.n
             q, qd, o = vector[:n], vector[n:2 * n].clone(), vector[2 * n:]
         if self.robot.base_index is not None:
             # world-frame base velocity -> base frame, as the inputs are given

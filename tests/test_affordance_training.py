@@ -50,3 +50,41 @@ def test_collect_then_train_then_resume(tmp_path):
     train([data], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
     with open(out / "log.csv") as log:
         assert [int(row["epoch"]) for row in csv.DictReader(log)] == [1, 2, 3]
+
+
+def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_path):
+    import gymnasium as gym
+
+    import baselines
+    from baselines.affordance.inference import AffordanceModel, quaternion_to_rotation
+    from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
+
+    data = tmp_path / "data"
+    collect(CollectConfig(task="open", robot="floating_finger", episodes=4, shard_size=4), data, quiet=True)
+    out = tmp_path / "run"
+    train([data], out, TrainConfig(max_epochs=1, batch_size=2, points=128, validation=0.25, balance=False),
+          AffordanceConfig(encoder=TINY, hidden=16, proposals=2), quiet=True)
+    model = AffordanceModel.load(out / "last.pt", orientations=8)
+    env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud")
+    obs, _ = env.reset(seed=3)
+    cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
+    poses = model.propose(cloud, task=0.5, n=3)
+    assert len(poses) == 3 and [p.score for p in poses] == sorted((p.score for p in poses), reverse=True)
+    movable = cloud["xyz"][cloud["movable_mask"]]
+    for pose in poses:  # at a movable point (plus the standoff), a proper rotation
+        assert np.linalg.norm(movable - pose.point, axis=1).min() <= 0.0101
+        assert np.allclose(pose.rotation @ pose.rotation.T, np.eye(3), atol=1e-5)
+    q = torch.nn.functional.normalize(torch.randn(5, 4), dim=-1)
+    assert torch.allclose(torch.det(quaternion_to_rotation(q)), torch.ones(5), atol=1e-5)
+    # both agents run through the registry and the controller
+    for name in ("agent_aware", "ee_aware"):
+        agent = baselines.make_agent(name, env, checkpoint=str(out / "last.pt"), orientations=4)
+        result = run_episode(env, MPPIPolicy(agent, env, seed=0), 3, name, max_time_s=0.5)
+        assert result.reason == "time cap" and len(result.history) == 25
+    try:
+        baselines.make_agent("agent_aware", env)
+    except ValueError as error:
+        assert "needs checkpoint=PATH" in str(error)
+    else:
+        raise AssertionError("an agent without a checkpoint must be refused")

@@ -95,3 +95,33 @@ def test_assets_export_then_list(capsys, tmp_path, monkeypatch):
     main(["assets", "list"])
     out = capsys.readouterr().out
     assert f"looking in: {tmp_path}" in out and "table_3" in out and "table_4" in out and "table " in out
+
+
+def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys):
+    main(["bench", "affordance", "--episodes", "1"])
+    out = capsys.readouterr().out
+    assert out.count("episodes/h on one core") == 2 and "the paper's 200/h per core" in out
+    assert "inference, one cloud (4096 points, 100 orientations), one core:" in out
+
+
+def test_train_command_trains_on_a_collection(capsys, tmp_path):
+    import json
+
+    from baselines.collect import CollectConfig, Collection
+
+    # a synthetic collection in the collector's format: 8 episodes on 8 objects, alternating rewards
+    config = CollectConfig(task="open", robot="floating_finger", episodes=8, shard_size=8)
+    collection = Collection.create(tmp_path / "data", config)
+    rng = np.random.default_rng(0)
+    for i in range(8):
+        collection.save_episode(0, i, dict(
+            xyz=rng.uniform(-0.3, 0.3, (200, 3)).astype(np.float16), normal=np.tile(np.float16([1, 0, 0]), (200, 1)),
+            movable=np.arange(200) < 100, point=np.int32(i), rotation=np.eye(3, dtype=np.float32), reward=np.int8(i % 2),
+            reached=np.bool_(True), task=np.float32(0.5), start_object=np.float32(0), target=np.float32(1),
+            start_robot=np.zeros(6, np.float32), episode=np.int64(i), seed=np.int64(i),
+            params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"}))))
+    collection.finish_shard(0)
+    main(["train", "--data", str(tmp_path / "data"), "--out", str(tmp_path / "run"), "--epochs", "1", "--points", "64"])
+    out = capsys.readouterr().out
+    assert "epoch 1: train" in out and f"{tmp_path / 'run'}: 1 epochs, best validation loss" in out
+    assert (tmp_path / "run" / "best.pt").is_file()

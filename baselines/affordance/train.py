@@ -38,7 +38,8 @@ class TrainConfig:
         max_epochs: a hard cap.
         validation: share of the objects held out.
         points: cloud size per sample.
-        balance: equal successes and failures (the paper); off only for tests on a handful of episodes.
+        balance: equal successes and failures in the training set (the paper); off only for tests on a handful
+            of episodes.
         seed: for the split, the balancing, the sampling and the initial weights.
     """
 
@@ -88,10 +89,11 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     everything = PoseDataset(data, config.points, balance=False, seed=config.seed)
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
     training = PoseDataset(data, config.points, objects=training_objects, balance=config.balance, seed=config.seed)
-    validation = PoseDataset(data, config.points, objects=validation_objects, balance=config.balance, seed=config.seed + 1)
+    # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes
+    validation = PoseDataset(data, config.points, objects=validation_objects, balance=False, seed=config.seed + 1)
     if len(training) == 0 or len(validation) == 0:
         raise ValueError(f"{data}: {len(training)} training and {len(validation)} validation samples after balancing "
-                         "(both classes are needed, on several objects)")
+                         "(training needs both classes; validation at least one object)")
     last = out / "last.pt"
     state = torch.load(last, weights_only=True) if last.exists() else None
     network = network_from_config(state["network"]) if state else AffordanceNetwork(network_config)

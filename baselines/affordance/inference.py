@@ -1,0 +1,119 @@
+"""Poses from a trained pose module, and the agents that use it.
+
+:class:`AffordanceModel` ranks a cloud's movable points by actionability, draws many
+orientation proposals at the best ones and keeps, per point, the proposal the
+affordance head scores highest (paper Section IV-A, test time). The ``agent_aware``
+and ``ee_aware`` agents are this with a checkpoint trained on full-robot or on
+floating-finger data.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from baselines.affordance.network import NOISE_SIZE, normalize_cloud, point_context
+from baselines.affordance.train import network_from_config
+from baselines.registry import register_agent
+from policies.poses import InteractionPose
+
+
+def quaternion_to_rotation(quaternion: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (w, x, y, z)."""
+    w, x, y, z = quaternion.unbind(-1)
+    return torch.stack([
+        torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        torch.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        torch.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+class AffordanceModel:
+    """A trained network at test time.
+
+    Args:
+        network: the trained :class:`~baselines.affordance.network.AffordanceNetwork`.
+        points: cloud size fed to the encoder (the object's returns are drawn down to it).
+        orientations: proposals drawn per candidate point.
+        standoff: the tip's distance off the surface (m), as the collected poses had it.
+    """
+
+    def __init__(self, network, points: int = 4096, orientations: int = 100, standoff: float = 0.01):
+        self.network = network.eval()
+        self.points, self.orientations, self.standoff = points, orientations, standoff
+
+    @classmethod
+    def load(cls, path, **kwargs) -> AffordanceModel:
+        """From a training checkpoint (``torch.load(weights_only=True)``)."""
+        state = torch.load(path, weights_only=True)
+        network = network_from_config(state["network"])
+        network.load_state_dict(state["weights"])
+        return cls(network, points=state["training"]["points"], **kwargs)
+
+    @torch.no_grad()
+    def score(self, cloud: dict, task: float, rng: np.random.Generator):
+        """Actionability of the movable points of ``cloud`` (``xyz``, ``normal``, ``movable_mask``): (the points'
+        indices into the cloud (P,), their scores (P,)), plus the encoder's context at every fed point."""
+        movable = np.flatnonzero(cloud["movable_mask"])
+        if len(movable) == 0:
+            raise ValueError("the cloud shows none of the movable part: no pose to propose")
+        fed = rng.choice(len(cloud["xyz"]), size=self.points, replace=len(cloud["xyz"]) < self.points)
+        xyz, _, _ = normalize_cloud(torch.as_tensor(np.asarray(cloud["xyz"])[fed], dtype=torch.float32)[None])
+        features = self.network.features(xyz)
+        on_part = np.flatnonzero(np.asarray(cloud["movable_mask"])[fed])
+        context = point_context(features, xyz, torch.as_tensor(on_part)[None], torch.tensor([float(task)]))[0]
+        return fed[on_part], self.network.actionability_score(context).numpy(), context
+
+    @torch.no_grad()
+    def propose(self, cloud: dict, task: float, n: int = 1, rng: np.random.Generator | None = None) -> list[InteractionPose]:
+        """``n`` poses, best first: the ``n`` most actionable movable points, each with the best of
+        ``orientations`` proposals by the affordance head. ``task``: the signed task distance
+        (o* - o) / joint range (positive opens), the network's form of the target."""
+        rng = np.random.default_rng(0) if rng is None else rng
+        index, actionability, context = self.score(cloud, task, rng)
+        best = np.argsort(-actionability)[:n]
+        noise = torch.as_tensor(rng.standard_normal((len(best), self.orientations, NOISE_SIZE)), dtype=torch.float32)
+        repeated = context[best][:, None].expand(-1, self.orientations, -1)
+        quaternions = self.network.propose_orientations(repeated, noise)
+        scores = torch.sigmoid(self.network.affordance_logit(repeated, quaternions))
+        pick = scores.argmax(-1)
+        rotations = quaternion_to_rotation(quaternions[torch.arange(len(best)), pick]).numpy().astype(float)
+        poses = []
+        for k, i in enumerate(best):
+            point, normal = np.asarray(cloud["xyz"][index[i]], float), np.asarray(cloud["normal"][index[i]], float)
+            poses.append(InteractionPose(point + normal * self.standoff, rotations[k], score=float(scores[k, pick[k]])))
+        return sorted(poses, key=lambda pose: -pose.score)
+
+
+class _AffordanceAgent:
+    """Poses from an :class:`AffordanceModel` on the cloud the robot's camera observes when asked."""
+
+    robot_data = ""
+
+    def __init__(self, env=None, checkpoint=None, orientations: int = 100):
+        if checkpoint is None:
+            raise ValueError(f"agent {self.name!r} needs checkpoint=PATH (a pose module trained on {self.robot_data} "
+                             "data; see aae train)")
+        self.env = env
+        self.model = AffordanceModel.load(checkpoint, orientations=orientations)
+
+    def propose(self, observation, context) -> list[InteractionPose]:
+        base = self.env.unwrapped
+        cloud = base.sensor.observe(context.rng)
+        model = context.object_model
+        task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
+        return self.model.propose(cloud, task, n=1, rng=context.rng)
+
+
+@register_agent("agent_aware")
+class AgentAwareProposer(_AffordanceAgent):
+    """The paper's agent-aware agent: a pose module trained on full-robot interactions."""
+
+    name, robot_data = "agent_aware", "full-robot (mobile_panda_finger)"
+
+
+@register_agent("ee_aware")
+class EndEffectorAwareProposer(_AffordanceAgent):
+    """The end-effector-aware baseline: a pose module trained on floating-finger interactions."""
+
+    name, robot_data = "ee_aware", "floating-finger"
