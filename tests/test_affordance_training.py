@@ -49,7 +49,8 @@ def test_collect_then_train_then_resume(tmp_path):
     # a later run continues from the last epoch
     train([data], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
     with open(out / "log.csv") as log:
-        assert [int(row["epoch"]) for row in csv.DictReader(log)] == [1, 2, 3]
+        rows = list(csv.DictReader(log))
+    assert [int(row["epoch"]) for row in rows] == [1, 2, 3] and "val_affordance_auc" in rows[0]
 
 
 def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_path):
@@ -88,3 +89,14 @@ def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_pa
         assert "needs checkpoint=PATH" in str(error)
     else:
         raise AssertionError("an agent without a checkpoint must be refused")
+
+
+def test_roc_auc():
+    import math
+
+    from baselines.affordance.train import roc_auc
+
+    assert roc_auc([0.9, 0.8, 0.2, 0.1], [1, 1, 0, 0]) == 1.0
+    assert roc_auc([0.1, 0.2, 0.8, 0.9], [1, 1, 0, 0]) == 0.0
+    assert roc_auc([0.5, 0.5], [1, 0]) == 0.5 and roc_auc([0.3, 0.7, 0.4], [1, 0, 1]) == 0.0
+    assert math.isnan(roc_auc([0.1, 0.2], [1, 1]))

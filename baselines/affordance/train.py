@@ -3,7 +3,8 @@
 Adam (learning rate 1e-4), batches of 10, the learning rate cut by 0.2 when the
 validation loss has not improved by 2% for 5 epochs (down to 1e-6), and training
 stopped when it has not improved by 5% for 12 epochs. Validation holds out whole
-objects. Every epoch appends a row to ``log.csv`` and saves ``last.pt``; the best
+objects; besides its losses, each epoch reports the affordance head's validation ROC-AUC
+(recorded pose against reward). Every epoch appends a row to ``log.csv`` and saves ``last.pt``; the best
 validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
 ``torch.load(path, weights_only=True)`` reads them, with the network's config and
 the data's provenance (each collection's shard checksums). Training resumes from
@@ -22,7 +23,7 @@ from pathlib import Path
 import torch
 
 from baselines.affordance.dataset import PoseDataset, split_objects, to_batch
-from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses
+from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses, point_context
 from baselines.affordance.pointnet2 import PointNet2Config
 
 
@@ -63,6 +64,28 @@ def network_from_config(values: dict) -> AffordanceNetwork:
     encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
     return AffordanceNetwork(AffordanceConfig(encoder=PointNet2Config(**encoder), hidden=values["hidden"],
                                               proposals=values["proposals"]))
+
+
+def roc_auc(scores, labels) -> float:
+    """Area under the ROC curve of ``scores`` (M,) for binary ``labels`` (M,) (ties count half); nan with one class."""
+    scores, labels = torch.as_tensor(scores, dtype=torch.float64), torch.as_tensor(labels).bool()
+    positive, negative = scores[labels], scores[~labels]
+    if len(positive) == 0 or len(negative) == 0:
+        return math.nan
+    above = (positive[:, None] > negative[None]).double() + 0.5 * (positive[:, None] == negative[None]).double()
+    return float(above.mean())
+
+
+@torch.no_grad()
+def affordance_auc(network, loader) -> float:
+    """ROC-AUC of the affordance head's score of each recorded pose against its reward."""
+    scores, labels = [], []
+    for samples in loader:
+        batch = to_batch(samples)
+        context = point_context(network.features(batch.xyz), batch.xyz, batch.point[:, None], batch.task)[:, 0]
+        scores.append(network.affordance_logit(context, batch.quaternion))
+        labels.append(batch.reward > 0.5)
+    return roc_auc(torch.cat(scores), torch.cat(labels))
 
 
 def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
@@ -119,6 +142,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         network.eval()
         with torch.no_grad():
             checked = _epoch(network, checking, None, torch.Generator().manual_seed(config.seed))
+        checked["affordance_auc"] = affordance_auc(network, checking)
         epoch += 1
         schedule.step(checked["total"])
         improved = checked["total"] < best * (1 - config.stop_threshold)
