@@ -9,6 +9,7 @@ object with training.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from pathlib import Path
@@ -53,9 +54,8 @@ class PoseDataset(torch.utils.data.Dataset):
 
     def __init__(self, directories, points: int = 4096, objects: set[str] | None = None, balance: bool = True,
                  seed: int = 0):
-        self.points, self.seed = points, seed
         self.provenance = {}
-        records = []
+        loaded = []
         for directory in map(Path, directories):
             settings = json.loads((directory / "config.json").read_text())
             Collection(directory, CollectConfig(**{**settings, "categories": tuple(settings["categories"])})).verify()
@@ -64,12 +64,23 @@ class PoseDataset(torch.utils.data.Dataset):
             for name in sorted(manifest):
                 shard = dict(np.load(directory / name))
                 for i in range(len(shard["episode"])):
-                    key = object_key(str(shard["params"][i]))
-                    if objects is None or key in objects:
-                        start, end = shard["offsets"][i], shard["offsets"][i + 1]
-                        records.append(dict(xyz=shard["xyz"][start:end], point=int(shard["point"][i]),
-                                            quaternion=rotation_to_quaternion(shard["rotation"][i]),
-                                            task=float(shard["task"][i]), reward=float(shard["reward"][i]), object=key))
+                    start, end = shard["offsets"][i], shard["offsets"][i + 1]
+                    loaded.append(dict(xyz=shard["xyz"][start:end], point=int(shard["point"][i]),
+                                       quaternion=rotation_to_quaternion(shard["rotation"][i]),
+                                       task=float(shard["task"][i]), reward=float(shard["reward"][i]),
+                                       object=object_key(str(shard["params"][i]))))
+        self._loaded = loaded
+        self._select(points, objects, balance, seed)
+
+    def subset(self, objects: set[str] | None, balance: bool, seed: int) -> PoseDataset:
+        """The same loaded episodes, selected anew (no file is read again)."""
+        other = copy.copy(self)
+        other._select(self.points, objects, balance, seed)
+        return other
+
+    def _select(self, points: int, objects: set[str] | None, balance: bool, seed: int) -> None:
+        self.points, self.seed = points, seed
+        records = [r for r in self._loaded if objects is None or r["object"] in objects]
         if balance:
             rng = np.random.default_rng(seed)
             wins = [r for r in records if r["reward"] > 0.5]

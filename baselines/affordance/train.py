@@ -111,9 +111,9 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     torch.manual_seed(config.seed)
     everything = PoseDataset(data, config.points, balance=False, seed=config.seed)
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
-    training = PoseDataset(data, config.points, objects=training_objects, balance=config.balance, seed=config.seed)
+    training = everything.subset(training_objects, config.balance, config.seed)
     # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes
-    validation = PoseDataset(data, config.points, objects=validation_objects, balance=False, seed=config.seed + 1)
+    validation = everything.subset(validation_objects, False, config.seed + 1)
     if len(training) == 0 or len(validation) == 0:
         raise ValueError(f"{data}: {len(training)} training and {len(validation)} validation samples after balancing "
                          "(training needs both classes; validation at least one object)")
