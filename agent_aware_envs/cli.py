@@ -1,11 +1,12 @@
 """The ``aae`` command line.
 
-    aae demo [--seed N] [--output DIR] [--video FILE.mp4]
-        the main job: the closed-loop oracle agent with the MPPI controller fully opens,
-        then closes, a procedural oven; prints per-phase time, interactions, motions and
-        success, and writes a PNG plot of object angle, target and cost over time and a PNG
-        of the point cloud the robot observed at the start, coloured actionability-style by
-        closeness to the oracle's chosen point; --video records both episodes (10 fps).
+    aae demo [--seed N] [--output DIR] [--video FILE.mp4] [--agent NAME] [--max-time S]
+        the main job: a closed-loop agent with the MPPI controller fully opens, then closes,
+        a procedural oven; prints per-phase time, interactions, motions and success, and
+        writes a PNG plot of object angle, target and cost over time. The agent is agent_aware
+        when its shipped checkpoints are present (with a PNG of its actionability map over the
+        first cloud), else the oracle (with a PNG of the cloud coloured by closeness to its
+        chosen point); --video records both episodes (10 fps).
     aae run --agent NAME --env ID [--episodes N] [--seed S] [--protocol P] [--fixed-pose] [--output FILE]
         run a registered agent for N episodes (seeds S, S+1, ...): one line per episode
         and a summary; --output appends one JSON line per episode.
@@ -21,6 +22,9 @@
         robot (mobile_panda_finger) or the bare finger (floating_finger); resumable (see baselines.collect).
     aae train --data DIR [DIR ...] --out DIR [--epochs N] [--points N]
         train the pose module on collected data (resumes from DIR/last.pt; see baselines.affordance.train).
+    aae release --run DIR --name AGENT-TASK [--dir DIR]
+        ship a run's best epoch without optimizer state, with a model card built from the run and
+        its data (default into baselines/affordance/checkpoints, where the agents look).
     aae bench affordance [--episodes N]
         collection throughput (episodes per hour per core, both robots) beside the paper's, and the
         inference latency of one cloud.
@@ -152,9 +156,18 @@ def run(agent: str, env_id: str, episodes: int, seed: int, protocol: str, fixed_
 DEMO_VIDEO_FPS = 10
 
 
-def demo(seed: int, output: str, video: str | None = None) -> list:
-    """The closed-loop oracle fully opens, then closes, the procedural oven of ``seed``; prints and plots it
-    (and records it to the MP4 file ``video``)."""
+def default_demo_agent() -> str:
+    """The demo's agent: the agent-aware one when its shipped checkpoints are present, else the oracle."""
+    from baselines.affordance.release import TASKS, shipped_checkpoint
+
+    return "agent_aware" if all(shipped_checkpoint("agent_aware", task) for task in TASKS) else "oracle"
+
+
+def demo(seed: int, output: str, video: str | None = None, agent: str | None = None,
+         max_time_s: float | None = None) -> list:
+    """The closed-loop ``agent`` (default :func:`default_demo_agent`) fully opens, then closes, the procedural
+    oven of ``seed``; prints and plots it (and records it to the MP4 file ``video``). An agent with a pose
+    module (agent_aware, ee_aware) also has the actionability map of its first cloud drawn."""
     import os
 
     import matplotlib
@@ -163,8 +176,11 @@ def demo(seed: int, output: str, video: str | None = None) -> list:
     import matplotlib.pyplot as plt
     import torch
 
+    import baselines
     from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
 
+    agent = default_demo_agent() if agent is None else agent
     torch.set_num_threads(1)
     os.makedirs(output, exist_ok=True)
     writer = None
@@ -173,19 +189,24 @@ def demo(seed: int, output: str, video: str | None = None) -> list:
 
         os.makedirs(os.path.dirname(os.path.abspath(video)), exist_ok=True)
         writer = imageio.get_writer(video, fps=DEMO_VIDEO_FPS, codec="libx264")
+    print(f"agent: {agent} (closed loop)")
     results = []
     for env_id in ("AgentAware/OpenOven-v0", "AgentAware/CloseOven-v0"):
         env = gym.make(env_id, protocol="full", render_mode=None if writer is None else "rgb_array")
         base = env.unwrapped
-        env.reset(seed=seed)  # the start the episode below resets to: the cloud the robot sees first
+        _, info = env.reset(seed=seed)  # the start the episode below resets to: the cloud the robot sees first
         cloud = base.sensor.observe(np.random.default_rng(seed))
 
         def record(env=env, base=base):
             if writer is not None and int(base.elapsed_steps[0]) % (base.control_freq // DEMO_VIDEO_FPS) == 0:
                 writer.append_data(env.render()[0].cpu().numpy())
 
-        policy = _make_policy("oracle", env, seed)
-        result = run_episode(env, policy, seed, "oracle", on_step=record)
+        proposer = baselines.make_agent(agent, env)
+        if hasattr(proposer, "model_for"):
+            task = float((info["target_qpos"][0] - info["object_qpos"][0]) / base.object_spec.joint.range)
+            print(f"  actionability of the first cloud: {_plot_actionability(cloud, proposer.model_for(task), task, output, env_id, seed)}")
+        policy = MPPIPolicy(proposer, env, closed_loop=True, seed=seed)
+        result = run_episode(env, policy, seed, agent, max_time_s=max_time_s, on_step=record)
         results.append(result)
         env.close()
         print(_episode_line(result), flush=True)
@@ -193,7 +214,7 @@ def demo(seed: int, output: str, video: str | None = None) -> list:
         for step in result.history:
             phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / env.unwrapped.control_freq
         print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
-        if policy.tried:
+        if policy.tried and agent == "oracle":
             print(f"  observed cloud, oracle's first pose: {_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
     if writer is not None:
         writer.close()
@@ -262,11 +283,22 @@ def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard
 
 def train_pose_module(data: list[str], out: str, epochs: int, points: int) -> dict:
     """Train (or resume training) the pose module; prints one line per epoch."""
+    from baselines.affordance.release import record_command
     from baselines.affordance.train import TrainConfig, train
 
+    record_command(out, ["train", "--data", *data, "--out", out, "--epochs", str(epochs), "--points", str(points)])
     result = train(data, out, TrainConfig(max_epochs=epochs, points=points))
     print(f"{out}: {result['epochs']} epochs, best validation loss {result['best']:.4f}")
     return result
+
+
+def release_checkpoint(run: str, name: str, directory: str | None) -> tuple:
+    """Ship a training run's best epoch as NAME.pt with its model card NAME.md; prints both paths."""
+    from baselines.affordance.release import release
+
+    checkpoint, card = release(run, name, directory)
+    print(f"{checkpoint} ({checkpoint.stat().st_size / 1e6:.1f} MB), model card {card}")
+    return checkpoint, card
 
 
 PAPER_COLLECTION_RATE = 12000 / 15.0 / 4
@@ -321,6 +353,23 @@ def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: 
     return plot_point_scores(cloud["xyz"][movable], closeness, os.path.join(output, f"cloud_{name}_seed{seed}.png"),
                              title=f"{name} seed {seed}: observed cloud (base grey), oracle's point (x)",
                              marker=point, context=base_points, score_label="closeness to the oracle's point")
+
+
+def _plot_actionability(cloud: dict, model, task: float, output: str, env_id: str, seed: int) -> str:
+    """PNG of the pose module's actionability over the movable points of ``cloud`` (the points it fed the
+    encoder), the most actionable one crossed; the object's base in grey."""
+    import os
+
+    from agent_aware_envs.sensors import SEGMENTATION_IDS
+    from agent_aware_envs.sensors.plots import plot_point_scores
+
+    index, scores, _ = model.score(cloud, task, np.random.default_rng(seed))
+    base_points = cloud["xyz"][cloud["segmentation"] == SEGMENTATION_IDS["object_base"]]
+    name = env_id.split("/")[1].split("-")[0]
+    return plot_point_scores(cloud["xyz"][index], scores, os.path.join(output, f"actionability_{name}_seed{seed}.png"),
+                             title=f"{name}: actionability (task {task:+.2f} of the joint range)",
+                             marker=cloud["xyz"][index[np.argmax(scores)]], context=base_points,
+                             score_label="actionability")
 
 
 def bench_perception(env_id: str, steps: int, seed: int) -> dict:
@@ -470,10 +519,13 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
-    p_demo = commands.add_parser("demo", help="the oracle agent opens, then closes, an oven (the main job)")
+    p_demo = commands.add_parser("demo", help="an agent opens, then closes, an oven (the main job)")
     p_demo.add_argument("--seed", type=int, default=1)
     p_demo.add_argument("--output", default="results/demo")
     p_demo.add_argument("--video", default=None, help="record both episodes to this MP4 file")
+    p_demo.add_argument("--agent", default=None,
+                        help="default: agent_aware when its shipped checkpoints are present, else oracle")
+    p_demo.add_argument("--max-time", type=float, default=None, help="end each episode after this many simulated seconds")
     p_run = commands.add_parser("run", help="run an agent with the MPPI controller for some episodes")
     p_run.add_argument("--agent", required=True)
     p_run.add_argument("--env", required=True, choices=list(agent_aware_envs.ENV_IDS))
@@ -507,6 +559,10 @@ def main(argv: list[str] | None = None) -> None:
     p_train.add_argument("--out", required=True)
     p_train.add_argument("--epochs", type=int, default=200, help="at most this many (early stopping may end sooner)")
     p_train.add_argument("--points", type=int, default=4096)
+    p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
+    p_release.add_argument("--run", required=True, help="an aae train --out folder")
+    p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
+    p_release.add_argument("--dir", default=None, help="default: baselines/affordance/checkpoints")
     p_bench = commands.add_parser("bench", help="benchmarks")
     p_bench.add_argument("target", choices=["env", "joints", "controller", "perception", "affordance"])
     p_bench.add_argument("--episodes", type=int, default=6, help="affordance bench: episodes per robot")
@@ -517,11 +573,13 @@ def main(argv: list[str] | None = None) -> None:
                          help="controller bench: cap on the episode's simulated seconds (default: the whole episode)")
     args = parser.parse_args(argv)
     if args.command == "demo":
-        demo(args.seed, args.output, args.video)
+        demo(args.seed, args.output, args.video, args.agent, args.max_time)
     elif args.command == "run":
         run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
+    elif args.command == "release":
+        release_checkpoint(args.run, args.name, args.dir)
     elif args.command == "train":
         train_pose_module(args.data, args.out, args.epochs, args.points)
     elif args.command == "collect":

@@ -30,9 +30,10 @@ from pathlib import Path
 import numpy as np
 
 RECORD_KEYS = ("xyz", "normal", "movable", "point", "rotation", "reward", "reached", "task", "start_object", "target",
-               "start_robot", "episode", "seed", "params")
+               "start_robot", "episode", "seed", "params", "wall_s")
 """Per-episode record entries; a merged shard concatenates the clouds (``xyz``, ``normal``, ``movable``) with
-``offsets`` and stacks the rest."""
+``offsets`` and stacks the rest. ``wall_s`` (the episode's wall time) is absent from records written before it
+was kept; a shard stacks it only when all of its records have it."""
 CLOUD_KEYS = ("xyz", "normal", "movable")
 
 
@@ -119,6 +120,7 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict) -> d
     from policies.scheduler import Phase, SchedulerConfig
 
     torch.set_num_threads(1)
+    started = time.perf_counter()
     category = config.categories[episode % len(config.categories)]
     name = env_id(config.task, category)
     if name not in envs:
@@ -164,6 +166,7 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict) -> d
         reached=np.bool_(any(report.reached)), task=np.float32((target - start_object) / spec.joint.range),
         start_object=np.float32(start_object), target=np.float32(target), start_robot=start_robot.astype(np.float32),
         episode=np.int64(episode), seed=np.int64(seed), params=np.array(json.dumps(params, default=float)),
+        wall_s=np.float32(time.perf_counter() - started),
     )
 
 
@@ -237,13 +240,15 @@ class Collection:
         merged = {key: np.concatenate([r[key] for r in records]) for key in CLOUD_KEYS}
         merged["offsets"] = np.concatenate([[0], np.cumsum(sizes)])
         for key in RECORD_KEYS:
-            if key not in CLOUD_KEYS:
+            if key not in CLOUD_KEYS and all(key in r for r in records):
                 merged[key] = np.stack([r[key] for r in records])
         path = self.directory / f"shard-{shard:05d}.npz"
         _atomic_save(path, merged)
         manifest = self._manifest()
         manifest[path.name] = dict(sha256=_sha256(path), episodes=list(self.shard_episodes(shard)),
                                    successes=int(merged["reward"].sum()))
+        if "wall_s" in merged:
+            manifest[path.name]["seconds"] = float(merged["wall_s"].sum())
         scratch = self.directory / "manifest.json.tmp"
         scratch.write_text(json.dumps(manifest, indent=1))
         os.replace(scratch, self.directory / "manifest.json")

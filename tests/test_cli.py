@@ -50,9 +50,9 @@ def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path
     import imageio.v2 as imageio
 
     video = tmp_path / "video" / "demo.mp4"
-    main(["demo", "--output", str(tmp_path), "--video", str(video)])
+    main(["demo", "--agent", "oracle", "--output", str(tmp_path), "--video", str(video)])
     out = capsys.readouterr().out
-    assert "open: success, close: success" in out and "time per phase: reaching" in out
+    assert "agent: oracle (closed loop)" in out and "open: success, close: success" in out and "time per phase: reaching" in out
     assert (tmp_path / "demo_oven_seed1.png").stat().st_size > 10_000
     for name in ("OpenOven", "CloseOven"):
         assert (tmp_path / f"cloud_{name}_seed1.png").stat().st_size > 10_000
@@ -104,9 +104,13 @@ def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys
     assert "inference, one cloud (4096 points, 100 orientations), one core:" in out
 
 
-def test_train_command_trains_on_a_collection(capsys, tmp_path):
+def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp_path, monkeypatch):
     import json
 
+    import torch
+
+    from agent_aware_envs.cli import default_demo_agent
+    from baselines.affordance import release
     from baselines.collect import CollectConfig, Collection
 
     # a synthetic collection in the collector's format: 8 episodes on 8 objects, alternating rewards
@@ -119,9 +123,35 @@ def test_train_command_trains_on_a_collection(capsys, tmp_path):
             movable=np.arange(200) < 100, point=np.int32(i), rotation=np.eye(3, dtype=np.float32), reward=np.int8(i % 2),
             reached=np.bool_(True), task=np.float32(0.5), start_object=np.float32(0), target=np.float32(1),
             start_robot=np.zeros(6, np.float32), episode=np.int64(i), seed=np.int64(i),
-            params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"}))))
+            params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})), wall_s=np.float32(2.0)))
     collection.finish_shard(0)
-    main(["train", "--data", str(tmp_path / "data"), "--out", str(tmp_path / "run"), "--epochs", "1", "--points", "64"])
+    run = tmp_path / "run"
+    main(["train", "--data", str(tmp_path / "data"), "--out", str(run), "--epochs", "2", "--points", "64"])
     out = capsys.readouterr().out
-    assert "epoch 1: train" in out and f"{tmp_path / 'run'}: 1 epochs, best validation loss" in out
-    assert (tmp_path / "run" / "best.pt").is_file()
+    assert "epoch 2: train" in out and f"{run}: 2 epochs, best validation loss" in out
+    assert (run / "best.pt").is_file() and list((run / "tensorboard").glob("events.out.tfevents.*"))
+    # released: the best epoch without optimizer state, and a card of measured facts
+    shipped = tmp_path / "checkpoints"
+    assert default_demo_agent() == "oracle" or release.shipped_checkpoint("agent_aware", "open")
+    monkeypatch.setattr(release, "CHECKPOINT_DIR", shipped)
+    assert default_demo_agent() == "oracle"
+    for task in ("open", "close"):
+        main(["release", "--run", str(run), "--name", f"agent_aware-{task}", "--dir", str(shipped)])
+    assert f"{shipped / 'agent_aware-open.pt'} (" in capsys.readouterr().out
+    state = torch.load(shipped / "agent_aware-open.pt", weights_only=True)
+    best = torch.load(run / "best.pt", weights_only=True)
+    assert "optimizer" not in state and state["epoch"] == best["epoch"] and state["run"]["epochs"] == 2
+    assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
+    card = (shipped / "agent_aware-open.md").read_text()
+    assert f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --out {tmp_path / 'data'}" in card
+    assert f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64" in card
+    assert "episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%)" in card
+    assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h on one core)" in card
+    assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
+    # with both shipped, the demo's default agent is the agent-aware one, drawing its actionability map
+    assert default_demo_agent() == "agent_aware"
+    main(["demo", "--output", str(tmp_path / "demo"), "--max-time", "0.5"])
+    out = capsys.readouterr().out
+    assert "agent: agent_aware (closed loop)" in out and out.count("(time cap)") == 2
+    for name in ("OpenOven", "CloseOven"):
+        assert (tmp_path / "demo" / f"actionability_{name}_seed1.png").stat().st_size > 10_000

@@ -39,6 +39,8 @@ def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
         assert float(finger @ -normal) / np.linalg.norm(normal) >= np.cos(np.radians(45.0)) - 1e-3
     assert shard["task"][0] < 0 and set(shard["reward"].tolist()) <= {0, 1}
     assert json.loads(str(shard["params"][0]))["category"] == "oven"
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert (shard["wall_s"] > 0).all() and manifest["shard-00000.npz"]["seconds"] == pytest.approx(shard["wall_s"].sum())
     # a second run of the same settings has nothing left to do; other settings are refused
     assert collect(config, tmp_path, quiet=True)["collected"] == 0
     with pytest.raises(ValueError, match="another run's settings"):

@@ -86,23 +86,43 @@ class AffordanceModel:
 
 
 class _AffordanceAgent:
-    """Poses from an :class:`AffordanceModel` on the cloud the robot's camera observes when asked."""
+    """Poses from an :class:`AffordanceModel` on the cloud the robot's camera observes when asked.
+
+    Args:
+        env: the task env (its robot's camera gives the cloud).
+        checkpoint: one checkpoint for every task, or None for the shipped pair (``{name}-open.pt`` and
+            ``{name}-close.pt`` in :data:`~baselines.affordance.release.CHECKPOINT_DIR`), picked by the task's
+            direction at each proposal.
+        orientations: orientation proposals drawn per candidate point.
+    """
 
     robot_data = ""
 
     def __init__(self, env=None, checkpoint=None, orientations: int = 100):
+        from baselines.affordance.release import CHECKPOINT_DIR, TASKS, shipped_checkpoint
+
         if checkpoint is None:
-            raise ValueError(f"agent {self.name!r} needs checkpoint=PATH (a pose module trained on {self.robot_data} "
-                             "data; see aae train)")
+            paths = {task: shipped_checkpoint(self.name, task) for task in TASKS}
+            if None in paths.values():
+                missing = [f"{self.name}-{task}.pt" for task, path in paths.items() if path is None]
+                raise ValueError(f"agent {self.name!r} needs checkpoint=PATH (a pose module trained on {self.robot_data} "
+                                 f"data; see aae train) or the shipped {', '.join(missing)} in {CHECKPOINT_DIR}")
+            self.models = {task: AffordanceModel.load(path, orientations=orientations) for task, path in paths.items()}
+        else:
+            model = AffordanceModel.load(checkpoint, orientations=orientations)
+            self.models = dict.fromkeys(TASKS, model)
         self.env = env
-        self.model = AffordanceModel.load(checkpoint, orientations=orientations)
+
+    def model_for(self, task: float) -> AffordanceModel:
+        """The model for a signed task distance (positive opens)."""
+        return self.models["open" if task > 0 else "close"]
 
     def propose(self, observation, context) -> list[InteractionPose]:
         base = self.env.unwrapped
         cloud = base.sensor.observe(context.rng)
         model = context.object_model
         task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
-        return self.model.propose(cloud, task, n=1, rng=context.rng)
+        return self.model_for(task).propose(cloud, task, n=1, rng=context.rng)
 
 
 @register_agent("agent_aware")

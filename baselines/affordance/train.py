@@ -4,7 +4,8 @@ Adam (learning rate 1e-4), batches of 10, the learning rate cut by 0.2 when the
 validation loss has not improved by 2% for 5 epochs (down to 1e-6), and training
 stopped when it has not improved by 5% for 12 epochs. Validation holds out whole
 objects; besides its losses, each epoch reports the affordance head's validation ROC-AUC
-(recorded pose against reward). Every epoch appends a row to ``log.csv`` and saves ``last.pt``; the best
+(recorded pose against reward). Every epoch appends a row to ``log.csv``, writes the same
+scalars as TensorBoard events under ``tensorboard/`` and saves ``last.pt``; the best
 validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
 ``torch.load(path, weights_only=True)`` reads them, with the network's config and
 the data's provenance (each collection's shard checksums). Training resumes from
@@ -134,6 +135,10 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     loader = torch.utils.data.DataLoader(training, batch_size=config.batch_size, shuffle=True,
                                          generator=torch.Generator().manual_seed(config.seed + epoch))
     checking = torch.utils.data.DataLoader(validation, batch_size=config.batch_size)
+    # a resumed run drops events past the checkpoint's epoch (written after it by a killed run)
+    from torch.utils.tensorboard import SummaryWriter
+
+    board = SummaryWriter(str(out / "tensorboard"), purge_step=epoch + 1 if state else None)
     row = {}
     while epoch < config.max_epochs and stale < config.stop_patience:
         start = time.perf_counter()
@@ -164,7 +169,12 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
             if log.tell() == 0:
                 writer.writeheader()
             writer.writerow(row)
+        for key, value in row.items():
+            if key != "epoch":
+                board.add_scalar(key.replace("train_", "train/").replace("val_", "validation/"), value, epoch)
+        board.flush()
         if not quiet:
             print(f"epoch {epoch}: train {trained['total']:.4f}, validation {checked['total']:.4f}, "
                   f"lr {row['learning_rate']:.1e}, {row['seconds']:.0f} s", flush=True)
+    board.close()
     return dict(last=row, best=best, epochs=epoch)

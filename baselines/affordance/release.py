@@ -1,0 +1,151 @@
+"""Shipped pose-module checkpoints and their model cards.
+
+A training run (``aae train``) leaves ``best.pt`` with optimizer state; :func:`release`
+keeps what inference needs (weights, network config) plus the run's record (training
+config, data provenance, metrics) in ``NAME.pt``, and writes ``NAME.md``: the model
+card, built from the run's files and the collections it read, so every number in it
+is a measured one. The agents find their checkpoints here by name:
+``{agent}-{task}.pt`` in :data:`CHECKPOINT_DIR`.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
+"""Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
+
+TASKS = ("open", "close")
+
+
+def shipped_checkpoint(agent: str, task: str, directory: str | Path | None = None) -> Path | None:
+    """The checkpoint of ``agent`` for ``task`` ("open" or "close") in ``directory`` (default
+    :data:`CHECKPOINT_DIR`), or None when there is none."""
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+    path = Path(CHECKPOINT_DIR if directory is None else directory) / f"{agent}-{task}.pt"
+    return path if path.is_file() else None
+
+
+def record_command(run: str | Path, argv: list[str] | None = None) -> None:
+    """Append the command line that trains into ``run`` to ``run/commands.txt`` (the card quotes it)."""
+    run = Path(run)
+    run.mkdir(parents=True, exist_ok=True)
+    words = ["aae", *(sys.argv[1:] if argv is None else argv)]
+    with open(run / "commands.txt", "a") as handle:
+        handle.write(shlex.join(words) + "\n")
+
+
+def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
+    """Counts over the shards a checkpoint was trained on (checksums as recorded at training time)."""
+    settings = json.loads((directory / "config.json").read_text())
+    manifest = json.loads((directory / "manifest.json").read_text())
+    rewards, reached, seconds, timed = [], [], 0.0, 0
+    for name, digest in shards.items():
+        if manifest.get(name, {}).get("sha256") != digest:
+            raise ValueError(f"{directory / name} changed since training (checksum differs)")
+        with np.load(directory / name) as shard:
+            rewards.append(shard["reward"])
+            reached.append(shard["reached"])
+        if "seconds" in manifest[name]:
+            seconds += manifest[name]["seconds"]
+            timed += len(manifest[name]["episodes"])
+    rewards, reached = np.concatenate(rewards), np.concatenate(reached)
+    return dict(settings=settings, episodes=len(rewards), successes=int(rewards.sum()), reached=int(reached.sum()),
+                seconds=seconds, timed=timed)
+
+
+def _collect_command(directory: Path, settings: dict) -> str:
+    words = ["aae", "collect", "--task", settings["task"], "--robot", settings["robot"], "--episodes",
+             str(settings["episodes"]), "--seed", str(settings["seed"]), "--shard-size", str(settings["shard_size"]),
+             "--out", str(directory)]
+    return shlex.join(words)
+
+
+def release(run: str | Path, name: str, directory: str | Path | None = None) -> tuple[Path, Path]:
+    """Ship the best epoch of training run ``run`` as ``NAME.pt`` with its model card ``NAME.md`` in
+    ``directory`` (default :data:`CHECKPOINT_DIR`); returns both paths."""
+    run = Path(run)
+    directory = Path(CHECKPOINT_DIR if directory is None else directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    best = torch.load(run / "best.pt", weights_only=True)
+    shipped = {key: best[key] for key in ("weights", "network", "training", "provenance", "samples", "metrics", "epoch")}
+    with open(run / "log.csv") as handle:
+        log = list(csv.DictReader(handle))
+    shipped["run"] = dict(epochs=len(log), train_seconds=sum(float(row["seconds"]) for row in log))
+    checkpoint = directory / f"{name}.pt"
+    torch.save(shipped, checkpoint)
+    collections = {path: _collection_summary(Path(path), shards) for path, shards in best["provenance"].items()}
+    card = directory / f"{name}.md"
+    card.write_text(model_card(name, shipped, collections, log, run))
+    return checkpoint, card
+
+
+def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path) -> str:
+    """The card's Markdown text (see :func:`release`)."""
+    metrics, training, samples = shipped["metrics"], shipped["training"], shipped["samples"]
+    episodes = sum(c["episodes"] for c in collections.values())
+    successes = sum(c["successes"] for c in collections.values())
+    reached = sum(c["reached"] for c in collections.values())
+    robots = sorted({c["settings"]["robot"] for c in collections.values()})
+    tasks = sorted({c["settings"]["task"] for c in collections.values()})
+    commands = [_collect_command(Path(path), c["settings"]) for path, c in collections.items()]
+    trained = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
+    stop = ("early stopping" if len(log) < training["max_epochs"] else f"the {training['max_epochs']}-epoch cap")
+    lines = [
+        f"# Pose-module checkpoint `{name}`",
+        "",
+        f"Trained here on procedural {', '.join(sorted({k for c in collections.values() for k in c['settings']['categories']}))} "
+        f"from data collected here: task {'/'.join(tasks)}, robot {'/'.join(robots)}.",
+        "",
+        "## Commands",
+        "",
+        "```",
+        *commands,
+        *trained,
+        f"aae release --run {shlex.quote(str(run))} --name {shlex.quote(name)}",
+        "```",
+        "",
+        "## Data",
+        "",
+        f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}); poses reached {reached} "
+        f"({reached / episodes:.1%})",
+        f"- samples: {samples['training']} training ({'balanced' if training['balance'] else 'unbalanced'}), "
+        f"{samples['validation']} validation (natural balance), validation objects held out "
+        f"({training['validation']:.0%} of the objects, seed {training['seed']})",
+    ]
+    for path, c in collections.items():
+        timing = (f"{c['seconds'] / 3600:.2f} h wall time for the {c['timed']} episodes timed "
+                  f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h on one core)" if c["timed"] else "not timed")
+        lines.append(f"- `{path}`: {c['episodes']} episodes, {c['successes']} successes; collection {timing}")
+    lines += [
+        "",
+        "## Training",
+        "",
+        f"- {len(log)} epochs (stopped by {stop}); best validation epoch {shipped['epoch']}; "
+        f"{shipped['run']['train_seconds'] / 3600:.2f} h training wall time",
+        f"- Adam {training['learning_rate']:g}, batch {training['batch_size']}, {training['points']} points per cloud, "
+        f"plateau patience {training['plateau_patience']} (x{training['plateau_factor']:g}, threshold "
+        f"{training['plateau_threshold']:.0%}), early stopping patience {training['stop_patience']} "
+        f"({training['stop_threshold']:.0%})",
+        "",
+        f"## Validation (held-out objects, epoch {shipped['epoch']})",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *(f"| {key.removeprefix('val_')} | {float(value):.4f} |" for key, value in metrics.items() if key.startswith("val_")),
+        "",
+        "## File",
+        "",
+        f"`{name}.pt`: weights and network config, loads with `torch.load(path, weights_only=True)`; it carries the "
+        f"training config and each shard's SHA-256 ({sum(len(s) for s in shipped['provenance'].values())} shards).",
+        "",
+    ]
+    return "\n".join(lines)
