@@ -46,6 +46,32 @@ def test_encoder_gives_a_feature_per_point_and_the_default_sizes_are_where2acts(
     assert default.feature_size == 128 and default.config.centroids == (1024, 256, 64, 16)
 
 
+def test_features_at_query_points_and_from_a_kept_structure_equal_the_full_pass():
+    torch.manual_seed(0)
+    encoder = PointNet2(TINY)
+    xyz, _, _ = normalize_cloud(torch.rand(2, 300, 3))
+    at = torch.tensor([[0, 7, 299], [5, 5, 1]])
+    full = encoder(xyz)
+    assert torch.allclose(encoder(xyz, at=at), full[torch.arange(2)[:, None], at], atol=1e-5)
+    kept = encoder.structure(xyz, at)
+    assert kept["groups0"].shape == (2, 64, 16) and kept["nearest1"].shape == (2, 3, 3)
+    assert torch.equal(encoder(xyz, kept, at), encoder(xyz, at=at))
+
+
+def test_a_kept_structure_serves_every_epoch_of_a_training_set():
+    from baselines.affordance.dataset import WithStructure, to_batch
+
+    encoder = PointNet2(TINY)
+    clouds, _, _ = normalize_cloud(torch.rand(4, 200, 3))
+    samples = [dict(xyz=clouds[i], quaternion=torch.tensor([1.0, 0, 0, 0]), task=torch.tensor(0.5),
+                    reward=torch.tensor(float(i % 2))) for i in range(4)]
+    kept = WithStructure(samples, encoder)
+    batch = to_batch(torch.utils.data.default_collate([kept[i] for i in range(4)]))
+    assert batch.structure["groups0"].dtype == torch.int32 and batch.structure["nearest1"].shape == (4, 1, 3)
+    assert kept[2] is kept[2]  # computed once
+    assert torch.equal(encoder(batch.xyz, batch.structure, batch.point[:, None]), encoder(clouds, at=torch.zeros(4, 1, dtype=torch.long)))
+
+
 def _fixed_batch(count: int = 6, points: int = 256) -> Batch:
     generator = torch.Generator().manual_seed(1)
     xyz, _, _ = normalize_cloud(torch.rand(count, points, 3, generator=generator))
@@ -75,7 +101,7 @@ def test_losses_fall_on_a_fixed_small_batch():
 def test_heads_take_contexts_of_any_batch_shape():
     network = AffordanceNetwork(AffordanceConfig(encoder=TINY, hidden=16))
     batch = _fixed_batch(2, 128)
-    context = point_context(network.features(batch.xyz), batch.xyz, torch.tensor([[0, 5, 9], [1, 2, 3]]), batch.task)
+    context = point_context(network, batch.xyz, torch.tensor([[0, 5, 9], [1, 2, 3]]), batch.task)
     assert context.shape == (2, 3, 32 + 4)
     quaternion = network.propose_orientations(context, torch.randn(2, 3, 10))
     assert torch.allclose(quaternion.norm(dim=-1), torch.ones(2, 3), atol=1e-6)

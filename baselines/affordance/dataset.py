@@ -1,7 +1,8 @@
 """Collected episodes (``baselines.collect`` shards) as training samples for the pose module.
 
 Each sample is one interaction: its object cloud resampled to ``points`` points (the
-interaction point first), centred and scaled into the unit sphere; the finger
+interaction point first; the same draw every time the sample is read), centred and
+scaled into the unit sphere; the finger
 orientation as a unit quaternion (w, x, y, z); the task; the reward. Objects are
 told apart by their generator parameters, so a validation split never shares an
 object with training.
@@ -104,17 +105,40 @@ class PoseDataset(torch.utils.data.Dataset):
         rng = np.random.default_rng(self.seed + index)
         others = np.delete(np.arange(len(xyz)), record["point"])
         chosen = rng.choice(others, size=self.points - 1, replace=len(others) < self.points - 1)
-        cloud = torch.from_numpy(xyz[np.concatenate([[record["point"]], chosen])])
-        return dict(xyz=cloud, quaternion=torch.tensor(record["quaternion"], dtype=torch.float32),
+        cloud, _, _ = normalize_cloud(torch.from_numpy(xyz[np.concatenate([[record["point"]], chosen])])[None])
+        return dict(xyz=cloud[0], quaternion=torch.tensor(record["quaternion"], dtype=torch.float32),
                     task=torch.tensor(record["task"], dtype=torch.float32),
                     reward=torch.tensor(record["reward"], dtype=torch.float32))
 
 
-def to_batch(samples: dict[str, torch.Tensor]) -> Batch:
-    """A collated batch of :class:`PoseDataset` samples as the network's :class:`Batch` (point 0 of each cloud)."""
-    xyz, _, _ = normalize_cloud(samples["xyz"])
+class WithStructure(torch.utils.data.Dataset):
+    """A dataset's samples with the encoder's structure of each cloud at its point 0
+    (:meth:`~baselines.affordance.pointnet2.PointNet2.structure`), computed on first read and kept: a sample's
+    cloud is the same at every read, so its sampling and grouping are too."""
+
+    def __init__(self, samples: torch.utils.data.Dataset, encoder):
+        self.samples, self.encoder, self.kept = samples, encoder, {}
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, index: int) -> dict:
+        if index not in self.kept:
+            sample = self.samples[index]
+            with torch.no_grad():
+                structure = self.encoder.structure(sample["xyz"][None], at=torch.zeros(1, 1, dtype=torch.long))
+            # indices kept as int32: half the memory; the encoder widens them
+            self.kept[index] = {**sample, "structure": {
+                key: value[0] if value.is_floating_point() else value[0].to(torch.int32) for key, value in structure.items()}}
+        return self.kept[index]
+
+
+def to_batch(samples: dict) -> Batch:
+    """A collated batch of :class:`PoseDataset` (or :class:`WithStructure`) samples as the network's
+    :class:`Batch` (point 0 of each cloud)."""
+    xyz = samples["xyz"]
     return Batch(xyz=xyz, point=torch.zeros(len(xyz), dtype=torch.long), quaternion=samples["quaternion"],
-                 task=samples["task"], reward=samples["reward"])
+                 task=samples["task"], reward=samples["reward"], structure=samples.get("structure"))
 
 
 def split_objects(objects: list[str], validation: float, seed: int = 0) -> tuple[set[str], set[str]]:

@@ -59,9 +59,8 @@ class AffordanceModel:
             raise ValueError("the cloud shows none of the movable part: no pose to propose")
         fed = rng.choice(len(cloud["xyz"]), size=self.points, replace=len(cloud["xyz"]) < self.points)
         xyz, _, _ = normalize_cloud(torch.as_tensor(np.asarray(cloud["xyz"])[fed], dtype=torch.float32)[None])
-        features = self.network.features(xyz)
         on_part = np.flatnonzero(np.asarray(cloud["movable_mask"])[fed])
-        context = point_context(features, xyz, torch.as_tensor(on_part)[None], torch.tensor([float(task)]))[0]
+        context = point_context(self.network, xyz, torch.as_tensor(on_part)[None], torch.tensor([float(task)]))[0]
         return fed[on_part], self.network.actionability_score(context).numpy(), context
 
     @torch.no_grad()

@@ -74,9 +74,11 @@ class AffordanceNetwork(nn.Module):
         self.orientation = _head([f + 4 + NOISE_SIZE, h, h, 4])
         self.affordance = _head([f + 4 + 4, h, h, 1])
 
-    def features(self, xyz: torch.Tensor) -> torch.Tensor:
-        """Per-point features (B, N, F) of unit-sphere-normalized clouds (B, N, 3)."""
-        return self.encoder(xyz)
+    def features(self, xyz: torch.Tensor, structure: dict[str, torch.Tensor] | None = None,
+                 at: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-point features (B, N, F) of unit-sphere-normalized clouds (B, N, 3), or (B, P, F) at the points
+        ``at`` (B, P) only; ``structure``: the encoder's precomputed :meth:`~PointNet2.structure`, if any."""
+        return self.encoder(xyz, structure, at)
 
     def propose_orientations(self, context: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """Unit quaternions (..., 4) from contexts (..., F + 4) (feature, point, task) and noise (..., 10)."""
@@ -91,11 +93,13 @@ class AffordanceNetwork(nn.Module):
         return torch.sigmoid(self.actionability(context)[..., 0])
 
 
-def point_context(features: torch.Tensor, xyz: torch.Tensor, index: torch.Tensor, task: torch.Tensor) -> torch.Tensor:
-    """Contexts (B, P, F + 4) at points ``index`` (B, P) of normalized clouds ``xyz`` (B, N, 3) with features
-    (B, N, F) and tasks (B,)."""
+def point_context(network: AffordanceNetwork, xyz: torch.Tensor, index: torch.Tensor, task: torch.Tensor,
+                  structure: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
+    """Contexts (B, P, F + 4) (feature, point, task) at points ``index`` (B, P) of normalized clouds ``xyz``
+    (B, N, 3) for tasks (B,); the encoder's features are computed at those points only."""
     rows = torch.arange(len(index), device=index.device)[:, None]
-    return torch.cat([features[rows, index], xyz[rows, index], task[:, None, None].expand(*index.shape, 1)], dim=-1)
+    features = network.features(xyz, structure, at=index)
+    return torch.cat([features, xyz[rows, index], task[:, None, None].expand(*index.shape, 1)], dim=-1)
 
 
 @dataclass
@@ -108,6 +112,8 @@ class Batch:
         quaternion: (B, 4) the finger frame's orientation (w, x, y, z).
         task: (B,) signed task distance (o* - o) / joint range.
         reward: (B,) 1 where the interaction moved the object > 5 deg toward the target.
+        structure: the encoder's :meth:`~baselines.affordance.pointnet2.PointNet2.structure` of ``xyz`` with
+            ``at = point[:, None]``, when precomputed.
     """
 
     xyz: torch.Tensor
@@ -115,12 +121,12 @@ class Batch:
     quaternion: torch.Tensor
     task: torch.Tensor
     reward: torch.Tensor
+    structure: dict[str, torch.Tensor] | None = None
 
 
 def losses(network: AffordanceNetwork, batch: Batch, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
     """The three losses (scalars) of a batch and their sum ``total`` (see the module docstring)."""
-    features = network.features(batch.xyz)
-    context = point_context(features, batch.xyz, batch.point[:, None], batch.task)[:, 0]  # (B, F + 4)
+    context = point_context(network, batch.xyz, batch.point[:, None], batch.task, batch.structure)[:, 0]  # (B, F + 4)
     logit = network.affordance_logit(context, batch.quaternion)
     affordance = functional.binary_cross_entropy_with_logits(logit, batch.reward.float())
     noise = torch.randn(len(context), NOISE_SIZE, generator=generator, device=context.device)

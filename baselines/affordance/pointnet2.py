@@ -2,7 +2,13 @@
 
 No custom CUDA ops: farthest-point sampling is a loop over the samples with every
 cloud of the batch updated at once, the ball query a masked sort. Shapes: B clouds,
-N points, S sampled centroids, K neighbours per centroid, C channels.
+N points, S sampled centroids, K neighbours per centroid, C channels, P query points.
+
+Which points are sampled and grouped, and which coarse points each finer one reads,
+depends on the coordinates alone: :meth:`PointNet2.structure` computes it once, so a
+training loop over fixed clouds can keep it instead of sampling anew every epoch. The
+last propagation level can be limited to P query points (``at``): the features there are
+the same as in the full pass, for a fraction of its cost.
 
 The layer sizes are Where2Act's segmentation backbone (the encoder the paper
 takes): four set-abstraction levels (1024, 256, 64, 16 centroids; radii 0.1,
@@ -71,10 +77,16 @@ class SetAbstraction(nn.Module):
         self.centroids, self.radius, self.neighbours = centroids, radius, neighbours
         self.mlp = _mlp([channels[0] + 3, *channels[1:]])
 
-    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
-        """xyz (B, N, 3), features (B, N, C) or None -> centroids (B, S, 3), their features (B, S, C')."""
-        centres = _gather(xyz, farthest_point_sample(xyz, min(self.centroids, xyz.shape[1])))
-        group = ball_query(xyz, centres, self.radius, self.neighbours)  # (B, S, K)
+    def structure(self, xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Centroid indices (B, S) and neighbour indices (B, S, K) into ``xyz`` (B, N, 3)."""
+        centroids = farthest_point_sample(xyz, min(self.centroids, xyz.shape[1]))
+        return centroids, ball_query(xyz, _gather(xyz, centroids), self.radius, self.neighbours)
+
+    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None, centroids: torch.Tensor,
+                group: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """xyz (B, N, 3), features (B, N, C) or None, :meth:`structure` -> centroids (B, S, 3), their features
+        (B, S, C')."""
+        centres = _gather(xyz, centroids)
         local = (_gather(xyz, group) - centres[:, :, None]) / self.radius
         grouped = local if features is None else torch.cat([local, _gather(features, group)], dim=-1)
         return centres, self.mlp(grouped).max(dim=2).values
@@ -87,10 +99,15 @@ class FeaturePropagation(nn.Module):
         super().__init__()
         self.mlp = _mlp(channels)
 
-    def forward(self, fine_xyz, coarse_xyz, fine_features, coarse_features) -> torch.Tensor:
+    @staticmethod
+    def structure(fine_xyz: torch.Tensor, coarse_xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Indices (B, N, 3) of each fine point's 3 nearest coarse points, and their weights (B, N, 3)."""
         distance, nearest = torch.cdist(fine_xyz, coarse_xyz).topk(min(3, coarse_xyz.shape[1]), dim=-1, largest=False)
         weight = 1.0 / distance.clamp_min(1e-8)
-        weight = weight / weight.sum(-1, keepdim=True)
+        return nearest, weight / weight.sum(-1, keepdim=True)
+
+    def forward(self, fine_features, coarse_features, nearest, weight) -> torch.Tensor:
+        """Fine features (B, N, C_f) or None, coarse features (B, S, C), :meth:`structure` -> (B, N, C')."""
         carried = (_gather(coarse_features, nearest) * weight[..., None]).sum(2)
         stacked = carried if fine_features is None else torch.cat([fine_features, carried], dim=-1)
         return self.mlp(stacked)
@@ -137,14 +154,41 @@ class PointNet2(nn.Module):
             carried = channels[-1]
         self.feature_size = carried
 
-    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
+    def structure(self, xyz: torch.Tensor, at: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Everything a forward pass on clouds ``xyz`` (B, N, 3) takes from the coordinates alone, batch first
+        (so per-cloud entries stack into a batch's): per set-abstraction level l, ``centroids{l}`` (B, S) and
+        ``groups{l}`` (B, S, K); per propagation level, ``nearest{l}`` and ``weights{l}`` (B, N_l, 3), the last
+        level's only for the query points ``at`` (B, P) when given."""
+        structure, points = {}, [xyz]
+        for level, abstraction in enumerate(self.abstractions):
+            centroids, groups = abstraction.structure(points[-1])
+            structure[f"centroids{level}"], structure[f"groups{level}"] = centroids, groups
+            points.append(_gather(points[-1], centroids))
+        for level in range(len(self.propagations)):
+            fine = points[len(points) - 2 - level]
+            if level == len(self.propagations) - 1 and at is not None:
+                fine = _gather(fine, at)
+            structure[f"nearest{level}"], structure[f"weights{level}"] = FeaturePropagation.structure(
+                fine, points[len(points) - 1 - level])
+        return structure
+
+    def forward(self, xyz: torch.Tensor, structure: dict[str, torch.Tensor] | None = None,
+                at: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-point features (B, N, F) of ``xyz`` (B, N, 3), or (B, P, F) at the query points ``at`` (B, P) only.
+        ``structure``: :meth:`structure` of the same clouds (and ``at``), computed here when None."""
+        if structure is None:
+            with torch.no_grad():
+                structure = self.structure(xyz, at)
         points, features = [xyz], [None]
-        for abstraction in self.abstractions:
-            centres, pooled = abstraction(points[-1], features[-1])
+        for level, abstraction in enumerate(self.abstractions):
+            centres, pooled = abstraction(points[-1], features[-1], structure[f"centroids{level}"].long(),
+                                          structure[f"groups{level}"].long())
             points.append(centres)
             features.append(pooled)
         carried = features[-1]
         for level, propagation in enumerate(self.propagations):
-            fine = len(points) - 2 - level
-            carried = propagation(points[fine], points[fine + 1], features[fine], carried)
+            # the last level's fine points are the input points, which have no features of their own: ``at``
+            # needs only its nearest / weights
+            carried = propagation(features[len(points) - 2 - level], carried, structure[f"nearest{level}"].long(),
+                                  structure[f"weights{level}"])
         return carried

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import torch
 
-from baselines.affordance.dataset import PoseDataset, split_objects, to_batch
+from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses, point_context
 from baselines.affordance.pointnet2 import PointNet2Config
 
@@ -83,7 +83,7 @@ def affordance_auc(network, loader) -> float:
     scores, labels = [], []
     for samples in loader:
         batch = to_batch(samples)
-        context = point_context(network.features(batch.xyz), batch.xyz, batch.point[:, None], batch.task)[:, 0]
+        context = point_context(network, batch.xyz, batch.point[:, None], batch.task, batch.structure)[:, 0]
         scores.append(network.affordance_logit(context, batch.quaternion))
         labels.append(batch.reward > 0.5)
     return roc_auc(torch.cat(scores), torch.cat(labels))
@@ -132,6 +132,8 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         schedule.load_state_dict(state["schedule"])
         epoch, best, stale = state["epoch"], state["best"], state["stale"]
     generator = torch.Generator().manual_seed(config.seed + epoch)
+    # the samples' clouds are fixed, so their sampling and grouping are computed once, not every epoch
+    training, validation = WithStructure(training, network.encoder), WithStructure(validation, network.encoder)
     loader = torch.utils.data.DataLoader(training, batch_size=config.batch_size, shuffle=True,
                                          generator=torch.Generator().manual_seed(config.seed + epoch))
     checking = torch.utils.data.DataLoader(validation, batch_size=config.batch_size)
