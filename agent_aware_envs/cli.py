@@ -25,6 +25,17 @@
     aae release --run DIR --name AGENT-TASK [--dir DIR]
         ship a run's best epoch without optimizer state, with a model card built from the run and
         its data (default into baselines/affordance/checkpoints, where the agents look).
+    aae leaderboard run --agent NAME --suite NAME [--limit N] [--workers N] [--backend local|ray] [--out DIR]
+        run an agent on a frozen suite (leaderboard/suites): one JSON line per finished episode in
+        DIR/SUITE/AGENT.jsonl (default DIR results/leaderboard); rerun to resume.
+    aae leaderboard table --suite NAME [--results DIR ...]
+        the paper's table for the suite: measured rates with 95% Wilson intervals, the paper's beside.
+    aae leaderboard html --out DIR [--results DIR ...]
+        a static page of every table with bar plots.
+    aae leaderboard validate FILE
+        check a result file: suite hash, episode set, no duplicates or missing episodes.
+    aae leaderboard readme
+        regenerate README.md's leaderboard tables from the committed results (leaderboard/results).
     aae bench affordance [--episodes N]
         collection throughput (episodes per hour per core, both robots) beside the paper's, and the
         inference latency of one cloud.
@@ -290,6 +301,38 @@ def train_pose_module(data: list[str], out: str, epochs: int, points: int) -> di
     result = train(data, out, TrainConfig(max_epochs=epochs, points=points))
     print(f"{out}: {result['epochs']} epochs, best validation loss {result['best']:.4f}")
     return result
+
+
+def leaderboard(args) -> None:
+    """The ``aae leaderboard`` subcommands (see the module docstring)."""
+    from pathlib import Path
+
+    from leaderboard import tables
+    from leaderboard.results import validate
+    from leaderboard.runner import read_result_file, run_suite
+
+    folders = None if getattr(args, "results", None) is None else [(Path(r).name, Path(r)) for r in args.results]
+    if args.board_command == "run":
+        path = run_suite(args.agent, args.suite, args.limit, args.workers, args.backend, args.out)
+        _, episodes = read_result_file(path)
+        successes = sum(bool(e["success"]) for e in episodes)
+        errors = sum(e.get("error") is not None for e in episodes)
+        print(f"{path}: {len(episodes)} episodes, {successes} successes, {errors} errors")
+    elif args.board_command == "table":
+        print(tables.suite_table(args.suite, folders).text())
+    elif args.board_command == "html":
+        print(tables.write_html(args.out, folders))
+    elif args.board_command == "validate":
+        try:
+            header, episodes = validate(args.file)
+        except ValueError as error:
+            raise SystemExit(f"invalid: {error}") from error
+        limit = f"first {header['limit']} episodes" if header["limit"] else "all episodes"
+        print(f"{args.file}: valid ({header['agent']} {header['agent_version']} on {header['suite']}, {limit}: "
+              f"{len(episodes)})")
+    else:
+        changed = tables.update_readme(Path(__file__).resolve().parent.parent / "README.md")
+        print("README.md " + ("updated" if changed else "already up to date"))
 
 
 def release_checkpoint(run: str, name: str, directory: str | None) -> tuple:
@@ -563,6 +606,25 @@ def main(argv: list[str] | None = None) -> None:
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
     p_release.add_argument("--dir", default=None, help="default: baselines/affordance/checkpoints")
+    p_board = commands.add_parser("leaderboard", help="run agents on frozen suites; tables, pages, validation")
+    board = p_board.add_subparsers(dest="board_command", required=True)
+    p_board_run = board.add_parser("run", help="run an agent on a suite (resumes; one JSON line per episode)")
+    p_board_run.add_argument("--agent", required=True)
+    p_board_run.add_argument("--suite", required=True)
+    p_board_run.add_argument("--limit", type=int, default=None, help="only the suite's first N episodes")
+    p_board_run.add_argument("--workers", type=int, default=1)
+    p_board_run.add_argument("--backend", default="local", choices=["local", "ray"])
+    p_board_run.add_argument("--out", default="results/leaderboard")
+    p_board_table = board.add_parser("table", help="a suite's table: measured numbers beside the paper's")
+    p_board_table.add_argument("--suite", required=True)
+    p_board_table.add_argument("--results", nargs="+", default=None,
+                               help="result folders (default: leaderboard/results and results/leaderboard)")
+    p_board_html = board.add_parser("html", help="a static page with every table and bar plots")
+    p_board_html.add_argument("--out", required=True)
+    p_board_html.add_argument("--results", nargs="+", default=None)
+    p_board_check = board.add_parser("validate", help="check a result file against its suite")
+    p_board_check.add_argument("file")
+    board.add_parser("readme", help="regenerate README.md's leaderboard tables from leaderboard/results")
     p_bench = commands.add_parser("bench", help="benchmarks")
     p_bench.add_argument("target", choices=["env", "joints", "controller", "perception", "affordance"])
     p_bench.add_argument("--episodes", type=int, default=6, help="affordance bench: episodes per robot")
@@ -578,6 +640,8 @@ def main(argv: list[str] | None = None) -> None:
         run(args.agent, args.env, args.episodes, args.seed, args.protocol, args.fixed_pose, args.output)
     elif args.command == "tasks":
         tasks(args.seconds, args.seed, args.protocol)
+    elif args.command == "leaderboard":
+        leaderboard(args)
     elif args.command == "release":
         release_checkpoint(args.run, args.name, args.dir)
     elif args.command == "train":

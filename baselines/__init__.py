@@ -7,6 +7,6 @@ add more.
 
 from baselines import proposers as _proposers  # noqa: F401  (registers random and oracle)
 from baselines.affordance import inference as _inference  # noqa: F401  (registers agent_aware and ee_aware)
-from baselines.registry import ENTRY_POINT_GROUP, list_agents, make_agent, register_agent
+from baselines.registry import ENTRY_POINT_GROUP, agent_version, list_agents, make_agent, register_agent
 
-__all__ = ["ENTRY_POINT_GROUP", "list_agents", "make_agent", "register_agent"]
+__all__ = ["ENTRY_POINT_GROUP", "agent_version", "list_agents", "make_agent", "register_agent"]

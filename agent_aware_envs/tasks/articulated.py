@@ -68,6 +68,11 @@ def render_device_available() -> bool:
     return True
 
 
+def procedural_object(category: str, seed: int) -> ObjectSpec:
+    """The procedural object of ``category`` that an episode reset with ``seed`` builds."""
+    return sample_object(category, np.random.default_rng([seed, 0]))
+
+
 class ArticulatedObjectEnv(BaseEnv):
     """**Task Description:**
     A mobile manipulator with one cylindrical finger (``mobile_panda_finger``), or the
@@ -233,14 +238,14 @@ class ArticulatedObjectEnv(BaseEnv):
         specs = []
         objects = []
         for env in range(self.num_envs):
-            rng = np.random.default_rng([int(self._episode_seed[env]), 0])
             if self._models:
+                rng = np.random.default_rng([int(self._episode_seed[env]), 0])
                 model = self._models[int(rng.integers(len(self._models)))]
                 spec = cached_object(model, self.CATEGORY, self._asset_joint)
                 jitter = spec.params.get("scale_jitter")
                 specs.append(spec if jitter is None else scaled_object(spec, float(rng.uniform(*jitter))))
             else:
-                specs.append(sample_object(self.CATEGORY, rng))
+                specs.append(procedural_object(self.CATEGORY, int(self._episode_seed[env])))
             idxs = None if self.num_envs == 1 else [env]
             objects.append(build_object(self.scene, specs[-1], f"object-{env}", scene_idxs=idxs))
         self._specs = specs

@@ -1,0 +1,62 @@
+"""Result files: validation, and rates with 95% Wilson intervals.
+
+A result file (see :mod:`leaderboard.runner`) is valid when its header names a suite
+whose committed hash it carries, and its episodes are exactly the suite's first
+``limit`` episodes (all, without a limit), each once and well formed.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from leaderboard.runner import RESULT_FORMAT, read_result_file
+from leaderboard.suites import load_suite
+
+COMMITTED_DIR = Path(__file__).with_name("results")
+"""The committed results: ``leaderboard/results/SUITE/AGENT.jsonl``."""
+
+EPISODE_KEYS = ("id", "success", "wall_s", "error")
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval (low, high) of a binomial rate (95% for the default z); (nan, nan) without
+    trials."""
+    if trials == 0:
+        return math.nan, math.nan
+    rate = successes / trials
+    centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def validate(path: str | Path) -> tuple[dict, list[dict]]:
+    """Check the result file at ``path`` (see the module docstring); returns (header, episodes) or raises
+    ValueError naming every problem found."""
+    header, episodes = read_result_file(path)
+    problems = []
+    if header.get("format") != RESULT_FORMAT:
+        problems.append(f"format {header.get('format')!r}, expected {RESULT_FORMAT}")
+    suite = load_suite(header["suite"])
+    if header.get("suite_hash") != suite.hash:
+        problems.append(f"suite hash {header.get('suite_hash')!r} differs from the committed {header['suite']} "
+                        f"suite's {suite.hash!r}")
+    expected = [e.id for e in suite.limited(header.get("limit"))]
+    seen: dict[str, int] = {}
+    for episode in episodes:
+        missing_keys = [k for k in EPISODE_KEYS if k not in episode]
+        if missing_keys:
+            problems.append(f"episode {episode.get('id')!r} lacks {missing_keys}")
+        seen[episode.get("id")] = seen.get(episode.get("id"), 0) + 1
+    duplicates = sorted(i for i, n in seen.items() if n > 1)
+    missing = [i for i in expected if i not in seen]
+    foreign = sorted(i for i in seen if i not in set(expected))
+    if duplicates:
+        problems.append(f"{len(duplicates)} duplicate episodes: {duplicates[:5]}")
+    if missing:
+        problems.append(f"{len(missing)} missing episodes: {missing[:5]}")
+    if foreign:
+        problems.append(f"{len(foreign)} episodes not in the suite's first {len(expected)}: {foreign[:5]}")
+    if problems:
+        raise ValueError(f"{path}: " + "; ".join(problems))
+    return header, episodes

@@ -1,0 +1,292 @@
+"""Run an agent on a suite: one JSON line per finished episode, resumable, locally or on Ray.
+
+The result file ``OUT/SUITE/AGENT.jsonl`` opens with a header line (agent and version,
+its kwargs, the suite and its hash, the episode limit, package versions, git commit,
+machine) and then holds one line per finished episode, appended whole and flushed to
+disk as it finishes. Running again with the same agent and suite skips the episodes
+already there, so an interrupted run loses at most the episodes in flight and never
+holds one twice; a line cut off by a kill is dropped on the next start. An episode
+that raises, or whose worker process dies, is recorded failed with its error.
+
+Backends: ``local`` runs the episodes in ``workers`` spawned processes; ``ray`` runs
+each as a Ray task (``pip install ray``; a local Ray instance with ``workers`` CPUs,
+or the cluster that ``RAY_ADDRESS`` names). Both give the same per-episode outcomes:
+an episode depends on its spec alone (seeded env, seeded controller, one torch thread).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import platform
+import subprocess
+import time
+from dataclasses import asdict
+from datetime import datetime, timezone
+from importlib.metadata import PackageNotFoundError, version
+from multiprocessing.connection import wait
+from pathlib import Path
+
+from leaderboard.suites import load_suite
+
+RUN_DIR = Path("results/leaderboard")
+"""Default output folder of runs (the committed results are in ``leaderboard/results``)."""
+
+RESULT_FORMAT = 1
+PACKAGES = ("agent-aware-envs", "sapien", "mani-skill", "torch", "numpy", "gymnasium")
+OUTCOME_KEYS = ("success", "start", "target", "final", "interactions", "motions", "reached", "reason", "sim_s")
+"""The per-episode fields that depend on the episode alone (wall time and errors aside)."""
+
+_ENVS: dict = {}  # per process: one env per (id, kwargs), reused across episodes
+
+
+def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> dict:
+    """Run one episode (``spec``: an :class:`EpisodeSpec` as a dict) and return its result line's fields;
+    an exception becomes a failed episode with its error."""
+    start = time.perf_counter()
+    try:
+        import gymnasium as gym
+        import torch
+
+        import agent_aware_envs  # noqa: F401  (registers the ids)
+        import baselines
+        from policies.episode import run_episode
+        from policies.policy import MPPIPolicy
+
+        torch.set_num_threads(1)
+        key = (spec["env_id"], json.dumps(spec["env_kwargs"], sort_keys=True))
+        if key not in _ENVS:
+            _ENVS[key] = gym.make(spec["env_id"], **spec["env_kwargs"])
+        env = _ENVS[key]
+        policy = MPPIPolicy(baselines.make_agent(agent, env, **agent_kwargs), env, closed_loop=spec["closed_loop"],
+                            seed=spec["seed"])
+        result = run_episode(env, policy, spec["seed"], agent, max_time_s=spec["max_time_s"])
+        outcome = dict(success=result.success, start=result.start, target=result.target, final=result.final,
+                       interactions=result.interactions, motions=result.motions, reached=result.reached,
+                       reason=result.reason, sim_s=result.time_s)
+        error = None
+    except Exception as exception:  # the episode fails; the run goes on
+        outcome, error = dict(success=False), f"{type(exception).__name__}: {exception}"
+    return dict(id=spec["id"], **outcome, wall_s=time.perf_counter() - start, error=error)
+
+
+def _failed(spec: dict, error: str) -> dict:
+    return dict(id=spec["id"], success=False, wall_s=0.0, error=error)
+
+
+# ---------------------------------------------------------------------------- the result file
+
+
+def _git_commit() -> str | None:
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True,
+                               text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return commit + ("-dirty" if dirty else "")
+
+
+def _packages() -> dict[str, str]:
+    found = {}
+    for name in PACKAGES:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = "absent"
+    return found
+
+
+def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None) -> dict:
+    """The result file's first line: what ran, on what, where."""
+    import baselines
+
+    return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent), agent_kwargs=agent_kwargs,
+                suite=suite.name, suite_hash=suite.hash, limit=limit, packages=_packages(), commit=_git_commit(),
+                machine=dict(node=platform.node(), system=platform.system(), machine=platform.machine(),
+                             cpus=os.cpu_count(), python=platform.python_version()),
+                started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+
+
+def read_result_file(path: str | Path) -> tuple[dict, list[dict]]:
+    """(header, episode lines) of a result file; a last line cut off mid-write is ignored."""
+    text = Path(path).read_text()
+    lines = text.split("\n")
+    complete = lines[:-1]  # after the last newline: empty, or a cut-off line
+    if not complete:
+        raise ValueError(f"{path}: no header line")
+    try:
+        header = json.loads(complete[0])["header"]
+        episodes = [json.loads(line)["episode"] for line in complete[1:]]
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise ValueError(f"{path}: not a leaderboard result file ({error})") from error
+    return header, episodes
+
+
+def _open_result_file(path: Path, header: dict) -> set[str]:
+    """Create the file with ``header``, or check it belongs to the same run and drop a cut-off last line;
+    returns the finished episode ids."""
+    if not path.exists() or path.stat().st_size == 0:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        scratch = path.with_name(path.name + ".tmp")
+        scratch.write_text(json.dumps(dict(header=header)) + "\n")
+        os.replace(scratch, path)
+        return set()
+    found, episodes = read_result_file(path)
+    for key in ("agent", "agent_kwargs", "suite", "suite_hash"):
+        if found[key] != header[key]:
+            raise ValueError(f"{path} holds a run with {key}={found[key]!r}, not {header[key]!r}; use another --out")
+    text = path.read_text()
+    if not text.endswith("\n"):
+        with open(path, "r+") as handle:
+            handle.truncate(len(text[: text.rfind("\n") + 1].encode()))
+    if found["limit"] is not None and (header["limit"] is None or header["limit"] > found["limit"]):
+        # a longer run of the same suite: widen the recorded limit (rewritten whole, atomically)
+        found["limit"] = header["limit"]
+        body = Path(path).read_text().split("\n", 1)[1]
+        scratch = path.with_name(path.name + ".tmp")
+        scratch.write_text(json.dumps(dict(header=found)) + "\n" + body)
+        os.replace(scratch, path)
+    return {e["id"] for e in episodes}
+
+
+def _append(path: Path, line: dict) -> None:
+    with open(path, "a") as handle:
+        handle.write(json.dumps(dict(episode=line)) + "\n")
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+# ---------------------------------------------------------------------------- backends
+
+
+def _worker(connection, agent: str, agent_kwargs: dict) -> None:
+    while (spec := connection.recv()) is not None:
+        connection.send(run_episode_spec(spec, agent, agent_kwargs))
+
+
+def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record) -> None:
+    """Episodes in ``workers`` spawned processes, each fed one spec at a time; a dead worker's episode is
+    recorded failed and a new worker takes its place."""
+    context = multiprocessing.get_context("spawn")
+    queue, running = list(reversed(todo)), {}  # connection -> (process, spec or None)
+
+    def start():
+        parent, child = context.Pipe()
+        process = context.Process(target=_worker, args=(child, agent, agent_kwargs), daemon=True)
+        process.start()
+        child.close()
+        running[parent] = (process, None)
+
+    for _ in range(min(workers, len(todo))):
+        start()
+    try:
+        while running:
+            for connection, (process, spec) in list(running.items()):
+                if spec is None:
+                    if queue:
+                        spec = queue.pop()
+                        connection.send(spec)
+                        running[connection] = (process, spec)
+                    else:
+                        connection.send(None)
+                        process.join()
+                        del running[connection]
+            if not running:
+                break
+            ready = wait([c for c in running] + [p.sentinel for p, _ in running.values()])
+            for connection, (process, spec) in list(running.items()):
+                if connection in ready and connection.poll():
+                    try:
+                        record(connection.recv())
+                        running[connection] = (process, None)
+                        continue
+                    except EOFError:
+                        pass
+                if process.sentinel in ready and not process.is_alive():
+                    process.join()
+                    if spec is not None:
+                        record(_failed(spec, f"worker crashed (exit code {process.exitcode})"))
+                    del running[connection]
+                    if queue:
+                        start()
+    finally:
+        for process, _ in running.values():
+            process.kill()
+
+
+def _ray_episode(spec: dict, agent: str, agent_kwargs: dict) -> dict:
+    return run_episode_spec(spec, agent, agent_kwargs)
+
+
+def _run_ray(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record) -> None:
+    """Episodes as Ray tasks, at most ``workers`` in flight; a task that errors or whose worker dies is
+    recorded failed."""
+    try:
+        import ray
+    except ImportError as error:
+        raise RuntimeError("--backend ray needs Ray: pip install 'agent-aware-envs[ray]'") from error
+    started_here = not ray.is_initialized()
+    if started_here:
+        if os.environ.get("RAY_ADDRESS"):
+            ray.init(address=os.environ["RAY_ADDRESS"])
+        else:
+            # Ray nices its workers (15) by default; here they are the work, at the priority local workers have
+            os.environ.setdefault("RAY_worker_niceness", "0")
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_episode)
+    queue, pending = list(reversed(todo)), {}
+    try:
+        while queue or pending:
+            while queue and len(pending) < workers:
+                spec = queue.pop()
+                pending[task.remote(spec, agent, agent_kwargs)] = spec
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for reference in done:
+                spec = pending.pop(reference)
+                try:
+                    record(ray.get(reference))
+                except Exception as error:  # task or worker failure: this episode fails, the run goes on
+                    record(_failed(spec, f"ray: {type(error).__name__}: {str(error).splitlines()[0]}"))
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+BACKENDS = {"local": _run_local, "ray": _run_ray}
+
+
+def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: int = 1, backend: str = "local",
+              out: str | Path = RUN_DIR, agent_kwargs: dict | None = None, quiet: bool = False) -> Path:
+    """Run ``agent`` on the first ``limit`` episodes of suite ``suite_name`` into ``out/SUITE/AGENT.jsonl``,
+    skipping the episodes that file already holds; returns its path."""
+    import baselines
+
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; valid backends: {sorted(BACKENDS)}")
+    if workers < 1:
+        raise ValueError(f"workers must be positive, got {workers}")
+    if agent not in baselines.list_agents():
+        raise ValueError(f"unknown agent {agent!r}; valid agents: {baselines.list_agents()}")
+    agent_kwargs = {} if agent_kwargs is None else agent_kwargs
+    suite = load_suite(suite_name)
+    path = Path(out) / suite.name / f"{agent}.jsonl"
+    finished = _open_result_file(path, make_header(agent, agent_kwargs, suite, limit))
+    todo = [asdict(spec) for spec in suite.limited(limit) if spec.id not in finished]
+    from tqdm import tqdm
+
+    with tqdm(total=len(suite.limited(limit)), initial=len(suite.limited(limit)) - len(todo), disable=quiet,
+              desc=f"{agent} on {suite.name}", unit="episode") as progress:
+        def record(line: dict) -> None:
+            _append(path, line)
+            progress.update(1)
+
+        BACKENDS[backend](todo, agent, agent_kwargs, workers, record)
+    return path
+
+
+def outcomes(episodes: list[dict]) -> dict[str, dict]:
+    """Episode id -> the fields that depend on the episode alone (for comparing runs)."""
+    return {e["id"]: {k: e.get(k) for k in OUTCOME_KEYS + ("error",)} for e in episodes}

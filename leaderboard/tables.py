@@ -1,0 +1,332 @@
+"""The paper's tables, filled from result files, with 95% Wilson intervals and the paper's numbers beside.
+
+Every number here is computed from result lines; the paper's reported numbers are the
+constants below. A table is built per suite (:func:`suite_table`) and printed as text,
+Markdown (the README) or HTML (``aae leaderboard html``, with bar plots).
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from leaderboard.results import COMMITTED_DIR, validate, wilson_interval
+from leaderboard.runner import RUN_DIR
+from leaderboard.suites import load_suite
+
+PAPER_NAMES = {"random": "Random", "ee_aware": "EE-aware", "agent_aware": "Agent-aware"}
+"""Our agent names -> the paper's row names."""
+
+PAPER_TABLE1 = {  # task -> paper row -> (sample success rate, sample reach rate), %
+    "open": {"Random": (15.5, 68.5), "EE-aware": (91.9, 99.8), "Agent-aware": (92.1, 99.9)},
+    "close": {"Random": (21.0, 61.5), "EE-aware": (38.5, 54.2), "EE-aware + IK check": (51.7, 65.0),
+              "EE-aware + IK + collision check": (59.5, 76.6), "Agent-aware": (76.1, 92.0)},
+}
+PAPER_TABLE2 = {  # (paper row, closed loop) -> (open, close) task success rate, %
+    ("Agent-aware", True): (88.6, 88.6), ("EE-aware", True): (76.6, 64.3),
+    ("Agent-aware", False): (83.6, 69.2), ("EE-aware", False): (64.7, 44.1),
+}
+TABLE3_COLUMNS = (("close", "revolute", "close door"), ("open", "revolute", "open door"),
+                  ("close", "prismatic", "close drawer"), ("open", "prismatic", "open drawer"))
+PAPER_TABLE3 = {  # (paper row, closed loop or None) -> the four columns, %
+    ("VAT-Mart", None): (36.5, 14.3, 38.3, 31.1),
+    ("Agent-aware", False): (44.0, 49.0, 68.0, 46.5),
+    ("Agent-aware", True): (65.8, 66.7, 80.5, 59.1),
+}
+PAPER_TABLE4 = {  # task -> (task success %, time s mean, std, interactions mean, std, motions mean, std); sim rows
+    "open": (100.0, 50.0, 52.0, 2.0, 1.6, 1.0, 0.2),
+    "close": (93.0, 39.0, 29.0, 1.9, 1.2, 1.2, 0.5),
+}
+
+
+@dataclass
+class Bar:
+    """One measured rate for the plots: its group (e.g. the task), series (the row), rate and interval,
+    and the paper's number for the same cell (nan when it has none)."""
+
+    group: str
+    series: str
+    rate: float
+    low: float
+    high: float
+    paper: float = math.nan
+
+
+@dataclass
+class Table:
+    """A filled table: title, header, rows of text cells, and the rates behind them."""
+
+    title: str
+    header: list[str]
+    rows: list[list[str]]
+    bars: list[Bar] = field(default_factory=list)
+
+    def text(self) -> str:
+        widths = [max(len(r[i]) for r in [self.header, *self.rows]) for i in range(len(self.header))]
+        lines = [self.title, "  ".join(h.ljust(w) for h, w in zip(self.header, widths, strict=True)),
+                 "  ".join("-" * w for w in widths)]
+        lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in self.rows]
+        return "\n".join(lines)
+
+    def markdown(self) -> str:
+        lines = [f"**{self.title}**", "", "| " + " | ".join(self.header) + " |", "|" + "---|" * len(self.header)]
+        lines += ["| " + " | ".join(r) + " |" for r in self.rows]
+        return "\n".join(lines)
+
+    def html(self) -> str:
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in self.header)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in self.rows)
+        return f"<h2>{html.escape(self.title)}</h2>\n<table><tr>{head}</tr>{body}</table>"
+
+
+@dataclass
+class ResultSet:
+    """One validated result file joined with its suite: ``label`` names it in tables."""
+
+    label: str
+    header: dict
+    episodes: list[dict]
+    specs: dict
+
+    @property
+    def agent(self) -> str:
+        return self.header["agent"]
+
+    def select(self, **where) -> list[dict]:
+        """Episodes whose spec matches every ``where`` field (task, closed_loop, joint_type, ...)."""
+        return [e for e in self.episodes if all(getattr(self.specs[e["id"]], k) == v for k, v in where.items())]
+
+
+def _rate(successes: int, trials: int) -> str:
+    if trials == 0:
+        return "-"
+    low, high = wilson_interval(successes, trials)
+    return f"{100 * successes / trials:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def _successes(episodes: list[dict]) -> tuple[int, int]:
+    return sum(bool(e["success"]) for e in episodes), len(episodes)
+
+
+def _reaches(episodes: list[dict]) -> tuple[int, int]:
+    reached = [r for e in episodes for r in e.get("reached") or []]
+    return sum(reached), len(reached)
+
+
+def _bar(group: str, series: str, counts: tuple[int, int], paper: float = math.nan) -> Bar:
+    k, n = counts
+    low, high = wilson_interval(k, n)
+    return Bar(group, series, k / n if n else math.nan, low, high, paper / 100 if not math.isnan(paper) else paper)
+
+
+def _paper(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}%"
+
+
+def _mean_std(values: list[float]) -> str:
+    return f"{np.mean(values):.1f} ± {np.std(values):.1f}" if values else "-"
+
+
+def _smoke(sets: list[ResultSet]) -> Table:
+    rows, bars = [], []
+    for s in sets:
+        k, n = _successes(s.episodes)
+        reached = _reaches(s.episodes)
+        errors = sum(e.get("error") is not None for e in s.episodes)
+        rows.append([s.label, _rate(k, n), _rate(*reached), str(errors), str(n),
+                     _mean_std([e["sim_s"] for e in s.episodes if "sim_s" in e])])
+        bars.append(_bar("all", s.label, (k, n)))
+    return Table("smoke: every task id once (sample protocol, 4 s cap)",
+                 ["agent", "success", "reach rate", "errors", "episodes", "sim time (s)"], rows, bars)
+
+
+def _table1(sets: list[ResultSet]) -> Table:
+    rows, bars = [], []
+    for task in ("open", "close"):
+        paper = PAPER_TABLE1[task]
+        shown = set()
+        for s in sets:
+            episodes = s.select(task=task)
+            name = PAPER_NAMES.get(s.agent)
+            reported = paper.get(name)
+            shown.add(name)
+            rows.append([task.upper(), s.label, _rate(*_successes(episodes)), _rate(*_reaches(episodes)), str(len(episodes)),
+                         _paper(reported and reported[0]), _paper(reported and reported[1])])
+            bars.append(_bar(task, s.label, _successes(episodes), reported[0] if reported else math.nan))
+        rows += [[task.upper(), f"(paper) {name}", "-", "-", "-", _paper(v[0]), _paper(v[1])]
+                 for name, v in paper.items() if name not in shown]
+    return Table("Table I: sample success rate and sample reach rate (full robot, one interaction per episode)",
+                 ["task", "agent", "s. success r.", "s. reach r.", "episodes", "paper s. success r.", "paper s. reach r."],
+                 rows, bars)
+
+
+def _table2(sets: list[ResultSet]) -> Table:
+    rows, bars, shown = [], [], set()
+    for closed in (True, False):
+        mode = "closed loop" if closed else "fixed pose"
+        for s in sets:
+            name = PAPER_NAMES.get(s.agent)
+            reported = PAPER_TABLE2.get((name, closed))
+            shown.add((name, closed))
+            cells = []
+            for i, task in enumerate(("open", "close")):
+                counts = _successes(s.select(task=task, closed_loop=closed))
+                cells += [_rate(*counts), str(counts[1]), _paper(reported and reported[i])]
+                bars.append(_bar(f"{task}, {mode}", s.label, counts, reported[i] if reported else math.nan))
+            rows.append([mode, s.label, *cells])
+        rows += [[mode, f"(paper) {name}", "-", "-", _paper(v[0]), "-", "-", _paper(v[1])]
+                 for (name, c), v in PAPER_TABLE2.items() if c == closed and (name, c) not in shown]
+    return Table("Table II: task success rate, fully open and fully close (ovens and dishwashers)",
+                 ["mode", "agent", "OPEN", "episodes", "paper OPEN", "CLOSE", "episodes", "paper CLOSE"], rows, bars)
+
+
+def _table3(sets: list[ResultSet]) -> Table:
+    rows, bars, shown = [], [], set()
+    header = ["mode", "agent"] + [h for _, _, name in TABLE3_COLUMNS for h in (name, f"paper {name}")]
+    for closed in (True, False):
+        mode = "closed loop" if closed else "fixed pose"
+        for s in sets:
+            name = PAPER_NAMES.get(s.agent)
+            reported = PAPER_TABLE3.get((name, closed))
+            shown.add((name, closed))
+            cells = []
+            for i, (task, joint, column) in enumerate(TABLE3_COLUMNS):
+                counts = _successes(s.select(task=task, joint_type=joint, closed_loop=closed))
+                cells += [_rate(*counts) + f" (n={counts[1]})", _paper(reported and reported[i])]
+                bars.append(_bar(f"{column}, {mode}", s.label, counts, reported[i] if reported else math.nan))
+            rows.append([mode, s.label, *cells])
+    for (name, closed), values in PAPER_TABLE3.items():
+        if (name, closed) not in shown:
+            mode = "-" if closed is None else "closed loop" if closed else "fixed pose"
+            rows.append([mode, f"(paper) {name}", *[c for v in values for c in ("-", _paper(v))]])
+    return Table("Table III: task success rate on unseen categories (VAT-Mart protocol: within 15% of the task)",
+                 header, rows, bars)
+
+
+def _table4(sets: list[ResultSet]) -> Table:
+    rows, bars = [], []
+    for task in ("open", "close"):
+        paper = PAPER_TABLE4[task]
+        for s in sets:
+            episodes = s.select(task=task)
+            counts = _successes(episodes)
+            reported = paper if PAPER_NAMES.get(s.agent) == "Agent-aware" else None
+            rows.append([task.upper(), s.label, _rate(*counts), _mean_std([e["sim_s"] for e in episodes if "sim_s" in e]),
+                         _mean_std([e["interactions"] for e in episodes if "interactions" in e]),
+                         _mean_std([e["motions"] for e in episodes if "motions" in e]), str(len(episodes))])
+            bars.append(_bar(task, s.label, counts, paper[0] if reported else math.nan))
+        rows.append([task.upper(), "(paper) Agent-aware, sim", f"{paper[0]:.0f}%", f"{paper[1]:.0f} ± {paper[2]:.0f}",
+                     f"{paper[3]:.1f} ± {paper[4]:.1f}", f"{paper[5]:.1f} ± {paper[6]:.1f}", "-"])
+    return Table("Table IV: fully open and fully close an oven (closed loop): task success, time, interactions, motions",
+                 ["task", "agent", "task s. r.", "time (s)", "n. int.", "n. mot.", "episodes"], rows, bars)
+
+
+BUILDERS = {"smoke": _smoke, "paper-table1": _table1, "paper-table2": _table2, "paper-table3": _table3,
+            "paper-table4": _table4}
+
+
+def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = None) -> list[ResultSet]:
+    """Every valid result file of ``suite_name`` under ``directories`` ((label, folder) pairs; default: the
+    committed results, then this checkout's runs); an invalid file raises."""
+    if directories is None:
+        directories = [("committed", COMMITTED_DIR), ("yours", RUN_DIR)]
+    suite = load_suite(suite_name)
+    specs = {e.id: e for e in suite.episodes}
+    sets = []
+    for label, directory in directories:
+        for path in sorted((Path(directory) / suite.name).glob("*.jsonl")):
+            header, episodes = validate(path)
+            limit = f", first {header['limit']}" if header["limit"] else ""
+            sets.append(ResultSet(f"{header['agent']} ({label}{limit})", header, episodes, specs))
+    return sets
+
+
+def suite_table(suite_name: str, directories: list[tuple[str, Path]] | None = None) -> Table:
+    """The filled table of ``suite_name`` (see :func:`load_results`)."""
+    if suite_name not in BUILDERS:
+        raise ValueError(f"unknown suite {suite_name!r}; valid suites: {sorted(BUILDERS)}")
+    return BUILDERS[suite_name](load_results(suite_name, directories))
+
+
+def _plot(table: Table, path: Path) -> Path:
+    """Grouped bars of the table's measured rates with their intervals; the paper's numbers as black ticks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = list(dict.fromkeys(b.group for b in table.bars))
+    series = list(dict.fromkeys(b.series for b in table.bars))
+    width = 0.8 / max(len(series), 1)
+    figure, axes = plt.subplots(figsize=(max(6.0, 1.6 * len(groups) * max(len(series), 1) * 0.6), 4))
+    for j, name in enumerate(series):
+        for bar in (b for b in table.bars if b.series == name):
+            x = groups.index(bar.group) + (j - (len(series) - 1) / 2) * width
+            if not math.isnan(bar.rate):
+                axes.bar(x, bar.rate, width * 0.9, color=f"C{j}", label=name if groups.index(bar.group) == 0 else None,
+                         yerr=[[bar.rate - bar.low], [bar.high - bar.rate]], capsize=3)
+            if not math.isnan(bar.paper):
+                axes.plot([x - width * 0.45, x + width * 0.45], [bar.paper] * 2, color="black", linewidth=2)
+    axes.set_xticks(range(len(groups)), groups, rotation=15)
+    axes.set_ylim(0, 1.05)
+    axes.set_ylabel("success rate (95% Wilson interval); black: paper")
+    axes.set_title(table.title, fontsize=9)
+    handles, labels = axes.get_legend_handles_labels()
+    if handles:
+        axes.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
+
+
+def write_html(out: str | Path, directories: list[tuple[str, Path]] | None = None) -> Path:
+    """A static page ``out/index.html``: every suite's table and a bar plot (PNG) of its rates."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>agent-aware-envs leaderboard</title>",
+             "<style>body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
+             "padding:2px 6px}</style></head><body><h1>agent-aware-envs leaderboard</h1>"]
+    for name in BUILDERS:
+        table = suite_table(name, directories)
+        suite = load_suite(name)
+        parts.append(table.html())
+        parts.append(f"<p>suite <code>{name}</code>: {html.escape(suite.description)}; hash <code>{suite.hash[:12]}</code></p>")
+        if table.bars:
+            image = _plot(table, out / f"{name}.png")
+            parts.append(f"<img src='{image.name}' alt='{name} rates'>")
+    parts.append("</body></html>")
+    page = out / "index.html"
+    page.write_text("\n".join(parts))
+    return page
+
+
+README_START, README_END = "<!-- leaderboard-table:start -->", "<!-- leaderboard-table:end -->"
+
+
+def readme_section() -> str:
+    """The README's leaderboard tables, from the committed results only."""
+    blocks = ["Generated by `aae leaderboard readme` from `leaderboard/results/` (numbers measured here; 95% Wilson "
+              "intervals in brackets; the paper's numbers beside)."]
+    for name in BUILDERS:
+        sets = load_results(name, [("committed", COMMITTED_DIR)])
+        if sets:
+            blocks.append(BUILDERS[name](sets).markdown())
+    return "\n\n".join(blocks)
+
+
+def update_readme(path: str | Path) -> bool:
+    """Rewrite the README's section between the leaderboard markers; returns whether it changed."""
+    path = Path(path)
+    text = path.read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{path} lacks the markers {README_START} ... {README_END}")
+    head, rest = text.split(README_START, 1)
+    _, tail = rest.split(README_END, 1)
+    new = f"{head}{README_START}\n{readme_section()}\n{README_END}{tail}"
+    path.write_text(new)
+    return new != text
