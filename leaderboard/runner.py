@@ -162,20 +162,21 @@ def _append(path: Path, line: dict) -> None:
 # ---------------------------------------------------------------------------- backends
 
 
-def _worker(connection, agent: str, agent_kwargs: dict) -> None:
+def _worker(connection, episode, agent: str, agent_kwargs: dict) -> None:
     while (spec := connection.recv()) is not None:
-        connection.send(run_episode_spec(spec, agent, agent_kwargs))
+        connection.send(episode(spec, agent, agent_kwargs))
 
 
-def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record) -> None:
-    """Episodes in ``workers`` spawned processes, each fed one spec at a time; a dead worker's episode is
-    recorded failed and a new worker takes its place."""
+def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record, episode=run_episode_spec) -> None:
+    """Episodes (``episode(spec, agent, agent_kwargs)``, a module-level function) in ``workers`` spawned
+    processes, each fed one spec at a time; a dead worker's episode is recorded failed and a new worker
+    takes its place."""
     context = multiprocessing.get_context("spawn")
     queue, running = list(reversed(todo)), {}  # connection -> (process, spec or None)
 
     def start():
         parent, child = context.Pipe()
-        process = context.Process(target=_worker, args=(child, agent, agent_kwargs), daemon=True)
+        process = context.Process(target=_worker, args=(child, episode, agent, agent_kwargs), daemon=True)
         process.start()
         child.close()
         running[parent] = (process, None)

@@ -18,4 +18,6 @@ PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 # torch first, pinned: a plain "torch" requirement would pull a multi-GB CUDA build
 .venv/bin/python -m pip install -q --disable-pip-version-check "torch==2.13.0"
-.venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev]"
+.venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev,ray]"
+# the worked example of a third-party agent (tests/example_agent): registered through an entry point only
+.venv/bin/python -m pip install -q --disable-pip-version-check --no-deps ./tests/example_agent

@@ -1,0 +1,200 @@
+"""The leaderboard: frozen suites, the resumable runner (local and Ray), validation, tables, new agents."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from agent_aware_envs.cli import main
+from leaderboard import tables
+from leaderboard.results import validate, wilson_interval
+from leaderboard.runner import _run_local, outcomes, read_result_file
+from leaderboard.suites import GENERATORS, SUITE_DIR, load_suite, write_suites
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_committed_suites_are_the_generators_output_and_carry_their_hash(tmp_path):
+    for path in write_suites(tmp_path):
+        assert path.read_text() == (SUITE_DIR / path.name).read_text(), f"{path.name}: regenerate the suites"
+    sizes = {name: len(load_suite(name).episodes) for name in GENERATORS}
+    assert sizes == {"smoke": 10, "paper-table1": 1000, "paper-table2": 1000, "paper-table3": 800, "paper-table4": 200}
+    table1 = load_suite("paper-table1")
+    assert [(e.task, e.category) for e in table1.limited(4)] == [
+        ("open", "oven"), ("close", "oven"), ("open", "dishwasher"), ("close", "dishwasher")]
+    assert all(not e.closed_loop and e.env_kwargs == {"protocol": "sample"} for e in table1.episodes)
+    ids = [e.id for name in GENERATORS for e in load_suite(name).episodes]
+    seeds = [e.seed for name in GENERATORS for e in load_suite(name).episodes]
+    assert len(set(ids)) == len(ids) and len(set(seeds)) == len(seeds) and min(seeds) >= 1_000_000
+    drawers = [e for e in load_suite("paper-table3").episodes if e.joint_type == "prismatic"]
+    assert len(drawers) == 400 and {e.category for e in drawers} == {"table"}
+    # a hand-edited suite no longer matches its hash
+    edited = json.loads((SUITE_DIR / "smoke.json").read_text())
+    edited["episodes"][0]["seed"] += 1
+    (tmp_path / "smoke.json").write_text(json.dumps(edited))
+    with pytest.raises(ValueError, match="do not match its recorded hash"):
+        load_suite("smoke", tmp_path)
+    with pytest.raises(ValueError, match="unknown suite 'nope'; valid suites"):
+        load_suite("nope")
+
+
+def test_a_suites_joint_types_are_the_objects_its_episodes_build():
+    import gymnasium as gym
+
+    for spec in [e for e in load_suite("paper-table3").episodes if e.category == "table"][:2] + [
+            e for e in load_suite("paper-table3").episodes if e.category == "table" and e.joint_type == "revolute"][:1]:
+        env = gym.make(spec.env_id, **spec.env_kwargs)
+        env.reset(seed=spec.seed)
+        assert env.unwrapped.object_spec.joint.type == spec.joint_type
+        env.close()
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    """random on smoke with the local backend, two workers."""
+    out = tmp_path_factory.mktemp("local")
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--out", str(out)])
+    return out / "smoke" / "random.jsonl"
+
+
+def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_same_outcomes(smoke_run, tmp_path, capsys):
+    header, episodes = validate(smoke_run)
+    assert header["agent"] == "random" and header["agent_version"] == "1" and header["suite_hash"] == load_suite("smoke").hash
+    assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
+    assert len(episodes) == 10 and all(e["error"] is None and e["sim_s"] == pytest.approx(4.0) for e in episodes)
+    main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
+    out = capsys.readouterr().out
+    assert "random (" in out and "10" in out and "%" in out
+    main(["leaderboard", "validate", str(smoke_run)])
+    assert "valid (random 1 on smoke, all episodes: 10)" in capsys.readouterr().out
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--out", str(tmp_path)])
+    again = read_result_file(tmp_path / "smoke" / "random.jsonl")[1]
+    assert outcomes(again) == outcomes(episodes)
+
+
+def test_the_ray_backend_gives_the_local_outcomes(smoke_run, tmp_path):
+    pytest.importorskip("ray")
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--backend", "ray",
+          "--out", str(tmp_path)])
+    _, ray_episodes = validate(tmp_path / "smoke" / "random.jsonl")
+    assert outcomes(ray_episodes) == outcomes(read_result_file(smoke_run)[1])
+
+
+def test_killed_mid_way_and_restarted_holds_every_episode_once(tmp_path):
+    command = [sys.executable, "-m", "agent_aware_envs.cli", "leaderboard", "run", "--agent", "random", "--suite",
+               "smoke", "--limit", "4", "--out", str(tmp_path)]
+    path = tmp_path / "smoke" / "random.jsonl"
+    run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (path.exists() and path.read_text().count("\n") >= 2):
+        time.sleep(0.05)
+    os.killpg(run.pid, signal.SIGKILL)  # mid-way: one episode written, three not
+    run.wait()
+    assert 2 <= path.read_text().count("\n") < 5
+    with open(path, "a") as handle:  # as if killed in the middle of writing a line
+        handle.write('{"episode": {"id": "smoke/0000')
+    subprocess.run(command, check=True, timeout=600, capture_output=True)
+    header, episodes = validate(path)
+    assert header["limit"] == 4 and sorted(e["id"] for e in episodes) == [f"smoke/{i:05d}" for i in range(4)]
+
+
+def crash_on_second(spec: dict, agent: str, agent_kwargs: dict) -> dict:
+    """An episode function whose worker process dies on smoke/00001 (a segfault, say)."""
+    if spec["id"] == "smoke/00001":
+        os._exit(3)
+    return dict(id=spec["id"], success=True, wall_s=0.0, error=None)
+
+
+def test_a_crashed_worker_fails_its_episode_and_the_run_goes_on():
+    from dataclasses import asdict
+
+    todo = [asdict(e) for e in load_suite("smoke").limited(4)]
+    lines = []
+    _run_local(todo, "random", {}, 2, lines.append, episode=crash_on_second)
+    by_id = {line["id"]: line for line in lines}
+    assert sorted(by_id) == [f"smoke/{i:05d}" for i in range(4)]
+    assert by_id["smoke/00001"]["error"] == "worker crashed (exit code 3)" and not by_id["smoke/00001"]["success"]
+    assert all(by_id[f"smoke/{i:05d}"]["success"] for i in (0, 2, 3))
+
+
+def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite_hash=None) -> Path:
+    header = dict(format=1, agent="random", agent_version="1", agent_kwargs={}, suite=suite,
+                  suite_hash=suite_hash or load_suite(suite).hash, limit=limit)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(json.dumps(x) for x in [dict(header=header)] + [dict(episode=e) for e in episodes]) + "\n")
+    return path
+
+
+def _episode(i: int, success: bool, **extra) -> dict:
+    return dict(id=f"paper-table2/{i:05d}", success=success, wall_s=1.0, error=None, sim_s=30.0, reached=[True],
+                interactions=1, motions=1, **extra)
+
+
+def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episodes(tmp_path):
+    good = _result_file(tmp_path / "a.jsonl", "paper-table2", [_episode(i, True) for i in range(3)], limit=3)
+    assert len(validate(good)[1]) == 3
+    cases = {
+        "suite hash 'feed' differs": dict(episodes=[_episode(i, True) for i in range(3)], suite_hash="feed"),
+        "1 duplicate episodes": dict(episodes=[_episode(0, True), _episode(0, True), _episode(1, True), _episode(2, True)]),
+        "1 missing episodes: ['paper-table2/00002']": dict(episodes=[_episode(0, True), _episode(1, True)]),
+        "1 episodes not in the suite's first 3": dict(episodes=[_episode(i, True) for i in (0, 1, 2, 7)]),
+    }
+    for message, case in cases.items():
+        path = _result_file(tmp_path / "b.jsonl", "paper-table2", case["episodes"], 3, case.get("suite_hash"))
+        with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+            validate(path)
+    with pytest.raises(SystemExit, match="invalid: .*missing episodes"):
+        main(["leaderboard", "validate", str(_result_file(tmp_path / "c.jsonl", "paper-table2", [_episode(0, True)], 3))])
+
+
+def test_wilson_intervals():
+    low, high = wilson_interval(0, 10)
+    assert low == 0.0 and high == pytest.approx(0.2775, abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(10, 10)[1] == 1.0 and all(map(lambda v: v != v, wilson_interval(0, 0)))
+
+
+def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, capsys):
+    suite = load_suite("paper-table2")
+    # the first 8 episodes: two per (task, mode) cell; successes on the open ones only
+    episodes = [_episode(i, suite.episodes[i].task == "open") for i in range(8)]
+    _result_file(tmp_path / "paper-table2" / "random.jsonl", "paper-table2", episodes, limit=8)
+    table = tables.suite_table("paper-table2", [("mine", tmp_path)])
+    rows = {tuple(r[:2]): r for r in table.rows}
+    closed = rows[("closed loop", "random (mine, first 8)")]
+    assert closed[2].startswith("100.0% [34.2, 100.0]") and closed[3] == "2" and closed[5].startswith("0.0% [0.0, 65.8]")
+    assert rows[("closed loop", "(paper) Agent-aware")][4] == "88.6%" and rows[("fixed pose", "(paper) EE-aware")][7] == "44.1%"
+    main(["leaderboard", "html", "--out", str(tmp_path / "page"), "--results", str(tmp_path)])
+    page = (tmp_path / "page" / "index.html").read_text()
+    assert "Table II" in page and "88.6%" in page and (tmp_path / "page" / "paper-table2.png").stat().st_size > 5_000
+    four = tables.suite_table("paper-table4", [("mine", tmp_path)])
+    assert ["OPEN", "(paper) Agent-aware, sim", "100%", "50 ± 52", "2.0 ± 1.6", "1.0 ± 0.2", "-"] in four.rows
+
+
+def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
+    import baselines
+
+    assert "centre_push" in baselines.list_agents(), "scripts/setup.sh installs tests/example_agent"
+    assert baselines.agent_version("centre_push") == "aae-example-agent 0.1.0"
+    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--out", str(tmp_path)])
+    header, episodes = validate(tmp_path / "smoke" / "centre_push.jsonl")
+    assert header["agent_version"] == "aae-example-agent 0.1.0"
+    assert len(episodes) == 10 and all(e["error"] is None for e in episodes)
+    assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
+
+
+def test_the_readme_table_is_the_committed_results():
+    text = (REPO / "README.md").read_text()
+    section = text.split(tables.README_START, 1)[1].split(tables.README_END, 1)[0]
+    assert section.strip() == tables.readme_section().strip(), "run: aae leaderboard readme"
+    for name in ("smoke", "paper-table1", "paper-table2"):
+        for agent in ("random", "oracle"):
+            header, episodes = validate(tables.COMMITTED_DIR / name / f"{agent}.jsonl")
+            assert len(episodes) >= (10 if name == "smoke" else 100)
