@@ -1,5 +1,2 @@
-"""Frozen episode suites, the resumable runner and result tables.
-
-Built in the leaderboard issue; this package exists now so the layout of
-DESIGN.md section 2 is visible from the start.
-"""
+"""The leaderboard: frozen episode suites (``suites``), the resumable runner (``runner``), result
+validation and intervals (``results``), and the paper's tables filled from results (``tables``)."""

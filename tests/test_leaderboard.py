@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -158,7 +159,7 @@ def test_wilson_intervals():
     low, high = wilson_interval(0, 10)
     assert low == 0.0 and high == pytest.approx(0.2775, abs=1e-4)
     assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
-    assert wilson_interval(10, 10)[1] == 1.0 and all(map(lambda v: v != v, wilson_interval(0, 0)))
+    assert wilson_interval(10, 10)[1] == pytest.approx(1.0) and all(math.isnan(v) for v in wilson_interval(0, 0))
 
 
 def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, capsys):
