@@ -164,47 +164,40 @@ def _table1(sets: list[ResultSet]) -> Table:
                  rows, bars)
 
 
-def _table2(sets: list[ResultSet]) -> Table:
+def _mode(closed: bool | None) -> str:
+    return "-" if closed is None else "closed loop" if closed else "fixed pose"
+
+
+def _by_mode(title: str, sets: list[ResultSet], columns: list[tuple[str, dict]], paper: dict) -> Table:
+    """Task success per (mode, agent) row, one column per cell (label, spec fields it selects), the paper's
+    ``paper[(row name, closed loop or None)]`` beside each; the paper's rows that no result matches at the end."""
+    header = ["mode", "agent"] + [h for label, _ in columns for h in (label, f"paper {label}")]
     rows, bars, shown = [], [], set()
     for closed in (True, False):
-        mode = "closed loop" if closed else "fixed pose"
         for s in sets:
             name = PAPER_NAMES.get(s.agent)
-            reported = PAPER_TABLE2.get((name, closed))
+            reported = paper.get((name, closed))
             shown.add((name, closed))
             cells = []
-            for i, task in enumerate(("open", "close")):
-                counts = _successes(s.select(task=task, closed_loop=closed))
-                cells += [_rate(*counts), str(counts[1]), _paper(reported and reported[i])]
-                bars.append(_bar(f"{task}, {mode}", s.label, counts, reported[i] if reported else math.nan))
-            rows.append([mode, s.label, *cells])
-        rows += [[mode, f"(paper) {name}", "-", "-", _paper(v[0]), "-", "-", _paper(v[1])]
-                 for (name, c), v in PAPER_TABLE2.items() if c == closed and (name, c) not in shown]
-    return Table("Table II: task success rate, fully open and fully close (ovens and dishwashers)",
-                 ["mode", "agent", "OPEN", "episodes", "paper OPEN", "CLOSE", "episodes", "paper CLOSE"], rows, bars)
+            for i, (label, where) in enumerate(columns):
+                counts = _successes(s.select(closed_loop=closed, **where))
+                cells += [f"{_rate(*counts)} (n={counts[1]})", _paper(reported and reported[i])]
+                bars.append(_bar(f"{label}, {_mode(closed)}", s.label, counts, reported[i] if reported else math.nan))
+            rows.append([_mode(closed), s.label, *cells])
+    rows += [[_mode(closed), f"(paper) {name}", *[c for v in values for c in ("-", _paper(v))]]
+             for (name, closed), values in paper.items() if (name, closed) not in shown]
+    return Table(title, header, rows, bars)
+
+
+def _table2(sets: list[ResultSet]) -> Table:
+    return _by_mode("Table II: task success rate, fully open and fully close (ovens and dishwashers)", sets,
+                    [("OPEN", dict(task="open")), ("CLOSE", dict(task="close"))], PAPER_TABLE2)
 
 
 def _table3(sets: list[ResultSet]) -> Table:
-    rows, bars, shown = [], [], set()
-    header = ["mode", "agent"] + [h for _, _, name in TABLE3_COLUMNS for h in (name, f"paper {name}")]
-    for closed in (True, False):
-        mode = "closed loop" if closed else "fixed pose"
-        for s in sets:
-            name = PAPER_NAMES.get(s.agent)
-            reported = PAPER_TABLE3.get((name, closed))
-            shown.add((name, closed))
-            cells = []
-            for i, (task, joint, column) in enumerate(TABLE3_COLUMNS):
-                counts = _successes(s.select(task=task, joint_type=joint, closed_loop=closed))
-                cells += [_rate(*counts) + f" (n={counts[1]})", _paper(reported and reported[i])]
-                bars.append(_bar(f"{column}, {mode}", s.label, counts, reported[i] if reported else math.nan))
-            rows.append([mode, s.label, *cells])
-    for (name, closed), values in PAPER_TABLE3.items():
-        if (name, closed) not in shown:
-            mode = "-" if closed is None else "closed loop" if closed else "fixed pose"
-            rows.append([mode, f"(paper) {name}", *[c for v in values for c in ("-", _paper(v))]])
-    return Table("Table III: task success rate on unseen categories (VAT-Mart protocol: within 15% of the task)",
-                 header, rows, bars)
+    return _by_mode("Table III: task success rate on unseen categories (VAT-Mart protocol: within 15% of the task)",
+                    sets, [(label, dict(task=task, joint_type=joint)) for task, joint, label in TABLE3_COLUMNS],
+                    PAPER_TABLE3)
 
 
 def _table4(sets: list[ResultSet]) -> Table:

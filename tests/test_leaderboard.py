@@ -170,8 +170,8 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     table = tables.suite_table("paper-table2", [("mine", tmp_path)])
     rows = {tuple(r[:2]): r for r in table.rows}
     closed = rows[("closed loop", "random (mine, first 8)")]
-    assert closed[2].startswith("100.0% [34.2, 100.0]") and closed[3] == "2" and closed[5].startswith("0.0% [0.0, 65.8]")
-    assert rows[("closed loop", "(paper) Agent-aware")][4] == "88.6%" and rows[("fixed pose", "(paper) EE-aware")][7] == "44.1%"
+    assert closed[2] == "100.0% [34.2, 100.0] (n=2)" and closed[3] == "-" and closed[4] == "0.0% [0.0, 65.8] (n=2)"
+    assert rows[("closed loop", "(paper) Agent-aware")][3] == "88.6%" and rows[("fixed pose", "(paper) EE-aware")][5] == "44.1%"
     main(["leaderboard", "html", "--out", str(tmp_path / "page"), "--results", str(tmp_path)])
     page = (tmp_path / "page" / "index.html").read_text()
     assert "Table II" in page and "88.6%" in page and (tmp_path / "page" / "paper-table2.png").stat().st_size > 5_000
