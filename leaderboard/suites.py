@@ -114,9 +114,9 @@ def _by_category(task: str, categories: tuple[str, ...], count: int, seeds: _See
 
 def smoke() -> Suite:
     seeds = _Seeds(FIRST_SEED)
-    cells = [[dict(task=task, category=category, seed=seeds(), closed_loop=True, max_time_s=4.0)]
+    cells = [[dict(task=task, category=category, seed=seeds(), closed_loop=True, max_time_s=12.0)]
              for category in ("oven", "dishwasher", "safe", "table", "washing_machine") for task in ("open", "close")]
-    return Suite("smoke", "every task id once, sample protocol, 4 simulated seconds each: a quick check that an agent "
+    return Suite("smoke", "every task id once, sample protocol, 12 simulated seconds each: a quick check that an agent "
                  "runs", _episodes("smoke", cells, "sample"))
 
 

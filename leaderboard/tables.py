@@ -140,7 +140,7 @@ def _smoke(sets: list[ResultSet]) -> Table:
         rows.append([s.label, _rate(k, n), _rate(*reached), str(errors), str(n),
                      _mean_std([e["sim_s"] for e in s.episodes if "sim_s" in e])])
         bars.append(_bar("all", s.label, (k, n)))
-    return Table("smoke: every task id once (sample protocol, 4 s cap)",
+    return Table("smoke: every task id once (sample protocol, 12 s cap)",
                  ["agent", "success", "reach rate", "errors", "episodes", "sim time (s)"], rows, bars)
 
 

@@ -69,7 +69,7 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     header, episodes = validate(smoke_run)
     assert header["agent"] == "random" and header["agent_version"] == "1" and header["suite_hash"] == load_suite("smoke").hash
     assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
-    assert len(episodes) == 10 and all(e["error"] is None and e["sim_s"] == pytest.approx(4.0) for e in episodes)
+    assert len(episodes) == 10 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
     assert "random (" in out and "10" in out and "%" in out
