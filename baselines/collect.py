@@ -266,49 +266,46 @@ class Collection:
         return total
 
 
-def _work(arguments) -> tuple[int, int, float]:
+def _work(arguments) -> int:
+    """Collect one shard's missing episodes and merge it; returns how many were collected."""
     directory, config, shard = arguments
     collection = Collection(directory, config)
     envs: dict = {}
-    start, done = time.perf_counter(), 0
+    done = 0
     for episode in collection.missing(shard):
         collection.save_episode(shard, episode, run_collection_episode(config, episode, envs))
         done += 1
     collection.finish_shard(shard)
     for env in envs.values():
         env.close()
-    return shard, done, time.perf_counter() - start
+    return done
 
 
 def collect(config: CollectConfig, directory: str | Path, workers: int = 1, quiet: bool = False) -> dict:
-    """Collect the missing episodes of ``config`` into ``directory`` with ``workers`` processes; returns counts."""
+    """Collect the missing episodes of ``config`` into ``directory`` with ``workers`` processes (a progress bar
+    per finished shard unless ``quiet``); returns counts."""
+    from tqdm import tqdm
+
     collection = Collection.create(directory, config)
     todo = [shard for shard in range(collection.shards) if not collection.shard_done(shard)]
     pending = sum(len(collection.missing(shard)) for shard in todo)
     start, done = time.perf_counter(), 0
     jobs = [(str(directory), config, shard) for shard in todo]
-    if workers > 1:
-        import multiprocessing
+    with tqdm(total=config.episodes, initial=config.episodes - pending, disable=quiet, unit="episode",
+              desc=f"{config.task}, {config.robot}") as progress:
+        if workers > 1:
+            import multiprocessing
 
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            results = pool.imap_unordered(_work, jobs)
-            for shard, count, _ in results:
+            with multiprocessing.get_context("spawn").Pool(workers) as pool:
+                for count in pool.imap_unordered(_work, jobs):
+                    done += count
+                    progress.update(count)
+        else:
+            for job in jobs:
+                count = _work(job)
                 done += count
-                if not quiet:
-                    _progress(done, pending, start, shard)
-    else:
-        for job in jobs:
-            shard, count, _ = _work(job)
-            done += count
-            if not quiet:
-                _progress(done, pending, start, shard)
+                progress.update(count)
     total = collection.verify()
     manifest = collection._manifest()
     return dict(collected=done, total=total, successes=sum(e["successes"] for e in manifest.values()),
                 seconds=time.perf_counter() - start)
-
-
-def _progress(done: int, pending: int, start: float, shard: int) -> None:
-    elapsed = time.perf_counter() - start
-    rate = done / elapsed * 3600 if elapsed > 0 else 0.0
-    print(f"[{done}/{pending}] shard {shard} done; {rate:.0f} episodes/h", flush=True)
