@@ -319,7 +319,10 @@ def leaderboard(args) -> None:
         errors = sum(e.get("error") is not None for e in episodes)
         print(f"{path}: {len(episodes)} episodes, {successes} successes, {errors} errors")
     elif args.board_command == "table":
-        print(tables.suite_table(args.suite, folders).text())
+        try:
+            print(tables.suite_table(args.suite, folders).text())
+        except ValueError as error:
+            raise SystemExit(f"error: {error}") from error
     elif args.board_command == "html":
         print(tables.write_html(args.out, folders))
     elif args.board_command == "validate":

@@ -30,9 +30,10 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def validate(path: str | Path) -> tuple[dict, list[dict]]:
+def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]:
     """Check the result file at ``path`` (see the module docstring); returns (header, episodes) or raises
-    ValueError naming every problem found."""
+    ValueError naming every problem found. ``complete=False`` accepts a run still under way (episodes
+    missing, nothing else wrong)."""
     header, episodes = read_result_file(path)
     problems = []
     if header.get("format") != RESULT_FORMAT:
@@ -53,7 +54,7 @@ def validate(path: str | Path) -> tuple[dict, list[dict]]:
     foreign = sorted(i for i in seen if i not in set(expected))
     if duplicates:
         problems.append(f"{len(duplicates)} duplicate episodes: {duplicates[:5]}")
-    if missing:
+    if missing and complete:
         problems.append(f"{len(missing)} missing episodes: {missing[:5]}")
     if foreign:
         problems.append(f"{len(foreign)} episodes not in the suite's first {len(expected)}: {foreign[:5]}")

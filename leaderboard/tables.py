@@ -112,6 +112,12 @@ def _successes(episodes: list[dict]) -> tuple[int, int]:
     return sum(bool(e["success"]) for e in episodes), len(episodes)
 
 
+def _trial_successes(episodes: list[dict]) -> tuple[int, int]:
+    """Table I's sample successes: the pose was reached and the object moved >= 5 deg toward the target (the
+    env's ``sample`` success alone also counts a door the robot knocked while still reaching)."""
+    return sum(bool(e["success"]) and any(e.get("reached") or []) for e in episodes), len(episodes)
+
+
 def _reaches(episodes: list[dict]) -> tuple[int, int]:
     reached = [r for e in episodes for r in e.get("reached") or []]
     return sum(reached), len(reached)
@@ -154,12 +160,13 @@ def _table1(sets: list[ResultSet]) -> Table:
             name = PAPER_NAMES.get(s.agent)
             reported = paper.get(name)
             shown.add(name)
-            rows.append([task.upper(), s.label, _rate(*_successes(episodes)), _rate(*_reaches(episodes)), str(len(episodes)),
-                         _paper(reported and reported[0]), _paper(reported and reported[1])])
-            bars.append(_bar(task, s.label, _successes(episodes), reported[0] if reported else math.nan))
+            rows.append([task.upper(), s.label, _rate(*_trial_successes(episodes)), _rate(*_reaches(episodes)),
+                         str(len(episodes)), _paper(reported and reported[0]), _paper(reported and reported[1])])
+            bars.append(_bar(task, s.label, _trial_successes(episodes), reported[0] if reported else math.nan))
         rows += [[task.upper(), f"(paper) {name}", "-", "-", "-", _paper(v[0]), _paper(v[1])]
                  for name, v in paper.items() if name not in shown]
-    return Table("Table I: sample success rate and sample reach rate (full robot, one interaction per episode)",
+    return Table("Table I: sample success rate (pose reached, object moved >= 5 deg toward the target) and sample "
+                 "reach rate (full robot, one interaction per episode)",
                  ["task", "agent", "s. success r.", "s. reach r.", "episodes", "paper s. success r.", "paper s. reach r."],
                  rows, bars)
 
@@ -223,8 +230,9 @@ BUILDERS = {"smoke": _smoke, "paper-table1": _table1, "paper-table2": _table2, "
 
 
 def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = None) -> list[ResultSet]:
-    """Every valid result file of ``suite_name`` under ``directories`` ((label, folder) pairs; default: the
-    committed results, then this checkout's runs); an invalid file raises."""
+    """Every result file of ``suite_name`` under ``directories`` ((label, folder) pairs; default: the
+    committed results, then this checkout's runs); a run under way is labelled with its progress, an invalid
+    file raises."""
     if directories is None:
         directories = [("committed", COMMITTED_DIR), ("yours", RUN_DIR)]
     suite = load_suite(suite_name)
@@ -232,9 +240,11 @@ def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = N
     sets = []
     for label, directory in directories:
         for path in sorted((Path(directory) / suite.name).glob("*.jsonl")):
-            header, episodes = validate(path)
+            header, episodes = validate(path, complete=False)
+            wanted = len(suite.limited(header["limit"]))
             limit = f", first {header['limit']}" if header["limit"] else ""
-            sets.append(ResultSet(f"{header['agent']} ({label}{limit})", header, episodes, specs))
+            done = "" if len(episodes) == wanted else f", {len(episodes)} of {wanted} done"
+            sets.append(ResultSet(f"{header['agent']} ({label}{limit}{done})", header, episodes, specs))
     return sets
 
 
@@ -307,6 +317,8 @@ def readme_section() -> str:
               "intervals in brackets; the paper's numbers beside)."]
     for name in BUILDERS:
         sets = load_results(name, [("committed", COMMITTED_DIR)])
+        for s in sets:  # committed results are whole runs
+            validate(COMMITTED_DIR / name / f"{s.agent}.jsonl")
         if sets:
             blocks.append(BUILDERS[name](sets).markdown())
     return "\n\n".join(blocks)

@@ -133,9 +133,9 @@ def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite
     return path
 
 
-def _episode(i: int, success: bool, **extra) -> dict:
+def _episode(i: int, success: bool) -> dict:
     return dict(id=f"paper-table2/{i:05d}", success=success, wall_s=1.0, error=None, sim_s=30.0, reached=[True],
-                interactions=1, motions=1, **extra)
+                interactions=1, motions=1)
 
 
 def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episodes(tmp_path):
@@ -175,6 +175,17 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     main(["leaderboard", "html", "--out", str(tmp_path / "page"), "--results", str(tmp_path)])
     page = (tmp_path / "page" / "index.html").read_text()
     assert "Table II" in page and "88.6%" in page and (tmp_path / "page" / "paper-table2.png").stat().st_size > 5_000
+    # a run under way shows its progress; a file of another suite version is refused
+    _result_file(tmp_path / "paper-table1" / "random.jsonl", "paper-table1", [
+        dict(_episode(0, True), id="paper-table1/00000"), dict(_episode(1, True), id="paper-table1/00001", reached=[False])],
+        limit=4)
+    one = {r[0]: r for r in tables.suite_table("paper-table1", [("mine", tmp_path)]).rows if r[1].startswith("random")}
+    assert one["OPEN"][1] == "random (mine, first 4, 2 of 4 done)" and one["OPEN"][2].startswith("100.0%")
+    # a door knocked 5 deg while the pose was never reached is no sample success
+    assert one["CLOSE"][2].startswith("0.0%") and one["CLOSE"][3].startswith("0.0%")
+    _result_file(tmp_path / "paper-table3" / "random.jsonl", "paper-table3", [], suite_hash="feed")
+    with pytest.raises(SystemExit, match="error: .*suite hash 'feed' differs"):
+        main(["leaderboard", "table", "--suite", "paper-table3", "--results", str(tmp_path)])
     four = tables.suite_table("paper-table4", [("mine", tmp_path)])
     assert ["OPEN", "(paper) Agent-aware, sim", "100%", "50 ± 52", "2.0 ± 1.6", "1.0 ± 0.2", "-"] in four.rows
 
@@ -191,10 +202,19 @@ def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
     assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
 
 
-def test_the_readme_table_is_the_committed_results():
+def test_the_readme_table_is_the_committed_results(tmp_path, capsys):
     text = (REPO / "README.md").read_text()
     section = text.split(tables.README_START, 1)[1].split(tables.README_END, 1)[0]
     assert section.strip() == tables.readme_section().strip(), "run: aae leaderboard readme"
+    main(["leaderboard", "readme"])
+    assert "README.md already up to date" in capsys.readouterr().out
+    page = tmp_path / "page.md"
+    page.write_text(f"intro\n{tables.README_START}\nold\n{tables.README_END}\noutro\n")
+    assert tables.update_readme(page) and not tables.update_readme(page)
+    assert page.read_text() == f"intro\n{tables.README_START}\n{tables.readme_section()}\n{tables.README_END}\noutro\n"
+    page.write_text("no markers")
+    with pytest.raises(ValueError, match="lacks the markers"):
+        tables.update_readme(page)
     for name in ("smoke", "paper-table1", "paper-table2"):
         for agent in ("random", "oracle"):
             header, episodes = validate(tables.COMMITTED_DIR / name / f"{agent}.jsonl")
