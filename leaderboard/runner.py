@@ -201,11 +201,13 @@ def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, r
             for connection, (process, spec) in list(running.items()):
                 if connection in ready and connection.poll():
                     try:
-                        record(connection.recv())
+                        line = connection.recv()
+                    except EOFError:  # the worker died: its sentinel says so, on this pass or a later one
+                        line = None
+                    if line is not None:
+                        record(line)
                         running[connection] = (process, None)
                         continue
-                    except EOFError:
-                        pass
                 if process.sentinel in ready and not process.is_alive():
                     process.join()
                     if spec is not None:
