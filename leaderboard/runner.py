@@ -125,30 +125,32 @@ def read_result_file(path: str | Path) -> tuple[dict, list[dict]]:
     return header, episodes
 
 
+def _write_atomically(path: Path, text: str) -> None:
+    scratch = path.with_name(path.name + ".tmp")
+    scratch.write_text(text)
+    os.replace(scratch, path)
+
+
 def _open_result_file(path: Path, header: dict) -> set[str]:
     """Create the file with ``header``, or check it belongs to the same run and drop a cut-off last line;
     returns the finished episode ids."""
     if not path.exists() or path.stat().st_size == 0:
         path.parent.mkdir(parents=True, exist_ok=True)
-        scratch = path.with_name(path.name + ".tmp")
-        scratch.write_text(json.dumps(dict(header=header)) + "\n")
-        os.replace(scratch, path)
+        _write_atomically(path, json.dumps(dict(header=header)) + "\n")
         return set()
     found, episodes = read_result_file(path)
     for key in ("agent", "agent_kwargs", "suite", "suite_hash"):
         if found[key] != header[key]:
             raise ValueError(f"{path} holds a run with {key}={found[key]!r}, not {header[key]!r}; use another --out")
     text = path.read_text()
-    if not text.endswith("\n"):
-        with open(path, "r+") as handle:
-            handle.truncate(len(text[: text.rfind("\n") + 1].encode()))
+    whole = text[: text.rfind("\n") + 1]  # without a line a kill cut off
     if found["limit"] is not None and (header["limit"] is None or header["limit"] > found["limit"]):
         # a longer run of the same suite: widen the recorded limit (rewritten whole, atomically)
         found["limit"] = header["limit"]
-        body = Path(path).read_text().split("\n", 1)[1]
-        scratch = path.with_name(path.name + ".tmp")
-        scratch.write_text(json.dumps(dict(header=found)) + "\n" + body)
-        os.replace(scratch, path)
+        _write_atomically(path, json.dumps(dict(header=found)) + "\n" + whole.split("\n", 1)[1])
+    elif whole != text:
+        with open(path, "r+") as handle:
+            handle.truncate(len(whole.encode()))
     return {e["id"] for e in episodes}
 
 
