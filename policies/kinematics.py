@@ -86,6 +86,7 @@ class KinematicChain:
         self.dtype = dtype
         self._has_offset = [bool(np.any(j.origin[:3, 3] != 0)) for j in self.joints]
         self._has_turn = [not np.allclose(j.origin[:3, :3], np.eye(3)) for j in self.joints]
+        self._last_single: tuple[torch.Tensor, list] | None = None
 
     @property
     def n(self) -> int:
@@ -100,7 +101,21 @@ class KinematicChain:
         Carrying rotations as columns makes the constant joint origins (mostly signed
         permutations for the Panda) and the joint rotations a few scaled additions
         instead of batched 3x3 products.
+
+        The frames of a single configuration (q of shape (n,)) are kept until the next
+        one: a controller step asks for those of the current state several times.
+        The returned tensors are shared and must not be changed in place.
         """
+        if q.dim() == 1:
+            last = self._last_single
+            if last is not None and last[0].dtype == q.dtype and torch.equal(last[0], q):
+                return last[1]
+            frames = self._frames(q)
+            self._last_single = (q.clone(), frames)
+            return frames
+        return self._frames(q)
+
+    def _frames(self, q: torch.Tensor) -> list[tuple[list[torch.Tensor], torch.Tensor]]:
         batch = q.shape[:-1]
         ones, zeros = torch.ones(batch, dtype=q.dtype), torch.zeros(batch, dtype=q.dtype)
         columns = [torch.stack([ones, zeros, zeros], -1), torch.stack([zeros, ones, zeros], -1),
@@ -137,9 +152,15 @@ def _combine(columns: list[torch.Tensor], weights: np.ndarray) -> torch.Tensor:
     """sum_k columns[k] * weights[k], skipping zero weights: a rotation (as columns) times a vector."""
     total = None
     for column, weight in zip(columns, weights, strict=True):
-        if weight != 0.0:
-            term = column * float(weight)
-            total = term if total is None else total + term
+        # unit weights (the Panda's origins are mostly signed permutations) cost no product
+        if weight == 0.0:
+            continue
+        if total is None:
+            total = column if weight == 1.0 else column * float(weight)
+        elif weight == 1.0 or weight == -1.0:
+            total = total + column if weight == 1.0 else total - column
+        else:
+            total = total + column * float(weight)
     return torch.zeros_like(columns[0]) if total is None else total
 
 

@@ -58,3 +58,16 @@ def test_general_axis_and_prismatic_joints(tmp_path):
     axis = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
     expected = Rotation.from_rotvec([0.3, 0, 0]).as_matrix() @ Rotation.from_rotvec(0.7 * axis).as_matrix()
     assert np.allclose(pose[:3, :3], expected) and np.allclose(pose[:3, 3], [0.5, 0.2, 1.0])
+
+
+def test_single_configuration_frames_are_kept_until_the_configuration_changes(oven):
+    _, base = oven
+    chain = KinematicChain(base.agent.urdf_path, "finger_tip")
+    q = torch.zeros(chain.n)
+    first = chain.frames(q)
+    assert chain.frames(q.clone()) is first
+    q[0] = 0.5  # the caller's tensor changed in place: the kept frames must not be served for it
+    moved = chain.frames(q)
+    assert moved is not first
+    assert torch.allclose(moved[-1][1], chain.frames(q[None])[-1][1][0])
+    assert torch.allclose(moved[-1][1] - first[-1][1], torch.tensor([0.5, 0.0, 0.0]), atol=1e-6)
