@@ -5,11 +5,14 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pytest
 import torch
 from test_affordance_network import TINY
 
+from baselines.affordance import release
 from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects
 from baselines.affordance.network import AffordanceConfig
+from baselines.affordance.release import CHECKPOINT_DIR
 from baselines.affordance.train import TrainConfig, network_from_config, train
 from baselines.collect import CollectConfig, collect
 from policies.poses import frame_along
@@ -53,7 +56,7 @@ def test_collect_then_train_then_resume(tmp_path):
     assert [int(row["epoch"]) for row in rows] == [1, 2, 3] and "val_affordance_auc" in rows[0]
 
 
-def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_path):
+def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_path, monkeypatch):
     import gymnasium as gym
 
     import baselines
@@ -83,12 +86,29 @@ def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_pa
         agent = baselines.make_agent(name, env, checkpoint=str(out / "last.pt"), orientations=4)
         result = run_episode(env, MPPIPolicy(agent, env, seed=0), 3, name, max_time_s=0.5)
         assert result.reason == "time cap" and len(result.history) == 25
-    try:
+
+    # where no checkpoint ships, an agent without checkpoint=PATH is refused
+    monkeypatch.setattr(release, "CHECKPOINT_DIR", tmp_path / "none")
+    with pytest.raises(ValueError, match="needs checkpoint=PATH"):
         baselines.make_agent("agent_aware", env)
-    except ValueError as error:
-        assert "needs checkpoint=PATH" in str(error)
-    else:
-        raise AssertionError("an agent without a checkpoint must be refused")
+
+
+@pytest.mark.parametrize("path", sorted(CHECKPOINT_DIR.glob("*.pt")), ids=lambda path: path.stem)
+def test_a_shipped_checkpoint_loads_safely_has_its_card_and_proposes(path):
+    import gymnasium as gym
+
+    from baselines.affordance.inference import AffordanceModel
+
+    assert path.stat().st_size <= 20 * 2**20 and path.with_suffix(".md").is_file()
+    state = torch.load(path, weights_only=True)
+    assert "optimizer" not in state and sum(data["episodes"] for data in state["data"].values()) >= 3000
+    agent, task = path.stem.rsplit("-", 1)
+    assert agent in ("agent_aware", "ee_aware") and task in ("open", "close")
+    env = gym.make(f"AgentAware/{task.capitalize()}Oven-v0", obs_mode="pointcloud")
+    obs, _ = env.reset(seed=1)
+    cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
+    poses = AffordanceModel.load(path, orientations=8).propose(cloud, task=0.5 if task == "open" else -0.5, n=2)
+    assert len(poses) == 2 and poses[0].score >= poses[1].score
 
 
 def test_roc_auc():

@@ -111,6 +111,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
 
     from agent_aware_envs.cli import default_demo_agent
     from baselines.affordance import release
+    from baselines.affordance.dataset import object_key, split_objects
     from baselines.collect import CollectConfig, Collection
 
     # a synthetic collection in the collector's format: 8 episodes on 8 objects, alternating rewards
@@ -141,6 +142,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     state = torch.load(shipped / "agent_aware-open.pt", weights_only=True)
     best = torch.load(run / "best.pt", weights_only=True)
     assert "optimizer" not in state and state["epoch"] == best["epoch"] and state["run"]["epochs"] == 2
+    assert state["data"] == {str(tmp_path / "data"): dict(episodes=8, successes=4)}
     assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
     card = (shipped / "agent_aware-open.md").read_text()
     assert f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --out {tmp_path / 'data'}" in card
@@ -148,6 +150,10 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert "episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%)" in card
     assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h on one core)" in card
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
+    # the held-out object's successes, from the run's split redone on the episodes' objects
+    keys = [object_key(json.dumps({"width": 0.5 + i / 100, "category": "oven"})) for i in range(8)]
+    _, held = split_objects(sorted(keys), 0.1, 0)
+    assert f"1 validation (natural balance: {keys.index(held.pop()) % 2} successes)" in card
     # with both shipped, the demo's default agent is the agent-aware one, drawing its actionability map
     assert default_demo_agent() == "agent_aware"
     main(["demo", "--output", str(tmp_path / "demo"), "--max-time", "0.5"])

@@ -2,7 +2,7 @@
 
 A training run (``aae train``) leaves ``best.pt`` with optimizer state; :func:`release`
 keeps what inference needs (weights, network config) plus the run's record (training
-config, data provenance, metrics) in ``NAME.pt``, and writes ``NAME.md``: the model
+config, data provenance and counts, metrics) in ``NAME.pt``, and writes ``NAME.md``: the model
 card, built from the run's files and the collections it read, so every number in it
 is a measured one. The agents find their checkpoints here by name:
 ``{agent}-{task}.pt`` in :data:`CHECKPOINT_DIR`.
@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
+from baselines.affordance.dataset import object_key, split_objects
 
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 """Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
@@ -47,19 +49,30 @@ def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
     """Counts over the shards a checkpoint was trained on (checksums as recorded at training time)."""
     settings = json.loads((directory / "config.json").read_text())
     manifest = json.loads((directory / "manifest.json").read_text())
-    rewards, reached, seconds, timed = [], [], 0.0, 0
+    rewards, reached, objects, seconds, timed = [], [], [], 0.0, 0
     for name, digest in shards.items():
         if manifest.get(name, {}).get("sha256") != digest:
             raise ValueError(f"{directory / name} changed since training (checksum differs)")
         with np.load(directory / name) as shard:
             rewards.append(shard["reward"])
             reached.append(shard["reached"])
+            objects += [object_key(str(params)) for params in shard["params"]]
         if "seconds" in manifest[name]:
             seconds += manifest[name]["seconds"]
             timed += len(manifest[name]["episodes"])
     rewards, reached = np.concatenate(rewards), np.concatenate(reached)
     return dict(settings=settings, episodes=len(rewards), successes=int(rewards.sum()), reached=int(reached.sum()),
-                seconds=seconds, timed=timed)
+                seconds=seconds, timed=timed, objects=objects, rewards=rewards)
+
+
+def _validation_successes(collections: dict[str, dict], training: dict) -> tuple[int, int]:
+    """(episodes, successes) of the objects the run held out: its split redone from the episodes' objects (the
+    checkpoint keeps the counts of samples, not of the successes among them, which an AUC is read against)."""
+    objects = [key for c in collections.values() for key in c["objects"]]
+    rewards = np.concatenate([c["rewards"] for c in collections.values()])
+    _, held = split_objects(sorted(set(objects)), training["validation"], training["seed"])
+    mask = np.array([key in held for key in objects])
+    return int(mask.sum()), int(rewards[mask].sum())
 
 
 def _collect_command(directory: Path, settings: dict) -> str:
@@ -80,15 +93,21 @@ def release(run: str | Path, name: str, directory: str | Path | None = None) -> 
     with open(run / "log.csv") as handle:
         log = list(csv.DictReader(handle))
     shipped["run"] = dict(epochs=len(log), train_seconds=sum(float(row["seconds"]) for row in log))
+    collections = {path: _collection_summary(Path(path), shards) for path, shards in best["provenance"].items()}
+    shipped["data"] = {path: dict(episodes=c["episodes"], successes=c["successes"]) for path, c in collections.items()}
     checkpoint = directory / f"{name}.pt"
     torch.save(shipped, checkpoint)
-    collections = {path: _collection_summary(Path(path), shards) for path, shards in best["provenance"].items()}
     card = directory / f"{name}.md"
-    card.write_text(model_card(name, shipped, collections, log, run))
+    held_out = _validation_successes(collections, shipped["training"])
+    if held_out[0] != shipped["samples"]["validation"]:
+        raise ValueError(f"{run}: the data's held-out objects hold {held_out[0]} episodes, the run validated on "
+                         f"{shipped['samples']['validation']}")
+    card.write_text(model_card(name, shipped, collections, log, run, held_out[1]))
     return checkpoint, card
 
 
-def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path) -> str:
+def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path,
+               validation_successes: int) -> str:
     """The card's Markdown text (see :func:`release`)."""
     metrics, training, samples = shipped["metrics"], shipped["training"], shipped["samples"]
     episodes = sum(c["episodes"] for c in collections.values())
@@ -118,7 +137,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}); poses reached {reached} "
         f"({reached / episodes:.1%})",
         f"- samples: {samples['training']} training ({'balanced' if training['balance'] else 'unbalanced'}), "
-        f"{samples['validation']} validation (natural balance), validation objects held out "
+        f"{samples['validation']} validation (natural balance: {validation_successes} successes), validation objects held out "
         f"({training['validation']:.0%} of the objects, seed {training['seed']})",
     ]
     for path, c in collections.items():
@@ -145,7 +164,8 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "## File",
         "",
         f"`{name}.pt`: weights and network config, loads with `torch.load(path, weights_only=True)`; it carries the "
-        f"training config and each shard's SHA-256 ({sum(len(s) for s in shipped['provenance'].values())} shards).",
+        f"training config, the data's episode counts and each shard's SHA-256 "
+        f"({sum(len(s) for s in shipped['provenance'].values())} shards).",
         "",
     ]
     return "\n".join(lines)
