@@ -102,13 +102,14 @@ class KinematicChain:
         permutations for the Panda) and the joint rotations a few scaled additions
         instead of batched 3x3 products.
 
-        The frames of a single configuration (q of shape (n,)) are kept until the next
-        one: a controller step asks for those of the current state several times.
+        The frames of a single configuration (q of shape (n,), no gradient) are kept until
+        the next one: a controller step asks for those of the current state several times.
         The returned tensors are shared and must not be changed in place.
         """
-        if q.dim() == 1:
+        if q.dim() == 1 and not q.requires_grad:  # a graph is never shared between calls
             last = self._last_single
-            if last is not None and last[0].dtype == q.dtype and torch.equal(last[0], q):
+            if (last is not None and last[0].dtype == q.dtype and last[0].device == q.device
+                    and torch.equal(last[0], q)):
                 return last[1]
             frames = self._frames(q)
             self._last_single = (q.clone(), frames)

@@ -71,3 +71,5 @@ def test_single_configuration_frames_are_kept_until_the_configuration_changes(ov
     assert moved is not first
     assert torch.allclose(moved[-1][1], chain.frames(q[None])[-1][1][0])
     assert torch.allclose(moved[-1][1] - first[-1][1], torch.tensor([0.5, 0.0, 0.0]), atol=1e-6)
+    tracked = q.clone().requires_grad_()
+    assert chain.frames(tracked) is not moved and chain.frames(tracked)[-1][1].requires_grad
