@@ -158,8 +158,10 @@ def _combine(columns: list[torch.Tensor], weights: np.ndarray) -> torch.Tensor:
             continue
         if total is None:
             total = column if weight == 1.0 else column * float(weight)
-        elif weight == 1.0 or weight == -1.0:
-            total = total + column if weight == 1.0 else total - column
+        elif weight == 1.0:
+            total = total + column
+        elif weight == -1.0:
+            total = total - column
         else:
             total = total + column * float(weight)
     return torch.zeros_like(columns[0]) if total is None else total
