@@ -111,6 +111,28 @@ def test_a_shipped_checkpoint_loads_safely_has_its_card_and_proposes(path):
     assert len(poses) == 2 and poses[0].score >= poses[1].score
 
 
+SHIPPED_PAIRS = [name for name in ("agent_aware", "ee_aware")
+                 if all(release.shipped_checkpoint(name, task) for task in release.TASKS)]
+
+
+@pytest.mark.parametrize("name", SHIPPED_PAIRS)
+def test_an_agent_with_its_shipped_pair_needs_no_checkpoint_and_picks_the_model_by_direction(name):
+    import gymnasium as gym
+
+    import baselines
+    from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
+
+    env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud")
+    agent = baselines.make_agent(name, env, orientations=4)
+    for task in release.TASKS:
+        shipped = torch.load(release.shipped_checkpoint(name, task), weights_only=True)["weights"]
+        signed = 0.5 if task == "open" else -0.5
+        assert all(torch.equal(agent.model_for(signed).network.state_dict()[k], shipped[k]) for k in shipped)
+    result = run_episode(env, MPPIPolicy(agent, env, seed=0), 3, name, max_time_s=0.5)
+    assert result.reason == "time cap" and result.history
+
+
 def test_roc_auc():
     import math
 

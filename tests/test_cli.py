@@ -131,6 +131,9 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     out = capsys.readouterr().out
     assert "epoch 2: train" in out and f"{run}: 2 epochs, best validation loss" in out
     assert (run / "best.pt").is_file() and list((run / "tensorboard").glob("events.out.tfevents.*"))
+    # run again at the cap: it resumes, trains no further, and the card names the command once
+    main(["train", "--data", str(tmp_path / "data"), "--out", str(run), "--epochs", "2", "--points", "64"])
+    assert f"{run}: 2 epochs" in capsys.readouterr().out
     # released: the best epoch without optimizer state, and a card of measured facts
     shipped = tmp_path / "checkpoints"
     assert default_demo_agent() == "oracle" or release.shipped_checkpoint("agent_aware", "open")
@@ -146,9 +149,11 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
     card = (shipped / "agent_aware-open.md").read_text()
     assert f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --out {tmp_path / 'data'}" in card
-    assert f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64" in card
+    assert card.count("aae train ") == 1
+    assert (f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64  # ran 2 times, resuming from "
+            "last.pt") in card
     assert "episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%)" in card
-    assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h on one core)" in card
+    assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h per worker process)" in card
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
     # the held-out object's successes, from the run's split redone on the episodes' objects
     keys = [object_key(json.dumps({"width": 0.5 + i / 100, "category": "oven"})) for i in range(8)]

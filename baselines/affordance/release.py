@@ -11,6 +11,7 @@ is a measured one. The agents find their checkpoints here by name:
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import shlex
 import sys
@@ -116,7 +117,10 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
     commands = [_collect_command(Path(path), c["settings"]) for path, c in collections.items()]
-    trained = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
+    recorded = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
+    # a resumed run records its command again: one line, with how often it ran
+    trained = [command if len(runs) == 1 else f"{command}  # ran {len(runs)} times, resuming from last.pt"
+               for command, runs in ((c, list(g)) for c, g in itertools.groupby(recorded))]
     stop = ("early stopping" if len(log) < training["max_epochs"] else f"the {training['max_epochs']}-epoch cap")
     lines = [
         f"# Pose-module checkpoint `{name}`",
@@ -142,7 +146,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     ]
     for path, c in collections.items():
         timing = (f"{c['seconds'] / 3600:.2f} h wall time for the {c['timed']} episodes timed "
-                  f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h on one core)" if c["timed"] else "not timed")
+                  f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h per worker process)" if c["timed"] else "not timed")
         lines.append(f"- `{path}`: {c['episodes']} episodes, {c['successes']} successes; collection {timing}")
     lines += [
         "",
