@@ -119,8 +119,10 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     commands = [_collect_command(Path(path), c["settings"]) for path, c in collections.items()]
     recorded = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
     # a resumed run records its command again: one line, with how often it ran
-    trained = [command if len(runs) == 1 else f"{command}  # ran {len(runs)} times, resuming from last.pt"
-               for command, runs in ((c, list(g)) for c, g in itertools.groupby(recorded))]
+    trained = []
+    for command, runs in itertools.groupby(recorded):
+        times = len(list(runs))
+        trained.append(command if times == 1 else f"{command}  # ran {times} times, resuming from last.pt")
     stop = ("early stopping" if len(log) < training["max_epochs"] else f"the {training['max_epochs']}-epoch cap")
     lines = [
         f"# Pose-module checkpoint `{name}`",
