@@ -49,6 +49,11 @@ def test_collect_then_train_then_resume(tmp_path):
     restored = network_from_config(state["network"])
     restored.load_state_dict(state["weights"])
     assert torch.load(out / "best.pt", weights_only=True)["epoch"] in (1, 2)
+    # why a run ended, as its card says: the cap here; early stopping, or unfinished when released mid-run
+    assert release.stop_reason(state) == "stopped by the 2-epoch cap"
+    assert release.stop_reason({**state, "stale": 12}) == "stopped by early stopping"
+    assert release.stop_reason({**state, "stale": 3, "training": {**state["training"], "max_epochs": 5}}) == (
+        "not finished: released after 3 epochs without a 5% improvement, of the 12 that stop it")
     # a later run continues from the last epoch
     train([data], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
     with open(out / "log.csv") as log:

@@ -145,6 +145,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     state = torch.load(shipped / "agent_aware-open.pt", weights_only=True)
     best = torch.load(run / "best.pt", weights_only=True)
     assert "optimizer" not in state and state["epoch"] == best["epoch"] and state["run"]["epochs"] == 2
+    assert state["run"]["stopped"] == "stopped by the 2-epoch cap"
     assert state["data"] == {str(tmp_path / "data"): dict(episodes=8, successes=4)}
     assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
     card = (shipped / "agent_aware-open.md").read_text()

@@ -66,6 +66,18 @@ def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
                 seconds=seconds, timed=timed, objects=objects, rewards=rewards)
 
 
+def stop_reason(last: dict) -> str:
+    """Why the run whose newest checkpoint is ``last`` (its ``last.pt``) ended: early stopping, the epoch cap,
+    or neither, when it was released before it finished."""
+    training, stale = last["training"], last["stale"]
+    if stale >= training["stop_patience"]:
+        return "stopped by early stopping"
+    if last["epoch"] >= training["max_epochs"]:
+        return f"stopped by the {training['max_epochs']}-epoch cap"
+    return (f"not finished: released after {stale} epochs without a {training['stop_threshold']:.0%} improvement, "
+            f"of the {training['stop_patience']} that stop it")
+
+
 def _validation_successes(collections: dict[str, dict], training: dict) -> tuple[int, int]:
     """(episodes, successes) of the objects the run held out: its split redone from the episodes' objects (the
     checkpoint keeps the counts of samples, not of the successes among them, which an AUC is read against)."""
@@ -93,7 +105,9 @@ def release(run: str | Path, name: str, directory: str | Path | None = None) -> 
     shipped = {key: best[key] for key in ("weights", "network", "training", "provenance", "samples", "metrics", "epoch")}
     with open(run / "log.csv") as handle:
         log = list(csv.DictReader(handle))
-    shipped["run"] = dict(epochs=len(log), train_seconds=sum(float(row["seconds"]) for row in log))
+    last = torch.load(run / "last.pt", weights_only=True)
+    shipped["run"] = dict(epochs=len(log), train_seconds=sum(float(row["seconds"]) for row in log),
+                          stopped=stop_reason(last))
     collections = {path: _collection_summary(Path(path), shards) for path, shards in best["provenance"].items()}
     shipped["data"] = {path: dict(episodes=c["episodes"], successes=c["successes"]) for path, c in collections.items()}
     checkpoint = directory / f"{name}.pt"
@@ -123,7 +137,6 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     for command, runs in itertools.groupby(recorded):
         times = len(list(runs))
         trained.append(command if times == 1 else f"{command}  # ran {times} times, resuming from last.pt")
-    stop = ("early stopping" if len(log) < training["max_epochs"] else f"the {training['max_epochs']}-epoch cap")
     lines = [
         f"# Pose-module checkpoint `{name}`",
         "",
@@ -154,7 +167,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "",
         "## Training",
         "",
-        f"- {len(log)} epochs (stopped by {stop}); best validation epoch {shipped['epoch']}; "
+        f"- {len(log)} epochs ({shipped['run']['stopped']}); best validation epoch {shipped['epoch']}; "
         f"{shipped['run']['train_seconds'] / 3600:.2f} h training wall time",
         f"- Adam {training['learning_rate']:g}, batch {training['batch_size']}, {training['points']} points per cloud, "
         f"plateau patience {training['plateau_patience']} (x{training['plateau_factor']:g}, threshold "
