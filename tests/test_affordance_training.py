@@ -13,7 +13,7 @@ from baselines.affordance import release
 from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects
 from baselines.affordance.network import AffordanceConfig
 from baselines.affordance.release import CHECKPOINT_DIR
-from baselines.affordance.train import TrainConfig, network_from_config, train
+from baselines.affordance.train import EarlyStopping, TrainConfig, network_from_config, train
 from baselines.collect import CollectConfig, collect
 from policies.poses import frame_along
 
@@ -27,6 +27,17 @@ def test_quaternions_of_rotations():
                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
         assert np.allclose(back, rotation, atol=1e-6) and w >= 0
+
+
+def test_early_stopping_measures_gains_from_the_last_epoch_that_cleared_the_bar():
+    stopping = EarlyStopping(patience=3, threshold=0.05)
+    # 1.0 sets the bar; 0.97 and 0.96 miss 5% of it, but 0.94 clears it: small gains add up
+    for loss, stale in [(1.0, 0), (0.97, 1), (0.96, 2), (0.94, 0), (0.93, 1), (0.92, 2)]:
+        stopping.step(loss)
+        assert (stopping.stale, stopping.done) == (stale, False)
+    assert stopping.reference == 0.94
+    stopping.step(0.95)
+    assert stopping.done
 
 
 def test_collect_then_train_then_resume(tmp_path):
@@ -49,6 +60,7 @@ def test_collect_then_train_then_resume(tmp_path):
     restored = network_from_config(state["network"])
     restored.load_state_dict(state["weights"])
     assert torch.load(out / "best.pt", weights_only=True)["epoch"] in (1, 2)
+    assert state["best"] <= state["reference"] and state["stale"] in (0, 1)
     # why a run ended, as its card says: the cap here; early stopping, or unfinished when released mid-run
     assert release.stop_reason(state) == "stopped by the 2-epoch cap"
     assert release.stop_reason({**state, "stale": 12}) == "stopped by early stopping"

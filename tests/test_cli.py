@@ -136,7 +136,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert f"{run}: 2 epochs" in capsys.readouterr().out
     # released: the best epoch without optimizer state, and a card of measured facts
     shipped = tmp_path / "checkpoints"
-    assert default_demo_agent() == "oracle" or release.shipped_checkpoint("agent_aware", "open")
+    pair_in_repo = all(release.shipped_checkpoint("agent_aware", task) for task in release.TASKS)
+    assert default_demo_agent() == ("agent_aware" if pair_in_repo else "oracle")
     monkeypatch.setattr(release, "CHECKPOINT_DIR", shipped)
     assert default_demo_agent() == "oracle"
     for task in ("open", "close"):

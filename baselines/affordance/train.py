@@ -2,7 +2,8 @@
 
 Adam (learning rate 1e-4), batches of 10, the learning rate cut by 0.2 when the
 validation loss has not improved by 2% for 5 epochs (down to 1e-6), and training
-stopped when it has not improved by 5% for 12 epochs. Validation holds out whole
+stopped when it has not improved by 5% for 12 epochs (both measured against the last
+epoch that improved by that much, as ReduceLROnPlateau does). Validation holds out whole
 objects; besides its losses, each epoch reports the affordance head's validation ROC-AUC
 (recorded pose against reward). Every epoch appends a row to ``log.csv``, writes the same
 scalars as TensorBoard events under ``tensorboard/`` and saves ``last.pt``; the best
@@ -58,6 +59,36 @@ class TrainConfig:
     points: int = 4096
     balance: bool = True
     seed: int = 0
+
+
+@dataclass
+class EarlyStopping:
+    """Stops after ``patience`` epochs without a relative improvement of ``threshold``.
+
+    The bar is the loss of the last epoch that cleared it, as ReduceLROnPlateau keeps its own: a run of small gains
+    that each miss the threshold still adds up to an improvement, instead of each small gain raising the bar.
+
+    Attributes:
+        patience, threshold: the paper's 12 epochs and 5%.
+        reference: the loss of the last improving epoch (inf before the first).
+        stale: epochs since it.
+    """
+
+    patience: int
+    threshold: float
+    reference: float = math.inf
+    stale: int = 0
+
+    def step(self, loss: float) -> None:
+        """Count one epoch's validation ``loss``."""
+        if loss < self.reference * (1 - self.threshold):
+            self.reference, self.stale = loss, 0
+        else:
+            self.stale += 1
+
+    @property
+    def done(self) -> bool:
+        return self.stale >= self.patience
 
 
 def network_from_config(values: dict) -> AffordanceNetwork:
@@ -125,12 +156,14 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(
         optimizer, factor=config.plateau_factor, patience=config.plateau_patience, threshold=config.plateau_threshold,
         min_lr=config.min_learning_rate)
-    epoch, best, stale = 0, math.inf, 0
+    stopping = EarlyStopping(config.stop_patience, config.stop_threshold)
+    epoch, best = 0, math.inf
     if state:
         network.load_state_dict(state["weights"])
         optimizer.load_state_dict(state["optimizer"])
         schedule.load_state_dict(state["schedule"])
-        epoch, best, stale = state["epoch"], state["best"], state["stale"]
+        epoch, best = state["epoch"], state["best"]
+        stopping.reference, stopping.stale = state["reference"], state["stale"]
     generator = torch.Generator().manual_seed(config.seed + epoch)
     # the samples' clouds are fixed, so their sampling and grouping are computed once, not every epoch
     training, validation = WithStructure(training, network.encoder), WithStructure(validation, network.encoder)
@@ -142,7 +175,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
 
     board = SummaryWriter(str(out / "tensorboard"), purge_step=epoch + 1 if state else None)
     row = {}
-    while epoch < config.max_epochs and stale < config.stop_patience:
+    while epoch < config.max_epochs and not stopping.done:
         start = time.perf_counter()
         network.train()
         trained = _epoch(network, loader, optimizer, generator)
@@ -152,13 +185,13 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         checked["affordance_auc"] = affordance_auc(network, checking)
         epoch += 1
         schedule.step(checked["total"])
-        improved = checked["total"] < best * (1 - config.stop_threshold)
-        stale = 0 if improved else stale + 1
+        stopping.step(checked["total"])
         row = dict(epoch=epoch, **{f"train_{k}": v for k, v in trained.items()},
                    **{f"val_{k}": v for k, v in checked.items()}, learning_rate=optimizer.param_groups[0]["lr"],
                    seconds=time.perf_counter() - start)
         checkpoint = dict(weights=network.state_dict(), optimizer=optimizer.state_dict(), schedule=schedule.state_dict(),
-                          epoch=epoch, best=min(best, checked["total"]), stale=stale,
+                          epoch=epoch, best=min(best, checked["total"]),
+                          reference=stopping.reference, stale=stopping.stale,
                           network=dataclasses.asdict(network.config), training=dataclasses.asdict(config),
                           provenance=everything.provenance, samples=dict(training=len(training), validation=len(validation)),
                           metrics=row)
