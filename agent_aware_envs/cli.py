@@ -3,10 +3,10 @@
     aae demo [--seed N] [--output DIR] [--video FILE.mp4] [--agent NAME] [--max-time S]
         the main job: a closed-loop agent with the MPPI controller fully opens, then closes,
         a procedural oven; prints per-phase time, interactions, motions and success, and
-        writes a PNG plot of object angle, target and cost over time. The agent is agent_aware
-        when its shipped checkpoints are present (with a PNG of its actionability map over the
-        first cloud), else the oracle (with a PNG of the cloud coloured by closeness to its
-        chosen point); --video records both episodes (10 fps).
+        writes a PNG plot of object angle, target and cost over time. On each task the agent is
+        agent_aware when its shipped checkpoint for the task is present (with a PNG of its
+        actionability map over the first cloud), else the oracle (with a PNG of the cloud
+        coloured by closeness to its chosen point); --video records both episodes (10 fps).
     aae run --agent NAME --env ID [--episodes N] [--seed S] [--protocol P] [--fixed-pose] [--output FILE]
         run a registered agent for N episodes (seeds S, S+1, ...): one line per episode
         and a summary; --output appends one JSON line per episode.
@@ -167,17 +167,23 @@ def run(agent: str, env_id: str, episodes: int, seed: int, protocol: str, fixed_
 DEMO_VIDEO_FPS = 10
 
 
-def default_demo_agent() -> str:
-    """The demo's agent: the agent-aware one when its shipped checkpoints are present, else the oracle."""
+def default_demo_agent(task: str) -> tuple[str, dict]:
+    """The demo's agent for ``task`` ("open" or "close") and its :func:`baselines.make_agent` options: the
+    agent-aware one where its checkpoint for the task is shipped (given as ``checkpoint=`` until the whole pair
+    is), else the oracle."""
     from baselines.affordance.release import TASKS, shipped_checkpoint
 
-    return "agent_aware" if all(shipped_checkpoint("agent_aware", task) for task in TASKS) else "oracle"
+    path = shipped_checkpoint("agent_aware", task)
+    if path is None:
+        return "oracle", {}
+    pair = all(shipped_checkpoint("agent_aware", other) for other in TASKS)
+    return "agent_aware", {} if pair else {"checkpoint": str(path)}
 
 
 def demo(seed: int, output: str, video: str | None = None, agent: str | None = None,
          max_time_s: float | None = None) -> list:
-    """The closed-loop ``agent`` (default :func:`default_demo_agent`) fully opens, then closes, the procedural
-    oven of ``seed``; prints and plots it (and records it to the MP4 file ``video``). An agent with a pose
+    """The closed-loop ``agent`` (default: :func:`default_demo_agent` for each task) fully opens, then closes,
+    the procedural oven of ``seed``; prints and plots it (and records it to the MP4 file ``video``). An agent with a pose
     module (agent_aware, ee_aware) also has the actionability map of its first cloud drawn."""
     import os
 
@@ -191,7 +197,6 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
     from policies.episode import run_episode
     from policies.policy import MPPIPolicy
 
-    agent = default_demo_agent() if agent is None else agent
     torch.set_num_threads(1)
     os.makedirs(output, exist_ok=True)
     writer = None
@@ -200,9 +205,10 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
 
         os.makedirs(os.path.dirname(os.path.abspath(video)), exist_ok=True)
         writer = imageio.get_writer(video, fps=DEMO_VIDEO_FPS, codec="libx264")
-    print(f"agent: {agent} (closed loop)")
     results = []
-    for env_id in ("AgentAware/OpenOven-v0", "AgentAware/CloseOven-v0"):
+    for env_id, task_name in (("AgentAware/OpenOven-v0", "open"), ("AgentAware/CloseOven-v0", "close")):
+        name, options = default_demo_agent(task_name) if agent is None else (agent, {})
+        print(f"{env_id}: agent {name} (closed loop)")
         env = gym.make(env_id, protocol="full", render_mode=None if writer is None else "rgb_array")
         base = env.unwrapped
         _, info = env.reset(seed=seed)  # the start the episode below resets to: the cloud the robot sees first
@@ -212,12 +218,12 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
             if writer is not None and int(base.elapsed_steps[0]) % (base.control_freq // DEMO_VIDEO_FPS) == 0:
                 writer.append_data(env.render()[0].cpu().numpy())
 
-        proposer = baselines.make_agent(agent, env)
+        proposer = baselines.make_agent(name, env, **options)
         if hasattr(proposer, "model_for"):
             task = float((info["target_qpos"][0] - info["object_qpos"][0]) / base.object_spec.joint.range)
             print(f"  actionability of the first cloud: {_plot_actionability(cloud, proposer.model_for(task), task, output, env_id, seed)}")
         policy = MPPIPolicy(proposer, env, closed_loop=True, seed=seed)
-        result = run_episode(env, policy, seed, agent, max_time_s=max_time_s, on_step=record)
+        result = run_episode(env, policy, seed, name, max_time_s=max_time_s, on_step=record)
         results.append(result)
         env.close()
         print(_episode_line(result), flush=True)
@@ -225,7 +231,7 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
         for step in result.history:
             phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / env.unwrapped.control_freq
         print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
-        if policy.tried and agent == "oracle":
+        if policy.tried and name == "oracle":
             print(f"  observed cloud, oracle's first pose: {_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
     if writer is not None:
         writer.close()
@@ -570,7 +576,7 @@ def main(argv: list[str] | None = None) -> None:
     p_demo.add_argument("--output", default="results/demo")
     p_demo.add_argument("--video", default=None, help="record both episodes to this MP4 file")
     p_demo.add_argument("--agent", default=None,
-                        help="default: agent_aware when its shipped checkpoints are present, else oracle")
+                        help="default, per task: agent_aware when its shipped checkpoint is present, else oracle")
     p_demo.add_argument("--max-time", type=float, default=None, help="end each episode after this many simulated seconds")
     p_run = commands.add_parser("run", help="run an agent with the MPPI controller for some episodes")
     p_run.add_argument("--agent", required=True)

@@ -52,7 +52,8 @@ def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path
     video = tmp_path / "video" / "demo.mp4"
     main(["demo", "--agent", "oracle", "--output", str(tmp_path), "--video", str(video)])
     out = capsys.readouterr().out
-    assert "agent: oracle (closed loop)" in out and "open: success, close: success" in out and "time per phase: reaching" in out
+    assert all(f"AgentAware/{name}-v0: agent oracle (closed loop)" in out for name in ("OpenOven", "CloseOven"))
+    assert "open: success, close: success" in out and "time per phase: reaching" in out
     assert (tmp_path / "demo_oven_seed1.png").stat().st_size > 10_000
     for name in ("OpenOven", "CloseOven"):
         assert (tmp_path / f"cloud_{name}_seed1.png").stat().st_size > 10_000
@@ -136,12 +137,9 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert f"{run}: 2 epochs" in capsys.readouterr().out
     # released: the best epoch without optimizer state, and a card of measured facts
     shipped = tmp_path / "checkpoints"
-    pair_in_repo = all(release.shipped_checkpoint("agent_aware", task) for task in release.TASKS)
-    assert default_demo_agent() == ("agent_aware" if pair_in_repo else "oracle")
     monkeypatch.setattr(release, "CHECKPOINT_DIR", shipped)
-    assert default_demo_agent() == "oracle"
-    for task in ("open", "close"):
-        main(["release", "--run", str(run), "--name", f"agent_aware-{task}", "--dir", str(shipped)])
+    assert [default_demo_agent(task) for task in release.TASKS] == [("oracle", {})] * 2
+    main(["release", "--run", str(run), "--name", "agent_aware-open", "--dir", str(shipped)])
     assert f"{shipped / 'agent_aware-open.pt'} (" in capsys.readouterr().out
     state = torch.load(shipped / "agent_aware-open.pt", weights_only=True)
     best = torch.load(run / "best.pt", weights_only=True)
@@ -161,10 +159,22 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     keys = [object_key(json.dumps({"width": 0.5 + i / 100, "category": "oven"})) for i in range(8)]
     _, held = split_objects(sorted(keys), 0.1, 0)
     assert f"1 validation (natural balance: {keys.index(held.pop()) % 2} successes)" in card
-    # with both shipped, the demo's default agent is the agent-aware one, drawing its actionability map
-    assert default_demo_agent() == "agent_aware"
+    # with one of the pair shipped, the demo runs the agent-aware agent on that task alone, drawing its
+    # actionability map, and the oracle on the other
+    assert default_demo_agent("open") == ("agent_aware", {"checkpoint": str(shipped / "agent_aware-open.pt")})
+    assert default_demo_agent("close") == ("oracle", {})
+    main(["demo", "--output", str(tmp_path / "one"), "--max-time", "0.5"])
+    out = capsys.readouterr().out
+    assert "AgentAware/OpenOven-v0: agent agent_aware (closed loop)" in out
+    assert "AgentAware/CloseOven-v0: agent oracle (closed loop)" in out
+    assert (tmp_path / "one" / "actionability_OpenOven_seed1.png").stat().st_size > 10_000
+    assert not (tmp_path / "one" / "actionability_CloseOven_seed1.png").exists()
+    # with both shipped, it runs the pair on both tasks
+    main(["release", "--run", str(run), "--name", "agent_aware-close", "--dir", str(shipped)])
+    assert [default_demo_agent(task) for task in release.TASKS] == [("agent_aware", {})] * 2
     main(["demo", "--output", str(tmp_path / "demo"), "--max-time", "0.5"])
     out = capsys.readouterr().out
-    assert "agent: agent_aware (closed loop)" in out and out.count("(time cap)") == 2
+    assert all(f"AgentAware/{name}-v0: agent agent_aware (closed loop)" in out for name in ("OpenOven", "CloseOven"))
+    assert out.count("(time cap)") == 2
     for name in ("OpenOven", "CloseOven"):
         assert (tmp_path / "demo" / f"actionability_{name}_seed1.png").stat().st_size > 10_000
