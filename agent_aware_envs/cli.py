@@ -39,6 +39,9 @@
     aae bench affordance [--episodes N]
         collection throughput (episodes per hour per core, both robots) beside the paper's, and the
         inference latency of one cloud.
+    aae bench labels [--task T] [--robot R] [--episodes N] [--seed S]
+        N collection poses each run twice under other controller noise: how often the rewards
+        agree, and the ROC-AUC ceiling that sets for any pose module trained on such data.
     aae bench env [--steps N] [--env ID]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
@@ -390,6 +393,34 @@ def bench_affordance(episodes: int) -> dict:
     return result
 
 
+LABEL_BENCH_SEED = 2_000_000
+"""First env seed of ``aae bench labels``: clear of the collections (from 0) and the evaluations (from 1 000 000)."""
+REPEAT_SEED_OFFSET = 7919
+"""What ``aae bench labels`` adds to each episode's controller seed for its second run."""
+
+
+def bench_labels(task: str, robot: str, episodes: int, seed: int) -> dict:
+    """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise
+    (same object, start and pose): how far a pose's reward is the pose's, and the ROC-AUC ceiling that sets
+    (:func:`baselines.collect.label_repeatability`)."""
+    from baselines.collect import CollectConfig, label_repeatability, run_collection_episode
+
+    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed)
+    envs: dict = {}
+    rewards = np.array([[int(run_collection_episode(config, i, envs, offset)["reward"])
+                         for offset in (0, REPEAT_SEED_OFFSET)] for i in range(episodes)])
+    for env in envs.values():
+        env.close()
+    result = label_repeatability(rewards)
+    print(f"labels, {task}, {robot}: {episodes} poses run twice (env seeds {seed}..{seed + episodes - 1}, "
+          f"controller seeds +0 and +{REPEAT_SEED_OFFSET})")
+    print(f"  successes {result['rate']:.1%}; the two runs disagree on {result['split']:.1%} of the poses; "
+          f"run 1's reward as a score for run 2's: ROC-AUC {result['run_as_score_auc']:.3f}")
+    print(f"  ceiling on any predictor's ROC-AUC against one run (Beta fit): {result['ceiling_auc']:.3f} "
+          f"(bootstrap 5-95%: {result['ceiling_low']:.3f} to {result['ceiling_high']:.3f})")
+    return result
+
+
 def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: int) -> str:
     """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point`` (the
     oracle's chosen tip position; an agent with an affordance model would plot its actionability)."""
@@ -635,11 +666,16 @@ def main(argv: list[str] | None = None) -> None:
     p_board_check.add_argument("file")
     board.add_parser("readme", help="regenerate README.md's leaderboard tables from leaderboard/results")
     p_bench = commands.add_parser("bench", help="benchmarks")
-    p_bench.add_argument("target", choices=["env", "joints", "controller", "perception", "affordance"])
-    p_bench.add_argument("--episodes", type=int, default=6, help="affordance bench: episodes per robot")
+    p_bench.add_argument("target", choices=["env", "joints", "controller", "perception", "affordance", "labels"])
+    p_bench.add_argument("--episodes", type=int, default=6,
+                         help="affordance bench: episodes per robot; labels bench: poses (each run twice)")
+    p_bench.add_argument("--task", default="close", choices=["open", "close"], help="labels bench: the task")
+    p_bench.add_argument("--robot", default="mobile_panda_finger", choices=["mobile_panda_finger", "floating_finger"],
+                         help="labels bench: the robot")
     p_bench.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(agent_aware_envs.ENV_IDS))
     p_bench.add_argument("--steps", type=int, default=None, help="default: 500 (env bench), 100 (perception)")
-    p_bench.add_argument("--seed", type=int, default=None, help="default: 0 (env bench), 1 (controller: the demo oven)")
+    p_bench.add_argument("--seed", type=int, default=None,
+                         help="default: 0 (env bench), 1 (controller: the demo oven), 2000000 (labels)")
     p_bench.add_argument("--seconds", type=float, default=None,
                          help="controller bench: cap on the episode's simulated seconds (default: the whole episode)")
     args = parser.parse_args(argv)
@@ -668,6 +704,8 @@ def main(argv: list[str] | None = None) -> None:
         bench_joints()
     elif args.target == "affordance":
         bench_affordance(args.episodes)
+    elif args.target == "labels":
+        bench_labels(args.task, args.robot, args.episodes, LABEL_BENCH_SEED if args.seed is None else args.seed)
     elif args.target == "perception":
         bench_perception(args.env, 100 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     else:

@@ -107,8 +107,12 @@ def _place_floating_finger(base, pose) -> None:
     base.agent.controller.reset()
 
 
-def run_collection_episode(config: CollectConfig, episode: int, envs: dict) -> dict[str, np.ndarray]:
-    """Collect episode ``episode`` of ``config`` (envs: a cache {env id: env} reused across calls); returns its record."""
+def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
+                           controller_seed_offset: int = 0) -> dict[str, np.ndarray]:
+    """Collect episode ``episode`` of ``config`` (envs: a cache {env id: env} reused across calls); returns its record.
+
+    The controller's sampling is seeded with the episode's env seed plus ``controller_seed_offset``: another
+    offset repeats the episode's object, start and pose under other controller noise (:func:`label_repeatability`)."""
     import gymnasium as gym
     import torch
 
@@ -142,7 +146,7 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict) -> d
     start_robot = base.agent.robot.get_qpos()[0].numpy().copy()
     start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
     controller = ControllerConfig(scheduler=SchedulerConfig(reach_time_s=config.reach_s))
-    policy = MPPIPolicy(FixedPose(pose), env, closed_loop=False, config=controller, seed=seed)
+    policy = MPPIPolicy(FixedPose(pose), env, closed_loop=False, config=controller, seed=seed + controller_seed_offset)
     if config.robot == "floating_finger":
         _place_floating_finger(base, pose)
         obs = base.get_obs()
@@ -168,6 +172,51 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict) -> d
         episode=np.int64(episode), seed=np.int64(seed), params=np.array(json.dumps(params, default=float)),
         wall_s=np.float32(time.perf_counter() - started),
     )
+
+
+def label_repeatability(rewards: np.ndarray, bootstrap: int = 1000, seed: int = 0) -> dict[str, float]:
+    """How far one pose's reward is a property of the pose, from each pose run twice under other controller noise.
+
+    Args:
+        rewards: (N, 2) 0/1, the rewards of N episodes' poses in two runs each.
+    Returns:
+        ``rate`` (success fraction), ``split`` (fraction of poses whose two runs disagree), ``run_as_score_auc``
+        (ROC-AUC of run 1's reward as a score for run 2's) and ``ceiling_auc`` with its bootstrap 5-95%
+        interval ``ceiling_low``, ``ceiling_high``: the ROC-AUC that scoring each pose by its true success
+        probability p would reach against one run's reward, p taken to follow a Beta law with the mean and
+        variance the pairs give (E[p^2] is the fraction of poses that succeed in both runs). Under that law no
+        predictor, trained on any amount of such data, scores above the ceiling in expectation.
+    """
+    from baselines.affordance.train import roc_auc
+
+    rewards = np.asarray(rewards, dtype=float)
+    if rewards.ndim != 2 or rewards.shape[1] != 2:
+        raise ValueError(f"rewards must be (N, 2), got {rewards.shape}")
+    first, second = rewards[:, 0] > 0.5, rewards[:, 1] > 0.5
+    run_as_score = roc_auc(rewards[:, 0], second)
+    rng = np.random.default_rng(seed)
+    draws = [_ceiling_auc(rewards[rng.integers(0, len(rewards), len(rewards))]) for _ in range(bootstrap)]
+    return dict(rate=float(rewards.mean()), split=float((first != second).mean()), run_as_score_auc=run_as_score,
+                ceiling_auc=_ceiling_auc(rewards), ceiling_low=float(np.percentile(draws, 5)),
+                ceiling_high=float(np.percentile(draws, 95)))
+
+
+def _ceiling_auc(rewards: np.ndarray) -> float:
+    """The ROC-AUC of scoring by p against one Bernoulli(p) label, p ~ Beta fit to the pairs' first two moments."""
+    mean, both = rewards.mean(), (rewards.sum(1) == 2).mean()
+    variance = both - mean**2
+    if mean in (0.0, 1.0) or variance <= 0:
+        return 0.5  # no pose-to-pose difference in p is visible: nothing ranks better than chance
+    if variance >= mean * (1 - mean):
+        return 1.0  # every pose's two runs agree: p is 0 or 1
+    concentration = mean * (1 - mean) / variance - 1
+    a, b = mean * concentration, (1 - mean) * concentration
+    p = (np.arange(20000) + 0.5) / 20000
+    log_density = (a - 1) * np.log(p) + (b - 1) * np.log1p(-p)
+    density = np.exp(log_density - log_density.max())
+    success, failure = p * density, (1 - p) * density  # the p of a pose that succeeded / failed
+    success, failure = success / success.sum(), failure / failure.sum()
+    return float(np.sum(success * (np.cumsum(failure) - 0.5 * failure)))
 
 
 # ---------------------------------------------------------------------------- files

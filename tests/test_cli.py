@@ -105,6 +105,14 @@ def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys
     assert "inference, one cloud (4096 points, 100 orientations), one core:" in out
 
 
+def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys):
+    main(["bench", "labels", "--robot", "floating_finger", "--episodes", "2", "--seed", "5"])
+    out = capsys.readouterr().out
+    assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919)"
+            in out)
+    assert "the two runs disagree on" in out and "ceiling on any predictor's ROC-AUC against one run" in out
+
+
 def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp_path, monkeypatch):
     import json
 

@@ -75,3 +75,28 @@ def test_parallel_workers_split_the_shards(tmp_path):
     result = collect(config, tmp_path, workers=2, quiet=True)
     assert result["collected"] == 4 and sorted(_episodes(tmp_path)) == [0, 1, 2, 3]
     assert np.load(tmp_path / "shard-00001.npz")["seed"].tolist() == [12, 13]
+
+
+def test_label_repeatability_measures_how_far_rewards_are_the_poses():
+    from baselines.affordance.train import roc_auc
+    from baselines.collect import label_repeatability
+
+    rng = np.random.default_rng(0)
+    # every pose's two runs agree: the reward is the pose's, nothing caps a predictor
+    fixed = (rng.random(200) < 0.3).astype(int)
+    same = label_repeatability(np.stack([fixed, fixed], 1), bootstrap=20)
+    assert same["split"] == 0 and same["run_as_score_auc"] == 1 and same["ceiling_auc"] == 1
+    # 30% successes, and as many poses succeed twice as independent runs of one p = 0.3 give: no ranking
+    # beats chance
+    pairs = [[1, 1]] * 9 + [[1, 0]] * 21 + [[0, 1]] * 21 + [[0, 0]] * 49
+    coin = label_repeatability(np.array(pairs), bootstrap=20)
+    assert coin["rate"] == pytest.approx(0.3) and coin["split"] == pytest.approx(0.42) and coin["ceiling_auc"] == 0.5
+    # p ~ Beta(2, 3): the ceiling is the ROC-AUC of scoring by p itself against one run's rewards
+    p = rng.beta(2, 3, 4000)
+    rewards = (rng.random((4000, 2)) < p[:, None]).astype(int)
+    result = label_repeatability(rewards, bootstrap=50)
+    assert abs(result["ceiling_auc"] - roc_auc(p, rewards[:, 0])) < 0.02
+    assert result["ceiling_low"] < result["ceiling_auc"] < result["ceiling_high"] < 1
+    assert result["run_as_score_auc"] < result["ceiling_auc"]  # another noisy run is a worse score than p
+    with pytest.raises(ValueError, match=r"\(N, 2\)"):
+        label_repeatability(np.zeros((4, 3)))
