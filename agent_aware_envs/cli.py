@@ -186,8 +186,8 @@ def default_demo_agent(task: str) -> tuple[str, dict]:
 def demo(seed: int, output: str, video: str | None = None, agent: str | None = None,
          max_time_s: float | None = None) -> list:
     """The closed-loop ``agent`` (default: :func:`default_demo_agent` for each task) fully opens, then closes,
-    the procedural oven of ``seed``; prints and plots it (and records it to the MP4 file ``video``). An agent with a pose
-    module (agent_aware, ee_aware) also has the actionability map of its first cloud drawn."""
+    the procedural oven of ``seed``; prints and plots it (and records it to the MP4 file ``video``). An agent
+    with a pose module (agent_aware, ee_aware) also has the actionability map of its first cloud drawn."""
     import os
 
     import matplotlib
@@ -210,8 +210,8 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
         writer = imageio.get_writer(video, fps=DEMO_VIDEO_FPS, codec="libx264")
     results = []
     for env_id, task_name in (("AgentAware/OpenOven-v0", "open"), ("AgentAware/CloseOven-v0", "close")):
-        name, options = default_demo_agent(task_name) if agent is None else (agent, {})
-        print(f"{env_id}: agent {name} (closed loop)")
+        agent_name, options = default_demo_agent(task_name) if agent is None else (agent, {})
+        print(f"{env_id}: agent {agent_name} (closed loop)")
         env = gym.make(env_id, protocol="full", render_mode=None if writer is None else "rgb_array")
         base = env.unwrapped
         _, info = env.reset(seed=seed)  # the start the episode below resets to: the cloud the robot sees first
@@ -221,12 +221,12 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
             if writer is not None and int(base.elapsed_steps[0]) % (base.control_freq // DEMO_VIDEO_FPS) == 0:
                 writer.append_data(env.render()[0].cpu().numpy())
 
-        proposer = baselines.make_agent(name, env, **options)
+        proposer = baselines.make_agent(agent_name, env, **options)
         if hasattr(proposer, "model_for"):
             task = float((info["target_qpos"][0] - info["object_qpos"][0]) / base.object_spec.joint.range)
             print(f"  actionability of the first cloud: {_plot_actionability(cloud, proposer.model_for(task), task, output, env_id, seed)}")
         policy = MPPIPolicy(proposer, env, closed_loop=True, seed=seed)
-        result = run_episode(env, policy, seed, name, max_time_s=max_time_s, on_step=record)
+        result = run_episode(env, policy, seed, agent_name, max_time_s=max_time_s, on_step=record)
         results.append(result)
         env.close()
         print(_episode_line(result), flush=True)
@@ -234,7 +234,7 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
         for step in result.history:
             phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / env.unwrapped.control_freq
         print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
-        if policy.tried and name == "oracle":
+        if policy.tried and agent_name == "oracle":
             print(f"  observed cloud, oracle's first pose: {_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
     if writer is not None:
         writer.close()
