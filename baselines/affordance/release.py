@@ -69,8 +69,10 @@ def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
 def stop_reason(last: dict) -> str:
     """Why the run whose newest checkpoint is ``last`` (its ``last.pt``) ended: early stopping, the epoch cap,
     or neither, when it was released before it finished."""
+    from baselines.affordance.train import EarlyStopping
+
     training, stale = last["training"], last["stale"]
-    if stale >= training["stop_patience"]:
+    if EarlyStopping(training["stop_patience"], training["stop_threshold"], stale=stale).done:
         return "stopped by early stopping"
     if last["epoch"] >= training["max_epochs"]:
         return f"stopped by the {training['max_epochs']}-epoch cap"
