@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from baselines.affordance.dataset import object_key, split_objects
+from baselines.affordance.train import EarlyStopping
 
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 """Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
@@ -69,8 +70,6 @@ def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
 def stop_reason(last: dict) -> str:
     """Why the run whose newest checkpoint is ``last`` (its ``last.pt``) ended: early stopping, the epoch cap,
     or neither, when it was released before it finished."""
-    from baselines.affordance.train import EarlyStopping
-
     training, stale = last["training"], last["stale"]
     if EarlyStopping(training["stop_patience"], training["stop_threshold"], stale=stale).done:
         return "stopped by early stopping"
