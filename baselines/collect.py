@@ -19,6 +19,7 @@ episodes missing, none twice.
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import hashlib
 import json
 import math
@@ -293,14 +294,17 @@ class Collection:
                 merged[key] = np.stack([r[key] for r in records])
         path = self.directory / f"shard-{shard:05d}.npz"
         _atomic_save(path, merged)
-        manifest = self._manifest()
-        manifest[path.name] = dict(sha256=_sha256(path), episodes=list(self.shard_episodes(shard)),
-                                   successes=int(merged["reward"].sum()))
+        entry = dict(sha256=_sha256(path), episodes=list(self.shard_episodes(shard)), successes=int(merged["reward"].sum()))
         if "wall_s" in merged:
-            manifest[path.name]["seconds"] = float(merged["wall_s"].sum())
-        scratch = self.directory / "manifest.json.tmp"
-        scratch.write_text(json.dumps(manifest, indent=1))
-        os.replace(scratch, self.directory / "manifest.json")
+            entry["seconds"] = float(merged["wall_s"].sum())
+        # workers merge shards at once: without the lock, one's read-modify-write would drop another's entry
+        with open(self.directory / "manifest.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            manifest = self._manifest()
+            manifest[path.name] = entry
+            scratch = self.directory / "manifest.json.tmp"
+            scratch.write_text(json.dumps(manifest, indent=1))
+            os.replace(scratch, self.directory / "manifest.json")
         for file in staging.iterdir():
             file.unlink()
         staging.rmdir()

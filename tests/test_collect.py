@@ -77,6 +77,21 @@ def test_parallel_workers_split_the_shards(tmp_path):
     assert np.load(tmp_path / "shard-00001.npz")["seed"].tolist() == [12, 13]
 
 
+def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
+    config = CollectConfig(task="open", robot="floating_finger", episodes=48, shard_size=1)
+    collection = Collection.create(tmp_path, config)
+    for episode in range(config.episodes):
+        collection.save_episode(episode, episode, dict(xyz=np.zeros((2, 3), np.float16), normal=np.zeros((2, 3), np.float16),
+                                                       movable=np.ones(2, bool), reward=np.int8(episode % 2),
+                                                       episode=np.int64(episode)))
+    merge = ("import sys; from baselines.collect import CollectConfig, Collection; "
+             "c = Collection(sys.argv[1], CollectConfig(task='open', robot='floating_finger', episodes=48, shard_size=1)); "
+             "[c.finish_shard(k) for k in range(int(sys.argv[2]), 48, 4)]")
+    merging = [subprocess.Popen([sys.executable, "-c", merge, str(tmp_path), str(i)]) for i in range(4)]
+    assert [run.wait(timeout=120) for run in merging] == [0, 0, 0, 0]
+    assert sorted(_episodes(tmp_path)) == list(range(48)) and collection.verify() == 48
+
+
 def test_label_repeatability_measures_how_far_rewards_are_the_poses():
     from baselines.affordance.train import roc_auc
     from baselines.collect import label_repeatability
