@@ -84,9 +84,9 @@ def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
         collection.save_episode(episode, episode, dict(xyz=np.zeros((2, 3), np.float16), normal=np.zeros((2, 3), np.float16),
                                                        movable=np.ones(2, bool), reward=np.int8(episode % 2),
                                                        episode=np.int64(episode)))
+    # four processes, each merging every fourth shard of the same collection
     merge = ("import sys; from baselines.collect import CollectConfig, Collection; "
-             "c = Collection(sys.argv[1], CollectConfig(task='open', robot='floating_finger', episodes=48, shard_size=1)); "
-             "[c.finish_shard(k) for k in range(int(sys.argv[2]), 48, 4)]")
+             f"c = Collection(sys.argv[1], {config!r}); [c.finish_shard(k) for k in range(int(sys.argv[2]), {config.episodes}, 4)]")
     merging = [subprocess.Popen([sys.executable, "-c", merge, str(tmp_path), str(i)]) for i in range(4)]
     assert [run.wait(timeout=120) for run in merging] == [0, 0, 0, 0]
     assert sorted(_episodes(tmp_path)) == list(range(48)) and collection.verify() == 48
