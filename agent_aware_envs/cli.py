@@ -416,7 +416,7 @@ def bench_labels(task: str, robot: str, episodes: int, seed: int) -> dict:
           f"controller seeds +0 and +{REPEAT_SEED_OFFSET})")
     print(f"  successes {result['rate']:.1%}; the two runs disagree on {result['split']:.1%} of the poses; "
           f"run 1's reward as a score for run 2's: ROC-AUC {result['run_as_score_auc']:.3f}")
-    print(f"  ceiling on any predictor's ROC-AUC against one run (Beta fit): {result['ceiling_auc']:.3f} "
+    print(f"  ceiling on any predictor's ROC-AUC against one run: {result['ceiling_auc']:.3f} "
           f"(bootstrap 5-95%: {result['ceiling_low']:.3f} to {result['ceiling_high']:.3f})")
     return result
 

@@ -183,9 +183,9 @@ def label_repeatability(rewards: np.ndarray, bootstrap: int = 1000, seed: int = 
     Returns:
         ``rate`` (success fraction), ``split`` (fraction of poses whose two runs disagree), ``run_as_score_auc``
         (ROC-AUC of run 1's reward as a score for run 2's) and ``ceiling_auc`` with its bootstrap 5-95%
-        interval ``ceiling_low``, ``ceiling_high``: the ROC-AUC that scoring each pose by its true success
-        probability p would reach against one run's reward, p taken to follow a Beta law with the mean and
-        variance the pairs give (E[p^2] is the fraction of poses that succeed in both runs). Under that law no
+        interval ``ceiling_low``, ``ceiling_high``: the highest ROC-AUC against one run's reward that scoring each
+        pose by its true success probability p can reach, over every law of p with the mean and variance the
+        pairs give (E[p^2] is the fraction of poses that succeed in both runs; :func:`_ceiling_auc`). No
         predictor, trained on any amount of such data, scores above the ceiling in expectation.
     """
     from baselines.affordance.train import roc_auc
@@ -203,21 +203,19 @@ def label_repeatability(rewards: np.ndarray, bootstrap: int = 1000, seed: int = 
 
 
 def _ceiling_auc(rewards: np.ndarray) -> float:
-    """The ROC-AUC of scoring by p against one Bernoulli(p) label, p ~ Beta fit to the pairs' first two moments."""
+    """The largest ROC-AUC of scoring by p against one Bernoulli(p) label, over every law of p with the pairs'
+    mean m and variance v: 1/2 + sqrt(v / 12) / (m (1 - m)), capped at 1.
+
+    Why: for two poses' p and q drawn from the law, AUC m (1 - m) = E[p (1 - q) ([p > q] + [p = q] / 2)]
+    = E[p U] - m^2 / 2, U the probability transform of p (ties split at random), uniform on [0, 1]. So
+    AUC m (1 - m) = m (1 - m) / 2 + Cov(p, U), and Cauchy-Schwarz bounds the covariance by sqrt(v / 12). A
+    uniform p attains it: no bound from the two moments alone is lower.
+    """
     mean, both = rewards.mean(), (rewards.sum(1) == 2).mean()
     variance = both - mean**2
     if mean in (0.0, 1.0) or variance <= 0:
         return 0.5  # no pose-to-pose difference in p is visible: nothing ranks better than chance
-    if variance >= mean * (1 - mean):
-        return 1.0  # every pose's two runs agree: p is 0 or 1
-    concentration = mean * (1 - mean) / variance - 1
-    a, b = mean * concentration, (1 - mean) * concentration
-    p = (np.arange(20000) + 0.5) / 20000
-    log_density = (a - 1) * np.log(p) + (b - 1) * np.log1p(-p)
-    density = np.exp(log_density - log_density.max())
-    success, failure = p * density, (1 - p) * density  # the p of a pose that succeeded / failed
-    success, failure = success / success.sum(), failure / failure.sum()
-    return float(np.sum(success * (np.cumsum(failure) - 0.5 * failure)))
+    return float(min(1.0, 0.5 + np.sqrt(variance / 12) / (mean * (1 - mean))))
 
 
 # ---------------------------------------------------------------------------- files

@@ -106,12 +106,17 @@ def test_label_repeatability_measures_how_far_rewards_are_the_poses():
     pairs = [[1, 1]] * 9 + [[1, 0]] * 21 + [[0, 1]] * 21 + [[0, 0]] * 49
     coin = label_repeatability(np.array(pairs), bootstrap=20)
     assert coin["rate"] == pytest.approx(0.3) and coin["split"] == pytest.approx(0.42) and coin["ceiling_auc"] == 0.5
-    # p ~ Beta(2, 3): the ceiling is the ROC-AUC of scoring by p itself against one run's rewards
-    p = rng.beta(2, 3, 4000)
+    # a uniform law of p attains the ceiling: it is the ROC-AUC of scoring by p itself against one run's rewards
+    p = rng.uniform(0.1, 0.7, 4000)
     rewards = (rng.random((4000, 2)) < p[:, None]).astype(int)
     result = label_repeatability(rewards, bootstrap=50)
     assert abs(result["ceiling_auc"] - roc_auc(p, rewards[:, 0])) < 0.02
     assert result["ceiling_low"] < result["ceiling_auc"] < result["ceiling_high"] < 1
     assert result["run_as_score_auc"] < result["ceiling_auc"]  # another noisy run is a worse score than p
+    # any other law stays below it: two kinds of pose, p = 0.05 or 0.6 (ideal ROC-AUC 0.814, ceiling 0.862)
+    p = rng.choice([0.05, 0.6], 4000)
+    rewards = (rng.random((4000, 2)) < p[:, None]).astype(int)
+    result = label_repeatability(rewards, bootstrap=50)
+    assert result["ceiling_auc"] > roc_auc(p, rewards[:, 0]) + 0.02
     with pytest.raises(ValueError, match=r"\(N, 2\)"):
         label_repeatability(np.zeros((4, 3)))
