@@ -209,7 +209,8 @@ def _ceiling_auc(rewards: np.ndarray) -> float:
     Why: for two poses' p and q drawn from the law, AUC m (1 - m) = E[p (1 - q) ([p > q] + [p = q] / 2)]
     = E[p U] - m^2 / 2, U the probability transform of p (ties split at random), uniform on [0, 1]. So
     AUC m (1 - m) = m (1 - m) / 2 + Cov(p, U), and Cauchy-Schwarz bounds the covariance by sqrt(v / 12). A
-    uniform p attains it: no bound from the two moments alone is lower.
+    uniform p attains it where one with that mean and variance fits in [0, 1]: there no bound from the two
+    moments alone is lower.
     """
     mean, both = rewards.mean(), (rewards.sum(1) == 2).mean()
     variance = both - mean**2
