@@ -12,8 +12,9 @@ Episode i of a run uses category ``categories[i % len]`` and env seed ``seed + i
 episodes are grouped into shards of ``shard_size``. Every finished episode is written
 at once (``shard-K/ep-I.npz``, atomically), so an interrupted run loses none; a
 complete shard is merged into ``shard-K.npz`` and its SHA-256 recorded in
-``manifest.json`` (under a lock on ``manifest.lock``: workers merge at once). Running again with the same settings collects exactly the
-episodes missing, none twice.
+``manifest.json`` (under a lock on ``manifest.lock``: workers merge at once).
+Running again with the same settings collects exactly the episodes missing, none
+twice.
 """
 
 from __future__ import annotations
