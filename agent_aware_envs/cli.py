@@ -440,7 +440,8 @@ def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: 
 
 def _plot_actionability(cloud: dict, model, task: float, output: str, env_id: str, seed: int) -> str:
     """PNG of the pose module's actionability over the movable points of ``cloud`` (the points it fed the
-    encoder), the most actionable one crossed; the object's base in grey."""
+    encoder), the most actionable one crossed; the object's base in grey. The colours span this cloud's scores,
+    not 0 to 1: a network's actionability varies little across one object, and a fixed scale hid it."""
     import os
 
     from agent_aware_envs.sensors import SEGMENTATION_IDS
@@ -452,7 +453,7 @@ def _plot_actionability(cloud: dict, model, task: float, output: str, env_id: st
     return plot_point_scores(cloud["xyz"][index], scores, os.path.join(output, f"actionability_{name}_seed{seed}.png"),
                              title=f"{name}: actionability (task {task:+.2f} of the joint range)",
                              marker=cloud["xyz"][index[np.argmax(scores)]], context=base_points,
-                             score_label="actionability")
+                             score_label="actionability (this cloud's lowest to highest)", score_range=None)
 
 
 def bench_perception(env_id: str, steps: int, seed: int) -> dict:

@@ -57,6 +57,21 @@ def test_point_scores_plot(tmp_path):
     assert (tmp_path / "scores.png").stat().st_size > 10_000 and path.endswith("scores.png")
     with pytest.raises(ValueError, match="points"):
         plot_point_scores(points[:, :2], np.zeros(500), str(tmp_path / "bad.png"))
+    narrow = 0.4 + 0.1 * rng.uniform(size=500)
+    plot_point_scores(points, narrow, str(tmp_path / "own_range.png"), score_range=None)
+    assert (tmp_path / "own_range.png").stat().st_size > 10_000
+
+
+def test_score_limits_take_the_range_given_or_the_scores_own():
+    from agent_aware_envs.sensors.plots import score_limits
+
+    scores = np.array([0.42, 0.47, 0.45])
+    assert score_limits(scores, (0.0, 1.0)) == (0.0, 1.0)
+    assert score_limits(scores, None) == (0.42, 0.47)
+    low, high = score_limits(np.full(4, 0.3), None)  # all equal: a hair either way, not an empty scale
+    assert low < 0.3 < high and high - low < 1e-5
+    with pytest.raises(ValueError, match="low < high"):
+        score_limits(scores, (0.5, 0.5))
 
 
 def test_gymnasium_record_video_writes_an_mp4(tmp_path):

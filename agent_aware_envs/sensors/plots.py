@@ -5,12 +5,24 @@ from __future__ import annotations
 import numpy as np
 
 
+def score_limits(scores: np.ndarray, score_range: tuple[float, float] | None) -> tuple[float, float]:
+    """The (low, high) ends of the colour scale: ``score_range`` as given, or with None the scores' own minimum
+    and maximum (widened by 1e-6 each way when all scores are equal), so small differences still show."""
+    if score_range is None:
+        low, high = float(np.min(scores)), float(np.max(scores))
+        return (low - 1e-6, high + 1e-6) if high - low < 1e-6 else (low, high)
+    low, high = map(float, score_range)
+    if not low < high:
+        raise ValueError(f"score_range needs low < high, got {score_range}")
+    return low, high
+
+
 def plot_point_scores(points: np.ndarray, scores: np.ndarray, path: str, *, title: str = "",
                       marker: np.ndarray | None = None, context: np.ndarray | None = None,
-                      score_label: str = "score") -> str:
-    """Write a PNG of points (N, 3) coloured by scores (N,) (viridis, 0 to 1); optional ``context`` points
-    (M, 3) in grey (e.g. the object's base) and a red cross at ``marker`` (3,) (e.g. the chosen point).
-    Returns ``path``."""
+                      score_label: str = "score", score_range: tuple[float, float] | None = (0.0, 1.0)) -> str:
+    """Write a PNG of points (N, 3) coloured by scores (N,) (viridis over ``score_range``, see
+    :func:`score_limits`); optional ``context`` points (M, 3) in grey (e.g. the object's base) and a red cross at
+    ``marker`` (3,) (e.g. the chosen point). Returns ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -19,12 +31,13 @@ def plot_point_scores(points: np.ndarray, scores: np.ndarray, path: str, *, titl
     points, scores = np.asarray(points, dtype=float), np.asarray(scores, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3 or scores.shape != (len(points),):
         raise ValueError(f"need points (N, 3) and scores (N,), got {points.shape} and {scores.shape}")
+    low, high = score_limits(scores, score_range)
     figure = plt.figure(figsize=(7, 6))
     axes = figure.add_subplot(projection="3d")
     shown = [points] if context is None else [points, np.asarray(context, dtype=float)]
     if context is not None and len(context):
         axes.scatter(*context.T, s=1, c="0.75", depthshade=False)
-    painted = axes.scatter(*points.T, s=2, c=scores, cmap="viridis", vmin=0.0, vmax=1.0, depthshade=False)
+    painted = axes.scatter(*points.T, s=2, c=scores, cmap="viridis", vmin=low, vmax=high, depthshade=False)
     if marker is not None:
         axes.scatter(*np.asarray(marker, dtype=float)[:, None], s=150, c="red", marker="x", linewidths=3)
     everything = np.concatenate(shown)
