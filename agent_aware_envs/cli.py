@@ -20,8 +20,10 @@
     aae collect --task open|close --robot R --episodes N [--workers W] [--seed S] [--shard-size K] --out DIR
         training data for the pose module: random poses on the observed movable part, tried by the full
         robot (mobile_panda_finger) or the bare finger (floating_finger); resumable (see baselines.collect).
-    aae train --data DIR [DIR ...] --out DIR [--epochs N] [--points N]
+    aae train --data DIR [DIR ...] --out DIR [--epochs N] [--points N] [--learning-rate X] [--batch-size N] ...
         train the pose module on collected data (resumes from DIR/last.pt; see baselines.affordance.train).
+        The defaults are the paper's recipe; each TrainConfig setting has a flag (aae train --help), and a
+        model card lists where its run differed from the recipe.
     aae release --run DIR --name AGENT-TASK [--dir DIR]
         ship a run's best epoch without optimizer state, with a model card built from the run and
         its data (default into baselines/affordance/checkpoints, where the agents look).
@@ -301,13 +303,39 @@ def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard
     return result
 
 
-def train_pose_module(data: list[str], out: str, epochs: int, points: int) -> dict:
-    """Train (or resume training) the pose module; prints one line per epoch."""
-    from baselines.affordance.release import record_command
-    from baselines.affordance.train import TrainConfig, train
+RECIPE_FLAGS = {
+    "learning_rate": "Adam's learning rate",
+    "batch_size": "samples per batch",
+    "plateau_patience": "epochs without a plateau-threshold gain before the learning rate is cut",
+    "plateau_factor": "the cut's factor",
+    "plateau_threshold": "relative gain the schedule counts as one",
+    "min_learning_rate": "the schedule's floor",
+    "stop_patience": "epochs without a stop-threshold gain before training stops",
+    "stop_threshold": "relative gain early stopping counts as one",
+    "validation": "share of the objects held out",
+    "seed": "the split's, the balancing's, the sampling's and the initial weights' seed",
+}
+"""TrainConfig fields with an ``aae train`` flag (``--learning-rate`` and so on); unset ones keep the paper's value."""
 
-    record_command(out, ["train", "--data", *data, "--out", out, "--epochs", str(epochs), "--points", str(points)])
-    result = train(data, out, TrainConfig(max_epochs=epochs, points=points))
+
+def train_pose_module(data: list[str], out: str, epochs: int, points: int, recipe: dict | None = None) -> dict:
+    """Train (or resume training) the pose module; prints one line per epoch.
+
+    ``recipe`` overrides :class:`~baselines.affordance.train.TrainConfig` fields named in :data:`RECIPE_FLAGS`.
+    """
+    from baselines.affordance.release import record_command
+    from baselines.affordance.train import TrainConfig, resumable_state, train
+
+    recipe = recipe or {}
+    unknown = set(recipe) - set(RECIPE_FLAGS)
+    if unknown:
+        raise ValueError(f"no training setting {sorted(unknown)}; the settings are {sorted(RECIPE_FLAGS)}")
+    config = TrainConfig(max_epochs=epochs, points=points, **recipe)
+    resumable_state(out, config)  # a run resumed with other settings fails here, before its command is recorded
+    flags = [word for key, value in recipe.items() for word in (f"--{key.replace('_', '-')}", str(value))]
+    record_command(out, ["train", "--data", *data, "--out", out, "--epochs", str(epochs), "--points", str(points),
+                         *flags])
+    result = train(data, out, config)
     print(f"{out}: {result['epochs']} epochs, best validation loss {result['best']:.4f}")
     return result
 
@@ -643,6 +671,13 @@ def main(argv: list[str] | None = None) -> None:
     p_train.add_argument("--out", required=True)
     p_train.add_argument("--epochs", type=int, default=200, help="at most this many (early stopping may end sooner)")
     p_train.add_argument("--points", type=int, default=4096)
+    from baselines.affordance.train import TrainConfig
+
+    for key, text in RECIPE_FLAGS.items():
+        default = TrainConfig.__dataclass_fields__[key].default
+        # None: only the flags given are recorded and passed, the rest keep TrainConfig's (the paper's) values
+        p_train.add_argument(f"--{key.replace('_', '-')}", type=type(default), default=None,
+                             help=f"{text} (default {default:g})")
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
@@ -691,7 +726,11 @@ def main(argv: list[str] | None = None) -> None:
     elif args.command == "release":
         release_checkpoint(args.run, args.name, args.dir)
     elif args.command == "train":
-        train_pose_module(args.data, args.out, args.epochs, args.points)
+        recipe = {key: getattr(args, key) for key in RECIPE_FLAGS if getattr(args, key) is not None}
+        try:
+            train_pose_module(args.data, args.out, args.epochs, args.points, recipe)
+        except ValueError as error:
+            raise SystemExit(f"error: {error}") from error
     elif args.command == "collect":
         collect(args.task, args.robot, args.episodes, args.workers, args.seed, args.shard_size, args.out)
     elif args.command == "assets":

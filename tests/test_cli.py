@@ -114,6 +114,7 @@ def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys):
 
 
 def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp_path, monkeypatch):
+    import dataclasses
     import json
 
     import torch
@@ -121,6 +122,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     from agent_aware_envs.cli import default_demo_agent
     from baselines.affordance import release
     from baselines.affordance.dataset import object_key, split_objects
+    from baselines.affordance.train import TrainConfig
     from baselines.collect import CollectConfig, Collection
 
     # a synthetic collection in the collector's format: 8 episodes on 8 objects, alternating rewards
@@ -163,6 +165,25 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert "episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%)" in card
     assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h per worker process)" in card
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
+    assert "- differs from the paper's recipe in: points 64 (paper 4096)\n" in card
+    assert release.recipe_deviations(dataclasses.asdict(TrainConfig(max_epochs=3))) == "the paper's recipe"
+    # the recipe's flags: the run keeps them, its card names each change, and a resume under others fails
+    # before its command is recorded
+    tuned = tmp_path / "tuned"
+    main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "1", "--points", "64",
+          "--learning-rate", "0.001", "--stop-patience", "3"])
+    assert torch.load(tuned / "last.pt", weights_only=True)["training"] | dict(learning_rate=1e-4, stop_patience=12) == (
+        dataclasses.asdict(TrainConfig(max_epochs=1, points=64)))
+    with pytest.raises(SystemExit, match=r"other settings \(learning_rate 0.0001 here, 0.001 there; stop_patience 12 "
+                       r"here, 3 there\)"):
+        main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "2", "--points", "64"])
+    main(["release", "--run", str(tuned), "--name", "agent_aware-open", "--dir", str(tmp_path / "tuned_checkpoints")])
+    tuned_card = (tmp_path / "tuned_checkpoints" / "agent_aware-open.md").read_text()
+    assert ("- differs from the paper's recipe in: learning_rate 0.001 (paper 0.0001), stop_patience 3 (paper 12), "
+            "points 64 (paper 4096)\n"
+            in tuned_card)
+    assert (f"aae train --data {tmp_path / 'data'} --out {tuned} --epochs 1 --points 64 --learning-rate 0.001 "
+            "--stop-patience 3\naae release") in tuned_card
     # the held-out object's successes, from the run's split redone on the episodes' objects
     keys = [object_key(json.dumps({"width": 0.5 + i / 100, "category": "oven"})) for i in range(8)]
     _, held = split_objects(sorted(keys), 0.1, 0)

@@ -11,6 +11,7 @@ is a measured one. The agents find their checkpoints here by name:
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import json
 import shlex
@@ -21,7 +22,7 @@ import numpy as np
 import torch
 
 from baselines.affordance.dataset import object_key, split_objects
-from baselines.affordance.train import EarlyStopping
+from baselines.affordance.train import EarlyStopping, TrainConfig
 
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 """Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
@@ -122,6 +123,15 @@ def release(run: str | Path, name: str, directory: str | Path | None = None) -> 
     return checkpoint, card
 
 
+def recipe_deviations(training: dict) -> str:
+    """Where a run's training settings differ from the paper's recipe (the TrainConfig defaults), in words."""
+    paper = dataclasses.asdict(TrainConfig())
+    changed = [f"{key} {training[key]:g} (paper {paper[key]:g})" if isinstance(paper[key], float)
+               else f"{key} {training[key]} (paper {paper[key]})"
+               for key in paper if key != "max_epochs" and training.get(key, paper[key]) != paper[key]]
+    return "differs from the paper's recipe in: " + ", ".join(changed) if changed else "the paper's recipe"
+
+
 def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path,
                validation_successes: int) -> str:
     """The card's Markdown text (see :func:`release`)."""
@@ -174,6 +184,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         f"plateau patience {training['plateau_patience']} (x{training['plateau_factor']:g}, threshold "
         f"{training['plateau_threshold']:.0%}), early stopping patience {training['stop_patience']} "
         f"({training['stop_threshold']:.0%})",
+        f"- {recipe_deviations(training)}",
         "",
         f"## Validation (held-out objects, epoch {shipped['epoch']})",
         "",

@@ -10,7 +10,8 @@ scalars as TensorBoard events under ``tensorboard/`` and saves ``last.pt``; the 
 validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
 ``torch.load(path, weights_only=True)`` reads them, with the network's config and
 the data's provenance (each collection's shard checksums). Training resumes from
-``last.pt`` when one is there.
+``last.pt`` when one is there, with the settings it was started with (only ``max_epochs`` may
+change).
 """
 
 from __future__ import annotations
@@ -134,12 +135,33 @@ def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
     return {key: value / max(count, 1) for key, value in totals.items()}
 
 
+def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
+    """The checkpoint ``out/last.pt`` that training into ``out`` with ``config`` resumes from (None before one).
+
+    Raises ValueError where the run was started with other settings: a resumed run keeps its recipe, and only
+    ``max_epochs`` may change.
+    """
+    last = Path(out) / "last.pt"
+    if not last.exists():
+        return None
+    state = torch.load(last, weights_only=True)
+    changed = [f"{key} {value} here, {state['training'].get(key)} there"
+               for key, value in dataclasses.asdict(config).items()
+               if key != "max_epochs" and value != state["training"].get(key)]
+    if changed:
+        raise ValueError(f"{last} was trained with other settings ({'; '.join(changed)}): resume it with its own, "
+                         "or train into a new folder")
+    return state
+
+
 def train(data, out: str | Path, config: TrainConfig | None = None, network_config: AffordanceConfig | None = None,
           quiet: bool = False) -> dict:
     """Train on the collections ``data`` (folders) into ``out``; returns the last epoch's row and the best."""
     config = TrainConfig() if config is None else config
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    last = out / "last.pt"
+    state = resumable_state(out, config)
     torch.manual_seed(config.seed)
     everything = PoseDataset(data, config.points, balance=False, seed=config.seed)
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
@@ -149,8 +171,6 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     if len(training) == 0 or len(validation) == 0:
         raise ValueError(f"{data}: {len(training)} training and {len(validation)} validation samples after balancing "
                          "(training needs both classes; validation at least one object)")
-    last = out / "last.pt"
-    state = torch.load(last, weights_only=True) if last.exists() else None
     network = network_from_config(state["network"]) if state else AffordanceNetwork(network_config)
     optimizer = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(
