@@ -430,22 +430,32 @@ REPEAT_SEED_OFFSET = 7919
 def bench_labels(task: str, robot: str, episodes: int, seed: int) -> dict:
     """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise
     (same object, start and pose): how far a pose's reward is the pose's, and the ROC-AUC ceiling that sets
-    (:func:`baselines.collect.label_repeatability`)."""
+    (:func:`baselines.collect.label_repeatability`), and where the runs part: how often the reach flag differs
+    (``reach_split``), the share of poses reached in both (``reached_both``) and how often their rewards differ
+    (``split_reached_both``)."""
     from baselines.collect import CollectConfig, label_repeatability, run_collection_episode
 
     config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed)
     envs: dict = {}
-    rewards = np.array([[int(run_collection_episode(config, i, envs, offset)["reward"])
-                         for offset in (0, REPEAT_SEED_OFFSET)] for i in range(episodes)])
+    records = [[run_collection_episode(config, i, envs, offset) for offset in (0, REPEAT_SEED_OFFSET)]
+               for i in range(episodes)]
     for env in envs.values():
         env.close()
+    rewards = np.array([[int(r["reward"]) for r in pair] for pair in records])
+    reached = np.array([[bool(r["reached"]) for r in pair] for pair in records])
     result = label_repeatability(rewards)
+    # where the noise enters: the reach (the full robot reaching the pose within its time) or the interaction
+    both = reached.all(axis=1)
+    result.update(reach_split=float((reached[:, 0] != reached[:, 1]).mean()), reached_both=float(both.mean()),
+                  split_reached_both=float((rewards[both, 0] != rewards[both, 1]).mean()) if both.any() else math.nan)
     print(f"labels, {task}, {robot}: {episodes} poses run twice (env seeds {seed}..{seed + episodes - 1}, "
           f"controller seeds +0 and +{REPEAT_SEED_OFFSET})")
     print(f"  successes {result['rate']:.1%}; the two runs disagree on {result['split']:.1%} of the poses; "
           f"run 1's reward as a score for run 2's: ROC-AUC {result['run_as_score_auc']:.3f}")
     print(f"  ceiling on any predictor's ROC-AUC against one run: {result['ceiling_auc']:.3f} "
           f"(bootstrap 5-95%: {result['ceiling_low']:.3f} to {result['ceiling_high']:.3f})")
+    print(f"  the reach flag differs on {result['reach_split']:.1%} of the poses; of the {both.sum()} reached in both "
+          f"runs, the rewards differ on {result['split_reached_both']:.1%}")
     return result
 
 

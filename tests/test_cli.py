@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -111,6 +113,8 @@ def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys):
     assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919)"
             in out)
     assert "the two runs disagree on" in out and "ceiling on any predictor's ROC-AUC against one run" in out
+    assert re.search(r"the reach flag differs on \d+\.\d% of the poses; of the [0-2] reached in both runs, the rewards "
+                     r"differ on (\d+\.\d|nan)%", out)
 
 
 def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp_path, monkeypatch):
