@@ -123,7 +123,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
 
     import torch
 
-    from agent_aware_envs.cli import default_demo_agent
+    from agent_aware_envs.cli import default_demo_agent, train_pose_module
     from baselines.affordance import release
     from baselines.affordance.dataset import object_key, split_objects
     from baselines.affordance.train import TrainConfig
@@ -181,6 +181,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     with pytest.raises(SystemExit, match=r"other settings \(learning_rate 0.0001 here, 0.001 there; stop_patience 12 "
                        r"here, 3 there\)"):
         main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "2", "--points", "64"])
+    with pytest.raises(ValueError, match=r"no training setting \['lr'\]"):
+        train_pose_module([str(tmp_path / "data")], str(tuned), 2, 64, {"lr": 0.001})
     main(["release", "--run", str(tuned), "--name", "agent_aware-open", "--dir", str(tmp_path / "tuned_checkpoints")])
     tuned_card = (tmp_path / "tuned_checkpoints" / "agent_aware-open.md").read_text()
     assert ("- differs from the paper's recipe in: learning_rate 0.001 (paper 0.0001), stop_patience 3 (paper 12), "
