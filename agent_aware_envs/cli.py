@@ -318,6 +318,11 @@ RECIPE_FLAGS = {
 """TrainConfig fields with an ``aae train`` flag (``--learning-rate`` and so on); unset ones keep the paper's value."""
 
 
+def _recipe_flag(key: str) -> str:
+    """The ``aae train`` flag of TrainConfig field ``key``."""
+    return f"--{key.replace('_', '-')}"
+
+
 def train_pose_module(data: list[str], out: str, epochs: int, points: int, recipe: dict | None = None) -> dict:
     """Train (or resume training) the pose module; prints one line per epoch.
 
@@ -332,7 +337,7 @@ def train_pose_module(data: list[str], out: str, epochs: int, points: int, recip
         raise ValueError(f"no training setting {sorted(unknown)}; the settings are {sorted(RECIPE_FLAGS)}")
     config = TrainConfig(max_epochs=epochs, points=points, **recipe)
     resumable_state(out, config)  # a run resumed with other settings fails here, before its command is recorded
-    flags = [word for key, value in recipe.items() for word in (f"--{key.replace('_', '-')}", str(value))]
+    flags = [word for key, value in recipe.items() for word in (_recipe_flag(key), str(value))]
     record_command(out, ["train", "--data", *data, "--out", out, "--epochs", str(epochs), "--points", str(points),
                          *flags])
     result = train(data, out, config)
@@ -639,6 +644,8 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
+    from baselines.affordance.train import TrainConfig
+
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     p_demo = commands.add_parser("demo", help="an agent opens, then closes, an oven (the main job)")
@@ -681,13 +688,10 @@ def main(argv: list[str] | None = None) -> None:
     p_train.add_argument("--out", required=True)
     p_train.add_argument("--epochs", type=int, default=200, help="at most this many (early stopping may end sooner)")
     p_train.add_argument("--points", type=int, default=4096)
-    from baselines.affordance.train import TrainConfig
-
     for key, text in RECIPE_FLAGS.items():
         default = TrainConfig.__dataclass_fields__[key].default
         # None: only the flags given are recorded and passed, the rest keep TrainConfig's (the paper's) values
-        p_train.add_argument(f"--{key.replace('_', '-')}", type=type(default), default=None,
-                             help=f"{text} (default {default:g})")
+        p_train.add_argument(_recipe_flag(key), type=type(default), default=None, help=f"{text} (default {default:g})")
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
