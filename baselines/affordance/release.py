@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from baselines.affordance.dataset import object_key, split_objects
-from baselines.affordance.train import EarlyStopping, TrainConfig
+from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings
 
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 """Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
@@ -125,10 +125,8 @@ def release(run: str | Path, name: str, directory: str | Path | None = None) -> 
 
 def recipe_deviations(training: dict) -> str:
     """Where a run's training settings differ from the paper's recipe (the TrainConfig defaults), in words."""
-    paper = dataclasses.asdict(TrainConfig())
-    changed = [f"{key} {training[key]:g} (paper {paper[key]:g})" if isinstance(paper[key], float)
-               else f"{key} {training[key]} (paper {paper[key]})"
-               for key in paper if key != "max_epochs" and training.get(key, paper[key]) != paper[key]]
+    changed = [f"{key} {value:g} (paper {paper:g})" if isinstance(paper, float) else f"{key} {value} (paper {paper})"
+               for key, (value, paper) in changed_settings(training, dataclasses.asdict(TrainConfig())).items()]
     return "differs from the paper's recipe in: " + ", ".join(changed) if changed else "the paper's recipe"
 
 

@@ -135,6 +135,13 @@ def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
     return {key: value / max(count, 1) for key, value in totals.items()}
 
 
+def changed_settings(settings: dict, reference: dict) -> dict:
+    """{field: (value in ``settings``, value in ``reference``)} for the TrainConfig fields (as dicts) that differ,
+    the epoch cap aside (it bounds a run, it is not its recipe); a field ``settings`` lacks counts as unchanged."""
+    return {key: (settings.get(key, value), value) for key, value in reference.items()
+            if key != "max_epochs" and settings.get(key, value) != value}
+
+
 def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
     """The checkpoint ``out/last.pt`` that training into ``out`` with ``config`` resumes from (None before one).
 
@@ -145,11 +152,10 @@ def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
     if not last.exists():
         return None
     state = torch.load(last, weights_only=True)
-    changed = [f"{key} {value} here, {state['training'].get(key)} there"
-               for key, value in dataclasses.asdict(config).items()
-               if key != "max_epochs" and value != state["training"].get(key)]
+    changed = changed_settings(state["training"], dataclasses.asdict(config))
     if changed:
-        raise ValueError(f"{last} was trained with other settings ({'; '.join(changed)}): resume it with its own, "
+        differences = "; ".join(f"{key} {here} here, {there} there" for key, (there, here) in changed.items())
+        raise ValueError(f"{last} was trained with other settings ({differences}): resume it with its own, "
                          "or train into a new folder")
     return state
 
