@@ -313,6 +313,8 @@ RECIPE_FLAGS = {
     "stop_patience": "epochs without a stop-threshold gain before training stops",
     "stop_threshold": "relative gain early stopping counts as one",
     "validation": "share of the objects held out",
+    "balance_by": "how the training set gets as many successes as failures: dropping the larger class, or "
+                  "repeating the smaller one (every episode kept)",
     "seed": "the split's, the balancing's, the sampling's and the initial weights' seed",
 }
 """TrainConfig fields with an ``aae train`` flag (``--learning-rate`` and so on); unset ones keep the paper's value."""
@@ -644,6 +646,7 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
+    from baselines.affordance.dataset import BALANCING
     from baselines.affordance.train import TrainConfig
 
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -691,7 +694,9 @@ def main(argv: list[str] | None = None) -> None:
     for key, text in RECIPE_FLAGS.items():
         default = TrainConfig.__dataclass_fields__[key].default
         # None: only the flags given are recorded and passed, the rest keep TrainConfig's (the paper's) values
-        p_train.add_argument(_recipe_flag(key), type=type(default), default=None, help=f"{text} (default {default:g})")
+        shown = default if isinstance(default, str) else f"{default:g}"
+        p_train.add_argument(_recipe_flag(key), type=type(default), default=None, help=f"{text} (default {shown})",
+                             choices=sorted(BALANCING) if key == "balance_by" else None)
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")

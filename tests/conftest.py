@@ -55,3 +55,23 @@ def configurations_in_front(base, robot, count: int, generator, x=(0.5, 1.2)):
     span = robot.joint_upper[arm] - robot.joint_lower[arm]
     q[:, arm] = robot.joint_lower[arm] + span * torch.rand(count, robot.n - 3, generator=generator)
     return q
+
+
+def synthetic_collection(directory, rewards) -> None:
+    """An ``aae collect --task open --robot floating_finger`` folder, in the collector's format, of one shard of
+    ``len(rewards)`` episodes on as many objects (random 200-point clouds) with these rewards."""
+    import json
+
+    from baselines.collect import CollectConfig, Collection
+
+    collection = Collection.create(directory, CollectConfig(task="open", robot="floating_finger", episodes=len(rewards),
+                                                            shard_size=len(rewards)))
+    rng = np.random.default_rng(0)
+    for i, reward in enumerate(rewards):
+        collection.save_episode(0, i, dict(
+            xyz=rng.uniform(-0.3, 0.3, (200, 3)).astype(np.float16), normal=np.tile(np.float16([1, 0, 0]), (200, 1)),
+            movable=np.arange(200) < 100, point=np.int32(i), rotation=np.eye(3, dtype=np.float32), reward=np.int8(reward),
+            reached=np.bool_(True), task=np.float32(0.5), start_object=np.float32(0), target=np.float32(1),
+            start_robot=np.zeros(6, np.float32), episode=np.int64(i), seed=np.int64(i),
+            params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})), wall_s=np.float32(2.0)))
+    collection.finish_shard(0)

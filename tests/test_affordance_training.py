@@ -7,6 +7,7 @@ import csv
 import numpy as np
 import pytest
 import torch
+from conftest import synthetic_collection
 from test_affordance_network import TINY
 
 from baselines.affordance import release
@@ -40,10 +41,31 @@ def test_early_stopping_measures_gains_from_the_last_epoch_that_cleared_the_bar(
     assert stopping.done
 
 
+def test_balancing_drops_the_larger_class_or_repeats_the_smaller(tmp_path):
+    synthetic_collection(tmp_path / "data", [1, 0, 0, 1, 0, 0, 0])
+    everything = PoseDataset([tmp_path / "data"], points=64, balance=None)
+    dropped, repeated = everything.subset(None, "dropping", 0), everything.subset(None, "repeating", 0)
+    rewards = [[int(r["reward"]) for r in d.records] for d in (everything, dropped, repeated)]
+    assert rewards == [[1, 0, 0, 1, 0, 0, 0], [1, 1, 0, 0], [1, 1, 1, 1, 1, 0, 0, 0, 0, 0]]
+    # dropping keeps two of the five failures; repeating keeps every episode, each success at least twice
+    assert len({r["object"] for r in dropped.records}) == 4 and set(everything.objects) == set(repeated.objects)
+    copies = [i for i, r in enumerate(repeated.records) if r is repeated.records[0]]
+    assert len(copies) >= 2  # a repeated episode: the same pose and reward, a new draw of its cloud
+    first, second = (repeated[i] for i in copies[:2])
+    assert torch.equal(first["quaternion"], second["quaternion"]) and first["reward"] == second["reward"] == 1
+    assert not torch.equal(first["xyz"], second["xyz"])
+    with pytest.raises(ValueError, match="balance is one of"):
+        everything.subset(None, "oversampling", 0)
+    with pytest.raises(ValueError, match="balance_by is one of"):
+        TrainConfig(balance_by="oversampling")
+    assert everything.subset(None, "repeating", 0).records == repeated.records  # seeded
+    assert everything.subset({everything.objects[0]}, "repeating", 0).records == []  # one class: nothing to balance
+
+
 def test_collect_then_train_then_resume(tmp_path):
     data = tmp_path / "data"
     collect(CollectConfig(task="open", robot="floating_finger", episodes=6, shard_size=3), data, quiet=True)
-    dataset = PoseDataset([data], points=128, balance=False)
+    dataset = PoseDataset([data], points=128, balance=None)
     assert len(dataset) == 6 and len(dataset.objects) == 6  # every episode a new procedural object
     sample = dataset[0]
     assert sample["xyz"].shape == (128, 3) and torch.isclose(sample["quaternion"].norm(), torch.tensor(1.0))

@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+from conftest import synthetic_collection
 
 from agent_aware_envs import ENV_IDS
 from agent_aware_envs.cli import main
@@ -127,20 +128,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     from baselines.affordance import release
     from baselines.affordance.dataset import object_key, split_objects
     from baselines.affordance.train import TrainConfig
-    from baselines.collect import CollectConfig, Collection
 
-    # a synthetic collection in the collector's format: 8 episodes on 8 objects, alternating rewards
-    config = CollectConfig(task="open", robot="floating_finger", episodes=8, shard_size=8)
-    collection = Collection.create(tmp_path / "data", config)
-    rng = np.random.default_rng(0)
-    for i in range(8):
-        collection.save_episode(0, i, dict(
-            xyz=rng.uniform(-0.3, 0.3, (200, 3)).astype(np.float16), normal=np.tile(np.float16([1, 0, 0]), (200, 1)),
-            movable=np.arange(200) < 100, point=np.int32(i), rotation=np.eye(3, dtype=np.float32), reward=np.int8(i % 2),
-            reached=np.bool_(True), task=np.float32(0.5), start_object=np.float32(0), target=np.float32(1),
-            start_robot=np.zeros(6, np.float32), episode=np.int64(i), seed=np.int64(i),
-            params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})), wall_s=np.float32(2.0)))
-    collection.finish_shard(0)
+    synthetic_collection(tmp_path / "data", [i % 2 for i in range(8)])  # 8 objects, alternating rewards
     run = tmp_path / "run"
     main(["train", "--data", str(tmp_path / "data"), "--out", str(run), "--epochs", "2", "--points", "64"])
     out = capsys.readouterr().out
@@ -175,21 +164,24 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     # before its command is recorded
     tuned = tmp_path / "tuned"
     main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "1", "--points", "64",
-          "--learning-rate", "0.001", "--stop-patience", "3"])
-    assert torch.load(tuned / "last.pt", weights_only=True)["training"] | dict(learning_rate=1e-4, stop_patience=12) == (
-        dataclasses.asdict(TrainConfig(max_epochs=1, points=64)))
+          "--learning-rate", "0.001", "--stop-patience", "3", "--balance-by", "repeating"])
+    assert torch.load(tuned / "last.pt", weights_only=True)["training"] | dict(
+        learning_rate=1e-4, stop_patience=12, balance_by="dropping") == dataclasses.asdict(TrainConfig(max_epochs=1, points=64))
     with pytest.raises(SystemExit, match=r"other settings \(learning_rate 0.0001 here, 0.001 there; stop_patience 12 "
-                       r"here, 3 there\)"):
+                       r"here, 3 there; balance_by dropping here, repeating there\)"):
         main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "2", "--points", "64"])
     with pytest.raises(ValueError, match=r"no training setting \['lr'\]"):
         train_pose_module([str(tmp_path / "data")], str(tuned), 2, 64, {"lr": 0.001})
     main(["release", "--run", str(tuned), "--name", "agent_aware-open", "--dir", str(tmp_path / "tuned_checkpoints")])
     tuned_card = (tmp_path / "tuned_checkpoints" / "agent_aware-open.md").read_text()
     assert ("- differs from the paper's recipe in: learning_rate 0.001 (paper 0.0001), stop_patience 3 (paper 12), "
-            "points 64 (paper 4096)\n"
+            "points 64 (paper 4096), balance_by repeating (paper dropping)\n"
             in tuned_card)
     assert (f"aae train --data {tmp_path / 'data'} --out {tuned} --epochs 1 --points 64 --learning-rate 0.001 "
-            "--stop-patience 3\naae release") in tuned_card
+            "--stop-patience 3 --balance-by repeating\naae release") in tuned_card
+    # 7 training objects, 4 of one reward and 3 of the other: 3 + 3 kept by dropping, 4 + 4 by repeating
+    assert "- samples: 6 training (balanced by dropping), 1 validation" in card
+    assert "- samples: 8 training (balanced by repeating), 1 validation" in tuned_card
     # the held-out object's successes, from the run's split redone on the episodes' objects
     keys = [object_key(json.dumps({"width": 0.5 + i / 100, "category": "oven"})) for i in range(8)]
     _, held = split_objects(sorted(keys), 0.1, 0)

@@ -42,6 +42,13 @@ def object_key(params: str) -> str:
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
 
 
+BALANCING = {
+    "dropping": "the larger class drawn down (seeded) to the smaller's count (the shipped checkpoints' rule)",
+    "repeating": "the smaller class repeated up to the larger's count, so no episode is left out",
+}
+"""How a training set is made to hold as many successes as failures (paper: "we balance the dataset")."""
+
+
 class PoseDataset(torch.utils.data.Dataset):
     """Samples from collection directories.
 
@@ -49,12 +56,14 @@ class PoseDataset(torch.utils.data.Dataset):
         directories: ``aae collect`` output folders (their checksums are verified).
         points: cloud size per sample.
         objects: keep only the objects whose keys (:func:`object_key`) are in this set; None keeps all.
-        balance: drop samples of the larger class (seeded) so successes and failures are equal.
-        seed: for balancing and for the clouds' resampling (sample i draws with ``seed + i``).
+        balance: how successes and failures are made equal (a key of :data:`BALANCING`), or None to keep the
+            episodes as collected.
+        seed: for balancing and for the clouds' resampling (sample i draws with ``seed + i``, so a repeated
+            episode is a new draw of its cloud).
     """
 
-    def __init__(self, directories, points: int = 4096, objects: set[str] | None = None, balance: bool = True,
-                 seed: int = 0):
+    def __init__(self, directories, points: int = 4096, objects: set[str] | None = None,
+                 balance: str | None = "dropping", seed: int = 0):
         self.provenance = {}
         loaded = []
         for directory in map(Path, directories):
@@ -73,23 +82,30 @@ class PoseDataset(torch.utils.data.Dataset):
         self._loaded = loaded
         self._select(points, objects, balance, seed)
 
-    def subset(self, objects: set[str] | None, balance: bool, seed: int) -> PoseDataset:
+    def subset(self, objects: set[str] | None, balance: str | None, seed: int) -> PoseDataset:
         """The same loaded episodes, selected anew (no file is read again)."""
         other = copy.copy(self)
         other._select(self.points, objects, balance, seed)
         return other
 
-    def _select(self, points: int, objects: set[str] | None, balance: bool, seed: int) -> None:
+    def _select(self, points: int, objects: set[str] | None, balance: str | None, seed: int) -> None:
+        if balance is not None and balance not in BALANCING:
+            raise ValueError(f"balance is one of {sorted(BALANCING)} or None, not {balance!r}")
         self.points, self.seed = points, seed
         records = [r for r in self._loaded if objects is None or r["object"] in objects]
-        if balance:
+        if balance is not None:
             rng = np.random.default_rng(seed)
             wins = [r for r in records if r["reward"] > 0.5]
             losses = [r for r in records if r["reward"] <= 0.5]
-            keep = min(len(wins), len(losses))
+            # one class missing: nothing to balance against (training then says it needs both)
+            count = (min if balance == "dropping" else max)(len(wins), len(losses)) if wins and losses else 0
             records = []
-            for group in (wins, losses):
-                records += [group[i] for i in sorted(rng.choice(len(group), keep, replace=False))]
+            for group in (wins, losses) if count else ():
+                if balance == "dropping":
+                    records += [group[i] for i in sorted(rng.choice(len(group), count, replace=False))]
+                else:  # every episode once, then a seeded order of them again until the count is reached
+                    order = np.concatenate([rng.permutation(len(group)) for _ in range(-(-count // len(group)))])
+                    records += [group[i] for i in sorted(order[:count])]
         self.records = records
 
     @property

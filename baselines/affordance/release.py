@@ -164,7 +164,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "",
         f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}); poses reached {reached} "
         f"({reached / episodes:.1%})",
-        f"- samples: {samples['training']} training ({'balanced' if training['balance'] else 'unbalanced'}), "
+        f"- samples: {samples['training']} training ({'balanced by ' + training.get('balance_by', 'dropping') if training['balance'] else 'unbalanced'}), "
         f"{samples['validation']} validation (natural balance: {validation_successes} successes), validation objects held out "
         f"({training['validation']:.0%} of the objects, seed {training['seed']})",
     ]

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import torch
 
-from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
+from baselines.affordance.dataset import BALANCING, PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses, point_context
 from baselines.affordance.pointnet2 import PointNet2Config
 
@@ -44,6 +44,8 @@ class TrainConfig:
         points: cloud size per sample.
         balance: equal successes and failures in the training set (the paper); off only for tests on a handful
             of episodes.
+        balance_by: how (a key of :data:`~baselines.affordance.dataset.BALANCING`): dropping the larger class, as
+            the shipped checkpoints were trained, or repeating the smaller one, which keeps every episode.
         seed: for the split, the balancing, the sampling and the initial weights.
     """
 
@@ -59,7 +61,12 @@ class TrainConfig:
     validation: float = 0.1
     points: int = 4096
     balance: bool = True
+    balance_by: str = "dropping"
     seed: int = 0
+
+    def __post_init__(self):
+        if self.balance_by not in BALANCING:
+            raise ValueError(f"balance_by is one of {sorted(BALANCING)}, not {self.balance_by!r}")
 
 
 @dataclass
@@ -169,11 +176,11 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     last = out / "last.pt"
     state = resumable_state(out, config)
     torch.manual_seed(config.seed)
-    everything = PoseDataset(data, config.points, balance=False, seed=config.seed)
+    everything = PoseDataset(data, config.points, balance=None, seed=config.seed)
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
-    training = everything.subset(training_objects, config.balance, config.seed)
+    training = everything.subset(training_objects, config.balance_by if config.balance else None, config.seed)
     # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes
-    validation = everything.subset(validation_objects, False, config.seed + 1)
+    validation = everything.subset(validation_objects, None, config.seed + 1)
     if len(training) == 0 or len(validation) == 0:
         raise ValueError(f"{data}: {len(training)} training and {len(validation)} validation samples after balancing "
                          "(training needs both classes; validation at least one object)")
