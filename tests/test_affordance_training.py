@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from baselines.affordance import release
 from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects
 from baselines.affordance.network import AffordanceConfig
 from baselines.affordance.release import CHECKPOINT_DIR
-from baselines.affordance.train import EarlyStopping, TrainConfig, network_from_config, train
+from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings, network_from_config, train
 from baselines.collect import CollectConfig, collect
 from policies.poses import frame_along
 
@@ -60,6 +61,12 @@ def test_balancing_drops_the_larger_class_or_repeats_the_smaller(tmp_path):
         TrainConfig(balance_by="oversampling")
     assert everything.subset(None, "repeating", 0).records == repeated.records  # seeded
     assert everything.subset({everything.objects[0]}, "repeating", 0).records == []  # one class: nothing to balance
+    # a run from before balance_by balanced by dropping: resumed by repeating it differs, on its card it does not
+    legacy = dataclasses.asdict(TrainConfig())
+    del legacy["balance_by"]
+    assert changed_settings(legacy, dataclasses.asdict(TrainConfig(balance_by="repeating"))) == {
+        "balance_by": ("dropping", "repeating")}
+    assert release.recipe_deviations(legacy) == "the paper's recipe"
 
 
 def test_collect_then_train_then_resume(tmp_path):

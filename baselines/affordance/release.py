@@ -139,8 +139,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     reached = sum(c["reached"] for c in collections.values())
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
-    # runs from before balance_by balanced by dropping
-    balancing = f"balanced by {training.get('balance_by', 'dropping')}" if training["balance"] else "unbalanced"
+    balancing = f"balanced by {training.get('balance_by', TrainConfig.balance_by)}" if training["balance"] else "unbalanced"
     commands = [_collect_command(Path(path), c["settings"]) for path, c in collections.items()]
     recorded = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
     # a resumed run records its command again: one line, with how often it ran

@@ -144,9 +144,11 @@ def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
 
 def changed_settings(settings: dict, reference: dict) -> dict:
     """{field: (value in ``settings``, value in ``reference``)} for the TrainConfig fields (as dicts) that differ,
-    the epoch cap aside (it bounds a run, it is not its recipe); a field ``settings`` lacks counts as unchanged."""
-    return {key: (settings.get(key, value), value) for key, value in reference.items()
-            if key != "max_epochs" and settings.get(key, value) != value}
+    the epoch cap aside (it bounds a run, it is not its recipe). A field ``settings`` lacks (a run from before the
+    field) has its default, which is how such runs behaved."""
+    settings = {**dataclasses.asdict(TrainConfig()), **settings}
+    return {key: (settings[key], value) for key, value in reference.items()
+            if key != "max_epochs" and settings[key] != value}
 
 
 def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
