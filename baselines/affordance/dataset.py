@@ -49,6 +49,14 @@ BALANCING = {
 """How a training set is made to hold as many successes as failures (paper: "we balance the dataset")."""
 
 
+def _draw(size: int, count: int, balance: str, rng: np.random.Generator) -> np.ndarray:
+    """``count`` indices into a class of ``size`` episodes: distinct ones when dropping; when repeating, every
+    episode once, then a seeded order of them again until the count is reached."""
+    if balance == "dropping":
+        return rng.choice(size, count, replace=False)
+    return np.concatenate([rng.permutation(size) for _ in range(-(-count // size))])[:count]
+
+
 class PoseDataset(torch.utils.data.Dataset):
     """Samples from collection directories.
 
@@ -95,17 +103,12 @@ class PoseDataset(torch.utils.data.Dataset):
         records = [r for r in self._loaded if objects is None or r["object"] in objects]
         if balance is not None:
             rng = np.random.default_rng(seed)
-            wins = [r for r in records if r["reward"] > 0.5]
-            losses = [r for r in records if r["reward"] <= 0.5]
-            # one class missing: nothing to balance against (training then says it needs both)
-            count = (min if balance == "dropping" else max)(len(wins), len(losses)) if wins and losses else 0
+            groups = ([r for r in records if r["reward"] > 0.5], [r for r in records if r["reward"] <= 0.5])
             records = []
-            for group in (wins, losses) if count else ():
-                if balance == "dropping":
-                    records += [group[i] for i in sorted(rng.choice(len(group), count, replace=False))]
-                else:  # every episode once, then a seeded order of them again until the count is reached
-                    order = np.concatenate([rng.permutation(len(group)) for _ in range(-(-count // len(group)))])
-                    records += [group[i] for i in sorted(order[:count])]
+            if all(groups):  # with one class missing there is nothing to balance against (training says so)
+                count = (min if balance == "dropping" else max)(map(len, groups))
+                for group in groups:
+                    records += [group[i] for i in sorted(_draw(len(group), count, balance, rng))]
         self.records = records
 
     @property

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from baselines.affordance.dataset import object_key, split_objects
-from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings
+from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings, completed_settings
 
 CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 """Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
@@ -139,7 +139,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     reached = sum(c["reached"] for c in collections.values())
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
-    balancing = f"balanced by {training.get('balance_by', TrainConfig.balance_by)}" if training["balance"] else "unbalanced"
+    balancing = f"balanced by {completed_settings(training)['balance_by']}" if training["balance"] else "unbalanced"
     commands = [_collect_command(Path(path), c["settings"]) for path, c in collections.items()]
     recorded = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
     # a resumed run records its command again: one line, with how often it ran

@@ -142,11 +142,16 @@ def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
     return {key: value / max(count, 1) for key, value in totals.items()}
 
 
+def completed_settings(settings: dict) -> dict:
+    """A run's TrainConfig fields (as a dict) with the ones it lacks (a run from before the field) at their
+    defaults, which is how such runs behaved."""
+    return {**dataclasses.asdict(TrainConfig()), **settings}
+
+
 def changed_settings(settings: dict, reference: dict) -> dict:
-    """{field: (value in ``settings``, value in ``reference``)} for the TrainConfig fields (as dicts) that differ,
-    the epoch cap aside (it bounds a run, it is not its recipe). A field ``settings`` lacks (a run from before the
-    field) has its default, which is how such runs behaved."""
-    settings = {**dataclasses.asdict(TrainConfig()), **settings}
+    """{field: (value in ``settings``, value in ``reference``)} for the TrainConfig fields (as dicts, see
+    :func:`completed_settings`) that differ, the epoch cap aside (it bounds a run, it is not its recipe)."""
+    settings = completed_settings(settings)
     return {key: (settings[key], value) for key, value in reference.items()
             if key != "max_epochs" and settings[key] != value}
 
