@@ -87,12 +87,12 @@ def test_losses_fall_on_a_fixed_small_batch():
     optimizer = torch.optim.Adam(network.parameters(), lr=3e-3)
     first = None
     for step in range(150):
-        terms = losses(network, batch, torch.Generator().manual_seed(step))
+        terms, _ = losses(network, batch, torch.Generator().manual_seed(step))
         first = first or {k: float(v.detach()) for k, v in terms.items()}
         optimizer.zero_grad()
         terms["total"].backward()
         optimizer.step()
-    last = {k: float(v.detach()) for k, v in losses(network, batch, torch.Generator().manual_seed(0)).items()}
+    last = {k: float(v.detach()) for k, v in losses(network, batch, torch.Generator().manual_seed(0))[0].items()}
     assert last["affordance"] < 0.5 * first["affordance"]
     assert last["orientation"] < 0.5 * first["orientation"]
     assert last["total"] < 0.5 * first["total"]

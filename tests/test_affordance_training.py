@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -12,10 +13,10 @@ from conftest import synthetic_collection
 from test_affordance_network import TINY
 
 from baselines.affordance import release
-from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects
-from baselines.affordance.network import AffordanceConfig
+from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects, to_batch
+from baselines.affordance.network import AffordanceConfig, point_context
 from baselines.affordance.release import CHECKPOINT_DIR
-from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings, network_from_config, train
+from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings, network_from_config, roc_auc, train
 from baselines.collect import CollectConfig, collect
 from policies.poses import frame_along
 
@@ -102,6 +103,26 @@ def test_collect_then_train_then_resume(tmp_path):
     assert [int(row["epoch"]) for row in rows] == [1, 2, 3] and "val_affordance_auc" in rows[0]
 
 
+def test_the_logged_validation_auc_scores_the_held_out_poses_with_the_epochs_network(tmp_path):
+    synthetic_collection(tmp_path / "data", [1, 0, 1, 0, 0, 1, 0, 1, 1, 0, 0, 0])
+    settings = TrainConfig(max_epochs=1, batch_size=4, points=64, validation=0.5, balance=False)
+    train([tmp_path / "data"], tmp_path / "run", settings, AffordanceConfig(encoder=TINY, hidden=16, proposals=2),
+          quiet=True)
+    state = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
+    network = network_from_config(state["network"])
+    network.load_state_dict(state["weights"])
+    network.eval()
+    everything = PoseDataset([tmp_path / "data"], points=64, balance=None)
+    held_out = everything.subset(split_objects(everything.objects, 0.5)[1], None, settings.seed + 1)
+    batch = to_batch(torch.utils.data.default_collate([held_out[i] for i in range(len(held_out))]))
+    with torch.no_grad():
+        context = point_context(network, batch.xyz, batch.point[:, None], batch.task)[:, 0]
+        scores = network.affordance_logit(context, batch.quaternion)
+    expected = roc_auc(scores, batch.reward > 0.5)
+    assert 0 < batch.reward.sum() < len(batch.reward) and not math.isnan(expected)
+    assert math.isclose(state["metrics"]["val_affordance_auc"], expected, abs_tol=1e-9)
+
+
 def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_path, monkeypatch):
     import gymnasium as gym
 
@@ -180,10 +201,6 @@ def test_an_agent_with_its_shipped_pair_needs_no_checkpoint_and_picks_the_model_
 
 
 def test_roc_auc():
-    import math
-
-    from baselines.affordance.train import roc_auc
-
     assert roc_auc([0.9, 0.8, 0.2, 0.1], [1, 1, 0, 0]) == 1.0
     assert roc_auc([0.1, 0.2, 0.8, 0.9], [1, 1, 0, 0]) == 0.0
     assert roc_auc([0.5, 0.5], [1, 0]) == 0.5 and roc_auc([0.3, 0.7, 0.4], [1, 0, 1]) == 0.0

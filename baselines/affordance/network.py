@@ -124,8 +124,10 @@ class Batch:
     structure: dict[str, torch.Tensor] | None = None
 
 
-def losses(network: AffordanceNetwork, batch: Batch, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
-    """The three losses (scalars) of a batch and their sum ``total`` (see the module docstring)."""
+def losses(network: AffordanceNetwork, batch: Batch,
+           generator: torch.Generator | None = None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+    """The three losses (scalars) of a batch and their sum ``total`` (see the module docstring), and the
+    affordance logits (B,) of the recorded poses (what a validation ROC-AUC scores, so it needs no second pass)."""
     context = point_context(network, batch.xyz, batch.point[:, None], batch.task, batch.structure)[:, 0]  # (B, F + 4)
     logit = network.affordance_logit(context, batch.quaternion)
     affordance = functional.binary_cross_entropy_with_logits(logit, batch.reward.float())
@@ -141,4 +143,4 @@ def losses(network: AffordanceNetwork, batch: Batch, generator: torch.Generator 
         target = torch.sigmoid(network.affordance_logit(repeated, network.propose_orientations(repeated, samples))).mean(1)
     actionability = (network.actionability_score(context) - target).abs().mean()
     return dict(affordance=affordance, orientation=orientation, actionability=actionability,
-                total=affordance + orientation + actionability)
+                total=affordance + orientation + actionability), logit

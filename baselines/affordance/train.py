@@ -26,7 +26,7 @@ from pathlib import Path
 import torch
 
 from baselines.affordance.dataset import BALANCING, PoseDataset, WithStructure, split_objects, to_batch
-from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses, point_context
+from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses
 from baselines.affordance.pointnet2 import PointNet2Config
 
 
@@ -116,30 +116,28 @@ def roc_auc(scores, labels) -> float:
     return float(above.mean())
 
 
-@torch.no_grad()
-def affordance_auc(network, loader) -> float:
-    """ROC-AUC of the affordance head's score of each recorded pose against its reward."""
-    scores, labels = [], []
+def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
+    """One pass over ``loader``: the mean losses, stepping ``optimizer`` unless None; a pass without one
+    (validation) also gives ``affordance_auc``, the affordance head's ROC-AUC of each recorded pose against its
+    reward."""
+    totals, count, scores, labels = {}, 0, [], []
     for samples in loader:
         batch = to_batch(samples)
-        context = point_context(network, batch.xyz, batch.point[:, None], batch.task, batch.structure)[:, 0]
-        scores.append(network.affordance_logit(context, batch.quaternion))
-        labels.append(batch.reward > 0.5)
-    return roc_auc(torch.cat(scores), torch.cat(labels))
-
-
-def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
-    totals, count = {}, 0
-    for samples in loader:
-        terms = losses(network, to_batch(samples), generator)
+        terms, logit = losses(network, batch, generator)
         if optimizer is not None:
             optimizer.zero_grad()
             terms["total"].backward()
             optimizer.step()
+        else:
+            scores.append(logit)
+            labels.append(batch.reward > 0.5)
         for key, value in terms.items():
-            totals[key] = totals.get(key, 0.0) + float(value.detach()) * len(samples["reward"])
-        count += len(samples["reward"])
-    return {key: value / max(count, 1) for key, value in totals.items()}
+            totals[key] = totals.get(key, 0.0) + float(value.detach()) * len(batch.reward)
+        count += len(batch.reward)
+    means = {key: value / max(count, 1) for key, value in totals.items()}
+    if optimizer is None:
+        means["affordance_auc"] = roc_auc(torch.cat(scores), torch.cat(labels))
+    return means
 
 
 def completed_settings(settings: dict) -> dict:
@@ -222,7 +220,6 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         network.eval()
         with torch.no_grad():
             checked = _epoch(network, checking, None, torch.Generator().manual_seed(config.seed))
-        checked["affordance_auc"] = affordance_auc(network, checking)
         epoch += 1
         schedule.step(checked["total"])
         stopping.step(checked["total"])
