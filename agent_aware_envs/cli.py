@@ -315,6 +315,8 @@ RECIPE_FLAGS = {
     "validation": "share of the objects held out",
     "balance_by": "how the training set gets as many successes as failures: dropping the larger class, or "
                   "repeating the smaller one (every episode kept)",
+    "validation_loss": "how the held-out episodes weigh in the validation loss the schedule and early stopping "
+                       "follow: successes and failures half each (balanced), or each episode once (natural)",
     "seed": "the split's, the balancing's, the sampling's and the initial weights' seed",
 }
 """TrainConfig fields with an ``aae train`` flag (``--learning-rate`` and so on); unset ones keep the paper's value."""
@@ -647,7 +649,7 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     from baselines.affordance.dataset import BALANCING
-    from baselines.affordance.train import TrainConfig
+    from baselines.affordance.train import VALIDATION_LOSSES, TrainConfig
 
     parser = argparse.ArgumentParser(prog="aae", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -691,12 +693,13 @@ def main(argv: list[str] | None = None) -> None:
     p_train.add_argument("--out", required=True)
     p_train.add_argument("--epochs", type=int, default=200, help="at most this many (early stopping may end sooner)")
     p_train.add_argument("--points", type=int, default=4096)
+    choices = dict(balance_by=sorted(BALANCING), validation_loss=sorted(VALIDATION_LOSSES))
     for key, text in RECIPE_FLAGS.items():
         default = TrainConfig.__dataclass_fields__[key].default
         # None: only the flags given are recorded and passed, the rest keep TrainConfig's (the paper's) values
         shown = default if isinstance(default, str) else f"{default:g}"
         p_train.add_argument(_recipe_flag(key), type=type(default), default=None, help=f"{text} (default {shown})",
-                             choices=sorted(BALANCING) if key == "balance_by" else None)
+                             choices=choices.get(key))
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")

@@ -16,7 +16,15 @@ from baselines.affordance import release
 from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects, to_batch
 from baselines.affordance.network import AffordanceConfig, point_context
 from baselines.affordance.release import CHECKPOINT_DIR
-from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings, network_from_config, roc_auc, train
+from baselines.affordance.train import (
+    VALIDATION_LOSSES,
+    EarlyStopping,
+    TrainConfig,
+    changed_settings,
+    network_from_config,
+    roc_auc,
+    train,
+)
 from baselines.collect import CollectConfig, collect
 from policies.poses import frame_along
 
@@ -70,6 +78,16 @@ def test_balancing_drops_the_larger_class_or_repeats_the_smaller(tmp_path):
     assert release.recipe_deviations(legacy) == "the paper's recipe"
 
 
+def test_a_run_from_before_validation_loss_weighed_each_held_out_episode_once():
+    with pytest.raises(ValueError, match="validation_loss is one of"):
+        TrainConfig(validation_loss="weighted")
+    legacy = dataclasses.asdict(TrainConfig())
+    del legacy["validation_loss"]
+    assert changed_settings(legacy, dataclasses.asdict(TrainConfig())) == {"validation_loss": ("natural", "balanced")}
+    assert release.recipe_deviations(legacy) == (
+        "differs from the paper's recipe in: validation_loss natural (paper balanced)")
+
+
 def test_collect_then_train_then_resume(tmp_path):
     data = tmp_path / "data"
     collect(CollectConfig(task="open", robot="floating_finger", episodes=6, shard_size=3), data, quiet=True)
@@ -103,9 +121,11 @@ def test_collect_then_train_then_resume(tmp_path):
     assert [int(row["epoch"]) for row in rows] == [1, 2, 3] and "val_affordance_auc" in rows[0]
 
 
-def test_the_logged_validation_auc_scores_the_held_out_poses_with_the_epochs_network(tmp_path):
+@pytest.mark.parametrize("validation_loss", sorted(VALIDATION_LOSSES))
+def test_the_logged_validation_auc_and_loss_score_the_held_out_poses_with_the_epochs_network(tmp_path, validation_loss):
     synthetic_collection(tmp_path / "data", [1, 0, 1, 0, 0, 1, 0, 1, 1, 0, 0, 0])
-    settings = TrainConfig(max_epochs=1, batch_size=4, points=64, validation=0.5, balance=False)
+    settings = TrainConfig(max_epochs=1, batch_size=4, points=64, validation=0.5, balance=False,
+                           validation_loss=validation_loss)
     train([tmp_path / "data"], tmp_path / "run", settings, AffordanceConfig(encoder=TINY, hidden=16, proposals=2),
           quiet=True)
     state = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
@@ -121,6 +141,15 @@ def test_the_logged_validation_auc_scores_the_held_out_poses_with_the_epochs_net
     expected = roc_auc(scores, batch.reward > 0.5)
     assert 0 < batch.reward.sum() < len(batch.reward) and not math.isnan(expected)
     assert math.isclose(state["metrics"]["val_affordance_auc"], expected, abs_tol=1e-9)
+    # the affordance term: each episode once, or successes and failures (unequal in number here) half each
+    each = torch.nn.functional.binary_cross_entropy_with_logits(scores, batch.reward.float(), reduction="none")
+    success = batch.reward > 0.5
+    assert int(success.sum()) * 2 != len(success)
+    expected = each.mean() if validation_loss == "natural" else (each[success].mean() + each[~success].mean()) / 2
+    metrics = state["metrics"]
+    assert math.isclose(metrics["val_affordance"], float(expected), rel_tol=1e-5)
+    assert math.isclose(metrics["val_total"], metrics["val_affordance"] + metrics["val_orientation"]
+                        + metrics["val_actionability"], rel_tol=1e-6)
 
 
 def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_path, monkeypatch):

@@ -164,21 +164,23 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     # before its command is recorded
     tuned = tmp_path / "tuned"
     main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "1", "--points", "64",
-          "--learning-rate", "0.001", "--stop-patience", "3", "--balance-by", "repeating"])
+          "--learning-rate", "0.001", "--stop-patience", "3", "--balance-by", "repeating", "--validation-loss", "natural"])
     assert torch.load(tuned / "last.pt", weights_only=True)["training"] | dict(
-        learning_rate=1e-4, stop_patience=12, balance_by="dropping") == dataclasses.asdict(TrainConfig(max_epochs=1, points=64))
+        learning_rate=1e-4, stop_patience=12, balance_by="dropping", validation_loss="balanced") == dataclasses.asdict(
+        TrainConfig(max_epochs=1, points=64))
     with pytest.raises(SystemExit, match=r"other settings \(learning_rate 0.0001 here, 0.001 there; stop_patience 12 "
-                       r"here, 3 there; balance_by dropping here, repeating there\)"):
+                       r"here, 3 there; balance_by dropping here, repeating there; validation_loss balanced here, "
+                       r"natural there\)"):
         main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "2", "--points", "64"])
     with pytest.raises(ValueError, match=r"no training setting \['lr'\]"):
         train_pose_module([str(tmp_path / "data")], str(tuned), 2, 64, {"lr": 0.001})
     main(["release", "--run", str(tuned), "--name", "agent_aware-open", "--dir", str(tmp_path / "tuned_checkpoints")])
     tuned_card = (tmp_path / "tuned_checkpoints" / "agent_aware-open.md").read_text()
     assert ("- differs from the paper's recipe in: learning_rate 0.001 (paper 0.0001), stop_patience 3 (paper 12), "
-            "points 64 (paper 4096), balance_by repeating (paper dropping)\n"
+            "points 64 (paper 4096), balance_by repeating (paper dropping), validation_loss natural (paper balanced)\n"
             in tuned_card)
     assert (f"aae train --data {tmp_path / 'data'} --out {tuned} --epochs 1 --points 64 --learning-rate 0.001 "
-            "--stop-patience 3 --balance-by repeating\naae release") in tuned_card
+            "--stop-patience 3 --balance-by repeating --validation-loss natural\naae release") in tuned_card
     # 7 training objects, 4 of one reward and 3 of the other: 3 + 3 kept by dropping, 4 + 4 by repeating
     assert "- samples: 6 training (balanced by dropping), 1 validation" in card
     assert "- samples: 8 training (balanced by repeating), 1 validation" in tuned_card

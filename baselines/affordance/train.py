@@ -4,10 +4,11 @@ Adam (learning rate 1e-4), batches of 10, the learning rate cut by 0.2 when the
 validation loss has not improved by 2% for 5 epochs (down to 1e-6), and training
 stopped when it has not improved by 5% for 12 epochs (both measured against the last
 epoch that improved by that much, as ReduceLROnPlateau does). Validation holds out whole
-objects; besides its losses, each epoch reports the affordance head's validation ROC-AUC
-(recorded pose against reward). Every epoch appends a row to ``log.csv``, writes the same
-scalars as TensorBoard events under ``tensorboard/`` and saves ``last.pt``; the best
-validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
+objects and keeps their natural share of successes; its affordance loss weighs successes and
+failures half each, as on the paper's balanced dataset. Besides its losses, each epoch
+reports the affordance head's validation ROC-AUC (recorded pose against reward). Every
+epoch appends a row to ``log.csv``, writes the same scalars as TensorBoard events under
+``tensorboard/`` and saves ``last.pt``; the best validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
 ``torch.load(path, weights_only=True)`` reads them, with the network's config and
 the data's provenance (each collection's shard checksums). Training resumes from
 ``last.pt`` when one is there, with the settings it was started with (only ``max_epochs`` may
@@ -24,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+from torch.nn import functional
 
 from baselines.affordance.dataset import BALANCING, PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses
@@ -46,6 +48,8 @@ class TrainConfig:
             of episodes.
         balance_by: how (a key of :data:`~baselines.affordance.dataset.BALANCING`): dropping the larger class, as
             the shipped checkpoints were trained, or repeating the smaller one, which keeps every episode.
+        validation_loss: how the held-out episodes weigh in the affordance term of the validation loss, which the
+            schedule and early stopping follow (a key of :data:`VALIDATION_LOSSES`).
         seed: for the split, the balancing, the sampling and the initial weights.
     """
 
@@ -62,11 +66,27 @@ class TrainConfig:
     points: int = 4096
     balance: bool = True
     balance_by: str = "dropping"
+    validation_loss: str = "balanced"
     seed: int = 0
 
     def __post_init__(self):
         if self.balance_by not in BALANCING:
             raise ValueError(f"balance_by is one of {sorted(BALANCING)}, not {self.balance_by!r}")
+        if self.validation_loss not in VALIDATION_LOSSES:
+            raise ValueError(f"validation_loss is one of {sorted(VALIDATION_LOSSES)}, not {self.validation_loss!r}")
+
+
+VALIDATION_LOSSES = {
+    "balanced": "successes and failures count half each, the paper's loss (it balances its whole dataset) over "
+                "every held-out episode: a network trained on half successes may shift all its predictions where a "
+                "quarter of the held-out poses succeed, and that shift, which leaves their ranking as it is, then "
+                "barely moves the loss",
+    "natural": "each held-out episode counts once, as runs did before this setting",
+}
+"""The weightings of :attr:`TrainConfig.validation_loss`; the ROC-AUC is the same under either."""
+
+# what runs from before a setting did, where that is not its default
+BEFORE_SETTING = {"validation_loss": "natural"}
 
 
 @dataclass
@@ -116,10 +136,10 @@ def roc_auc(scores, labels) -> float:
     return float(above.mean())
 
 
-def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
+def _epoch(network, loader, optimizer, generator, balanced: bool = False) -> dict[str, float]:
     """One pass over ``loader``: the mean losses, stepping ``optimizer`` unless None; a pass without one
     (validation) also gives ``affordance_auc``, the affordance head's ROC-AUC of each recorded pose against its
-    reward."""
+    reward, and with ``balanced`` its affordance term (and the total) weighs successes and failures half each."""
     totals, count, scores, labels = {}, 0, [], []
     for samples in loader:
         batch = to_batch(samples)
@@ -136,14 +156,20 @@ def _epoch(network, loader, optimizer, generator) -> dict[str, float]:
         count += len(batch.reward)
     means = {key: value / max(count, 1) for key, value in totals.items()}
     if optimizer is None:
-        means["affordance_auc"] = roc_auc(torch.cat(scores), torch.cat(labels))
+        scores, labels = torch.cat(scores), torch.cat(labels)
+        means["affordance_auc"] = roc_auc(scores, labels)
+        if balanced and 0 < int(labels.sum()) < len(labels):  # with one class there is nothing to weigh
+            each = functional.binary_cross_entropy_with_logits(scores, labels.float(), reduction="none")
+            affordance = 0.5 * float(each[labels].mean() + each[~labels].mean())
+            means["total"] += affordance - means["affordance"]
+            means["affordance"] = affordance
     return means
 
 
 def completed_settings(settings: dict) -> dict:
-    """A run's TrainConfig fields (as a dict) with the ones it lacks (a run from before the field) at their
-    defaults, which is how such runs behaved."""
-    return {**dataclasses.asdict(TrainConfig()), **settings}
+    """A run's TrainConfig fields (as a dict) with the ones it lacks (a run from before the field) at what such
+    runs did: the default, or :data:`BEFORE_SETTING`'s value."""
+    return {**dataclasses.asdict(TrainConfig()), **BEFORE_SETTING, **settings}
 
 
 def changed_settings(settings: dict, reference: dict) -> dict:
@@ -219,7 +245,8 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         trained = _epoch(network, loader, optimizer, generator)
         network.eval()
         with torch.no_grad():
-            checked = _epoch(network, checking, None, torch.Generator().manual_seed(config.seed))
+            checked = _epoch(network, checking, None, torch.Generator().manual_seed(config.seed),
+                             balanced=config.validation_loss == "balanced")
         epoch += 1
         schedule.step(checked["total"])
         stopping.step(checked["total"])
