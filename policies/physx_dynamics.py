@@ -65,12 +65,17 @@ class PhysxDynamics:
         ground.build_static()
         loader = self.scene.create_urdf_loader()
         loader.fix_root_link = True
+        builders, actors, _ = loader.parse(robot.urdf_path)
+        if len(builders) != 1 or actors:
+            raise ValueError(f"{robot.urdf_path}: expected one articulation, got {len(builders)} and {len(actors)} actors")
+        for link in builders[0].link_builders:
+            link.visual_records = []  # collision-only copies: this scene has no render system to hold visuals
         self.robots, self.objects = [], []
         for k in range(num_copies):
             offset = np.eye(4)
             offset[0, 3] = k * spacing
             self.objects.append(build_physx_object(self.scene, object_model.spec, offset @ object_model.pose))
-            copy = loader.load(robot.urdf_path)
+            copy = builders[0].build()
             copy.set_root_pose(sapien.Pose(p=offset[:3, 3].astype(np.float32)))
             for link in copy.get_links():
                 link.disable_gravity = True

@@ -4,7 +4,10 @@ Every control step: the scheduler reads time, object value and whether the
 reference pose is reached; when it needs a pose the proposer gives one; the
 controller mode picks the cost (reaching / interacting, or reaching a retreat
 pose while backing off); one MPPI iteration over the rollout model gives the
-joint-velocity command. The policy sees only the observation and the env's
+joint-velocity command. A proposal that gives no pose (``NoPoseError`` or an
+empty list) never ends the episode by an exception: the arm returns to where it
+was at the start, out of the camera's way, and the proposer is asked again; after
+the scheduler's ``max_reobservations`` the task ends with the reason. The policy sees only the observation and the env's
 a-priori models (robot URDF, ``object_model``), never hidden simulator state.
 """
 
@@ -32,7 +35,7 @@ from policies.dynamics import KinematicDynamics, ObjectGeometry, State
 from policies.ik_prior import ResolvedRateConfig, ResolvedRatePrior
 from policies.mppi import MPPI, MPPIConfig
 from policies.physx_dynamics import PhysxDynamics
-from policies.poses import InteractionPose, ProposalContext
+from policies.poses import InteractionPose, NoPoseError, ProposalContext
 from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 
@@ -142,6 +145,7 @@ class MPPIPolicy:
         self.pose: InteractionPose | None = None
         self.pose_object_q = 0.0
         self.tried: list[InteractionPose] = []
+        self.start_q: torch.Tensor | None = None  # the robot at the episode's first step, seen by the camera
         self.retreat: np.ndarray | None = None
         self.approached = False
         self.history = []
@@ -199,18 +203,28 @@ class MPPIPolicy:
         """The joint-velocity command (n_u,) for this observation."""
         state = self.observed_state(obs)
         q, object_q = state.q, state.object_q
+        if self.start_q is None:
+            self.start_q = q.clone()
         time_s = float(self.base.elapsed_steps[0]) * self.control_dt
         reached = self.pose is not None and self._within(*self._errors(q, self.pose.matrix))
         phase = self.scheduler.update(time_s, object_q, reached)
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
                                       robot_q=q.numpy(), tried=tuple(self.tried))
-            self.pose = self.proposer.propose(obs, context)[0]
-            self.tried.append(self.pose)
-            self.scheduler.pose_received(time_s)
-            self.pose_object_q = object_q  # the pose is attached to the part as it is now
+            try:
+                poses, why = self.proposer.propose(obs, context), "the agent proposed no pose"
+            except NoPoseError as error:
+                poses, why = [], str(error)
             self.retreat = None
-            self.approached = False
+            if poses:
+                self.pose = poses[0]
+                self.tried.append(self.pose)
+                self.scheduler.pose_received(time_s)
+                self.pose_object_q = object_q  # the pose is attached to the part as it is now
+                self.approached = False
+            else:
+                self.retreat = self._observation_pose(q)
+                self.scheduler.pose_missing(time_s, why)
             phase = self.scheduler.phase
         if phase is Phase.DONE:
             command = torch.zeros(self.robot.n)
@@ -219,6 +233,14 @@ class MPPIPolicy:
         self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value,
                                  cost=float(self.mppi.last_costs.min()) if len(self.mppi.last_costs) else float("nan")))
         return command.numpy().astype(np.float32)
+
+    def _observation_pose(self, q: torch.Tensor) -> np.ndarray:
+        """The finger pose (4, 4) with the base where it is now and every other joint as at the episode's start,
+        when the camera saw the object clear of the arm."""
+        retreat = self.start_q.clone()
+        if self.robot.base_index is not None:
+            retreat[self.robot.base_index] = q[self.robot.base_index]
+        return self.robot.ee_pose(self.robot.chain.frames(retreat)).numpy()
 
     def _optimize(self, state: State, phase: Phase) -> torch.Tensor:
         interacting = phase is Phase.INTERACTING

@@ -13,6 +13,15 @@ import numpy as np
 from agent_aware_envs.objects.model import ObjectModel
 
 
+class NoPoseError(Exception):
+    """Raised by a proposer that has no pose to give for this observation (the arm hides the movable part,
+    the cloud is empty, every candidate fails a filter); its message says why.
+
+    It is an outcome, not a fault: the policy backs the robot out of the camera's way and asks again, and
+    ends the task with the message as its ``reason`` once the re-observations are used up.
+    """
+
+
 @dataclass(frozen=True)
 class InteractionPose:
     """One proposal: finger-tip point (3,), rotation (3, 3) with the finger axis as z, and a score."""

@@ -1,9 +1,10 @@
 """The task scheduler of the paper's appendix: which controller mode runs, and when a new pose is needed.
 
 States: REACHING (m = 1) the proposed pose; INTERACTING (m = 2) once it is
-reached; BACKING_OFF after a stall (the arm retreats so the object can be
-observed again, then the proposer is asked for a new pose); DONE on success, on
-running out of interactions or of time.
+reached; BACKING_OFF after a stall, or after a proposal that gave no pose (the
+arm retreats so the object can be observed again, then the proposer is asked
+for a new pose); DONE on success, on running out of interactions, poses,
+re-observations or time.
 
 A stall is an interaction over which the object cost (o - o*)^2 improved by less
 than ``stall_improvement`` (10%) within the last ``stall_window_s`` (5 s). Only
@@ -37,7 +38,10 @@ class SchedulerConfig:
         stall_improvement: minimal relative improvement over the window (10%).
         max_interactions: most interactions (poses) per task (6).
         reach_time_s: time allowed to reach one pose (paper: 40 s).
-        back_off_s: time spent retreating before the new observation.
+        back_off_s: time spent retreating after a stall before the new observation.
+        reobserve_s: time spent retreating out of the camera's way after a proposal gave no pose.
+        max_reobservations: proposals in a row that may give no pose before the task ends
+            (its reason then starts with "no pose").
         motion_threshold: an interaction that brought the object at least this much closer to the
             target is a "motion" (paper: an interaction that improved the articulation state;
             5 deg, in joint units; ``reset`` may give the prismatic equivalent).
@@ -49,6 +53,8 @@ class SchedulerConfig:
     max_interactions: int = 6
     reach_time_s: float = 40.0
     back_off_s: float = 1.0
+    reobserve_s: float = 3.0
+    max_reobservations: int = 3
     motion_threshold: float = math.radians(5.0)
 
 
@@ -84,11 +90,24 @@ class TaskScheduler:
         self.report = SchedulerReport()
         self._costs: deque[tuple[float, float]] = deque()
         self._interaction_start_value = 0.0
+        self._back_off_s = self.config.back_off_s
+        self._poses_missing = 0
 
     def pose_received(self, time_s: float) -> None:
         """A proposer delivered a pose: reach it."""
         self.needs_pose = False
+        self._poses_missing = 0
         self.phase, self.phase_start = Phase.REACHING, time_s
+
+    def pose_missing(self, time_s: float, why: str) -> None:
+        """A proposal gave no pose (``why``): retreat for ``reobserve_s`` and ask again, or, after
+        ``max_reobservations`` such proposals in a row, end the task with reason "no pose: ``why``"."""
+        self._poses_missing += 1
+        if self._poses_missing > self.config.max_reobservations:
+            self._finish(False, f"no pose: {why}")
+            return
+        self.needs_pose = False
+        self.phase, self.phase_start, self._back_off_s = Phase.BACKING_OFF, time_s, self.config.reobserve_s
 
     def update(self, time_s: float, object_q: float, pose_reached: bool) -> Phase:
         """Advance the state machine with the current time, object value and reach flag; returns the phase."""
@@ -122,8 +141,8 @@ class TaskScheduler:
                 self._close_interaction(object_q)
                 if self.report.interactions >= config.max_interactions:
                     return self._finish(False, "interactions used up")
-                self.phase, self.phase_start = Phase.BACKING_OFF, time_s
-        elif self.phase is Phase.BACKING_OFF and time_s - self.phase_start >= config.back_off_s:
+                self.phase, self.phase_start, self._back_off_s = Phase.BACKING_OFF, time_s, config.back_off_s
+        elif self.phase is Phase.BACKING_OFF and time_s - self.phase_start >= self._back_off_s:
             self.phase, self.phase_start = Phase.REACHING, time_s
             self.needs_pose = True
         return self.phase

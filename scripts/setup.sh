@@ -14,6 +14,10 @@ if [ ${#need_apt[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}"
 fi
 
+# A render device for SAPIEN (cameras, shaded images): Mesa's lavapipe Vulkan driver, 24.3 or newer (SAPIEN
+# needs VK_KHR_external_semaphore_fd). Debian 12's own Mesa is too old; its backports have a new one.
+bash scripts/render-device.sh || true
+
 PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 # torch first, pinned: a plain "torch" requirement would pull a multi-GB CUDA build

@@ -17,8 +17,10 @@ from agent_aware_envs.objects.geometry import sample_surface
 from baselines.proposers import times_tried
 from baselines.registry import register_agent
 from policies.geometry import PrimitiveSet, min_signed_distance
-from policies.policy import MPPIPolicy
-from policies.poses import InteractionPose, ProposalContext
+from policies.episode import run_episode
+from policies.policy import ControllerConfig, MPPIPolicy
+from policies.poses import InteractionPose, NoPoseError, ProposalContext
+from policies.scheduler import SchedulerConfig
 
 
 def _sets(primitives):
@@ -114,6 +116,57 @@ def test_mppi_policy_contract_and_determinism():
         actions.append(np.stack(run))
         assert policy.report.interactions == 0 and policy.history[-1]["phase"] == "reaching"
     assert np.array_equal(actions[0], actions[1])
+
+
+class _Blind:
+    """A proposer that sees no pose ``blind_for`` times, then delegates to the oracle."""
+
+    def __init__(self, env, blind_for: int):
+        self.oracle, self.blind_for, self.calls = baselines.make_agent("oracle", env), blind_for, 0
+
+    def propose(self, observation, context):
+        self.calls += 1
+        if self.calls <= self.blind_for:
+            raise NoPoseError("the arm hides the movable part")
+        return self.oracle.propose(observation, context)
+
+
+def _short_reobservation():
+    return ControllerConfig(scheduler=SchedulerConfig(reobserve_s=0.2, max_reobservations=2))
+
+
+def test_a_proposer_without_a_pose_ends_the_episode_with_its_reason_not_an_exception():
+    env, _ = make("AgentAware/OpenOven-v0", protocol="full")
+    proposer = _Blind(env, blind_for=10**6)
+    result = run_episode(env, MPPIPolicy(proposer, env, config=_short_reobservation(), seed=0), seed=3)
+    assert not result.success and result.reason == "no pose: the arm hides the movable part"
+    assert proposer.calls == 3 and result.reached == [] and result.time_s == pytest.approx(2 * 0.2, abs=0.05)
+    assert {step["phase"] for step in result.history} == {"backing_off", "done"}
+    env.close()
+
+
+def test_an_empty_proposal_counts_as_no_pose():
+    class Empty:
+        def propose(self, observation, context):
+            return []
+
+    env, _ = make("AgentAware/OpenOven-v0", protocol="full")
+    result = run_episode(env, MPPIPolicy(Empty(), env, config=_short_reobservation(), seed=0), seed=3)
+    assert result.reason == "no pose: the agent proposed no pose"
+    env.close()
+
+
+def test_after_a_missing_pose_the_robot_retreats_and_the_next_proposal_is_reached_for():
+    env, _ = make("AgentAware/OpenOven-v0", protocol="full")
+    obs, info = env.reset(seed=3)
+    policy = MPPIPolicy(_Blind(env, blind_for=1), env, config=_short_reobservation(), seed=0)
+    policy.reset(obs, info)
+    for _ in range(20):
+        obs, *_ = env.step(policy.act(obs))
+    phases = [step["phase"] for step in policy.history]
+    assert phases[:10] == ["backing_off"] * 10 and phases[-1] == "reaching"
+    assert len(policy.tried) == 1 and policy.scheduler.phase.value == "reaching"
+    env.close()
 
 
 def test_unknown_dynamics_is_rejected(oven):

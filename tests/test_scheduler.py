@@ -110,3 +110,27 @@ def test_an_episode_ending_mid_reach_counts_the_pose_as_not_reached():
     scheduler.update(1.0, 0.0, pose_reached=False)
     scheduler.finish(1.0, math.radians(10), "episode ended")
     assert scheduler.report.reached == [False] and scheduler.phase is Phase.DONE
+
+
+def test_a_missing_pose_backs_off_then_asks_again_and_ends_the_task_after_the_reobservations():
+    scheduler = _new(reobserve_s=0.3, max_reobservations=2)
+    for attempt in range(2):
+        start = attempt * 1.0
+        scheduler.pose_missing(start, "the arm hides the door")
+        assert scheduler.phase is Phase.BACKING_OFF and not scheduler.needs_pose
+        assert scheduler.update(start + 0.2, 0.0, False) is Phase.BACKING_OFF
+        assert scheduler.update(start + 0.3, 0.0, False) is Phase.REACHING and scheduler.needs_pose
+    scheduler.pose_missing(2.0, "the arm hides the door")
+    assert scheduler.phase is Phase.DONE
+    assert not scheduler.report.success and scheduler.report.reason == "no pose: the arm hides the door"
+
+
+def test_a_pose_received_resets_the_count_of_missing_poses():
+    scheduler = _new(reobserve_s=0.1, max_reobservations=1)
+    scheduler.pose_missing(0.0, "empty cloud")
+    scheduler.update(0.1, 0.0, False)
+    scheduler.pose_received(0.1)
+    scheduler.update(50.0, 0.0, False)  # the reach timed out: a new pose is asked for
+    assert scheduler.needs_pose
+    scheduler.pose_missing(50.0, "empty cloud")
+    assert scheduler.phase is Phase.BACKING_OFF

@@ -40,6 +40,11 @@ def task_bodies(task) -> list[tuple[physx.PhysxRigidBaseComponent, int]]:
     return bodies
 
 
+class EmptyCloudError(RuntimeError):
+    """The depth camera has no return within its depth range (something closer than ``near`` fills the view,
+    or it faces away from everything)."""
+
+
 class PointCloudSensor:
     """A depth camera on a robot link, giving fixed-size clouds.
 
@@ -62,11 +67,12 @@ class PointCloudSensor:
 
     def observe(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """One cloud: ``xyz`` (N, 3) world frame, ``normal`` (N, 3) unit and facing the camera,
-        ``segmentation`` (N,) int32 ids, ``movable_mask`` (N,) bool."""
+        ``segmentation`` (N,) int32 ids, ``movable_mask`` (N,) bool. Raises :class:`EmptyCloudError` when no pixel
+        has a return within the depth range."""
         hits = self.camera.capture(self.camera_pose())
         valid = np.flatnonzero(hits.valid)
         if len(valid) == 0:
-            raise RuntimeError(f"the depth camera sees nothing within [{self.config.near}, {self.config.far}] m; "
+            raise EmptyCloudError(f"the depth camera sees nothing within [{self.config.near}, {self.config.far}] m; "
                                f"check its mount ({self.config.mount_xyz}, tilt {self.config.tilt_deg} deg)")
         n = self.config.num_points
         if len(valid) > n:

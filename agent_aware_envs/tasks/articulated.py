@@ -73,6 +73,25 @@ def procedural_object(category: str, seed: int) -> ObjectSpec:
     return sample_object(category, np.random.default_rng([seed, 0]))
 
 
+def _split_like(vector: torch.Tensor, template: dict) -> dict:
+    """``vector`` (N, D) cut into a nested dict shaped like ``template`` (leaves (N, d)), in flattening order."""
+    out, start = {}, 0
+
+    def fill(node: dict, into: dict) -> None:
+        nonlocal start
+        for key, value in node.items():
+            if isinstance(value, dict):
+                into[key] = {}
+                fill(value, into[key])
+            else:
+                width = value.shape[-1] if value.ndim > 1 else 1
+                into[key] = vector[:, start:start + width]
+                start += width
+
+    fill(template, out)
+    return out
+
+
 class ArticulatedObjectEnv(BaseEnv):
     """**Task Description:**
     A mobile manipulator with one cylindrical finger (``mobile_panda_finger``), or the
@@ -428,6 +447,38 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         return self.compute_dense_reward(obs, action, info) / 2.0
+
+    # ------------------------------------------------------------------ state
+
+    def get_state_dict(self) -> dict:
+        """ManiSkill's simulator state (``articulations``; ``controller``, the low-level controller's) plus
+        ``task``: the episode's ``start_qpos`` and ``target_qpos``, which ``evaluate`` and the observation read, and
+        ``elapsed_steps``, which the time limit and the point cloud's sampling read (each (num_envs, 1))."""
+        state = super().get_state_dict()
+        state["task"] = dict(start_qpos=self.start_qpos[:, None].clone(), target_qpos=self.target_qpos[:, None].clone(),
+                             elapsed_steps=self._elapsed_steps[:, None].to(torch.float32))
+        return state
+
+    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
+        """Restore a :meth:`get_state_dict` (a state without ``task`` keeps the episode's start, target and step)."""
+        task = state.get("task")
+        if task is not None:
+            rows = slice(None) if env_idx is None else env_idx
+            for name, into in (("start_qpos", self.start_qpos), ("target_qpos", self.target_qpos),
+                               ("elapsed_steps", self._elapsed_steps)):
+                into[rows] = common.to_tensor(task[name], device=self.device).reshape(-1).to(into.dtype)
+        super().set_state_dict({key: value for key, value in state.items() if key != "task"}, env_idx)
+
+    def set_state(self, state, env_idx: torch.Tensor | None = None):
+        """Restore a flat :meth:`get_state` vector (num_envs, D) or (D,): it is split in the order of
+        :meth:`get_state_dict` (ManiSkill's own split assumes the scene has dynamic actors; this one has none)."""
+        vector = common.to_tensor(state, device=self.device)
+        vector = vector[None] if vector.ndim == 1 else vector
+        template = self.get_state_dict()
+        size = common.flatten_state_dict(template, use_torch=True).shape[-1]
+        if vector.shape[-1] != size:
+            raise ValueError(f"a state vector of this task has {size} entries, got shape {tuple(vector.shape)}")
+        self.set_state_dict(_split_like(vector, template), env_idx)
 
     # ------------------------------------------------------------------ gym API
 

@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from agent_aware_envs.sensors import EmptyCloudError
 from baselines.affordance.network import NOISE_SIZE, normalize_cloud, point_context
 from baselines.affordance.train import network_from_config
 from baselines.registry import register_agent
-from policies.poses import InteractionPose
+from policies.poses import InteractionPose, NoPoseError
 
 
 def quaternion_to_rotation(quaternion: torch.Tensor) -> torch.Tensor:
@@ -117,8 +118,14 @@ class _AffordanceAgent:
         return self.models["open" if task > 0 else "close"]
 
     def propose(self, observation, context) -> list[InteractionPose]:
-        base = self.env.unwrapped
-        cloud = base.sensor.observe(context.rng)
+        """The best pose on the cloud the robot's camera sees now; :class:`~policies.poses.NoPoseError` where
+        that cloud shows none of the movable part."""
+        try:
+            cloud = self.env.unwrapped.sensor.observe(context.rng)
+        except EmptyCloudError as error:
+            raise NoPoseError(str(error)) from error
+        if not np.any(cloud["movable_mask"]):
+            raise NoPoseError("the cloud shows none of the movable part")
         model = context.object_model
         task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
         return self.model_for(task).propose(cloud, task, n=1, rng=context.rng)
