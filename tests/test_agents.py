@@ -16,8 +16,8 @@ from agent_aware_envs import ObjectModel
 from agent_aware_envs.objects.geometry import sample_surface
 from baselines.proposers import times_tried
 from baselines.registry import register_agent
-from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.episode import run_episode
+from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.policy import ControllerConfig, MPPIPolicy
 from policies.poses import InteractionPose, NoPoseError, ProposalContext
 from policies.scheduler import SchedulerConfig
