@@ -10,7 +10,7 @@ middle of the image. Frames follow OpenCV: x right, y down, z forward.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -19,6 +19,54 @@ SEGMENTATION_IDS = {"ground": 0, "robot": 1, "object_base": 2, "movable": 3}
 
 WHERE2ACT_POINTS = 10000
 """Points per cloud of the Where2Act network the paper builds on (its ``num_point_per_shape``)."""
+
+
+@dataclass(frozen=True)
+class DepthNoise:
+    """Depth noise of a time-of-flight camera such as the paper's Azure Kinect, applied per pixel.
+
+    Each return's depth d becomes d + N(0, sigma(d)^2), sigma(d) = ``sigma_m + sigma_per_m * d``, along its
+    pixel's ray; returns at a depth edge (a neighbouring pixel more than ``edge_jump_m`` nearer or farther)
+    are dropped, as a time-of-flight sensor invalidates the mixed pixels there. The defaults (1 mm + 1.5 mm
+    per metre: about 4 mm at the object's 2-3 m) are a chosen model within the Azure Kinect DK's specified
+    random error (standard deviation at most 17 mm), not a calibration. Normals stay the geometry's.
+
+    Attributes:
+        sigma_m: standard deviation at zero depth (m).
+        sigma_per_m: growth of the standard deviation per metre of depth.
+        edge_jump_m: depth difference to a 4-neighbour (m) above which a pixel is dropped; 0 keeps every pixel.
+    """
+
+    sigma_m: float = 0.001
+    sigma_per_m: float = 0.0015
+    edge_jump_m: float = 0.05
+
+    def __post_init__(self):
+        if self.sigma_m < 0 or self.sigma_per_m < 0 or self.edge_jump_m < 0:
+            raise ValueError(f"depth noise settings must be >= 0, got {self}")
+
+    def apply(self, returns: DepthReturns, rng: np.random.Generator) -> DepthReturns:
+        """``returns`` with noisy depths and edge pixels marked invalid."""
+        depth = returns.depth.copy()
+        valid = returns.valid.copy()
+        width = returns.width
+        height = len(depth) // width
+        if self.edge_jump_m > 0:
+            image = np.where(valid, depth, np.inf).reshape(height, width)
+            jump = np.zeros((height, width), dtype=bool)
+            for axis in (0, 1):
+                step = np.abs(np.diff(image, axis=axis))
+                edge = ~(step <= self.edge_jump_m)  # an invalid neighbour (inf) counts as an edge
+                if axis == 0:
+                    jump[1:] |= edge
+                    jump[:-1] |= edge
+                else:
+                    jump[:, 1:] |= edge
+                    jump[:, :-1] |= edge
+            valid &= ~jump.reshape(-1)
+        noisy = np.flatnonzero(valid)
+        depth[noisy] += rng.standard_normal(len(noisy)).astype(np.float32) * (self.sigma_m + self.sigma_per_m * depth[noisy])
+        return replace(returns, depth=depth, valid=valid)
 
 
 @dataclass(frozen=True)
@@ -35,6 +83,9 @@ class DepthCameraConfig:
         num_points: points per observation, sampled uniformly from the valid returns (with
             repetition where there are fewer).
         link: the robot link the camera is fixed to.
+        depth_noise: a :class:`DepthNoise` model, or None for exact depths (the default).
+        drop_floor: leave the floor's returns out, so the cloud's points land on the robot and the
+            object (about 3/4 of a default cloud lies on the floor otherwise); off by default.
     """
 
     width: int = 320
@@ -47,6 +98,8 @@ class DepthCameraConfig:
     tilt_deg: float = 10.0
     num_points: int = WHERE2ACT_POINTS
     link: str = "base_link"
+    depth_noise: DepthNoise | None = None
+    drop_floor: bool = False
 
     def __post_init__(self):
         if self.width < 1 or self.height < 1 or self.num_points < 1:
@@ -73,3 +126,65 @@ class DepthCameraConfig:
         pose[:3, :3] = np.stack([right, down, forward], axis=1)
         pose[:3, 3] = self.mount_xyz
         return pose
+
+
+@dataclass
+class DepthReturns:
+    """One depth image's returns, per pixel (H * W, row by row), from either camera backend.
+
+    Attributes:
+        origin: (3,) camera centre, world frame.
+        directions: (H * W, 3) world-frame ray directions through the pixel centres (unit depth).
+        depth: (H * W,) depth along the optical axis (m).
+        valid: (H * W,) returns within the camera's [near, far].
+        segmentation: (H * W,) int32 segmentation ids (:data:`SEGMENTATION_IDS`) where valid.
+        width: W, the image's width (px).
+        normal: (H * W, 3) world-frame surface normals (any length and sign), or None to take them from the
+            depth image: at each pixel, the cross product of the differences to its horizontal and vertical
+            neighbours, each on the side with the smaller depth step (as a real sensor's organised cloud
+            gives them).
+    """
+
+    origin: np.ndarray
+    directions: np.ndarray
+    depth: np.ndarray
+    valid: np.ndarray
+    segmentation: np.ndarray
+    width: int
+    normal: np.ndarray | None = None
+
+    def points(self, pixels: np.ndarray) -> dict[str, np.ndarray]:
+        """At valid pixel indices (M,): ``xyz`` (M, 3) world frame, ``normal`` (M, 3) unit, facing the
+        camera, ``segmentation`` (M,) int32 body ids."""
+        directions = self.directions[pixels]
+        normal = self.normal[pixels] if self.normal is not None else self._image_normals(pixels)
+        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+        normal = np.where(((normal * directions).sum(-1) > 0)[:, None], -normal, normal).clip(-1.0, 1.0)
+        return dict(xyz=(self.origin + directions * self.depth[pixels, None]).astype(np.float32),
+                    normal=normal.astype(np.float32), segmentation=self.segmentation[pixels].astype(np.int32))
+
+    def _image_normals(self, pixels: np.ndarray) -> np.ndarray:
+        """(M, 3) normals at ``pixels`` from the depth image (see ``normal``); a pixel with no valid
+        neighbour on an axis faces the camera."""
+        width, count = self.width, len(self.depth)
+        row, column = np.divmod(pixels, width)
+        depth = np.where(self.valid, self.depth, np.inf)
+        here = self.directions[pixels] * self.depth[pixels, None]
+
+        def along(step: int, inside_before: np.ndarray, inside_after: np.ndarray) -> np.ndarray:
+            before, after = np.where(inside_before, pixels - step, pixels), np.where(inside_after, pixels + step, pixels)
+            # inf where the neighbour is outside the image or invalid
+            jump_before = np.where(inside_before, np.abs(depth[before] - depth[pixels]), np.inf)
+            jump_after = np.where(inside_after, np.abs(depth[after] - depth[pixels]), np.inf)
+            use_after = jump_after <= jump_before
+            other = np.where(use_after, after, before)
+            delta = self.directions[other] * self.depth[other, None] - here
+            delta = np.where(use_after[:, None], delta, -delta)
+            return np.where(np.isfinite(np.minimum(jump_before, jump_after))[:, None], delta, 0.0)
+
+        horizontal = along(1, column > 0, column < width - 1)
+        vertical = along(width, row > 0, pixels + width < count)
+        normal = np.cross(horizontal, vertical)
+        flat = np.linalg.norm(normal, axis=-1) < 1e-12
+        normal[flat] = -self.directions[pixels][flat]
+        return normal

@@ -1,9 +1,10 @@
 """The point-cloud observation of a task: the robot's depth camera over the scene, a fixed number of points.
 
 :class:`PointCloudSensor` sees the task's robot links, the object's base and movable
-part and the ground (segmentation ids :data:`SEGMENTATION_IDS`) through a
-:class:`RaycastCamera` fixed to a robot link, and returns ``num_points`` of the
-valid returns, drawn uniformly (with repetition only where there are fewer), by a
+part and the ground (segmentation ids :data:`SEGMENTATION_IDS`) through a camera
+backend fixed to a robot link (a SAPIEN camera where a render device exists, else
+a ray caster of the collision geometry), and returns ``num_points`` of the valid
+returns, drawn uniformly (with repetition only where there are fewer), by a
 generator the caller seeds: the same episode seed and step give the same cloud.
 """
 
@@ -16,7 +17,6 @@ import sapien.physx as physx
 from gymnasium import spaces
 
 from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
-from agent_aware_envs.sensors.raycast import RaycastCamera, component_bodies
 
 CLOUD_KEYS = ("xyz", "normal", "segmentation", "movable_mask")
 
@@ -49,15 +49,17 @@ class PointCloudSensor:
     """A depth camera on a robot link, giving fixed-size clouds.
 
     Args:
-        config: the camera.
-        bodies: (PhysX component, segmentation id) of what it sees (:func:`task_bodies`).
+        config: the camera (its ``depth_noise`` and ``drop_floor`` apply here, to either backend).
+        camera: the backend that renders it: a :class:`~agent_aware_envs.sensors.RaycastCamera` or a
+            :class:`~agent_aware_envs.sensors.SapienDepthCamera`; anything whose ``capture(camera_pose)``
+            returns :class:`~agent_aware_envs.sensors.camera.DepthReturns`.
         mount: returns the (4, 4) world pose of the frame the camera is fixed to (``config.mount_pose()``
             places it there), now.
     """
 
-    def __init__(self, config: DepthCameraConfig, bodies, mount: Callable[[], np.ndarray]):
+    def __init__(self, config: DepthCameraConfig, camera, mount: Callable[[], np.ndarray]):
         self.config = config
-        self.camera = RaycastCamera(config, component_bodies(bodies))
+        self.camera = camera
         self._mount = mount
         self._mount_pose = config.mount_pose()
 
@@ -69,12 +71,17 @@ class PointCloudSensor:
         """One cloud: ``xyz`` (N, 3) world frame, ``normal`` (N, 3) unit and facing the camera,
         ``segmentation`` (N,) int32 ids, ``movable_mask`` (N,) bool. Raises :class:`EmptyCloudError` when no pixel
         has a return within the depth range."""
+        config = self.config
         hits = self.camera.capture(self.camera_pose())
-        valid = np.flatnonzero(hits.valid)
+        if config.depth_noise is not None:
+            hits = config.depth_noise.apply(hits, rng)
+        returned = hits.valid & (hits.segmentation != SEGMENTATION_IDS["ground"]) if config.drop_floor else hits.valid
+        valid = np.flatnonzero(returned)
         if len(valid) == 0:
-            raise EmptyCloudError(f"the depth camera sees nothing within [{self.config.near}, {self.config.far}] m; "
-                               f"check its mount ({self.config.mount_xyz}, tilt {self.config.tilt_deg} deg)")
-        n = self.config.num_points
+            raise EmptyCloudError(f"the depth camera sees nothing within [{config.near}, {config.far}] m"
+                                  f"{' off the floor' if config.drop_floor else ''}; "
+                                  f"check its mount ({config.mount_xyz}, tilt {config.tilt_deg} deg)")
+        n = config.num_points
         if len(valid) > n:
             # n distinct returns, uniformly: the n smallest of uniform keys (cheaper than a permutation)
             chosen = valid[np.argpartition(rng.random(len(valid)), n)[:n]]

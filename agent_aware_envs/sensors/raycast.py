@@ -19,7 +19,7 @@ import sapien.physx as physx
 import trimesh
 
 from agent_aware_envs.objects.geometry import CYLINDER_SECTIONS, placed_mesh, primitive_mesh, turned_to_x
-from agent_aware_envs.sensors.camera import DepthCameraConfig
+from agent_aware_envs.sensors.camera import DepthCameraConfig, DepthReturns
 
 GROUND_HALF_EXTENT = 25.0
 """Half side (m) of the square that stands for the ground plane."""
@@ -99,7 +99,7 @@ class RaycastCamera:
             raise ValueError("a ray-cast camera needs at least one body with geometry")
         self._triangle_segment = np.concatenate([np.full(len(b.triangles), b.segment, dtype=np.int32) for b in self._bodies])
 
-    def capture(self, camera_pose: np.ndarray) -> RayHits:
+    def capture(self, camera_pose: np.ndarray) -> DepthReturns:
         """Cast one ray per pixel from camera pose (4, 4) (camera frame, OpenCV axes -> world)."""
         vertices, triangles, offset = [], [], 0
         for body in self._bodies:
@@ -117,35 +117,7 @@ class RaycastCamera:
         hits = scene.cast_rays(rays)
         depth = hits["t_hit"].numpy()  # directions have unit depth: the ray parameter is the depth
         valid = (depth >= self.config.near) & (depth <= self.config.far)  # inf (no hit) fails both
-        return RayHits(camera_pose[:3, 3].astype(np.float32), rays[:, 3:].numpy(), depth, valid, hits["primitive_ids"].numpy(),
-                       hits["primitive_normals"].numpy(), self._triangle_segment)
-
-
-@dataclass
-class RayHits:
-    """One image's ray-cast returns, per pixel (H * W, row by row); per-point values on request.
-
-    Attributes:
-        origin: (3,) camera centre, world frame.
-        directions: (H * W, 3) world-frame ray directions (unit depth).
-        depth: (H * W,) depth along the optical axis (m); inf where no hit.
-        valid: (H * W,) returns within the camera's [near, far].
-    """
-
-    origin: np.ndarray
-    directions: np.ndarray
-    depth: np.ndarray
-    valid: np.ndarray
-    _primitive: np.ndarray
-    _normal: np.ndarray
-    _triangle_segment: np.ndarray
-
-    def points(self, pixels: np.ndarray) -> dict[str, np.ndarray]:
-        """At valid pixel indices (M,): ``xyz`` (M, 3) world frame, ``normal`` (M, 3) unit, facing the
-        camera, ``segmentation`` (M,) int32 body ids."""
-        directions = self.directions[pixels]
-        normal = self._normal[pixels]
-        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
-        normal = np.where(((normal * directions).sum(-1) > 0)[:, None], -normal, normal).clip(-1.0, 1.0)
-        return dict(xyz=(self.origin + directions * self.depth[pixels, None]).astype(np.float32),
-                    normal=normal.astype(np.float32), segmentation=self._triangle_segment[self._primitive[pixels]])
+        # a miss has an invalid primitive id: its segment is never read (it is not valid)
+        primitive = np.minimum(hits["primitive_ids"].numpy(), len(self._triangle_segment) - 1)
+        return DepthReturns(camera_pose[:3, 3].astype(np.float32), rays[:, 3:].numpy(), depth, valid,
+                            self._triangle_segment[primitive], self.config.width, hits["primitive_normals"].numpy())

@@ -11,8 +11,7 @@ import math
 
 import numpy as np
 
-from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
-from agent_aware_envs.sensors.raycast import RayHits
+from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig, DepthReturns
 
 SEGMENT_COLOURS = {
     SEGMENTATION_IDS["ground"]: (200, 200, 192),
@@ -42,7 +41,7 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return pose
 
 
-def shade(hits: RayHits, config: DepthCameraConfig) -> np.ndarray:
+def shade(hits: DepthReturns, config: DepthCameraConfig) -> np.ndarray:
     """An (H, W, 3) uint8 image of ray-cast returns: segment colour x (0.35 + 0.65 cos) of the
     angle between surface and view ray; background where nothing was hit."""
     image = np.empty((config.height * config.width, 3), dtype=np.float32)

@@ -41,6 +41,7 @@ from agent_aware_envs.sensors import (
     DepthCameraConfig,
     PointCloudSensor,
     RaycastCamera,
+    SapienDepthCamera,
     cloud_spaces,
     component_bodies,
     task_bodies,
@@ -56,6 +57,8 @@ ROBOT_BEARING_DEG = 20.0
 OBJECT_Y = (-0.3, 0.3)
 MAX_ROBOT_SPEED = 50.0
 MAX_OBJECT_SPEED = 50.0
+CAMERA_BACKENDS = ("auto", "sapien", "raycast")
+"""The robot camera's backends: ``auto`` renders with SAPIEN where a render device exists, else ray-casts."""
 
 
 @functools.cache
@@ -130,6 +133,7 @@ class ArticulatedObjectEnv(BaseEnv):
         asset_path=None,
         asset_joint: str | None = None,
         camera: DepthCameraConfig | None = None,
+        camera_backend: str = "auto",
         robot_uids: str = "mobile_panda_finger",
         obs_mode: str | None = None,
         control_mode: str | None = None,
@@ -156,6 +160,9 @@ class ArticulatedObjectEnv(BaseEnv):
         self.camera_config = DepthCameraConfig() if camera is None else camera
         if not isinstance(self.camera_config, DepthCameraConfig):
             raise TypeError(f"camera must be a DepthCameraConfig, got {type(camera).__name__}")
+        if camera_backend not in CAMERA_BACKENDS:
+            raise ValueError(f"unknown camera_backend {camera_backend!r}; valid camera backends: {list(CAMERA_BACKENDS)}")
+        self._camera_backend = camera_backend
         self._sensor: PointCloudSensor | None = None
         self._view: RaycastCamera | None = None
         if num_envs > 1 and not torch.cuda.is_available():
@@ -165,6 +172,9 @@ class ArticulatedObjectEnv(BaseEnv):
             )
         if render_backend == "auto":
             render_backend = "gpu" if render_device_available() else "none"
+        if render_backend == "none" and camera_backend == "sapien":
+            raise RuntimeError("camera_backend='sapien' needs a SAPIEN render device (Vulkan) and none was found; "
+                               "camera_backend='raycast' (or 'auto') ray-casts the collision geometry instead")
         if render_backend == "none" and kwargs.get("render_mode") not in (None, "rgb_array"):
             raise RuntimeError(
                 f"render_mode={kwargs['render_mode']!r} needs a SAPIEN render device (Vulkan) and none was found; "
@@ -410,8 +420,22 @@ class ArticulatedObjectEnv(BaseEnv):
                     return self._start_base
                 return component.entity_pose.to_transformation_matrix()
 
-            self._sensor = PointCloudSensor(self.camera_config, task_bodies(self), mount)
+            self._sensor = PointCloudSensor(self.camera_config, self._depth_camera(), mount)
         return self._sensor
+
+    @property
+    def camera_backend(self) -> str:
+        """The robot camera's backend in use: ``sapien`` (rendered) or ``raycast`` (the collision geometry)."""
+        if self._camera_backend == "auto":
+            return "sapien" if self.scene.can_render() else "raycast"
+        return self._camera_backend
+
+    def _depth_camera(self):
+        bodies = task_bodies(self)
+        if self.camera_backend == "raycast":
+            return RaycastCamera(self.camera_config, component_bodies(bodies))
+        return SapienDepthCamera(self.camera_config, self.scene.sub_scenes[0],
+                                 {component.entity.per_scene_id: segment for component, segment in bodies})
 
     def _observe_cloud(self) -> dict[str, torch.Tensor]:
         # seeded by episode and step: the same seed gives the same clouds
