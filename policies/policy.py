@@ -6,8 +6,9 @@ controller mode picks the cost (reaching / interacting, or reaching a retreat
 pose while backing off); one MPPI iteration over the rollout model gives the
 joint-velocity command. A proposal that gives no pose (``NoPoseError`` or an
 empty list) never ends the episode by an exception: the arm returns to where it
-was at the start, out of the camera's way, and the proposer is asked again; after
-the scheduler's ``max_reobservations`` the task ends with the reason. The policy sees only the observation and the env's
+was at the start, out of the camera's way (and, if that is not enough, the whole
+robot), and the proposer is asked again; after the scheduler's
+``max_reobservations`` the task ends with the reason. The policy sees only the observation and the env's
 a-priori models (robot URDF, ``object_model``), never hidden simulator state.
 """
 
@@ -235,10 +236,11 @@ class MPPIPolicy:
         return command.numpy().astype(np.float32)
 
     def _observation_pose(self, q: torch.Tensor) -> np.ndarray:
-        """The finger pose (4, 4) with the base where it is now and every other joint as at the episode's start,
-        when the camera saw the object clear of the arm."""
+        """Where the finger retreats to after a proposal gave no pose, (4, 4): the first time, with the base
+        where it is now and every other joint as at the episode's start (the arm out of the camera's view);
+        after that, the whole robot as at the start, whose camera saw the object."""
         retreat = self.start_q.clone()
-        if self.robot.base_index is not None:
+        if self.robot.base_index is not None and self.scheduler.missing_poses == 0:
             retreat[self.robot.base_index] = q[self.robot.base_index]
         return self.robot.ee_pose(self.robot.chain.frames(retreat)).numpy()
 

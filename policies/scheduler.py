@@ -91,19 +91,19 @@ class TaskScheduler:
         self._costs: deque[tuple[float, float]] = deque()
         self._interaction_start_value = 0.0
         self._back_off_s = self.config.back_off_s
-        self._poses_missing = 0
+        self.missing_poses = 0  # proposals in a row that gave no pose
 
     def pose_received(self, time_s: float) -> None:
         """A proposer delivered a pose: reach it."""
         self.needs_pose = False
-        self._poses_missing = 0
+        self.missing_poses = 0
         self.phase, self.phase_start = Phase.REACHING, time_s
 
     def pose_missing(self, time_s: float, why: str) -> None:
         """A proposal gave no pose (``why``): retreat for ``reobserve_s`` and ask again, or, after
         ``max_reobservations`` such proposals in a row, end the task with reason "no pose: ``why``"."""
-        self._poses_missing += 1
-        if self._poses_missing > self.config.max_reobservations:
+        self.missing_poses += 1
+        if self.missing_poses > self.config.max_reobservations:
             self._finish(False, f"no pose: {why}")
             return
         self.needs_pose = False

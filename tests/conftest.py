@@ -1,4 +1,4 @@
-"""Shared helpers: small, fast envs on the CPU backend with no render device."""
+"""Shared helpers: small, fast envs on the CPU backend, and the marks of tests that need a render device."""
 
 from __future__ import annotations
 
@@ -7,6 +7,11 @@ import numpy as np
 import pytest
 
 import agent_aware_envs  # noqa: F401  (registers the ids)
+from agent_aware_envs.tasks.articulated import render_device_available
+
+needs_render_device = pytest.mark.skipif(not render_device_available(),
+                                         reason="needs a SAPIEN render device (a GPU, or Mesa's lavapipe >= 24.3)")
+"""For tests of what SAPIEN renders; the render-device-free path is tested everywhere (``render_backend="none"``)."""
 
 
 def make(env_id: str = "AgentAware/OpenOven-v0", **kwargs):

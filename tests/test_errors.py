@@ -9,7 +9,6 @@ import torch
 from conftest import zero_action
 
 from agent_aware_envs.objects.procedural import sample_object
-from agent_aware_envs.tasks.articulated import render_device_available
 
 
 @pytest.mark.parametrize(
@@ -77,7 +76,13 @@ def test_unknown_kwarg_is_rejected():
         gym.make("AgentAware/OpenOven-v0", door_colour="red")
 
 
-@pytest.mark.skipif(render_device_available(), reason="checks the error raised when no render device exists")
 def test_a_viewer_without_render_device_is_a_clear_error():
     with pytest.raises(RuntimeError, match="needs a SAPIEN render device.*'rgb_array' works without one"):
-        gym.make("AgentAware/OpenOven-v0", render_mode="human")
+        gym.make("AgentAware/OpenOven-v0", render_mode="human", render_backend="none")
+
+
+def test_an_unknown_camera_backend_names_the_valid_ones():
+    with pytest.raises(ValueError, match="valid camera backends: \\['auto', 'sapien', 'raycast'\\]"):
+        gym.make("AgentAware/OpenOven-v0", camera_backend="kinect")
+    with pytest.raises(RuntimeError, match="camera_backend='sapien' needs a SAPIEN render device"):
+        gym.make("AgentAware/OpenOven-v0", camera_backend="sapien", render_backend="none")

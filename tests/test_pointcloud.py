@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import make
+from conftest import make, needs_render_device
 
 from agent_aware_envs.sensors import SEGMENTATION_IDS, DepthCameraConfig
 from policies.geometry import PrimitiveSet, min_signed_distance
@@ -18,8 +18,12 @@ def _distance(primitives, points: np.ndarray) -> np.ndarray:
     return min_signed_distance(sets, torch.tensor(points, dtype=torch.float64)).numpy()
 
 
-def test_the_cloud_lies_on_the_geometry_and_the_mask_selects_exactly_the_door():
-    env, base = make("AgentAware/OpenOven-v0", obs_mode="pointcloud", protocol="full")
+BACKENDS = [pytest.param("raycast"), pytest.param("sapien", marks=needs_render_device)]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_cloud_lies_on_the_geometry_and_the_mask_selects_exactly_the_door(backend):
+    env, base = make("AgentAware/OpenOven-v0", obs_mode="pointcloud", protocol="full", camera_backend=backend)
     obs, _ = env.reset(seed=4)
     model = base.object_model
     # put the camera 2 m in front of the closed door's face, facing it (the object's front faces +x)
@@ -48,29 +52,33 @@ def test_the_cloud_lies_on_the_geometry_and_the_mask_selects_exactly_the_door():
     assert bool(np.all(mask == (segmentation == SEGMENTATION_IDS["movable"])))
 
 
-def test_normals_are_unit_and_face_the_camera(oven):
-    env, base = make("AgentAware/CloseOven-v0", obs_mode="pointcloud")
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_normals_are_unit_and_face_the_camera(backend):
+    env, base = make("AgentAware/CloseOven-v0", obs_mode="pointcloud", camera_backend=backend)
     obs, _ = env.reset(seed=1)
     xyz, normal = obs["xyz"][0].numpy(), obs["normal"][0].numpy()
     assert np.allclose(np.linalg.norm(normal, axis=1), 1.0, atol=1e-5)
     camera = base.sensor.camera_pose()[:3, 3]
     assert bool(np.all(((camera - xyz) * normal).sum(1) > 0))
     ground = obs["segmentation"][0].numpy() == SEGMENTATION_IDS["ground"]
-    assert np.allclose(normal[ground], [0.0, 0.0, 1.0], atol=1e-5)
+    # the ray caster has the geometry's normals; the rendered image's come from neighbouring depths
+    assert np.allclose(normal[ground], [0.0, 0.0, 1.0], atol=1e-5 if backend == "raycast" else 1e-3)
 
 
-def test_same_seed_same_cloud_and_the_camera_is_configurable():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_seed_same_cloud_and_the_camera_is_configurable(backend):
     small = DepthCameraConfig(width=64, height=48, num_points=500)
     clouds = []
     for _ in range(2):
-        env, base = make("AgentAware/OpenSafe-v0", obs_mode="pointcloud", camera=small)
+        env, base = make("AgentAware/OpenSafe-v0", obs_mode="pointcloud", camera=small, camera_backend=backend)
         obs, _ = env.reset(seed=5)
         obs, *_ = env.step(np.zeros(10, dtype=np.float32))
         clouds.append(obs)
         assert obs["xyz"].shape == (1, 500, 3) and env.observation_space["xyz"].shape == (1, 500, 3)
     assert all(torch.equal(clouds[0][key], clouds[1][key]) for key in clouds[0])
     # 64 x 48 px hold fewer returns than 5000 points: all of them, then repeats
-    env, base = make("AgentAware/OpenSafe-v0", obs_mode="pointcloud", camera=DepthCameraConfig(width=64, height=48, num_points=5000))
+    env, base = make("AgentAware/OpenSafe-v0", obs_mode="pointcloud", camera=DepthCameraConfig(width=64, height=48, num_points=5000),
+                     camera_backend=backend)
     obs, _ = env.reset(seed=5)
     assert len(np.unique(obs["xyz"][0].numpy(), axis=0)) <= 64 * 48
 
@@ -82,3 +90,91 @@ def test_camera_settings_are_checked():
         DepthCameraConfig(fov_x_deg=190.0)
     with pytest.raises(TypeError, match="DepthCameraConfig"):
         make("AgentAware/OpenOven-v0", obs_mode="pointcloud", camera={"width": 10})
+
+
+def _captures(base):
+    """The same camera pose captured by both backends (the env's own camera is the SAPIEN one)."""
+    from agent_aware_envs.sensors import RaycastCamera, component_bodies, task_bodies
+
+    pose = base.sensor.camera_pose()
+    raycast = RaycastCamera(base.camera_config, component_bodies(task_bodies(base)))
+    return base.sensor.camera.capture(pose), raycast.capture(pose), raycast
+
+
+@needs_render_device
+@pytest.mark.parametrize(("env_id", "seed", "arm_in_view"), [("AgentAware/OpenOven-v0", 4, False),
+                                                             ("AgentAware/CloseDishwasher-v0", 1, False),
+                                                             ("AgentAware/OpenTable-v0", 2, True)])
+def test_the_two_backends_see_the_same_scene(env_id, seed, arm_in_view):
+    import open3d as o3d
+
+    env, base = make(env_id, obs_mode="pointcloud", camera_backend="sapien")
+    env.reset(seed=seed)
+    if arm_in_view:  # the arm stretched forward, low, in front of the camera: its visual meshes are not its collision ones
+        q = base.agent.robot.get_qpos().clone()
+        q[0, 3:] = torch.tensor([0.0, 0.9, 0.0, -0.6, 0.0, 1.6, 0.785])
+        base.agent.robot.set_qpos(q)
+    rendered, cast, raycast = _captures(base)
+    both = rendered.valid & cast.valid
+    assert both.sum() > 0.95 * max(rendered.valid.sum(), cast.valid.sum())
+    points = rendered.points(np.flatnonzero(rendered.valid))
+    scene = o3d.t.geometry.RaycastingScene()
+    for body in raycast._bodies:
+        pose = body.pose().astype(np.float32)
+        scene.add_triangles(o3d.core.Tensor((body.vertices @ pose[:3, :3].T + pose[:3, 3]).astype(np.float32)),
+                            o3d.core.Tensor(body.triangles))
+    distance = scene.compute_distance(o3d.core.Tensor(points["xyz"])).numpy()
+    assert np.mean(distance < 0.005) >= 0.95
+    movable = SEGMENTATION_IDS["movable"]
+    assert np.mean((rendered.segmentation[both] == movable) == (cast.segmentation[both] == movable)) >= 0.98
+    if arm_in_view:
+        assert np.sum(rendered.segmentation[rendered.valid] == SEGMENTATION_IDS["robot"]) > 1000
+    env.close()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_depth_noise_moves_points_along_their_rays_and_drops_depth_edges(backend):
+    from agent_aware_envs.sensors import DepthNoise
+    from agent_aware_envs.sensors.camera import depth_edges
+
+    noise = DepthNoise(sigma_m=0.002, sigma_per_m=0.0, edge_jump_m=0.05)
+    exact, noisy = (make("AgentAware/OpenOven-v0", camera_backend=backend,
+                         camera=DepthCameraConfig(depth_noise=model))[1] for model in (None, noise))
+    for base in (exact, noisy):
+        base.reset(seed=4)
+    clean = exact.sensor.camera.capture(exact.sensor.camera_pose())
+    rng = np.random.default_rng(0)
+    shaken = noise.apply(clean, rng)
+    kept = np.flatnonzero(shaken.valid)
+    assert 0.9 * clean.valid.sum() < len(kept) < clean.valid.sum()  # the depth edges (door, handle, horizon) go
+    assert np.std(shaken.depth[kept] - clean.depth[kept]) == pytest.approx(0.002, rel=0.05)
+    # the dropped pixels are the depth edges: beside a jump to another surface, or to nothing
+    dropped = clean.valid & ~shaken.valid
+    assert np.array_equal(dropped.reshape(-1, clean.width),
+                          depth_edges(np.where(clean.valid, clean.depth, np.inf).reshape(-1, clean.width), 0.05))
+    edge = np.flatnonzero(dropped)
+    row, column = np.divmod(edge, clean.width)
+    depth = np.where(clean.valid, clean.depth, np.inf).reshape(-1, clean.width)
+    steps = [np.abs(depth[np.clip(row + dr, 0, depth.shape[0] - 1), np.clip(column + dc, 0, clean.width - 1)] - depth[row, column])
+             for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))]
+    assert np.all(np.max(steps, axis=0) > 0.05)
+    # the env's clouds carry it: the same seed gives the same noisy cloud, and it differs from the exact one
+    cloud = noisy.sensor.observe(np.random.default_rng(1))
+    assert np.array_equal(cloud["xyz"], noisy.sensor.observe(np.random.default_rng(1))["xyz"])
+    assert not np.array_equal(cloud["xyz"], exact.sensor.observe(np.random.default_rng(1))["xyz"])
+    with pytest.raises(ValueError, match=">= 0"):
+        DepthNoise(sigma_m=-1.0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_drop_floor_puts_every_point_on_the_robot_or_the_object(backend):
+    clouds = {}
+    for drop in (False, True):
+        env, base = make("AgentAware/OpenOven-v0", obs_mode="pointcloud", camera_backend=backend,
+                         camera=DepthCameraConfig(drop_floor=drop))
+        obs, _ = env.reset(seed=4)
+        clouds[drop] = obs["segmentation"][0].numpy(), obs["movable_mask"][0].numpy()
+        env.close()
+    ground = SEGMENTATION_IDS["ground"]
+    assert np.mean(clouds[False][0] == ground) > 0.5
+    assert not np.any(clouds[True][0] == ground) and clouds[True][1].sum() > 3 * clouds[False][1].sum()

@@ -9,6 +9,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import needs_render_device
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -32,10 +33,27 @@ def test_ten_ids_registered_with_gymnasium_and_maniskill():
         assert REGISTERED_ENVS[env_id].asset_download_ids == []
 
 
-@pytest.mark.parametrize("obs_mode", ["state", "pointcloud"])
-@pytest.mark.parametrize("env_id", sorted(EXPECTED_IDS))
-def test_gymnasium_and_sb3_check_env(env_id, obs_mode):
-    env = make_numpy_env(env_id, obs_mode=obs_mode)
+OBSERVATIONS = {"state": {"obs_mode": "state"},
+                "pointcloud-raycast": {"obs_mode": "pointcloud", "camera_backend": "raycast"},
+                "pointcloud-sapien": {"obs_mode": "pointcloud", "camera_backend": "sapien"}}
+"""Observation modes and camera backends; the point-cloud ones run on every id under ``-m slow`` and on one
+open and one close task by default."""
+DEFAULT_CLOUD_IDS = ("AgentAware/OpenTable-v0", "AgentAware/CloseWashingMachine-v0")
+
+
+def _check_cases():
+    for env_id in sorted(EXPECTED_IDS):
+        for name in OBSERVATIONS:
+            marks = [] if name == "state" or env_id in DEFAULT_CLOUD_IDS else [pytest.mark.slow]
+            if name.endswith("sapien"):
+                marks.append(needs_render_device)
+            yield pytest.param(env_id, name, marks=marks, id=f"{env_id}-{name}")
+
+
+@pytest.mark.parametrize(("env_id", "observation"), _check_cases())
+def test_gymnasium_and_sb3_check_env(env_id, observation):
+    obs_mode = OBSERVATIONS[observation]["obs_mode"]
+    env = make_numpy_env(env_id, **OBSERVATIONS[observation])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gym_check_env(env, skip_render_check=True)

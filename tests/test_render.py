@@ -1,19 +1,18 @@
-"""``render_mode="rgb_array"`` without a render device: ray-cast images, shaded by segmentation."""
+"""``render_mode="rgb_array"``: SAPIEN's shaded image with a render device, ray-cast images shaded by segmentation
+without one (``render_backend="none"`` here, and a hidden device in a subprocess)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make
+from conftest import make, needs_render_device
 
 from agent_aware_envs.sensors.render import BACKGROUND, SEGMENT_COLOURS, VIEW_CAMERA, look_at
-from agent_aware_envs.tasks.articulated import render_device_available
 from agent_aware_envs.wrappers import make_numpy_env
 
 
-@pytest.mark.skipif(render_device_available(), reason="the ray-cast images stand in where no render device exists")
 def test_rgb_array_is_a_shaded_segmentation_image():
-    env = make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array")
+    env = make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array", render_backend="none")
     env.reset(seed=0)
     image = env.render()
     assert image.shape == (VIEW_CAMERA.height, VIEW_CAMERA.width, 3) and image.dtype == np.uint8
@@ -28,6 +27,48 @@ def test_rgb_array_is_a_shaded_segmentation_image():
     for _ in range(20):
         env.step(np.array([0.5] + [0.0] * 9, dtype=np.float32))
     assert np.any(env.render() != before)
+
+
+@needs_render_device
+def test_rgb_array_with_a_render_device_is_sapiens_shaded_image():
+    env = make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    image = env.render()
+    assert image.shape == (VIEW_CAMERA.height, VIEW_CAMERA.width, 3) and image.dtype == np.uint8
+    cast = make_numpy_env("AgentAware/OpenOven-v0", render_mode="rgb_array", render_backend="none")
+    cast.reset(seed=0)
+    # SAPIEN's lit materials over its own background, not the ray caster's segment colours over its sky
+    assert not np.all(image[0] == BACKGROUND) and np.abs(image.astype(int) - cast.render()).mean() > 10
+    # the door's blue material is on screen
+    blue = (image[..., 2].astype(int) - image[..., 0] > 60)
+    assert blue.sum() > 200
+    before = image.copy()
+    for _ in range(20):
+        env.step(np.array([0.5] + [0.0] * 9, dtype=np.float32))
+    assert np.any(env.render() != before)
+
+
+def test_without_a_render_device_every_image_and_cloud_is_ray_cast():
+    """A process that finds no Vulkan device (the device hidden, as on a machine without one)."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import numpy as np, pytest, gymnasium as gym, agent_aware_envs
+from agent_aware_envs.tasks.articulated import render_device_available
+assert not render_device_available()
+env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud", render_mode="rgb_array")
+obs, _ = env.reset(seed=0)
+assert env.unwrapped.camera_backend == "raycast" and obs["xyz"].shape == (1, 10000, 3)
+assert env.render().shape == (1, 512, 512, 3)
+with pytest.raises(RuntimeError, match="camera_backend='sapien' needs a SAPIEN render device"):
+    gym.make("AgentAware/OpenOven-v0", camera_backend="sapien")
+print("ray-cast everywhere")
+"""
+    hidden = {**os.environ, "VK_ICD_FILENAMES": "/nonexistent/no-such-icd.json"}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=hidden, timeout=300)
+    assert run.returncode == 0 and "ray-cast everywhere" in run.stdout, run.stderr[-3000:]
 
 
 def test_look_at_points_the_optical_axis_at_the_target():

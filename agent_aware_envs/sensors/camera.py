@@ -26,15 +26,16 @@ class DepthNoise:
     """Depth noise of a time-of-flight camera such as the paper's Azure Kinect, applied per pixel.
 
     Each return's depth d becomes d + N(0, sigma(d)^2), sigma(d) = ``sigma_m + sigma_per_m * d``, along its
-    pixel's ray; returns at a depth edge (a neighbouring pixel more than ``edge_jump_m`` nearer or farther)
-    are dropped, as a time-of-flight sensor invalidates the mixed pixels there. The defaults (1 mm + 1.5 mm
+    pixel's ray; returns at a depth edge (:func:`depth_edges`) are dropped, as a time-of-flight sensor
+    invalidates the mixed pixels there. The defaults (1 mm + 1.5 mm
     per metre: about 4 mm at the object's 2-3 m) are a chosen model within the Azure Kinect DK's specified
     random error (standard deviation at most 17 mm), not a calibration. Normals stay the geometry's.
 
     Attributes:
         sigma_m: standard deviation at zero depth (m).
         sigma_per_m: growth of the standard deviation per metre of depth.
-        edge_jump_m: depth difference to a 4-neighbour (m) above which a pixel is dropped; 0 keeps every pixel.
+        edge_jump_m: a pixel this far (m) off the surface through its neighbours is at an edge and dropped
+            (:func:`depth_edges`); 0 keeps every pixel.
     """
 
     sigma_m: float = 0.001
@@ -52,21 +53,28 @@ class DepthNoise:
         width = returns.width
         height = len(depth) // width
         if self.edge_jump_m > 0:
-            image = np.where(valid, depth, np.inf).reshape(height, width)
-            jump = np.zeros((height, width), dtype=bool)
-            for axis in (0, 1):
-                step = np.abs(np.diff(image, axis=axis))
-                edge = ~(step <= self.edge_jump_m)  # an invalid neighbour (inf) counts as an edge
-                if axis == 0:
-                    jump[1:] |= edge
-                    jump[:-1] |= edge
-                else:
-                    jump[:, 1:] |= edge
-                    jump[:, :-1] |= edge
-            valid &= ~jump.reshape(-1)
+            valid &= ~depth_edges(np.where(valid, depth, np.inf).reshape(height, width), self.edge_jump_m).reshape(-1)
         noisy = np.flatnonzero(valid)
         depth[noisy] += rng.standard_normal(len(noisy)).astype(np.float32) * (self.sigma_m + self.sigma_per_m * depth[noisy])
         return replace(returns, depth=depth, valid=valid)
+
+
+def depth_edges(depth: np.ndarray, jump_m: float) -> np.ndarray:
+    """(H, W) bool: the pixels of a depth image (H, W) (inf where nothing returned) at a depth edge.
+
+    A pixel is at an edge where its depth lies more than ``jump_m`` from the depth its two neighbours along a
+    row or a column predict for a plane through them (inverse depth is affine in pixel coordinates on a plane,
+    so the prediction is the harmonic mean of theirs). A slanted surface, even the floor at a grazing angle,
+    has no edge; a pixel beside a jump to a farther surface, or to nothing, has one. Border pixels never do.
+    """
+    inverse = 1.0 / depth
+    edges = np.zeros(depth.shape, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for before, here, after in (((slice(None), slice(None, -2)), (slice(None), slice(1, -1)), (slice(None), slice(2, None))),
+                                    ((slice(None, -2), slice(None)), (slice(1, -1), slice(None)), (slice(2, None), slice(None)))):
+            predicted = 2.0 / (inverse[before] + inverse[after])
+            edges[here] |= ~(np.abs(depth[here] - predicted) <= jump_m)
+    return edges & np.isfinite(depth)
 
 
 @dataclass(frozen=True)

@@ -71,6 +71,11 @@ def render_device_available() -> bool:
     return True
 
 
+_KEPT_RENDER_SYSTEMS: list = []
+"""The first env's render system, kept for the life of the process: SAPIEN's render context lives while a
+render system does, and a new context compiles its shaders again (seconds on a CPU device) for the next env."""
+
+
 def procedural_object(category: str, seed: int) -> ObjectSpec:
     """The procedural object of ``category`` that an episode reset with ``seed`` builds."""
     return sample_object(category, np.random.default_rng([seed, 0]))
@@ -244,15 +249,16 @@ class ArticulatedObjectEnv(BaseEnv):
     # ------------------------------------------------------------------ scene
 
     def _setup_scene(self):
-        if self.render_mode != "rgb_array":
-            return super()._setup_scene()
         # without a render device, rgb_array images are ray-cast: ManiSkill's "does not support rendering" does not apply
         level = mani_skill.logger.level
-        mani_skill.logger.setLevel(logging.ERROR)
+        if self.render_mode == "rgb_array":
+            mani_skill.logger.setLevel(logging.ERROR)
         try:
             super()._setup_scene()
         finally:
             mani_skill.logger.setLevel(level)
+        if self.scene.can_render() and not _KEPT_RENDER_SYSTEMS:
+            _KEPT_RENDER_SYSTEMS.append(self.scene.sub_scenes[0].render_system)
 
     def _load_lighting(self, options: dict):
         if self.scene.can_render():
