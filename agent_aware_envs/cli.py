@@ -504,32 +504,43 @@ def _plot_actionability(cloud: dict, model, task: float, output: str, env_id: st
 
 
 def bench_perception(env_id: str, steps: int, seed: int) -> dict:
-    """Time one point-cloud observation (ray-cast backend) beside one env.step in state mode, side by side."""
+    """Time one point-cloud observation with each camera backend (SAPIEN camera where a render device exists,
+    ray cast) beside one env.step in state mode, side by side on the same scene."""
     from agent_aware_envs.tasks.articulated import render_device_available
 
+    backends = ["sapien", "raycast"] if render_device_available() else ["raycast"]
     env = gym.make(env_id)
     base = env.unwrapped
     env.reset(seed=seed)
+    sensors = {backend: base.make_sensor(backend) for backend in backends}  # both over the same scene
+    for sensor in sensors.values():
+        sensor.observe(np.random.default_rng(seed))  # the first capture builds meshes or compiles shaders
     action = np.zeros(base.single_action_space.shape, dtype=np.float32)
     rng = np.random.default_rng(seed)
-    base.sensor.observe(rng)  # builds the camera's meshes once per scene
-    step_s = observe_s = 0.0
+    step_s, observe_s = 0.0, dict.fromkeys(backends, 0.0)
     for _ in range(steps):
         start = time.perf_counter()
         env.step(action)
-        middle = time.perf_counter()
-        cloud = base.sensor.observe(rng)
-        observe_s += time.perf_counter() - middle
-        step_s += middle - start
+        step_s += time.perf_counter() - start
+        for backend, sensor in sensors.items():
+            start = time.perf_counter()
+            cloud = sensor.observe(rng)
+            observe_s[backend] += time.perf_counter() - start
     env.close()
     config = base.camera_config
-    result = dict(step_ms=1e3 * step_s / steps, raycast_ms=1e3 * observe_s / steps, ratio=observe_s / step_s)
+    result = dict(step_ms=1e3 * step_s / steps)
+    for backend in backends:
+        result[f"{backend}_ms"] = 1e3 * observe_s[backend] / steps
+        result[f"{backend}_steps"] = observe_s[backend] / step_s
     print(f"{env_id}, {steps} steps; camera {config.width} x {config.height} px, {config.num_points} points "
           f"({int(cloud['movable_mask'].sum())} on the movable part in the last)")
-    print(f"  env.step, state mode:               {result['step_ms']:7.2f} ms")
-    print(f"  point-cloud observation, ray cast:  {result['raycast_ms']:7.2f} ms  = {result['ratio']:.1f} env.steps")
-    print("  point-cloud observation, SAPIEN camera: "
-          + ("not built yet" if render_device_available() else "no render device here"))
+    print(f"  env.step, state mode:                   {result['step_ms']:7.2f} ms")
+    for backend, label in (("sapien", "SAPIEN camera"), ("raycast", "ray cast")):
+        if backend in backends:
+            print(f"  point-cloud observation, {label + ':':15} {result[f'{backend}_ms']:7.2f} ms  "
+                  f"= {result[f'{backend}_steps']:.1f} env.steps")
+        else:
+            print(f"  point-cloud observation, {label + ':':15} no render device here")
     return result
 
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import make, run_substeps_with, zero_action
+from conftest import make, needs_render_device, run_substeps_with, zero_action
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from test_physics import _push_at_handle
@@ -297,3 +298,23 @@ def test_the_where2act_test_split_takes_the_ids_found(tmp_path, monkeypatch):
     assert base._models == [str(tmp_path / "101363")]
     with pytest.raises(AssetError, match="no oven models"):
         make("AgentAware/OpenOven-v0", asset_source="partnet", asset_ids="where2act_test")
+
+
+@needs_render_device
+def test_a_models_own_visual_meshes_and_materials_are_what_sapien_draws(hand_made):
+    meshes = hand_made.parent / "meshes"
+    (meshes / "red.mtl").write_text("newmtl red\nKd 1.0 0.0 0.0\n")
+    (meshes / "door_visual.obj").write_text("mtllib red.mtl\nusemtl red\n" + _box_obj((0, 0, 0), (0.015, 0.248, 0.2)))
+    visual = '<visual><origin xyz="0.015 0 0.2"/><geometry><mesh filename="meshes/door_visual.obj"/></geometry></visual>'
+    hand_made.write_text(HAND_URDF.replace('<link name="front_door">', f'<link name="front_door">\n    {visual}'))
+    spec = load_object(hand_made, "oven")
+    assert [(Path(m.path).name, m.part) for m in spec.visual_meshes] == [("door_visual.obj", "movable")]
+    images = {}
+    for backend in ("auto", "none"):
+        env, base = make("AgentAware/CloseOven-v0", asset_path=str(hand_made), render_mode="rgb_array",
+                         render_backend=backend)
+        env.reset(seed=0)
+        images[backend] = env.render()[0].numpy().astype(int)
+        env.close()
+    red = lambda image: (image[..., 0] > 100) & (image[..., 0] > 3 * image[..., 1]) & (image[..., 0] > 3 * image[..., 2])  # noqa: E731
+    assert red(images["auto"]).sum() > 500 and red(images["none"]).sum() == 0

@@ -73,6 +73,7 @@ def test_bench_perception_prints_the_cloud_cost_in_env_steps(capsys):
     main(["bench", "perception", "--steps", "5"])
     out = capsys.readouterr().out
     assert "env.step, state mode:" in out and "point-cloud observation, ray cast:" in out and "env.steps" in out
+    assert "point-cloud observation, SAPIEN camera:" in out
 
 
 def test_run_episode_stops_at_a_time_cap():

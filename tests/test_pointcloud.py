@@ -93,12 +93,10 @@ def test_camera_settings_are_checked():
 
 
 def _captures(base):
-    """The same camera pose captured by both backends (the env's own camera is the SAPIEN one)."""
-    from agent_aware_envs.sensors import RaycastCamera, component_bodies, task_bodies
-
+    """The same camera pose captured by both backends, and the ray caster."""
     pose = base.sensor.camera_pose()
-    raycast = RaycastCamera(base.camera_config, component_bodies(task_bodies(base)))
-    return base.sensor.camera.capture(pose), raycast.capture(pose), raycast
+    raycast = base.make_sensor("raycast").camera
+    return base.make_sensor("sapien").camera.capture(pose), raycast.capture(pose), raycast
 
 
 @needs_render_device

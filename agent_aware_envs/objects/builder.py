@@ -49,10 +49,13 @@ def _describe(builder, spec: ObjectSpec, visual: bool) -> None:
     """Links, shapes and joint of ``spec`` into an (empty) articulation builder.
 
     Collision comes from the spec's mesh files where it has them (a loaded model: each connected piece a
-    convex shape), else from its primitives; visuals (with a render device) from the primitives.
+    convex shape), else from its primitives; visuals (with a render device) from its visual mesh files where
+    it has them (a loaded model's own, textures included), else from the primitives.
     """
     material = physx.PhysxMaterial(**CONTACT_MATERIAL)
     meshes = bool(spec.collision_meshes)
+    visual_files = visual and bool(spec.visual_meshes)
+    visual = visual and not visual_files
     base = builder.create_link_builder()
     base.set_name("base")
     for part in spec.base_parts:
@@ -66,6 +69,8 @@ def _describe(builder, spec: ObjectSpec, visual: bool) -> None:
     for mesh in spec.collision_meshes:
         link, density = (base, spec.base_density) if mesh.part == "base" else (movable, spec.movable_density)
         link.add_multiple_convex_collisions_from_file(mesh.path, _pose(mesh.pose), mesh.scale, material, density)
+    for mesh in spec.visual_meshes if visual_files else ():
+        (base if mesh.part == "base" else movable).add_visual_from_file(mesh.path, _pose(mesh.pose), mesh.scale)
     joint_frame = np.eye(4)
     joint_frame[:3, :3] = frame_with_x_axis(spec.joint.axis)
     joint_frame[:3, 3] = spec.joint.origin

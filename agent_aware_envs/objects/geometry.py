@@ -96,7 +96,8 @@ Primitive = Box | Cylinder
 
 @dataclass(frozen=True)
 class MeshFile:
-    """A collision mesh file of a loaded model: each connected piece of it is one convex collision shape.
+    """A mesh file of a loaded model: as a collision mesh each connected piece of it is one convex shape; as a
+    visual mesh it is drawn as it is.
 
     Attributes:
         path: the mesh file.

@@ -228,16 +228,28 @@ def _origin(element) -> np.ndarray:
     return transform(xyz, rpy_matrix(*rpy))
 
 
+def _mesh_file(path: Path, link, element) -> tuple[Path, np.ndarray, np.ndarray]:
+    """(resolved file, (4, 4) pose in the link, scale (3,)) of a URDF element's ``<geometry><mesh>``."""
+    mesh = element.find("geometry/mesh")
+    file = (path.parent / mesh.get("filename", "")).resolve()
+    if not file.is_file():
+        raise AssetError(f"{path}: link {link.get('name')!r} needs mesh {file}, which does not exist")
+    return file, _origin(element), np.array([float(v) for v in mesh.get("scale", "1 1 1").split()])
+
+
 def _read_urdf(path: Path):
-    """(links {name: [(mesh path, (4, 4) pose in the link, scale (3,), element name)]}, joints [dict]) of a URDF."""
+    """(links {name: [(mesh path, (4, 4) pose in the link, scale (3,), element name)]} of collision meshes,
+    visuals {name: [(mesh path, pose, scale)]} of visual meshes, joints [dict]) of a URDF."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:
         raise AssetError(f"{path}: malformed URDF ({error})") from None
     if root.tag != "robot":
         raise AssetError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
-    links = {}
+    links, visuals = {}, {}
     for link in root.iter("link"):
+        visuals[link.get("name")] = [_mesh_file(path, link, v) for v in link.findall("visual")
+                                     if v.find("geometry/mesh") is not None]
         meshes = []
         # PartNet-Mobility names its visuals ("handle-12"), not always the collisions that share their meshes
         visual_names = {v.find("geometry/mesh").get("filename"): v.get("name") for v in link.findall("visual")
@@ -248,12 +260,9 @@ def _read_urdf(path: Path):
                 shape = collision.find("geometry")
                 found = None if shape is None or len(shape) == 0 else shape[0].tag
                 raise AssetError(f"{path}: link {link.get('name')!r} has a <{found}> collision; only <mesh> collisions are read")
-            file = (path.parent / mesh.get("filename", "")).resolve()
-            if not file.is_file():
-                raise AssetError(f"{path}: link {link.get('name')!r} needs mesh {file}, which does not exist")
-            scale = np.array([float(v) for v in mesh.get("scale", "1 1 1").split()])
+            file, origin, scale = _mesh_file(path, link, collision)
             name = collision.get("name") or visual_names.get(mesh.get("filename"), "")
-            meshes.append((file, _origin(collision), scale, name))
+            meshes.append((file, origin, scale, name))
         links[link.get("name")] = meshes
     joints = []
     for joint in root.iter("joint"):
@@ -267,7 +276,7 @@ def _read_urdf(path: Path):
             origin=_origin(joint), axis=np.array([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]),
             limits=None if limit is None or limit.get("lower") is None else (float(limit.get("lower")), float(limit.get("upper"))),
         ))
-    return links, joints
+    return links, visuals, joints
 
 
 def _semantics(directory: Path) -> dict[str, tuple[str, str]]:
@@ -388,7 +397,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         raise AssetError(f"{source}: unknown category {category!r}; valid categories: {list(CATEGORIES)}")
     extra_path = directory / "aae.json"
     extra = json.loads(extra_path.read_text()) if source.is_dir() and extra_path.is_file() else {}
-    links, joints = _read_urdf(urdf)
+    links, visuals, joints = _read_urdf(urdf)
     labels = _semantics(directory) if source.is_dir() else {}
     # tables have drawers or doors; the other categories' parts turn
     wanted = None if category == "table" or joint is not None else "revolute"
@@ -438,8 +447,13 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     for vertices, name, role in pieces:
         parts[role].append(_fit(vertices * scale, name or role))
     scaling = np.diag([scale, scale, scale, 1.0])
-    collision = [MeshFile(str(file), scaling @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale),
-                          "base" if role == "base" else "movable") for file, world, mesh_scale, role in files]
+    def scaled(file, world, mesh_scale, part):
+        return MeshFile(str(file), scaling @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale), part)
+
+    collision = [scaled(file, world, mesh_scale, "base" if role == "base" else "movable")
+                 for file, world, mesh_scale, role in files]
+    visual = [scaled(file, poses[link] @ pose, mesh_scale, "movable" if moving[link] else "base")
+              for link, meshes in visuals.items() for file, pose, mesh_scale in meshes]
     if not parts["movable"] and not parts["handle"]:
         raise AssetError(f"{urdf}: the moving joint {chosen['name']!r} carries no collision mesh")
     if not parts["base"]:
@@ -452,6 +466,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         shift = transform(-centre)
         parts = {role: [p.moved(shift) for p in items] for role, items in parts.items()}
         collision = [mesh.moved(shift) for mesh in collision]
+        visual = [mesh.moved(shift) for mesh in visual]
         frame = shift @ frame
     axis = frame[:3, :3] @ (chosen["axis"] / np.linalg.norm(chosen["axis"]))
     kind = "prismatic" if chosen["type"] == "prismatic" else "revolute"
@@ -479,6 +494,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
             REVOLUTE_PHYSICS if kind == "revolute" else PRISMATIC_PHYSICS),
         center_z_range=tuple(extra.get("center_z_range", CENTER_Z.get(category, (floor, floor)))),
         collision_meshes=tuple(collision),
+        visual_meshes=tuple(visual),
     )
     try:
         spec.validate()
@@ -514,6 +530,6 @@ def scaled_object(spec: ObjectSpec, factor: float) -> ObjectSpec:
         base_parts=tuple(map(primitive, spec.base_parts)), movable_parts=tuple(map(primitive, spec.movable_parts)),
         handle_parts=tuple(map(primitive, spec.handle_parts)), handle_point=factor * spec.handle_point,
         hook_point=factor * spec.hook_point, joint=JointSpec(joint.type, factor * joint.origin, joint.axis, limits),
-        collision_meshes=tuple(map(mesh, spec.collision_meshes)),
+        collision_meshes=tuple(map(mesh, spec.collision_meshes)), visual_meshes=tuple(map(mesh, spec.visual_meshes)),
         center_z_range=spec.center_z_range if spec.category in CENTER_Z else tuple(factor * z for z in spec.center_z_range),
     )

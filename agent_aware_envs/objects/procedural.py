@@ -120,6 +120,8 @@ class ObjectSpec:
         base_density: density of the base (kg/m^3).
         collision_meshes: where given (a loaded model), the simulator's collision shapes are the convex
             pieces of these files instead of the primitives, which then stand for them in the controller.
+        visual_meshes: where given (a loaded model), what a render device draws and a SAPIEN camera sees:
+            these files as they are, with their materials and textures, instead of the primitives.
     """
 
     category: str
@@ -137,6 +139,7 @@ class ObjectSpec:
     movable_density: float = 400.0
     base_density: float = 800.0
     collision_meshes: tuple[MeshFile, ...] = ()
+    visual_meshes: tuple[MeshFile, ...] = ()
     size: np.ndarray = field(init=False)
 
     def __post_init__(self):

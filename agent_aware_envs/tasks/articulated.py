@@ -414,19 +414,10 @@ class ArticulatedObjectEnv(BaseEnv):
 
     @property
     def sensor(self) -> PointCloudSensor:
-        """The robot's depth camera over the current scene (built on first use after each new scene)."""
+        """The robot's depth camera over the current scene, with the env's :attr:`camera_backend` (built on
+        first use after each new scene)."""
         if self._sensor is None:
-            links = self.agent.robot.links_map
-            component = links[self.camera_config.link]._objs[0] if self.camera_config.link in links else None
-
-            def mount() -> np.ndarray:
-                if component is None:
-                    # a robot without that link (the floating finger): the camera stands where a mobile base
-                    # would have started this episode, so both robots' data see the object alike
-                    return self._start_base
-                return component.entity_pose.to_transformation_matrix()
-
-            self._sensor = PointCloudSensor(self.camera_config, self._depth_camera(), mount)
+            self._sensor = self.make_sensor(self.camera_backend)
         return self._sensor
 
     @property
@@ -436,12 +427,30 @@ class ArticulatedObjectEnv(BaseEnv):
             return "sapien" if self.scene.can_render() else "raycast"
         return self._camera_backend
 
-    def _depth_camera(self):
+    def make_sensor(self, backend: str) -> PointCloudSensor:
+        """A new robot depth camera over the current scene with ``backend`` (``sapien`` or ``raycast``), e.g. to
+        compare the two on one scene; :attr:`sensor` is the env's own."""
+        if backend not in ("sapien", "raycast"):
+            raise ValueError(f"unknown camera backend {backend!r}; valid: ['sapien', 'raycast']")
+        if backend == "sapien" and not self.scene.can_render():
+            raise RuntimeError("the SAPIEN camera needs a scene that renders (a render device, render_backend != 'none')")
+        links = self.agent.robot.links_map
+        component = links[self.camera_config.link]._objs[0] if self.camera_config.link in links else None
+
+        def mount() -> np.ndarray:
+            if component is None:
+                # a robot without that link (the floating finger): the camera stands where a mobile base
+                # would have started this episode, so both robots' data see the object alike
+                return self._start_base
+            return component.entity_pose.to_transformation_matrix()
+
         bodies = task_bodies(self)
-        if self.camera_backend == "raycast":
-            return RaycastCamera(self.camera_config, component_bodies(bodies))
-        return SapienDepthCamera(self.camera_config, self.scene.sub_scenes[0],
-                                 {component.entity.per_scene_id: segment for component, segment in bodies})
+        if backend == "raycast":
+            camera = RaycastCamera(self.camera_config, component_bodies(bodies))
+        else:
+            camera = SapienDepthCamera(self.camera_config, self.scene.sub_scenes[0],
+                                       {component.entity.per_scene_id: segment for component, segment in bodies})
+        return PointCloudSensor(self.camera_config, camera, mount)
 
     def _observe_cloud(self) -> dict[str, torch.Tensor]:
         # seeded by episode and step: the same seed gives the same clouds
