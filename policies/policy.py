@@ -5,10 +5,10 @@ reference pose is reached; when it needs a pose the proposer gives one; the
 controller mode picks the cost (reaching / interacting, or reaching a retreat
 pose while backing off); one MPPI iteration over the rollout model gives the
 joint-velocity command. A proposal that gives no pose (``NoPoseError`` or an
-empty list) never ends the episode by an exception: the arm returns to where it
-was at the start, out of the camera's way (and, if that is not enough, the whole
-robot), and the proposer is asked again; after the scheduler's
-``max_reobservations`` the task ends with the reason. The policy sees only the observation and the env's
+empty list) never ends the episode by an exception: the arm returns to its pose
+at the start, out of the camera's way, and the base turns to face the object
+(the next time, the whole robot returns to its start), and the proposer is asked
+again; after the scheduler's ``max_reobservations`` the task ends with the reason. The policy sees only the observation and the env's
 a-priori models (robot URDF, ``object_model``), never hidden simulator state.
 """
 
@@ -72,6 +72,8 @@ class ControllerConfig:
         reach_position_tolerance: the pose counts as reached within this distance (m) ...
         reach_angle_tolerance: ... and this finger-axis angle (rad).
         back_off_distance: retreat along the finger axis (m) after a stall.
+        reobserve_gain: after a proposal gave no pose the robot moves in joint space toward where its camera
+            sees the object (``_observation_configuration``) at this rate (1/s), within the velocity limits.
         approach_distance: reaching first aims at the pose moved this far (m) back along the
             finger axis, then slides in along the axis (a pre-grasp: the tip does not cut
             through the handle on its way behind it); 0 aims at the pose directly.
@@ -91,6 +93,7 @@ class ControllerConfig:
     reach_position_tolerance: float = 0.02
     reach_angle_tolerance: float = math.radians(20.0)
     back_off_distance: float = 0.25
+    reobserve_gain: float = 1.5
     approach_distance: float = 0.08
     guide: ResolvedRateConfig | None = field(default_factory=ResolvedRateConfig)
     iterations_per_step: int = 1
@@ -148,6 +151,7 @@ class MPPIPolicy:
         self.tried: list[InteractionPose] = []
         self.start_q: torch.Tensor | None = None  # the robot at the episode's first step, seen by the camera
         self.retreat: np.ndarray | None = None
+        self.observation_q: torch.Tensor | None = None  # where the robot goes to observe again
         self.approached = False
         self.history = []
         weights = self.config
@@ -216,7 +220,7 @@ class MPPIPolicy:
                 poses, why = self.proposer.propose(obs, context), "the agent proposed no pose"
             except NoPoseError as error:
                 poses, why = [], str(error)
-            self.retreat = None
+            self.retreat = self.observation_q = None
             if poses:
                 self.pose = poses[0]
                 self.tried.append(self.pose)
@@ -224,25 +228,38 @@ class MPPIPolicy:
                 self.pose_object_q = object_q  # the pose is attached to the part as it is now
                 self.approached = False
             else:
-                self.retreat = self._observation_pose(q)
+                self.observation_q = self._observation_configuration(q)
                 self.scheduler.pose_missing(time_s, why)
             phase = self.scheduler.phase
         if phase is Phase.DONE:
             command = torch.zeros(self.robot.n)
+        elif phase is Phase.BACKING_OFF and self.observation_q is not None:
+            command = self._joint_space_command(q, self.observation_q)
         else:
             command = self._optimize(state, phase)
         self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value,
                                  cost=float(self.mppi.last_costs.min()) if len(self.mppi.last_costs) else float("nan")))
         return command.numpy().astype(np.float32)
 
-    def _observation_pose(self, q: torch.Tensor) -> np.ndarray:
-        """Where the finger retreats to after a proposal gave no pose, (4, 4): the first time, with the base
-        where it is now and every other joint as at the episode's start (the arm out of the camera's view);
-        after that, the whole robot as at the start, whose camera saw the object."""
-        retreat = self.start_q.clone()
-        if self.robot.base_index is not None and self.scheduler.missing_poses == 0:
-            retreat[self.robot.base_index] = q[self.robot.base_index]
-        return self.robot.ee_pose(self.robot.chain.frames(retreat)).numpy()
+    def _observation_configuration(self, q: torch.Tensor) -> torch.Tensor:
+        """Where the robot goes after a proposal gave no pose, (n,): the first time, the arm as at the episode's
+        start (out of the camera's view) with the base where it is, turned to face the object; after that, the
+        whole robot as at the start, whose camera saw the object."""
+        target = self.start_q.clone()
+        if self.robot.base_index is not None:
+            ix, iy, iyaw = self.robot.base_index
+            if self.scheduler.missing_poses == 0:
+                centre = self.base.object_model.pose[:2, 3]
+                target[ix], target[iy] = q[ix], q[iy]
+                target[iyaw] = math.atan2(centre[1] - float(q[iy]), centre[0] - float(q[ix]))
+            target[iyaw] = q[iyaw] + math.remainder(float(target[iyaw] - q[iyaw]), math.tau)  # the short way round
+        return target
+
+    def _joint_space_command(self, q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Inputs (n,) that drive joint values ``q`` straight toward ``target`` (n,), within the velocity limits."""
+        velocity = self.config.reobserve_gain * (target - q)
+        inputs = torch.linalg.solve(self.robot.input_to_joint_velocity(q), velocity)
+        return torch.minimum(torch.maximum(inputs, self.robot.velocity_lower), self.robot.velocity_upper)
 
     def _optimize(self, state: State, phase: Phase) -> torch.Tensor:
         interacting = phase is Phase.INTERACTING
