@@ -169,6 +169,29 @@ def test_after_a_missing_pose_the_robot_retreats_and_the_next_proposal_is_reache
     env.close()
 
 
+def test_the_reobservation_turns_the_base_to_the_object_and_folds_the_arm_back():
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    obs, info = env.reset(seed=3)
+    policy = MPPIPolicy(_Blind(env, blind_for=10**6), env, seed=0)  # the default 3 s retreat
+    policy.reset(obs, info)
+    obs, *_ = env.step(policy.act(obs))  # the first step's pose is the start the arm returns to
+    start = policy.start_q.clone()
+    q = base.agent.robot.get_qpos().clone()
+    q[0, 2] += math.radians(60.0)  # the base turned away from the object, the arm stretched out
+    q[0, 3:] += 0.5
+    base.agent.robot.set_qpos(q)
+    obs = base.get_obs()
+    for _ in range(int(2.9 * base.control_freq)):
+        obs, *_ = env.step(policy.act(obs))
+    assert policy.scheduler.phase.value == "backing_off"
+    q = base.agent.robot.get_qpos()[0]
+    centre = base.object_model.pose[:2, 3]
+    facing = math.atan2(centre[1] - float(q[1]), centre[0] - float(q[0]))
+    assert abs(math.remainder(float(q[2]) - facing, math.tau)) < math.radians(5.0)
+    assert float((q[3:] - start[3:]).abs().max()) < 0.05
+    env.close()
+
+
 def test_unknown_dynamics_is_rejected(oven):
     env, _ = oven
     with pytest.raises(ValueError, match="valid: \\['kinematic', 'physx'\\]"):
