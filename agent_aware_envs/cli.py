@@ -51,9 +51,10 @@
     aae bench perception [--env ID] [--steps N]
         the cost of one point-cloud observation (per available backend) beside one env.step
         in state mode.
-    aae bench controller [--seed N] [--seconds S]
-        MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256
-        (one core; at the start pose and with the finger at the handle), and the real-time
+    aae bench controller [--seed N] [--seconds S] [--window W] [--samples K ...]
+        MPPI iterations/s of the kinematic and physx rollout models at K = 12 and K = 256 (or the Ks given)
+        (one core; at the start pose and with the finger at the handle; each rate counted over
+        W wall seconds, default 1), and the real-time
         factor (simulated / wall time) of one full-open oven episode of the closed-loop
         oracle (seed N, default 1; capped at S simulated seconds).
 """
@@ -602,9 +603,10 @@ def bench_joints() -> list[dict]:
     return rows
 
 
-def bench_controller(seconds: float | None, seed: int) -> dict:
-    """MPPI iteration rates (both rollout models, reaching and interacting), one core, and the real-time
-    factor of one full-open episode of the oracle (capped at ``seconds`` of simulated time if given)."""
+def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sample_counts=(12, 256)) -> dict:
+    """MPPI iteration rates (both rollout models at each of ``sample_counts``, reaching and interacting; each
+    counted over ``window_s`` wall seconds), one core, and the real-time factor of one full-open episode of the oracle (capped at ``seconds``
+    of simulated time if given)."""
     import torch
 
     import baselines
@@ -631,7 +633,7 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
     model = env.unwrapped.object_model
     rates = {}
     for name in DYNAMICS:
-        for samples in (12, 256):
+        for samples in sample_counts:
             dynamics = make_dynamics(name, policy.robot, model, samples)
             mppi = MPPI(MPPIConfig(num_samples=samples), policy.robot.velocity_lower, policy.robot.velocity_upper)
             for where, state in states.items():
@@ -642,7 +644,7 @@ def bench_controller(seconds: float | None, seed: int) -> dict:
 
                     mppi.optimize(rollout_cost)
                     start, count = time.perf_counter(), 0
-                    while time.perf_counter() - start < 1.0:
+                    while time.perf_counter() - start < window_s:
                         mppi.optimize(rollout_cost)
                         count += 1
                     rates[(name, samples, where, mode)] = count / (time.perf_counter() - start)
@@ -747,6 +749,10 @@ def main(argv: list[str] | None = None) -> None:
                          help="default: 0 (env bench), 1 (controller: the demo oven), 2000000 (labels)")
     p_bench.add_argument("--seconds", type=float, default=None,
                          help="controller bench: cap on the episode's simulated seconds (default: the whole episode)")
+    p_bench.add_argument("--samples", type=int, nargs="+", default=[12, 256],
+                         help="controller bench: the sample counts K whose iteration rates are measured")
+    p_bench.add_argument("--window", type=float, default=1.0,
+                         help="controller bench: wall seconds over which each iteration rate is counted")
     args = parser.parse_args(argv)
     if args.command == "demo":
         demo(args.seed, args.output, args.video, args.agent, args.max_time)
@@ -782,7 +788,7 @@ def main(argv: list[str] | None = None) -> None:
     elif args.target == "perception":
         bench_perception(args.env, 100 if args.steps is None else args.steps, 0 if args.seed is None else args.seed)
     else:
-        bench_controller(args.seconds, 1 if args.seed is None else args.seed)
+        bench_controller(args.seconds, 1 if args.seed is None else args.seed, args.window, tuple(args.samples))
 
 
 if __name__ == "__main__":

@@ -26,10 +26,12 @@ def test_bench_env_prints_both_rates_and_their_ratio(capsys):
     assert "raw sapien scene.step()" in out and "env.step()" in out and "ratio" in out
 
 
-def test_bench_controller_prints_rates_at_both_sample_counts(capsys):
-    main(["bench", "controller", "--seconds", "0.2"])
+@pytest.mark.parametrize("samples", [pytest.param(["12", "24"], id="small-K"),
+                                     pytest.param([], id="paper-K-and-256", marks=pytest.mark.slow)])
+def test_bench_controller_prints_rates_at_both_sample_counts(capsys, samples):
+    main(["bench", "controller", "--seconds", "0.2", "--window", "0.1"] + (["--samples", *samples] if samples else []))
     out = capsys.readouterr().out
-    assert "K =  12" in out and "K = 256" in out and "real-time factor" in out
+    assert "K =  12" in out and f"K = {int(samples[1]) if samples else 256:3d}" in out and "real-time factor" in out
     assert "kinematic rollout model" in out and "physx     rollout model" in out
     assert "start pose" in out and "at the handle" in out and "one full-open episode" in out
 
@@ -49,14 +51,18 @@ def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):
     assert first["interactions"] >= 1 and first["motions"] >= 1 and first["reached"][-1]
 
 
-def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path):
+@pytest.mark.parametrize("max_time", [pytest.param(3.0, id="first-3-s"), pytest.param(None, id="whole", marks=pytest.mark.slow)])
+def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path, max_time):
     import imageio.v2 as imageio
 
     video = tmp_path / "video" / "demo.mp4"
-    main(["demo", "--agent", "oracle", "--output", str(tmp_path), "--video", str(video)])
+    main(["demo", "--agent", "oracle", "--output", str(tmp_path), "--video", str(video)]
+         + ([] if max_time is None else ["--max-time", str(max_time)]))
     out = capsys.readouterr().out
     assert all(f"AgentAware/{name}-v0: agent oracle (closed loop)" in out for name in ("OpenOven", "CloseOven"))
-    assert "open: success, close: success" in out and "time per phase: reaching" in out
+    assert "time per phase: reaching" in out
+    if max_time is None:
+        assert "open: success, close: success" in out
     assert (tmp_path / "demo_oven_seed1.png").stat().st_size > 10_000
     for name in ("OpenOven", "CloseOven"):
         assert (tmp_path / f"cloud_{name}_seed1.png").stat().st_size > 10_000
@@ -64,7 +70,7 @@ def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path
     reader = imageio.get_reader(video)
     assert reader.get_meta_data()["codec"] == "h264" and reader.get_meta_data()["fps"] == 10.0
     frames = reader.count_frames()
-    assert frames > 100 and str(video) in out
+    assert frames > (100 if max_time is None else 2 * 10 * max_time) and str(video) in out
     first, last = reader.get_data(0), reader.get_data(frames - 1)
     assert first.shape == (512, 512, 3) and np.abs(first.astype(int) - last).mean() > 1.0
 

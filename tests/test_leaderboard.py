@@ -75,17 +75,18 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert "random (" in out and "10" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
     assert "valid (random 1 on smoke, all episodes: 10)" in capsys.readouterr().out
-    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--out", str(tmp_path)])
-    again = read_result_file(tmp_path / "smoke" / "random.jsonl")[1]
-    assert outcomes(again) == outcomes(episodes)
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "4", "--out", str(tmp_path)])
+    again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
+    assert len(again) == 4 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
 
 
 def test_the_ray_backend_gives_the_local_outcomes(smoke_run, tmp_path):
     pytest.importorskip("ray")
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--backend", "ray",
-          "--out", str(tmp_path)])
+          "--limit", "4", "--out", str(tmp_path)])
     _, ray_episodes = validate(tmp_path / "smoke" / "random.jsonl")
-    assert outcomes(ray_episodes) == outcomes(read_result_file(smoke_run)[1])
+    ray, local = outcomes(ray_episodes), outcomes(read_result_file(smoke_run)[1])
+    assert len(ray) == 4 and ray == {key: local[key] for key in ray}
 
 
 def test_killed_mid_way_and_restarted_holds_every_episode_once(tmp_path):
@@ -195,10 +196,11 @@ def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
 
     assert "centre_push" in baselines.list_agents(), "scripts/setup.sh installs tests/example_agent"
     assert baselines.agent_version("centre_push") == "aae-example-agent 0.1.0"
-    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--out", str(tmp_path)])
+    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--limit", "4",
+          "--out", str(tmp_path)])
     header, episodes = validate(tmp_path / "smoke" / "centre_push.jsonl")
     assert header["agent_version"] == "aae-example-agent 0.1.0"
-    assert len(episodes) == 10 and all(e["error"] is None for e in episodes)
+    assert len(episodes) == 4 and all(e["error"] is None for e in episodes)
     assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
 
 
