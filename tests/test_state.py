@@ -63,8 +63,9 @@ def test_a_restored_state_gives_the_same_point_cloud():
 
 
 def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_object_angle(tmp_path):
-    from mani_skill.trajectory import replay_trajectory
     from mani_skill.utils.wrappers.record import RecordEpisode
+
+    from agent_aware_envs import replay
 
     env, _ = make("AgentAware/CloseOven-v0", protocol="full")
     env = RecordEpisode(env, str(tmp_path), save_trajectory=True, save_video=False, trajectory_name="close",
@@ -78,8 +79,7 @@ def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_obje
     env.flush_trajectory()
     env.close()
     assert json.loads((tmp_path / "close.json").read_text())["env_info"]["env_kwargs"] == {"protocol": "full"}
-    replay_trajectory.main(replay_trajectory.Args(traj_path=str(tmp_path / "close.h5"), save_traj=True,
-                                                  allow_failure=True))
+    replay.main(["--traj-path", str(tmp_path / "close.h5"), "--save-traj", "--allow-failure"])
     (replayed_file,) = tmp_path.glob("close.state.*.h5")
     with h5py.File(replayed_file) as replayed:
         # an articulation's state: root pose (7), root velocity (6), then the joint values
