@@ -28,7 +28,8 @@ class EpisodeResult:
         interactions, motions: the scheduler's counts.
         reached: per proposed pose, whether the controller reached it.
         time_s: simulated time; wall_s: wall-clock time.
-        reason: why the scheduler stopped ("target reached", "time out", ...).
+        reason: why the episode stopped: the scheduler's reason ("interactions used up", "no pose: ...", ...)
+            or the env's ("target reached", "physics check failed", "time out").
         history: per control step: time, object value, phase, best rollout cost.
     """
 
@@ -81,7 +82,9 @@ def run_episode(env, policy, seed: int, agent: str = "", max_time_s: float | Non
             break
     time_s = float(base.elapsed_steps[0]) / base.control_freq
     final = float(info["object_qpos"][0])
-    reason = "time out" if bool(truncated[0]) else "time cap" if capped else "episode ended"
+    # the env ends an episode on success, or when its physics check fails (a task the scheduler ended keeps its reason)
+    terminated_reason = "target reached" if bool(info["success"][0]) else "physics check failed"
+    reason = terminated_reason if bool(terminated[0]) else "time out" if bool(truncated[0]) else "time cap"
     policy.scheduler.finish(time_s, final, reason)
     report = policy.report
     return EpisodeResult(

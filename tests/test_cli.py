@@ -49,6 +49,7 @@ def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):
     first.pop("wall_s"), second.pop("wall_s")
     assert first == second  # same seed, same outcome, step for step
     assert first["interactions"] >= 1 and first["motions"] >= 1 and first["reached"][-1]
+    assert first["reason"] == "target reached"  # the env ended it on success
 
 
 @pytest.mark.parametrize("max_time", [pytest.param(3.0, id="first-3-s"), pytest.param(None, id="whole", marks=pytest.mark.slow)])
