@@ -4,12 +4,14 @@ Every control step: the scheduler reads time, object value and whether the
 reference pose is reached; when it needs a pose the proposer gives one; the
 controller mode picks the cost (reaching / interacting, or reaching a retreat
 pose while backing off); one MPPI iteration over the rollout model gives the
-joint-velocity command. A proposal that gives no pose (``NoPoseError`` or an
-empty list) never ends the episode by an exception: the arm returns to its pose
-at the start, out of the camera's way, and the base turns to face the object
-(the next time, the whole robot returns to its start), and the proposer is asked
-again; after the scheduler's ``max_reobservations`` the task ends with the reason. The policy sees only the observation and the env's
+joint-velocity command. The policy sees only the observation and the env's
 a-priori models (robot URDF, ``object_model``), never hidden simulator state.
+
+A proposal that gives no pose (``NoPoseError`` or an empty list) never ends the
+episode by an exception: the robot moves in joint space, the arm to its pose at
+the start (out of the camera's way) and the base turned to face the object (the
+next time, the whole robot to its start), and the proposer is asked again; after
+the scheduler's ``max_reobservations`` the task ends with the reason.
 """
 
 from __future__ import annotations
@@ -231,14 +233,15 @@ class MPPIPolicy:
                 self.observation_q = self._observation_configuration(q)
                 self.scheduler.pose_missing(time_s, why)
             phase = self.scheduler.phase
+        cost = float("nan")  # no rollout this step
         if phase is Phase.DONE:
             command = torch.zeros(self.robot.n)
         elif phase is Phase.BACKING_OFF and self.observation_q is not None:
             command = self._joint_space_command(q, self.observation_q)
         else:
             command = self._optimize(state, phase)
-        self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value,
-                                 cost=float(self.mppi.last_costs.min()) if len(self.mppi.last_costs) else float("nan")))
+            cost = float(self.mppi.last_costs.min())
+        self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value, cost=cost))
         return command.numpy().astype(np.float32)
 
     def _observation_configuration(self, q: torch.Tensor) -> torch.Tensor:
