@@ -41,10 +41,10 @@ def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):
 
     output = tmp_path / "episodes.jsonl"
     for _ in range(2):
-        main(["run", "--agent", "oracle", "--env", "AgentAware/OpenOven-v0", "--episodes", "1", "--seed", "1",
+        main(["run", "--agent", "oracle", "--env", "AgentAware/CloseOven-v0", "--episodes", "1", "--seed", "1",
               "--protocol", "full", "--output", str(output)])
     out = capsys.readouterr().out
-    assert "AgentAware/OpenOven-v0 seed 1: success=True" in out and "success 1/1 = 100.0%" in out
+    assert "AgentAware/CloseOven-v0 seed 1: success=True" in out and "success 1/1 = 100.0%" in out
     first, second = [json.loads(line) for line in output.read_text().splitlines()]
     first.pop("wall_s"), second.pop("wall_s")
     assert first == second  # same seed, same outcome, step for step
