@@ -62,13 +62,20 @@ CAMERA_BACKENDS = ("auto", "sapien", "raycast")
 
 
 @functools.cache
+def default_render_backend() -> str:
+    """The ManiSkill ``render_backend`` for SAPIEN's default Vulkan device in this process: ``gpu`` for a CUDA
+    one, ``cpu`` for another (Mesa's lavapipe, say, where ManiSkill's ``gpu`` would look for CUDA first and
+    warn before falling back to it), or ``none`` where there is no device."""
+    try:
+        device = sapien.render.RenderSystem().device
+    except RuntimeError:
+        return "none"
+    return "gpu" if device.is_cuda() else "cpu"
+
+
 def render_device_available() -> bool:
     """Whether SAPIEN finds a Vulkan render device in this process."""
-    try:
-        sapien.render.RenderSystem()
-    except RuntimeError:
-        return False
-    return True
+    return default_render_backend() != "none"
 
 
 _KEPT_RENDER_SYSTEMS: list = []
@@ -176,7 +183,7 @@ class ArticulatedObjectEnv(BaseEnv):
                 "Use num_envs=1 (CPU backend) and parallelize with worker processes, e.g. gymnasium.vector.AsyncVectorEnv."
             )
         if render_backend == "auto":
-            render_backend = "gpu" if render_device_available() else "none"
+            render_backend = default_render_backend()
         if render_backend == "none" and camera_backend == "sapien":
             raise RuntimeError("camera_backend='sapien' needs a SAPIEN render device (Vulkan) and none was found; "
                                "camera_backend='raycast' (or 'auto') ray-casts the collision geometry instead")
