@@ -45,7 +45,7 @@ def test_exported_objects_load_back_as_they_were(exported):
             assert np.allclose(back.handle_point, spec.handle_point) and back.physics == spec.physics
 
 
-@pytest.mark.parametrize("category", CATEGORIES)
+@pytest.mark.parametrize("category", [c if c == "oven" else pytest.param(c, marks=pytest.mark.slow) for c in CATEGORIES])
 def test_exported_objects_pass_check_env_in_every_task(exported, category):
     for task in ("open", "close"):
         env = make_numpy_env(env_id(task, category), asset_path=str(exported[category][0][1]))

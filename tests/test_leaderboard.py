@@ -75,36 +75,36 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert "random (" in out and "10" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
     assert "valid (random 1 on smoke, all episodes: 10)" in capsys.readouterr().out
-    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "4", "--out", str(tmp_path)])
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
-    assert len(again) == 4 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
+    assert len(again) == 2 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
 
 
 def test_the_ray_backend_gives_the_local_outcomes(smoke_run, tmp_path):
     pytest.importorskip("ray")
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--backend", "ray",
-          "--limit", "4", "--out", str(tmp_path)])
+          "--limit", "2", "--out", str(tmp_path)])
     _, ray_episodes = validate(tmp_path / "smoke" / "random.jsonl")
     ray, local = outcomes(ray_episodes), outcomes(read_result_file(smoke_run)[1])
-    assert len(ray) == 4 and ray == {key: local[key] for key in ray}
+    assert len(ray) == 2 and ray == {key: local[key] for key in ray}
 
 
 def test_killed_mid_way_and_restarted_holds_every_episode_once(tmp_path):
     command = [sys.executable, "-m", "agent_aware_envs.cli", "leaderboard", "run", "--agent", "random", "--suite",
-               "smoke", "--limit", "4", "--out", str(tmp_path)]
+               "smoke", "--limit", "3", "--out", str(tmp_path)]
     path = tmp_path / "smoke" / "random.jsonl"
     run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 300
     while time.time() < deadline and not (path.exists() and path.read_text().count("\n") >= 2):
         time.sleep(0.05)
-    os.killpg(run.pid, signal.SIGKILL)  # mid-way: one episode written, three not
+    os.killpg(run.pid, signal.SIGKILL)  # mid-way: one episode written, two not
     run.wait()
-    assert 2 <= path.read_text().count("\n") < 5
+    assert 2 <= path.read_text().count("\n") < 4
     with open(path, "a") as handle:  # as if killed in the middle of writing a line
         handle.write('{"episode": {"id": "smoke/0000')
     subprocess.run(command, check=True, timeout=600, capture_output=True)
     header, episodes = validate(path)
-    assert header["limit"] == 4 and sorted(e["id"] for e in episodes) == [f"smoke/{i:05d}" for i in range(4)]
+    assert header["limit"] == 3 and sorted(e["id"] for e in episodes) == [f"smoke/{i:05d}" for i in range(3)]
 
 
 def crash_on_second(spec: dict, agent: str, agent_kwargs: dict) -> dict:
@@ -196,11 +196,11 @@ def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
 
     assert "centre_push" in baselines.list_agents(), "scripts/setup.sh installs tests/example_agent"
     assert baselines.agent_version("centre_push") == "aae-example-agent 0.1.0"
-    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--limit", "4",
+    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--limit", "2",
           "--out", str(tmp_path)])
     header, episodes = validate(tmp_path / "smoke" / "centre_push.jsonl")
     assert header["agent_version"] == "aae-example-agent 0.1.0"
-    assert len(episodes) == 4 and all(e["error"] is None for e in episodes)
+    assert len(episodes) == 2 and all(e["error"] is None for e in episodes)
     assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
 
 

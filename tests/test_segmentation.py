@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import make
 
 from agent_aware_envs.objects.geometry import rotation_about
@@ -42,9 +43,10 @@ def _displaced(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.concatenate([moved, outliers])
 
 
-def test_a_displaced_noisy_cloud_gets_its_movable_part_back():
+@pytest.mark.parametrize("clouds", [10, pytest.param(40, marks=pytest.mark.slow)])
+def test_a_displaced_noisy_cloud_gets_its_movable_part_back(clouds):
     scores = {}
-    for i in range(20):
+    for i in range(clouds):
         env_id, seed = f"AgentAware/{IDS[i % 10]}-v0", 100 + i
         base, obs = _observed(env_id, seed)
         on_object = np.isin(obs["segmentation"], [SEGMENTATION_IDS["object_base"], SEGMENTATION_IDS["movable"]])
@@ -57,7 +59,7 @@ def test_a_displaced_noisy_cloud_gets_its_movable_part_back():
         transform = register(expected, cloud)
         registered = expected @ transform[:3, :3].T + transform[:3, 3]
         scores[(env_id, seed)] = _iou(transfer_mask(cloud, registered, expected_mask), truth)
-    assert len(scores) >= 15
+    assert len(scores) >= 3 * clouds // 4  # a few drawers are seen edge-on
     assert min(scores.values()) >= 0.9, scores
 
 
