@@ -27,9 +27,10 @@ class DepthNoise:
 
     Each return's depth d becomes d + N(0, sigma(d)^2), sigma(d) = ``sigma_m + sigma_per_m * d``, along its
     pixel's ray; returns at a depth edge (:func:`depth_edges`) are dropped, as a time-of-flight sensor
-    invalidates the mixed pixels there. The defaults (1 mm + 1.5 mm
-    per metre: about 4 mm at the object's 2-3 m) are a chosen model within the Azure Kinect DK's specified
-    random error (standard deviation at most 17 mm), not a calibration. Normals stay the geometry's.
+    invalidates the mixed pixels there. The defaults (1 mm + 1.5 mm per metre: about 4 mm at the object's
+    2-3 m) are a chosen model within the Azure Kinect DK's specified random error (standard deviation at
+    most 17 mm), not a calibration. The ray caster's normals stay the geometry's; the SAPIEN camera's come
+    from the noisy depth image.
 
     Attributes:
         sigma_m: standard deviation at zero depth (m).

@@ -456,7 +456,7 @@ class ArticulatedObjectEnv(BaseEnv):
             camera = RaycastCamera(self.camera_config, component_bodies(bodies))
         else:
             camera = SapienDepthCamera(self.camera_config, self.scene.sub_scenes[0],
-                                       {component.entity.per_scene_id: segment for component, segment in bodies})
+                                       {body.entity.per_scene_id: segment for body, segment in bodies})
         return PointCloudSensor(self.camera_config, camera, mount)
 
     def _observe_cloud(self) -> dict[str, torch.Tensor]:
