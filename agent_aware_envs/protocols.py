@@ -18,11 +18,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:
+    import torch
 
 TASKS = ("open", "close")
+"""The two tasks: ``open`` moves the part toward its open limit, ``close`` toward its closed one."""
 MOVED_THRESHOLD_DEG = 5.0
 """An interaction "moved" the object when it came this much closer to the target (paper: 5 degrees)."""
 

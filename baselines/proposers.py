@@ -1,8 +1,8 @@
-"""The two model-based pose proposers of the controller issue: ``random`` and ``oracle``.
+"""Two pose proposers without a learned model: ``random`` (the paper's) and ``oracle`` (privileged).
 
-Both read the object model (the paper's random agent samples the observed point
-cloud of the movable part; until point clouds exist the same surface comes from
-the object model's geometry).
+``random`` draws a point of the observed movable part and a finger direction near
+its surface normal; the pose module's data collection draws its poses with it.
+``oracle`` reads the object model and hooks the handle or pushes the part.
 """
 
 from __future__ import annotations
@@ -12,13 +12,12 @@ import itertools
 import numpy as np
 import torch
 
-from agent_aware_envs.objects.geometry import Box, sample_surface
+from agent_aware_envs.objects.geometry import Box
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
 from baselines.registry import register_agent
 from policies.dynamics import KinematicDynamics, ObjectGeometry
-from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.ik_prior import ResolvedRatePrior
-from policies.poses import InteractionPose, ProposalContext, frame_along
+from policies.poses import InteractionPose, NoPoseError, ProposalContext, frame_along
 from policies.robot_model import RobotModel, finger_spheres
 
 CONE_HALF_ANGLE = np.radians(45.0)
@@ -42,26 +41,35 @@ def cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator
     return frame @ np.array([sin_theta * np.cos(phi), sin_theta * np.sin(phi), cos_theta])
 
 
-@register_agent("random")
+@register_agent("random", version="2")
 class RandomProposer:
-    """A point on the movable part, the finger within 45 deg of pointing straight into the surface."""
+    """The paper's random agent: a point of the observed movable part, drawn uniformly from the cloud, with
+    the finger within 45 deg of pointing straight into the surface there.
 
-    def __init__(self, env=None, candidates: int = 1):
+    Version 1 drew the point on the object model's surface instead of the observed cloud.
+
+    Args:
+        candidates: poses per proposal, each drawn the same way.
+    """
+
+    def __init__(self, candidates: int = 1):
         self.candidates = candidates
 
+    @staticmethod
+    def draw(cloud: dict[str, np.ndarray], movable_mask: np.ndarray, rng: np.random.Generator) -> tuple[int, InteractionPose]:
+        """One random pose on ``cloud`` (``xyz`` (N, 3), ``normal`` (N, 3)) among the points of ``movable_mask``
+        (N,): the drawn point's index and the pose, the tip one finger radius off the surface."""
+        index = int(rng.choice(np.flatnonzero(movable_mask)))
+        normal = cloud["normal"][index]
+        direction = cone_direction(-normal.astype(float), CONE_HALF_ANGLE, rng)
+        return index, InteractionPose(cloud["xyz"][index] + normal * STANDOFF, frame_along(direction), score=0.0)
+
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
-        model = context.object_model
-        parts = model.movable_geometry + model.handle_geometry
-        points, normals = sample_surface(parts, context.rng, 8 * self.candidates)
-        # keep points on the outside of the part: faces where door and handle meet are not surface
-        sets = [PrimitiveSet.from_primitives(parts, kind, torch.float64) for kind in ("box", "cylinder")]
-        outside = min_signed_distance(sets, torch.tensor(points + 1e-3 * normals)).numpy() > 0
-        points, normals = points[outside][: self.candidates], normals[outside][: self.candidates]
-        poses = []
-        for point, normal in zip(points, normals, strict=True):
-            direction = cone_direction(-normal, CONE_HALF_ANGLE, context.rng)
-            poses.append(InteractionPose(point + normal * STANDOFF, frame_along(direction), score=0.0))
-        return poses
+        """``candidates`` random poses on the cloud the camera observes now."""
+        cloud = context.observe_cloud()
+        if not np.any(cloud["movable_mask"]):
+            raise NoPoseError("the cloud shows none of the movable part")
+        return [self.draw(cloud, cloud["movable_mask"], context.rng)[1] for _ in range(self.candidates)]
 
 
 @register_agent("oracle")
@@ -71,32 +79,31 @@ class OracleProposer:
     Not in the paper: an upper bound that separates control from perception.
     """
 
-    def __init__(self, env=None, push_fraction: float = 0.7):
+    def __init__(self, push_fraction: float = 0.7):
         self.push_fraction = push_fraction
-        # with the env's robot the oracle checks its candidates the way the controller will reach them
-        self.robot = None if env is None else RobotModel.from_agent(env.unwrapped.agent)
 
-    def rank_by_reach(self, candidates: list[InteractionPose], model, q: np.ndarray) -> list[InteractionPose]:
-        """Candidates re-scored by a resolved-rate reach on the robot model, best first.
+    @staticmethod
+    def rank_by_reach(candidates: list[InteractionPose], model, robot: RobotModel, q: np.ndarray) -> list[InteractionPose]:
+        """Candidates re-scored by a resolved-rate reach on the ``robot`` model, best first.
 
         Each is reached from ``q`` (n,) via its approach point and then slid in along
         the finger; the score is the smallest robot-object clearance over the slide,
         or minus one minus the remaining error where the pose is not reached (or only
         beyond the joint limits).
         """
-        prior = ResolvedRatePrior(self.robot)
-        dynamics = KinematicDynamics(self.robot, model)
-        poses = torch.tensor(np.array([c.matrix for c in candidates]), dtype=self.robot.dtype)
+        prior = ResolvedRatePrior(robot)
+        dynamics = KinematicDynamics(robot, model)
+        poses = torch.tensor(np.array([c.matrix for c in candidates]), dtype=robot.dtype)
         approach = poses.clone()
         approach[:, :3, 3] -= poses[:, :3, 2] * APPROACH_DISTANCE
-        start = torch.as_tensor(q, dtype=self.robot.dtype)
+        start = torch.as_tensor(q, dtype=robot.dtype)
         to_approach = prior.solve(start, approach, duration_s=4.0)
         slide = prior.solve(to_approach[:, -1], poses, duration_s=2.0)
         clearance = dynamics.clearance(slide, torch.full(slide.shape[:2], float(model.qpos))).min(-1).values
-        end = self.robot.ee_pose(self.robot.chain.frames(slide[:, -1]))
+        end = robot.ee_pose(robot.chain.frames(slide[:, -1]))
         error = (end[:, :3, 3] - poses[:, :3, 3]).norm(dim=-1)
         aligned = (end[:, :3, 2] * poses[:, :3, 2]).sum(-1) > np.cos(np.radians(20.0))
-        within = ((slide >= self.robot.joint_lower) & (slide <= self.robot.joint_upper)).all(-1).all(-1)
+        within = ((slide >= robot.joint_lower) & (slide <= robot.joint_upper)).all(-1).all(-1)
         valid = (error < 0.01) & aligned & within
         score = torch.where(valid, clearance, -1.0 - error).tolist()
         ranked = [InteractionPose(c.point, c.rotation, score=v) for c, v in zip(candidates, score, strict=True)]
@@ -166,6 +173,7 @@ class OracleProposer:
         return candidates
 
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
+        """Hook and push candidates from the object model; with the context's robot, ranked by reach."""
         model = context.object_model
         # a finger hooked behind the handle can pull the part either way, so closing tries it too
         candidates = self._hook_poses(model)
@@ -174,8 +182,9 @@ class OracleProposer:
         elif model.joint_type == "revolute" and model.qpos - model.limits[0] >= AJAR:
             # a hook slips off a handle swinging toward the robot: an ajar door is pushed open from inside
             candidates = self._push_poses(model, -1) + candidates
-        if self.robot is not None and context.robot_q is not None:
-            candidates = self.rank_by_reach(candidates, model, context.robot_q)
+        if context.robot is not None and context.robot_q is not None:
+            # the oracle checks its candidates the way the controller will reach them
+            candidates = self.rank_by_reach(candidates, model, context.robot, context.robot_q)
         # a re-query follows a failure: poses like the ones tried go to the back, the least tried first
         return sorted(candidates, key=lambda pose: times_tried(pose, context.tried))
 

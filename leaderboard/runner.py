@@ -59,7 +59,7 @@ def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> dict:
         if key not in _ENVS:
             _ENVS[key] = gym.make(spec["env_id"], **spec["env_kwargs"])
         env = _ENVS[key]
-        policy = MPPIPolicy(baselines.make_agent(agent, env, **agent_kwargs), env, closed_loop=spec["closed_loop"],
+        policy = MPPIPolicy(baselines.make_agent(agent, **agent_kwargs), env, closed_loop=spec["closed_loop"],
                             seed=spec["seed"])
         result = run_episode(env, policy, spec["seed"], agent, max_time_s=spec["max_time_s"])
         outcome = dict(success=result.success, start=result.start, target=result.target, final=result.final,

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agent_aware_envs.reports import text_table
 from leaderboard.results import COMMITTED_DIR, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
 from leaderboard.suites import load_suite
@@ -66,11 +67,8 @@ class Table:
     bars: list[Bar] = field(default_factory=list)
 
     def text(self) -> str:
-        widths = [max(len(r[i]) for r in [self.header, *self.rows]) for i in range(len(self.header))]
-        lines = [self.title, "  ".join(h.ljust(w) for h, w in zip(self.header, widths, strict=True)),
-                 "  ".join("-" * w for w in widths)]
-        lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in self.rows]
-        return "\n".join(lines)
+        """The table as aligned plain text under its title."""
+        return text_table(self.header, self.rows, self.title)
 
     def markdown(self) -> str:
         lines = [f"**{self.title}**", "", "| " + " | ".join(self.header) + " |", "|" + "---|" * len(self.header)]

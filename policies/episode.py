@@ -2,8 +2,9 @@
 
 The env decides success (its protocol); the policy's scheduler supplies the
 counts of the paper's tables (interactions, motions, reached proposals, time).
-The episode ends when the env terminates or truncates, or when the scheduler is
-done (target reached, poses or interactions used up).
+The episode ends when the env terminates or truncates, when the scheduler is
+done (target reached, poses or interactions used up), or when the caller's ``stop``
+hook says so (the pose module's collection ends its interaction window that way).
 """
 
 from __future__ import annotations
@@ -63,12 +64,31 @@ class EpisodeResult:
 
 
 def run_episode(env, policy, seed: int, agent: str = "", max_time_s: float | None = None,
-                on_step: Callable[[], None] | None = None) -> EpisodeResult:
-    """Reset ``env`` with ``seed``, act with ``policy`` until the episode ends (or ``max_time_s`` of
-    simulated time pass), return its result. ``on_step`` is called after the reset and after every
-    step (e.g. to record video frames)."""
-    base = env.unwrapped
+                on_step: Callable[[], None] | None = None,
+                stop: Callable[[float], str | None] | None = None) -> EpisodeResult:
+    """Reset ``env`` with ``seed``, act with ``policy`` until the episode ends, return its result.
+
+    See :func:`run_policy` for the arguments.
+    """
     obs, info = env.reset(seed=seed)
+    return run_policy(env, policy, obs, info, seed, agent, max_time_s, on_step, stop)
+
+
+def run_policy(env, policy, obs, info, seed: int, agent: str = "", max_time_s: float | None = None,
+               on_step: Callable[[], None] | None = None,
+               stop: Callable[[float], str | None] | None = None) -> EpisodeResult:
+    """Act with ``policy`` in ``env``, reset with ``seed`` to ``obs`` and ``info``, until the episode ends.
+
+    Args:
+        env, policy: the task env and an :class:`~policies.policy.MPPIPolicy` for it.
+        obs, info: what the reset returned (or the observation after the caller set the scene up further).
+        seed: the reset's seed, for the result.
+        agent: the agent's name, for the result.
+        max_time_s: end the episode after this much simulated time (reason ``time cap``).
+        on_step: called now and after every step (e.g. to record video frames).
+        stop: called after every step with the simulated time (s); a reason it returns ends the episode.
+    """
+    base = env.unwrapped
     policy.reset(obs, info)
     if on_step is not None:
         on_step()
@@ -77,14 +97,16 @@ def run_episode(env, policy, seed: int, agent: str = "", max_time_s: float | Non
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         if on_step is not None:
             on_step()
-        capped = max_time_s is not None and float(base.elapsed_steps[0]) / base.control_freq >= max_time_s
-        if bool(terminated[0]) or bool(truncated[0]) or capped or policy.scheduler.phase is Phase.DONE:
+        time_s = float(base.elapsed_steps[0]) / base.control_freq
+        capped = max_time_s is not None and time_s >= max_time_s
+        stopped = None if stop is None else stop(time_s)
+        if bool(terminated[0]) or bool(truncated[0]) or capped or stopped or policy.scheduler.phase is Phase.DONE:
             break
-    time_s = float(base.elapsed_steps[0]) / base.control_freq
     final = float(info["object_qpos"][0])
     # the env ends an episode on success, or when its physics check fails (a task the scheduler ended keeps its reason)
     terminated_reason = "target reached" if bool(info["success"][0]) else "physics check failed"
-    reason = terminated_reason if bool(terminated[0]) else "time out" if bool(truncated[0]) else "time cap"
+    reason = (terminated_reason if bool(terminated[0]) else "time out" if bool(truncated[0])
+              else "time cap" if capped else stopped or "time cap")
     policy.scheduler.finish(time_s, final, reason)
     report = policy.report
     return EpisodeResult(

@@ -23,7 +23,7 @@ passed, so the next call starts warm.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 
@@ -42,7 +42,8 @@ class MPPIConfig:
         caching_factor: fraction of K filled by the previous iteration's best
             sequences, shifted in time (paper: 0.3).
         noise_variance: per-input variance of the Gaussian perturbation, one value
-            or one per input (paper: 0.05 base, 0.25 arm).
+            or one per input; None is the paper's: 0.05 on the first three (base or
+            translation) inputs, 0.25 on the rest.
         noise_interval_s: perturbations are drawn every this many seconds and
             interpolated linearly in between; ``step_s`` gives white noise (the
             paper). White noise over 67 steps averages out to almost nothing, so
@@ -61,7 +62,7 @@ class MPPIConfig:
     step_s: float = 0.015
     temperature: float = 10.0
     caching_factor: float = 0.3
-    noise_variance: float | Sequence[float] = field(default_factory=lambda: [0.05] * 3 + [0.25] * 7)
+    noise_variance: float | Sequence[float] | None = None
     noise_interval_s: float = 0.015
     weight_spread: str = "range"
     smoothing_window: int = 5
@@ -90,7 +91,9 @@ class MPPI:
         self.n_u = self.lower.numel()
         if self.upper.shape != self.lower.shape or bool((self.upper < self.lower).any()):
             raise ValueError(f"input bounds must have one shape and lower <= upper, got {lower} and {upper}")
-        variance = torch.as_tensor(config.noise_variance, dtype=dtype)
+        # None: the paper's split, 0.05 on the three base (or translation) inputs and 0.25 on the rest
+        paper = [0.05] * 3 + [0.25] * (self.n_u - 3)
+        variance = torch.as_tensor(paper if config.noise_variance is None else config.noise_variance, dtype=dtype)
         if variance.numel() not in (1, self.n_u) or bool((variance < 0).any()):
             raise ValueError(f"noise_variance must be one value or {self.n_u} non-negative values, got {config.noise_variance}")
         self.noise_std = variance.expand(self.n_u).sqrt()

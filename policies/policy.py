@@ -17,12 +17,14 @@ the scheduler's ``max_reobservations`` the task ends with the reason.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from agent_aware_envs.protocols import MOVED_THRESHOLD_DEG, per_degree
+from agent_aware_envs.sensors import EmptyCloudError
 from policies.costs import (
     INTERACTING,
     REACHING,
@@ -38,7 +40,7 @@ from policies.dynamics import KinematicDynamics, ObjectGeometry, State
 from policies.ik_prior import ResolvedRateConfig, ResolvedRatePrior
 from policies.mppi import MPPI, MPPIConfig
 from policies.physx_dynamics import PhysxDynamics
-from policies.poses import InteractionPose, NoPoseError, ProposalContext
+from policies.poses import InteractionPose, NoPoseError, PoseProposer, ProposalContext
 from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 
@@ -107,31 +109,35 @@ class MPPIPolicy:
     """Policy of one env (see the module docstring).
 
     Args:
-        proposer: an agent from ``baselines.make_agent``.
-        env: the gym env it acts in (read for its models and clock only).
-        closed_loop: re-plan after stalls (True) or keep the first pose.
+        proposer: a :class:`~policies.poses.PoseProposer` (an agent from ``baselines.make_agent``).
+        env: the gym env it acts in (read for its models, its clock and its robot's camera only).
+        closed_loop: re-plan after stalls (True) or keep the first pose; None takes
+            ``config.scheduler.closed_loop``. Given with a ``config`` that says otherwise, it is an error.
         dynamics: the rollout model, one of ``DYNAMICS``.
-        config: controller settings.
+        config: controller settings, used as given.
         seed: seeds MPPI sampling and the proposer's generator.
     """
 
-    def __init__(self, proposer, env, *, closed_loop: bool = True, dynamics: str = "kinematic",
+    def __init__(self, proposer: PoseProposer, env, *, closed_loop: bool | None = None, dynamics: str = "kinematic",
                  config: ControllerConfig | None = None, seed: int = 0):
         if dynamics not in DYNAMICS:
             raise ValueError(f"unknown dynamics {dynamics!r}; valid: {list(DYNAMICS)}")
+        if config is None:
+            config = ControllerConfig() if closed_loop is None else ControllerConfig(
+                scheduler=SchedulerConfig(closed_loop=closed_loop))
+        elif closed_loop is not None and closed_loop != config.scheduler.closed_loop:
+            raise ValueError(f"closed_loop={closed_loop} contradicts config.scheduler.closed_loop="
+                             f"{config.scheduler.closed_loop}; give one of them")
         self.proposer = proposer
         self.dynamics_name = dynamics
         self.env = env
         self.base = env.unwrapped
-        self.config = config or ControllerConfig()
+        self.config = config
         self.seed = seed
         self.robot = RobotModel.from_agent(self.base.agent)
-        # the paper's input noise: 0.05 on the three base (or translation) inputs, 0.25 on the rest
-        variance = [0.05] * 3 + [0.25] * (self.robot.n - 3)
-        mppi_config = replace(self.config.mppi, noise_variance=variance)
-        self.mppi = MPPI(mppi_config, self.robot.velocity_lower, self.robot.velocity_upper)
+        self.mppi = MPPI(self.config.mppi, self.robot.velocity_lower, self.robot.velocity_upper)
         self.guide = None if self.config.guide is None else ResolvedRatePrior(self.robot, self.config.guide)
-        self.scheduler = TaskScheduler(replace(self.config.scheduler, closed_loop=closed_loop))
+        self.scheduler = TaskScheduler(self.config.scheduler)
         self.control_dt = 1.0 / self.base.control_freq
         self.history: list[dict] = []
 
@@ -217,7 +223,8 @@ class MPPIPolicy:
         phase = self.scheduler.update(time_s, object_q, reached)
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
-                                      robot_q=q.numpy(), tried=tuple(self.tried))
+                                      robot_q=q.numpy(), tried=tuple(self.tried), robot=self.robot,
+                                      observe_cloud=self._cloud_observer())
             try:
                 poses, why = self.proposer.propose(obs, context), "the agent proposed no pose"
             except NoPoseError as error:
@@ -243,6 +250,21 @@ class MPPIPolicy:
             cost = float(self.mppi.last_costs.min())
         self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value, cost=cost))
         return command.numpy().astype(np.float32)
+
+    def _cloud_observer(self) -> Callable[[], dict[str, np.ndarray]]:
+        """One proposal's ``observe_cloud``: the env camera's cloud, captured on the first call (with the
+        proposer's generator) and kept for the calls after it."""
+        captured: dict[str, dict[str, np.ndarray]] = {}
+
+        def observe_cloud() -> dict[str, np.ndarray]:
+            if "cloud" not in captured:
+                try:
+                    captured["cloud"] = self.base.sensor.observe(self.rng)
+                except EmptyCloudError as error:
+                    raise NoPoseError(str(error)) from error
+            return captured["cloud"]
+
+        return observe_cloud
 
     def _observation_configuration(self, q: torch.Tensor) -> torch.Tensor:
         """Where the robot goes after a proposal gave no pose, (n,): the first time, the arm as at the episode's

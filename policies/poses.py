@@ -2,15 +2,23 @@
 
 A pose is where the finger tip should be (point p, world frame) and how the
 finger points (rotation R whose z column is the finger axis, from flange to tip).
+An agent is a :class:`PoseProposer`: given the env's observation and a
+:class:`ProposalContext`, it returns poses best first, or raises
+:class:`NoPoseError`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 from agent_aware_envs.objects.model import ObjectModel
+
+if TYPE_CHECKING:
+    from policies.robot_model import RobotModel
 
 
 class NoPoseError(Exception):
@@ -56,6 +64,11 @@ def frame_along(direction: np.ndarray, roll_hint: np.ndarray | None = None) -> n
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
+def no_camera() -> dict[str, np.ndarray]:
+    """The ``observe_cloud`` of a context built without a camera: there is nothing to observe."""
+    raise NoPoseError("this context has no camera to observe a cloud with")
+
+
 @dataclass(frozen=True)
 class ProposalContext:
     """What a proposer may use besides the observation.
@@ -64,10 +77,17 @@ class ProposalContext:
         object_model: the controller's a-priori object knowledge (the paper assumes it known).
         target: o*, the target joint value.
         task_direction: +1 to open, -1 to close.
-        rng: the proposer's random generator for this episode.
+        rng: the proposer's random generator for this episode (the policy's, seeded by its ``seed``).
         robot_q: (n,) the robot's current joint values, for proposers that check reachability; or None.
         tried: the poses already proposed in this task (oldest first), so a re-query after a
             failure can offer something else.
+        robot: the kinematic model of the env's robot (:class:`~policies.robot_model.RobotModel`), for
+            proposers that check reachability; or None.
+        observe_cloud: captures the robot camera's point cloud when called: a dict of ``xyz`` (N, 3) world
+            frame, ``normal`` (N, 3), ``segmentation`` (N,) and ``movable_mask`` (N,), the point-cloud
+            observation without its batch dimension, drawn with ``rng``. The first call captures, later calls
+            in the same proposal return the same cloud. It raises :class:`NoPoseError` where the camera returns
+            no points.
     """
 
     object_model: ObjectModel
@@ -76,3 +96,22 @@ class ProposalContext:
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
     robot_q: np.ndarray | None = None
     tried: tuple[InteractionPose, ...] = ()
+    robot: RobotModel | None = None
+    observe_cloud: Callable[[], dict[str, np.ndarray]] = no_camera
+
+
+@runtime_checkable
+class PoseProposer(Protocol):
+    """An agent: where the finger should interact, given what the robot observes.
+
+    Factories registered with :func:`baselines.register_agent` (or the entry-point group
+    ``agent_aware_envs.agents``) are called with keyword options only and return one of these.
+    """
+
+    def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
+        """Interaction poses, best first, for the env's ``observation`` and the ``context``.
+
+        An empty list, or :class:`NoPoseError` with the reason, says there is no pose to give now; the
+        policy then re-observes and asks again. Anything else raised is a fault of the agent.
+        """
+        ...

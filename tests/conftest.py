@@ -67,7 +67,8 @@ def synthetic_collection(directory, rewards) -> None:
     ``len(rewards)`` episodes on as many objects (random 200-point clouds) with these rewards."""
     import json
 
-    from baselines.collect import CollectConfig, Collection
+    from baselines.affordance.collect import Collection
+    from baselines.affordance.config import CollectConfig
 
     collection = Collection.create(directory, CollectConfig(task="open", robot="floating_finger", episodes=len(rewards),
                                                             shard_size=len(rewards)))

@@ -5,18 +5,15 @@ from __future__ import annotations
 import pytest
 import torch
 
-from baselines.affordance import (
+from baselines.affordance.network import (
     AffordanceConfig,
     AffordanceNetwork,
     Batch,
-    PointNet2,
-    PointNet2Config,
-    ball_query,
-    farthest_point_sample,
     losses,
     normalize_cloud,
     point_context,
 )
+from baselines.affordance.pointnet2 import PointNet2, PointNet2Config, ball_query, farthest_point_sample
 
 TINY = PointNet2Config(centroids=(64, 16), radii=(0.2, 0.5), neighbours=(16, 8), sa_channels=((16, 32), (32, 64)),
                        fp_channels=((64,), (32, 32)))

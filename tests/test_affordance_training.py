@@ -12,20 +12,15 @@ import torch
 from conftest import synthetic_collection
 from test_affordance_network import TINY
 
-from baselines.affordance import release
+from agent_aware_envs import TASKS
+from baselines.affordance import inference, release
+from baselines.affordance.collect import collect
+from baselines.affordance.config import VALIDATION_LOSSES, CollectConfig, TrainConfig
 from baselines.affordance.dataset import PoseDataset, rotation_to_quaternion, split_objects, to_batch
-from baselines.affordance.network import AffordanceConfig, point_context
-from baselines.affordance.release import CHECKPOINT_DIR
-from baselines.affordance.train import (
-    VALIDATION_LOSSES,
-    EarlyStopping,
-    TrainConfig,
-    changed_settings,
-    network_from_config,
-    roc_auc,
-    train,
-)
-from baselines.collect import CollectConfig, collect
+from baselines.affordance.inference import CHECKPOINT_DIR, shipped_checkpoint
+from baselines.affordance.metrics import roc_auc
+from baselines.affordance.network import AffordanceConfig, network_from_config, point_context
+from baselines.affordance.train import EarlyStopping, changed_settings, train
 from policies.poses import frame_along
 
 
@@ -169,7 +164,7 @@ def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_pa
     env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud")
     obs, _ = env.reset(seed=3)
     cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
-    poses = model.propose(cloud, task=0.5, n=3)
+    poses = model.best_poses(cloud, task=0.5, n=3)
     assert len(poses) == 3 and [p.score for p in poses] == sorted((p.score for p in poses), reverse=True)
     movable = cloud["xyz"][cloud["movable_mask"]]
     for pose in poses:  # at a movable point (plus the standoff), a proper rotation
@@ -179,14 +174,14 @@ def test_a_trained_checkpoint_proposes_ranked_poses_and_serves_the_agents(tmp_pa
     assert torch.allclose(torch.det(quaternion_to_rotation(q)), torch.ones(5), atol=1e-5)
     # both agents run through the registry and the controller
     for name in ("agent_aware", "ee_aware"):
-        agent = baselines.make_agent(name, env, checkpoint=str(out / "last.pt"), orientations=4)
+        agent = baselines.make_agent(name, checkpoint=str(out / "last.pt"), orientations=4)
         result = run_episode(env, MPPIPolicy(agent, env, seed=0), 3, name, max_time_s=0.5)
         assert result.reason == "time cap" and len(result.history) == 25
 
     # where no checkpoint ships, an agent without checkpoint=PATH is refused
-    monkeypatch.setattr(release, "CHECKPOINT_DIR", tmp_path / "none")
+    monkeypatch.setattr(inference, "CHECKPOINT_DIR", tmp_path / "none")
     with pytest.raises(ValueError, match="needs checkpoint=PATH"):
-        baselines.make_agent("agent_aware", env)
+        baselines.make_agent("agent_aware")
 
 
 @pytest.mark.parametrize("path", sorted(CHECKPOINT_DIR.glob("*.pt")), ids=lambda path: path.stem)
@@ -203,12 +198,12 @@ def test_a_shipped_checkpoint_loads_safely_has_its_card_and_proposes(path):
     env = gym.make(f"AgentAware/{task.capitalize()}Oven-v0", obs_mode="pointcloud")
     obs, _ = env.reset(seed=1)
     cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
-    poses = AffordanceModel.load(path, orientations=8).propose(cloud, task=0.5 if task == "open" else -0.5, n=2)
+    poses = AffordanceModel.load(path, orientations=8).best_poses(cloud, task=0.5 if task == "open" else -0.5, n=2)
     assert len(poses) == 2 and poses[0].score >= poses[1].score
 
 
 SHIPPED_PAIRS = [name for name in ("agent_aware", "ee_aware")
-                 if all(release.shipped_checkpoint(name, task) for task in release.TASKS)]
+                 if all(shipped_checkpoint(name, task) for task in TASKS)]
 
 
 @pytest.mark.parametrize("name", SHIPPED_PAIRS)
@@ -220,9 +215,9 @@ def test_an_agent_with_its_shipped_pair_needs_no_checkpoint_and_picks_the_model_
     from policies.policy import MPPIPolicy
 
     env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud")
-    agent = baselines.make_agent(name, env, orientations=4)
-    for task in release.TASKS:
-        shipped = torch.load(release.shipped_checkpoint(name, task), weights_only=True)["weights"]
+    agent = baselines.make_agent(name, orientations=4)
+    for task in TASKS:
+        shipped = torch.load(shipped_checkpoint(name, task), weights_only=True)["weights"]
         signed = 0.5 if task == "open" else -0.5
         assert all(torch.equal(agent.model_for(signed).network.state_dict()[k], shipped[k]) for k in shipped)
     result = run_episode(env, MPPIPolicy(agent, env, seed=0), 3, name, max_time_s=0.5)

@@ -13,28 +13,18 @@ from conftest import make
 
 import baselines
 from agent_aware_envs import ObjectModel
-from agent_aware_envs.objects.geometry import sample_surface
 from baselines.proposers import times_tried
 from baselines.registry import register_agent
 from policies.episode import run_episode
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.policy import ControllerConfig, MPPIPolicy
 from policies.poses import InteractionPose, NoPoseError, ProposalContext
+from policies.robot_model import RobotModel
 from policies.scheduler import SchedulerConfig
 
 
 def _sets(primitives):
     return [PrimitiveSet.from_primitives(primitives, kind, torch.float64) for kind in ("box", "cylinder")]
-
-
-def test_sampled_surface_points_lie_on_the_surface_with_outward_normals(oven):
-    _, base = oven
-    parts = base.object_model.movable_geometry  # one box: every face is outside
-    points, normals = sample_surface(parts, np.random.default_rng(0), 200)
-    sets = _sets(parts)
-    on = min_signed_distance(sets, torch.tensor(points))
-    outside = min_signed_distance(sets, torch.tensor(points + 2e-3 * normals))
-    assert float(on.abs().max()) < 1e-6 and float(outside.min()) > 0.0
 
 
 def test_registry_lists_makes_and_rejects():
@@ -49,7 +39,7 @@ def test_agents_from_entry_points(tmp_path, monkeypatch):
     package = tmp_path / "third_party_agent.py"
     package.write_text(textwrap.dedent("""
         class Proposer:
-            def __init__(self, env=None, boost=1):
+            def __init__(self, boost=1):
                 self.boost = boost
     """))
     dist = tmp_path / "third_party_agent-1.0.dist-info"
@@ -63,19 +53,28 @@ def test_agents_from_entry_points(tmp_path, monkeypatch):
     sys.modules.pop("third_party_agent", None)
 
 
-def test_random_proposals_face_the_movable_part(oven):
+def test_random_proposals_lie_on_the_observed_movable_part_and_point_into_it(oven):
     _, base = oven
-    model = base.object_model
-    context = ProposalContext(model, 1.0, 1.0, np.random.default_rng(0))
+    cloud = base.sensor.observe(np.random.default_rng(0))
+    context = ProposalContext(base.object_model, 1.0, 1.0, np.random.default_rng(0), observe_cloud=lambda: cloud)
     poses = baselines.make_agent("random", candidates=50).propose(None, context)
-    sets = _sets(model.movable_geometry + model.handle_geometry)
+    movable, normals = cloud["xyz"][cloud["movable_mask"]], cloud["normal"][cloud["movable_mask"]]
+    assert len(poses) == 50
     for pose in poses:
-        distance = float(min_signed_distance(sets, torch.tensor(pose.point)))
-        assert 0.0 < distance <= 0.01 + 1e-6  # 1 cm off its face (nearer where another part is close)
+        nearest = int(np.argmin(np.linalg.norm(movable - pose.point, axis=1)))
+        # 1 cm off an observed movable point, along its normal
+        assert np.linalg.norm(movable[nearest] + 0.01 * normals[nearest] - pose.point) < 1e-6
         assert np.allclose(pose.rotation.T @ pose.rotation, np.eye(3), atol=1e-9)
-        # the finger points toward the surface, within the 45 degree cone
-        ahead = float(min_signed_distance(sets, torch.tensor(pose.point + 0.011 * pose.direction / math.cos(math.radians(45)))))
-        assert ahead < distance
+        # the finger points into the surface, within the 45 degree cone
+        assert float(-normals[nearest] @ pose.direction) >= math.cos(math.radians(45.0)) - 1e-6
+    # the same generator gives the same poses; a cloud without the part gives none
+    again = baselines.make_agent("random", candidates=50).propose(None, ProposalContext(
+        base.object_model, 1.0, 1.0, np.random.default_rng(0), observe_cloud=lambda: cloud))
+    assert all(np.array_equal(a.matrix, b.matrix) for a, b in zip(poses, again, strict=True))
+    hidden = {**cloud, "movable_mask": np.zeros_like(cloud["movable_mask"])}
+    with pytest.raises(NoPoseError, match="none of the movable part"):
+        baselines.make_agent("random").propose(None, ProposalContext(base.object_model, 1.0, 1.0,
+                                                                      observe_cloud=lambda: hidden))
 
 
 def test_oracle_hooks_to_open_and_pushes_the_outer_face_to_close():
@@ -103,7 +102,7 @@ def test_mppi_policy_contract_and_determinism():
     for _ in range(2):
         env, base = make("AgentAware/OpenOven-v0", protocol="full")
         obs, info = env.reset(seed=1)
-        policy = MPPIPolicy(baselines.make_agent("oracle", env), env, seed=5)
+        policy = MPPIPolicy(baselines.make_agent("oracle"), env, seed=5)
         policy.reset(obs, info)
         run = []
         for step in range(15):
@@ -121,8 +120,8 @@ def test_mppi_policy_contract_and_determinism():
 class _Blind:
     """A proposer that sees no pose ``blind_for`` times, then delegates to the oracle."""
 
-    def __init__(self, env, blind_for: int):
-        self.oracle, self.blind_for, self.calls = baselines.make_agent("oracle", env), blind_for, 0
+    def __init__(self, blind_for: int):
+        self.oracle, self.blind_for, self.calls = baselines.make_agent("oracle"), blind_for, 0
 
     def propose(self, observation, context):
         self.calls += 1
@@ -137,7 +136,7 @@ def _short_reobservation():
 
 def test_a_proposer_without_a_pose_ends_the_episode_with_its_reason_not_an_exception():
     env, _ = make("AgentAware/OpenOven-v0", protocol="full")
-    proposer = _Blind(env, blind_for=10**6)
+    proposer = _Blind(blind_for=10**6)
     result = run_episode(env, MPPIPolicy(proposer, env, config=_short_reobservation(), seed=0), seed=3)
     assert not result.success and result.reason == "no pose: the arm hides the movable part"
     assert proposer.calls == 3 and result.reached == [] and result.time_s == pytest.approx(2 * 0.2, abs=0.05)
@@ -159,7 +158,7 @@ def test_an_empty_proposal_counts_as_no_pose():
 def test_after_a_missing_pose_the_robot_retreats_and_the_next_proposal_is_reached_for():
     env, _ = make("AgentAware/OpenOven-v0", protocol="full")
     obs, info = env.reset(seed=3)
-    policy = MPPIPolicy(_Blind(env, blind_for=1), env, config=_short_reobservation(), seed=0)
+    policy = MPPIPolicy(_Blind(blind_for=1), env, config=_short_reobservation(), seed=0)
     policy.reset(obs, info)
     for _ in range(20):
         obs, *_ = env.step(policy.act(obs))
@@ -172,7 +171,7 @@ def test_after_a_missing_pose_the_robot_retreats_and_the_next_proposal_is_reache
 def test_the_reobservation_turns_the_base_to_the_object_and_folds_the_arm_back():
     env, base = make("AgentAware/OpenOven-v0", protocol="full")
     obs, info = env.reset(seed=3)
-    policy = MPPIPolicy(_Blind(env, blind_for=10**6), env, seed=0)  # the default 3 s retreat
+    policy = MPPIPolicy(_Blind(blind_for=10**6), env, seed=0)  # the default 3 s retreat
     policy.reset(obs, info)
     obs, *_ = env.step(policy.act(obs))  # the first step's pose is the start the arm returns to
     start = policy.start_q.clone()
@@ -195,13 +194,13 @@ def test_the_reobservation_turns_the_base_to_the_object_and_folds_the_arm_back()
 def test_unknown_dynamics_is_rejected(oven):
     env, _ = oven
     with pytest.raises(ValueError, match="valid: \\['kinematic', 'physx'\\]"):
-        MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="mujoco")
+        MPPIPolicy(baselines.make_agent("oracle"), env, dynamics="mujoco")
 
 
 def test_policy_acts_with_the_physx_model():
     env, base = make("AgentAware/OpenOven-v0", protocol="full")
     obs, info = env.reset(seed=1)
-    policy = MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="physx", seed=1)
+    policy = MPPIPolicy(baselines.make_agent("oracle"), env, dynamics="physx", seed=1)
     policy.reset(obs, info)
     for _ in range(3):
         action = policy.act(obs)
@@ -233,23 +232,26 @@ def test_oracle_pushes_an_ajar_door_open_from_inside():
 def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():
     env, base = make("AgentAware/OpenOven-v0", protocol="full")
     obs, _ = env.reset(seed=1)
-    oracle = baselines.make_agent("oracle", env)
+    oracle = baselines.make_agent("oracle")
     model = base.object_model
-    context = ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy())
+    robot = RobotModel.from_agent(base.agent)
+    context = ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy(), robot=robot)
     ranked = oracle.propose(obs, context)
     scores = [p.score for p in ranked]
     assert scores == sorted(scores, reverse=True) and len(ranked) == 30
     assert scores[0] > 0.0  # the best entry is reached with the whole robot clear of the oven
     assert np.allclose(ranked[0].point, model.hook_point)
     # a re-query after a failure offers something else first; the tried pose goes to the back
-    again = oracle.propose(obs, ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy(), tried=(ranked[0],)))
+    again = oracle.propose(obs, ProposalContext(model, 1.5, 1.0, robot_q=obs[0, :10].numpy(), tried=(ranked[0],),
+                                                robot=robot))
     assert again[0].direction @ ranked[0].direction < math.cos(math.radians(10.0)) or \
         np.linalg.norm(again[0].point - ranked[0].point) > 0.02
     position = next(i for i, p in enumerate(again) if np.allclose(p.rotation, ranked[0].rotation))
     untried = sum(times_tried(p, (ranked[0],)) == 0 for p in again)
     assert position >= untried  # behind every candidate unlike it
-    far = oracle.rank_by_reach([InteractionPose(np.array([9.0, 9.0, 3.0]), np.eye(3))], model, obs[0, :10].numpy())
+    far = oracle.rank_by_reach([InteractionPose(np.array([9.0, 9.0, 3.0]), np.eye(3))], model, robot,
+                               obs[0, :10].numpy())
     assert far[0].score < -1.0  # out of reach: minus one minus the remaining error
     # closing tries pushes on the outer face and hooks behind the handle
-    closing = oracle.propose(obs, ProposalContext(model, 0.0, -1.0, robot_q=obs[0, :10].numpy()))
+    closing = oracle.propose(obs, ProposalContext(model, 0.0, -1.0, robot_q=obs[0, :10].numpy(), robot=robot))
     assert len(closing) == 27 + 30

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import synthetic_collection
 
+from aae.cli import main
 from agent_aware_envs import ENV_IDS
-from agent_aware_envs.cli import main
 
 
 def test_tasks_prints_a_row_per_task(capsys):
@@ -91,7 +91,7 @@ def test_run_episode_stops_at_a_time_cap():
     from policies.policy import MPPIPolicy
 
     env = gym.make("AgentAware/OpenOven-v0", protocol="full")
-    result = run_episode(env, MPPIPolicy(baselines.make_agent("random", env), env, seed=0), 0, "random", max_time_s=1.0)
+    result = run_episode(env, MPPIPolicy(baselines.make_agent("random"), env, seed=0), 0, "random", max_time_s=1.0)
     assert result.reason == "time cap" and result.time_s == pytest.approx(1.0, abs=0.03) and not result.success
     assert len(result.history) == 50 and result.summary().keys() == {*result.__dict__} - {"history"}
 
@@ -132,10 +132,12 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
 
     import torch
 
-    from agent_aware_envs.cli import default_demo_agent, train_pose_module
-    from baselines.affordance import release
+    from agent_aware_envs import TASKS
+    from baselines.affordance import inference, release
+    from baselines.affordance.cli import train_pose_module
+    from baselines.affordance.config import TrainConfig
     from baselines.affordance.dataset import object_key, split_objects
-    from baselines.affordance.train import TrainConfig
+    from baselines.cli import default_demo_agent
 
     synthetic_collection(tmp_path / "data", [i % 2 for i in range(8)])  # 8 objects, alternating rewards
     run = tmp_path / "run"
@@ -148,8 +150,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert f"{run}: 2 epochs" in capsys.readouterr().out
     # released: the best epoch without optimizer state, and a card of measured facts
     shipped = tmp_path / "checkpoints"
-    monkeypatch.setattr(release, "CHECKPOINT_DIR", shipped)
-    assert [default_demo_agent(task) for task in release.TASKS] == [("oracle", {})] * 2
+    monkeypatch.setattr(inference, "CHECKPOINT_DIR", shipped)
+    assert [default_demo_agent(task) for task in TASKS] == [("oracle", {})] * 2
     main(["release", "--run", str(run), "--name", "agent_aware-open", "--dir", str(shipped)])
     assert f"{shipped / 'agent_aware-open.pt'} (" in capsys.readouterr().out
     state = torch.load(shipped / "agent_aware-open.pt", weights_only=True)
@@ -208,7 +210,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert not (tmp_path / "one" / "actionability_CloseOven_seed1.png").exists()
     # with both shipped, it runs the pair on both tasks
     main(["release", "--run", str(run), "--name", "agent_aware-close", "--dir", str(shipped)])
-    assert [default_demo_agent(task) for task in release.TASKS] == [("agent_aware", {})] * 2
+    assert [default_demo_agent(task) for task in TASKS] == [("agent_aware", {})] * 2
     main(["demo", "--output", str(tmp_path / "demo"), "--max-time", "0.5"])
     out = capsys.readouterr().out
     assert all(f"AgentAware/{name}-v0: agent agent_aware (closed loop)" in out for name in ("OpenOven", "CloseOven"))

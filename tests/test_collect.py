@@ -12,7 +12,8 @@ import time
 import numpy as np
 import pytest
 
-from baselines.collect import CollectConfig, Collection, collect
+from baselines.affordance.collect import Collection, collect
+from baselines.affordance.config import CollectConfig
 
 
 def _episodes(directory) -> list[int]:
@@ -52,7 +53,7 @@ def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
 
 
 def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
-    command = [sys.executable, "-m", "agent_aware_envs.cli", "collect", "--task", "open", "--robot", "floating_finger",
+    command = [sys.executable, "-m", "aae", "collect", "--task", "open", "--robot", "floating_finger",
                "--episodes", "3", "--shard-size", "1", "--out", str(tmp_path)]
     run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     deadline = time.time() + 240
@@ -85,7 +86,7 @@ def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
                                                        movable=np.ones(2, bool), reward=np.int8(episode % 2),
                                                        episode=np.int64(episode)))
     # four processes, each merging every fourth shard of the same collection
-    merge = ("import sys; from baselines.collect import CollectConfig, Collection; "
+    merge = ("import sys; from baselines.affordance.collect import Collection; from baselines.affordance.config import CollectConfig; "
              f"c = Collection(sys.argv[1], {config!r}); [c.finish_shard(k) for k in range(int(sys.argv[2]), {config.episodes}, 4)]")
     merging = [subprocess.Popen([sys.executable, "-c", merge, str(tmp_path), str(i)]) for i in range(4)]
     assert [run.wait(timeout=120) for run in merging] == [0, 0, 0, 0]
@@ -93,8 +94,7 @@ def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
 
 
 def test_label_repeatability_measures_how_far_rewards_are_the_poses():
-    from baselines.affordance.train import roc_auc
-    from baselines.collect import label_repeatability
+    from baselines.affordance.metrics import label_repeatability, roc_auc
 
     rng = np.random.default_rng(0)
     # every pose's two runs agree: the reward is the pose's, nothing caps a predictor

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from agent_aware_envs.cli import main
+from aae.cli import main
 from leaderboard import tables
 from leaderboard.results import validate, wilson_interval
 from leaderboard.runner import _run_local, outcomes, read_result_file
@@ -90,7 +90,7 @@ def test_the_ray_backend_gives_the_local_outcomes(smoke_run, tmp_path):
 
 
 def test_killed_mid_way_and_restarted_holds_every_episode_once(tmp_path):
-    command = [sys.executable, "-m", "agent_aware_envs.cli", "leaderboard", "run", "--agent", "random", "--suite",
+    command = [sys.executable, "-m", "aae", "leaderboard", "run", "--agent", "random", "--suite",
                "smoke", "--limit", "3", "--out", str(tmp_path)]
     path = tmp_path / "smoke" / "random.jsonl"
     run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

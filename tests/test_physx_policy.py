@@ -17,6 +17,6 @@ def test_physx_model_opens_ovens_with_the_oracle():
     env, _ = make("AgentAware/OpenOven-v0", protocol="full")
     results = []
     for seed in range(6):
-        policy = MPPIPolicy(baselines.make_agent("oracle", env), env, dynamics="physx", seed=seed)
+        policy = MPPIPolicy(baselines.make_agent("oracle"), env, dynamics="physx", seed=seed)
         results.append(run_episode(env, policy, seed, "oracle", max_time_s=60.0))
     assert sum(r.success for r in results) >= 3, [(r.seed, r.success, r.reason) for r in results]

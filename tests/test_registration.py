@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import agent_aware_envs
-from agent_aware_envs.tasks.registration import ProtocolTimeLimit
+from agent_aware_envs.tasks.envs import ProtocolTimeLimit
 from agent_aware_envs.wrappers import NumpyGymWrapper, make_numpy_env
 
 EXPECTED_IDS = {

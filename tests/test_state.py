@@ -71,7 +71,7 @@ def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_obje
     env = RecordEpisode(env, str(tmp_path), save_trajectory=True, save_video=False, trajectory_name="close",
                         save_on_reset=False)
     obs, info = env.reset(seed=1)
-    policy = MPPIPolicy(baselines.make_agent("oracle", env), env, seed=1)
+    policy = MPPIPolicy(baselines.make_agent("oracle"), env, seed=1)
     policy.reset(obs, info)
     for _ in range(450):  # the finger reaches the door at about 7 s and closes it by 9.4 s
         obs, *_ = env.step(policy.act(obs))

@@ -14,7 +14,7 @@ import pytest
 
 import baselines
 from agent_aware_envs import CATEGORIES, env_id
-from baselines.affordance.release import shipped_checkpoint
+from baselines.affordance.inference import shipped_checkpoint
 from policies.episode import run_episode
 from policies.policy import MPPIPolicy
 
@@ -54,7 +54,7 @@ def test_every_agent_ends_every_episode_with_a_reason(agent):
     outcomes = Counter()
     for task_id, closed_loop, seed in sweep_plan():
         env = gym.make(task_id, protocol="full")
-        proposer = baselines.make_agent(agent, env, **agent_options(agent))
+        proposer = baselines.make_agent(agent, **agent_options(agent))
         result = run_episode(env, MPPIPolicy(proposer, env, closed_loop=closed_loop, seed=seed), seed, agent)
         env.close()
         assert result.reason, result

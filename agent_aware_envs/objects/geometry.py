@@ -121,57 +121,6 @@ def bounds(primitives) -> tuple[np.ndarray, np.ndarray]:
     return points.min(axis=0), points.max(axis=0)
 
 
-def _box_faces(box: Box):
-    """(centre, normal, u half-vector, v half-vector, area) of the 6 faces, in the box's frame."""
-    h = np.asarray(box.half_size)
-    faces = []
-    for axis in range(3):
-        u, v = [k for k in range(3) if k != axis]
-        for sign in (-1.0, 1.0):
-            normal = np.zeros(3)
-            normal[axis] = sign
-            du, dv = np.zeros(3), np.zeros(3)
-            du[u], dv[v] = h[u], h[v]
-            faces.append((normal * h[axis], normal, du, dv, 4 * h[u] * h[v]))
-    return faces
-
-
-def sample_surface(primitives, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """``count`` points (count, 3) drawn uniformly by area on the primitives' surfaces, and outward normals."""
-    patches = []  # (sampler(n) -> local points, local normals), area, pose
-    for part in primitives:
-        if isinstance(part, Box):
-            for centre, normal, du, dv, area in _box_faces(part):
-                patches.append((("face", centre, normal, du, dv), area, part.pose))
-        else:
-            r, hl = part.radius, part.half_length
-            patches.append((("side", r, hl), 2 * np.pi * r * 2 * hl, part.pose))
-            for sign in (-1.0, 1.0):
-                patches.append((("cap", r, hl * sign), np.pi * r * r, part.pose))
-    areas = np.array([p[1] for p in patches])
-    choice = rng.choice(len(patches), size=count, p=areas / areas.sum())
-    points, normals = np.zeros((count, 3)), np.zeros((count, 3))
-    for i, k in enumerate(choice):
-        shape, _, pose = patches[k]
-        if shape[0] == "face":
-            _, centre, normal, du, dv = shape
-            a, b = rng.uniform(-1, 1, size=2)
-            local, local_normal = centre + a * du + b * dv, normal
-        elif shape[0] == "side":
-            _, r, hl = shape
-            angle = rng.uniform(0, 2 * np.pi)
-            local_normal = np.array([0.0, np.cos(angle), np.sin(angle)])
-            local = np.array([rng.uniform(-hl, hl), 0.0, 0.0]) + r * local_normal
-        else:
-            _, r, x = shape
-            angle, radius = rng.uniform(0, 2 * np.pi), r * np.sqrt(rng.uniform())
-            local = np.array([x, radius * np.cos(angle), radius * np.sin(angle)])
-            local_normal = np.array([np.sign(x), 0.0, 0.0])
-        points[i] = pose[:3, :3] @ local + pose[:3, 3]
-        normals[i] = pose[:3, :3] @ local_normal
-    return points, normals
-
-
 CYLINDER_SECTIONS = 32
 """Sides of the polygon that stands for a cylinder in a triangle mesh."""
 

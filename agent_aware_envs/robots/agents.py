@@ -21,7 +21,7 @@ from mani_skill.agents.base_agent import BaseAgent, Keyframe
 from mani_skill.agents.controllers import PDJointPosControllerConfig
 from mani_skill.agents.registration import register_agent
 
-from agent_aware_envs.robots import urdf
+from agent_aware_envs.robots import FLOATING_FINGER, MOBILE_PANDA_FINGER, urdf
 from agent_aware_envs.robots.pi_controller import PIJointVelController, PIJointVelControllerConfig
 
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
@@ -108,7 +108,7 @@ class _FingerAgent(BaseAgent):
 
 @register_agent()
 class MobilePandaFinger(_FingerAgent):
-    uid = "mobile_panda_finger"
+    uid = MOBILE_PANDA_FINGER
     urdf_file = staticmethod(urdf.mobile_panda_finger_path)
     urdf_config = dict(
         _materials=dict(finger=FINGER_MATERIAL),
@@ -135,7 +135,7 @@ class MobilePandaFinger(_FingerAgent):
 
 @register_agent()
 class FloatingFinger(_FingerAgent):
-    uid = "floating_finger"
+    uid = FLOATING_FINGER
     urdf_file = staticmethod(urdf.floating_finger_path)
     urdf_config = MobilePandaFinger.urdf_config
     joint_names = FLOAT_JOINTS
@@ -157,4 +157,4 @@ class FloatingFinger(_FingerAgent):
 
 
 ROBOTS = {cls.uid: cls for cls in (MobilePandaFinger, FloatingFinger)}
-"""Robot uid -> agent class, for validation of ``robot_uids``."""
+"""Robot uid -> agent class, for validation of ``robot_uids``; its keys are :data:`~agent_aware_envs.robots.ROBOT_UIDS`."""

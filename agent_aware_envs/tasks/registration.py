@@ -1,67 +1,57 @@
-"""Registration of the ten task ids with ManiSkill (and through it, Gymnasium).
+"""The ten task ids and their registration with Gymnasium.
 
 Ids are ``AgentAware/{Open,Close}{Oven,Dishwasher,Safe,Table,WashingMachine}-v0``.
+Each id's entry point names its class in :mod:`agent_aware_envs.tasks.envs`, so
+registering costs no simulator import: the first ``gym.make`` imports the
+simulator, and that module registers the same ids with ManiSkill.
+
 The time limit depends on the ``protocol`` kwarg, so the ids are registered without
-a fixed ``max_episode_steps`` and :class:`ProtocolTimeLimit` (ManiSkill's batched
-time-limit semantics) reads the limit from the env. A ``max_episode_steps`` given
-to ``gym.make`` still applies on top.
+a fixed ``max_episode_steps``; :class:`~agent_aware_envs.tasks.envs.ProtocolTimeLimit`
+(ManiSkill's batched time-limit semantics) reads the limit from the env. A
+``max_episode_steps`` given to ``gym.make`` still applies on top.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
-import torch
 from gymnasium.envs.registration import WrapperSpec
-from mani_skill.utils.registration import register_env
 
-from agent_aware_envs.tasks.articulated import ArticulatedObjectEnv
+from agent_aware_envs.objects.procedural import CATEGORIES
+from agent_aware_envs.protocols import TASKS
 
-CATEGORY_NAMES = dict(oven="Oven", dishwasher="Dishwasher", safe="Safe", table="Table",
-                      washing_machine="WashingMachine")
-TASK_NAMES = dict(open="Open", close="Close")
+ENVS_MODULE = "agent_aware_envs.tasks.envs"
+"""The module holding the env classes and the time-limit wrapper."""
 
 
-class ProtocolTimeLimit(gym.Wrapper, gym.utils.RecordConstructorArgs):
-    """Truncate when ``elapsed_steps`` reaches the env's protocol time budget (batched, torch)."""
-
-    def __init__(self, env: gym.Env):
-        gym.utils.RecordConstructorArgs.__init__(self)
-        gym.Wrapper.__init__(self, env)
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        base = self.env.unwrapped
-        limit_hit = base.elapsed_steps >= base.max_episode_steps
-        truncated = torch.as_tensor(truncated, device=limit_hit.device) | limit_hit
-        return obs, reward, terminated, truncated, info
+def _camel(name: str) -> str:
+    return "".join(word.capitalize() for word in name.split("_"))
 
 
 def env_id(task: str, category: str) -> str:
-    return f"AgentAware/{TASK_NAMES[task]}{CATEGORY_NAMES[category]}-v0"
+    """The id of ``task`` ("open" or "close") on ``category``, e.g. ``AgentAware/OpenOven-v0``."""
+    return f"AgentAware/{_camel(task)}{_camel(category)}-v0"
 
 
-def _make_task_class(task: str, category: str) -> type:
-    name = f"{TASK_NAMES[task]}{CATEGORY_NAMES[category]}Env"
-    doc = (
-        f"{TASK_NAMES[task]} the movable part of a procedural {category.replace('_', ' ')}.\n\n"
-        + ArticulatedObjectEnv.__doc__
-    )
-    return type(name, (ArticulatedObjectEnv,), dict(CATEGORY=category, TASK=task, __doc__=doc,
-                                                   __module__=__name__))
+def env_class_name(task: str, category: str) -> str:
+    """The name of the env class of ``task`` on ``category`` in :mod:`agent_aware_envs.tasks.envs`."""
+    return f"{_camel(task)}{_camel(category)}Env"
 
 
-TASK_CLASSES: dict[str, type] = {}
-for _task in TASK_NAMES:
-    for _category in CATEGORY_NAMES:
-        _id = env_id(_task, _category)
-        _cls = _make_task_class(_task, _category)
-        globals()[_cls.__name__] = _cls
-        register_env(_id, max_episode_steps=None)(_cls)
-        # replace ManiSkill's fixed-length wrapper by the protocol-aware one
-        gym.registry[_id].additional_wrappers = (
-            WrapperSpec("ProtocolTimeLimit", f"{__name__}:ProtocolTimeLimit", kwargs={}),
-        )
-        TASK_CLASSES[_id] = _cls
+ENV_IDS = tuple(env_id(task, category) for task in TASKS for category in CATEGORIES)
+"""All task ids."""
 
-ENV_IDS = tuple(TASK_CLASSES)
-"""All registered task ids."""
+
+def register_ids() -> None:
+    """Register every id with Gymnasium (an id already registered is left as it is)."""
+    for task in TASKS:
+        for category in CATEGORIES:
+            name = env_id(task, category)
+            if name in gym.registry:
+                continue
+            gym.register(
+                name,
+                entry_point=f"{ENVS_MODULE}:{env_class_name(task, category)}",
+                max_episode_steps=None,
+                disable_env_checker=True,  # ManiSkill's observation spaces are batched; check_env runs on the wrapper
+                additional_wrappers=(WrapperSpec("ProtocolTimeLimit", f"{ENVS_MODULE}:ProtocolTimeLimit", kwargs={}),),
+            )

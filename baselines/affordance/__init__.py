@@ -1,14 +1,11 @@
-"""The pose module: PointNet++ encoder and the actionability, orientation-proposal and affordance heads."""
+"""The pose module: data collection, dataset, network, training, inference, release and metrics.
 
-from baselines.affordance.network import (
-           AffordanceConfig,
-           AffordanceNetwork,
-           Batch,
-           losses,
-           normalize_cloud,
-           point_context,
-)
-from baselines.affordance.pointnet2 import PointNet2, PointNet2Config, ball_query, farthest_point_sample
-
-__all__ = ["AffordanceConfig", "AffordanceNetwork", "Batch", "PointNet2", "PointNet2Config", "ball_query",
-           "farthest_point_sample", "losses", "normalize_cloud", "point_context"]
+* :mod:`~baselines.affordance.config`: the collection and training settings;
+* :mod:`~baselines.affordance.collect`: resumable data collection with the random agent;
+* :mod:`~baselines.affordance.dataset`: collected episodes as training samples;
+* :mod:`~baselines.affordance.pointnet2`, :mod:`~baselines.affordance.network`: the PointNet++ encoder and
+  the actionability, orientation-proposal and affordance heads;
+* :mod:`~baselines.affordance.train`, :mod:`~baselines.affordance.metrics`: training and its metrics;
+* :mod:`~baselines.affordance.inference`: the trained network at test time and the agents that use it;
+* :mod:`~baselines.affordance.release`: shipping a run's best epoch with its model card.
+"""

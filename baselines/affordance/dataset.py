@@ -1,4 +1,4 @@
-"""Collected episodes (``baselines.collect`` shards) as training samples for the pose module.
+"""Collected episodes (:mod:`~baselines.affordance.collect` shards) as training samples for the pose module.
 
 Each sample is one interaction: its object cloud resampled to ``points`` points (the
 interaction point first; the same draw every time the sample is read), centred and
@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from baselines.affordance.collect import Collection
+from baselines.affordance.config import BALANCING, CollectConfig
 from baselines.affordance.network import Batch, normalize_cloud
-from baselines.collect import CollectConfig, Collection
 
 
 def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
@@ -40,13 +41,6 @@ def object_key(params: str) -> str:
     """An object's identity from its recorded parameters (the variant, not the episode)."""
     fields = {k: v for k, v in json.loads(params).items() if k not in ("per_degree",)}
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
-
-
-BALANCING = {
-    "dropping": "the larger class drawn down (seeded) to the smaller's count (the shipped checkpoints' rule)",
-    "repeating": "the smaller class repeated up to the larger's count, so no episode is left out",
-}
-"""How a training set is made to hold as many successes as failures (paper: "we balance the dataset")."""
 
 
 def _draw(size: int, count: int, balance: str, rng: np.random.Generator) -> np.ndarray:

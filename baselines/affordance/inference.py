@@ -9,14 +9,28 @@ floating-finger data.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import torch
 
-from agent_aware_envs.sensors import EmptyCloudError
-from baselines.affordance.network import NOISE_SIZE, normalize_cloud, point_context
-from baselines.affordance.train import network_from_config
+from agent_aware_envs.protocols import TASKS
+from baselines.affordance.network import NOISE_SIZE, network_from_config, normalize_cloud, point_context
 from baselines.registry import register_agent
-from policies.poses import InteractionPose, NoPoseError
+from policies.poses import InteractionPose, NoPoseError, ProposalContext
+
+CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
+"""Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
+
+
+
+def shipped_checkpoint(agent: str, task: str, directory: str | Path | None = None) -> Path | None:
+    """The checkpoint of ``agent`` for ``task`` ("open" or "close") in ``directory`` (default
+    :data:`CHECKPOINT_DIR`), or None when there is none."""
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+    path = Path(CHECKPOINT_DIR if directory is None else directory) / f"{agent}-{task}.pt"
+    return path if path.is_file() else None
 
 
 def quaternion_to_rotation(quaternion: torch.Tensor) -> torch.Tensor:
@@ -65,7 +79,7 @@ class AffordanceModel:
         return fed[on_part], self.network.actionability_score(context).numpy(), context
 
     @torch.no_grad()
-    def propose(self, cloud: dict, task: float, n: int = 1, rng: np.random.Generator | None = None) -> list[InteractionPose]:
+    def best_poses(self, cloud: dict, task: float, n: int = 1, rng: np.random.Generator | None = None) -> list[InteractionPose]:
         """``n`` poses, best first: the ``n`` most actionable movable points, each with the best of
         ``orientations`` proposals by the affordance head. ``task``: the signed task distance
         (o* - o) / joint range (positive opens), the network's form of the target."""
@@ -85,22 +99,22 @@ class AffordanceModel:
         return sorted(poses, key=lambda pose: -pose.score)
 
 
-class _AffordanceAgent:
+class AffordanceAgent:
     """Poses from an :class:`AffordanceModel` on the cloud the robot's camera observes when asked.
 
     Args:
-        env: the task env (its robot's camera gives the cloud).
         checkpoint: one checkpoint for every task, or None for the shipped pair (``{name}-open.pt`` and
             ``{name}-close.pt`` in :data:`~baselines.affordance.release.CHECKPOINT_DIR`), picked by the task's
             direction at each proposal.
         orientations: orientation proposals drawn per candidate point.
     """
 
+    name = ""
+    """The agent's registered name, and the stem of its shipped checkpoints."""
     robot_data = ""
+    """The robot whose interactions its training data holds, for error messages."""
 
-    def __init__(self, env=None, checkpoint=None, orientations: int = 100):
-        from baselines.affordance.release import CHECKPOINT_DIR, TASKS, shipped_checkpoint
-
+    def __init__(self, checkpoint=None, orientations: int = 100):
         if checkpoint is None:
             paths = {task: shipped_checkpoint(self.name, task) for task in TASKS}
             if None in paths.values():
@@ -111,35 +125,31 @@ class _AffordanceAgent:
         else:
             model = AffordanceModel.load(checkpoint, orientations=orientations)
             self.models = dict.fromkeys(TASKS, model)
-        self.env = env
 
     def model_for(self, task: float) -> AffordanceModel:
         """The model for a signed task distance (positive opens)."""
         return self.models["open" if task > 0 else "close"]
 
-    def propose(self, observation, context) -> list[InteractionPose]:
+    def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
         """The best pose on the cloud the robot's camera sees now; :class:`~policies.poses.NoPoseError` where
         that cloud shows none of the movable part."""
-        try:
-            cloud = self.env.unwrapped.sensor.observe(context.rng)
-        except EmptyCloudError as error:
-            raise NoPoseError(str(error)) from error
+        cloud = context.observe_cloud()
         if not np.any(cloud["movable_mask"]):
             raise NoPoseError("the cloud shows none of the movable part")
         model = context.object_model
         task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
-        return self.model_for(task).propose(cloud, task, n=1, rng=context.rng)
+        return self.model_for(task).best_poses(cloud, task, n=1, rng=context.rng)
 
 
 @register_agent("agent_aware")
-class AgentAwareProposer(_AffordanceAgent):
+class AgentAwareProposer(AffordanceAgent):
     """The paper's agent-aware agent: a pose module trained on full-robot interactions."""
 
     name, robot_data = "agent_aware", "full-robot (mobile_panda_finger)"
 
 
 @register_agent("ee_aware")
-class EndEffectorAwareProposer(_AffordanceAgent):
+class EndEffectorAwareProposer(AffordanceAgent):
     """The end-effector-aware baseline: a pose module trained on floating-finger interactions."""
 
     name, robot_data = "ee_aware", "floating-finger"

@@ -144,3 +144,10 @@ def losses(network: AffordanceNetwork, batch: Batch,
     actionability = (network.actionability_score(context) - target).abs().mean()
     return dict(affordance=affordance, orientation=orientation, actionability=actionability,
                 total=affordance + orientation + actionability), logit
+
+
+def network_from_config(values: dict) -> AffordanceNetwork:
+    """The network a checkpoint's ``network`` entry describes."""
+    encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
+    return AffordanceNetwork(AffordanceConfig(encoder=PointNet2Config(**encoder), hidden=values["hidden"],
+                                              proposals=values["proposals"]))

@@ -21,22 +21,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from baselines.affordance.config import TrainConfig
 from baselines.affordance.dataset import object_key, split_objects
-from baselines.affordance.train import EarlyStopping, TrainConfig, changed_settings, completed_settings
-
-CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
-"""Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
-
-TASKS = ("open", "close")
-
-
-def shipped_checkpoint(agent: str, task: str, directory: str | Path | None = None) -> Path | None:
-    """The checkpoint of ``agent`` for ``task`` ("open" or "close") in ``directory`` (default
-    :data:`CHECKPOINT_DIR`), or None when there is none."""
-    if task not in TASKS:
-        raise ValueError(f"task must be one of {TASKS}, got {task!r}")
-    path = Path(CHECKPOINT_DIR if directory is None else directory) / f"{agent}-{task}.pt"
-    return path if path.is_file() else None
+from baselines.affordance.inference import CHECKPOINT_DIR
+from baselines.affordance.train import EarlyStopping, changed_settings, completed_settings
 
 
 def record_command(run: str | Path, argv: list[str] | None = None) -> None:

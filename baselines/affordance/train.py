@@ -27,63 +27,10 @@ from pathlib import Path
 import torch
 from torch.nn import functional
 
-from baselines.affordance.dataset import BALANCING, PoseDataset, WithStructure, split_objects, to_batch
-from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses
-from baselines.affordance.pointnet2 import PointNet2Config
-
-
-@dataclass
-class TrainConfig:
-    """Training settings (defaults: the paper's).
-
-    Attributes:
-        learning_rate, batch_size: Adam's rate and the batch size.
-        plateau_patience, plateau_factor, plateau_threshold, min_learning_rate: the learning-rate schedule
-            (ReduceLROnPlateau on the validation loss, relative threshold).
-        stop_patience, stop_threshold: early stopping (epochs without a relative improvement of this much).
-        max_epochs: a hard cap.
-        validation: share of the objects held out.
-        points: cloud size per sample.
-        balance: equal successes and failures in the training set (the paper); off only for tests on a handful
-            of episodes.
-        balance_by: how (a key of :data:`~baselines.affordance.dataset.BALANCING`): dropping the larger class, as
-            the shipped checkpoints were trained, or repeating the smaller one, which keeps every episode.
-        validation_loss: how the held-out episodes weigh in the affordance term of the validation loss, which the
-            schedule and early stopping follow (a key of :data:`VALIDATION_LOSSES`).
-        seed: for the split, the balancing, the sampling and the initial weights.
-    """
-
-    learning_rate: float = 1e-4
-    batch_size: int = 10
-    plateau_patience: int = 5
-    plateau_factor: float = 0.2
-    plateau_threshold: float = 0.02
-    min_learning_rate: float = 1e-6
-    stop_patience: int = 12
-    stop_threshold: float = 0.05
-    max_epochs: int = 200
-    validation: float = 0.1
-    points: int = 4096
-    balance: bool = True
-    balance_by: str = "dropping"
-    validation_loss: str = "balanced"
-    seed: int = 0
-
-    def __post_init__(self):
-        if self.balance_by not in BALANCING:
-            raise ValueError(f"balance_by is one of {sorted(BALANCING)}, not {self.balance_by!r}")
-        if self.validation_loss not in VALIDATION_LOSSES:
-            raise ValueError(f"validation_loss is one of {sorted(VALIDATION_LOSSES)}, not {self.validation_loss!r}")
-
-
-VALIDATION_LOSSES = {
-    "balanced": "successes and failures count half each, the paper's loss (it balances its whole dataset) over "
-                "every held-out episode: a network trained on half successes may shift all its predictions where a "
-                "quarter of the held-out poses succeed, and that shift, which leaves their ranking as it is, then "
-                "barely moves the loss",
-    "natural": "each held-out episode counts once, as runs did before this setting",
-}
-"""The weightings of :attr:`TrainConfig.validation_loss`; the ROC-AUC is the same under either."""
+from baselines.affordance.config import TrainConfig
+from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
+from baselines.affordance.metrics import roc_auc
+from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses, network_from_config
 
 # what runs from before a setting did, where that is not its default
 BEFORE_SETTING = {"validation_loss": "natural"}
@@ -117,23 +64,6 @@ class EarlyStopping:
     @property
     def done(self) -> bool:
         return self.stale >= self.patience
-
-
-def network_from_config(values: dict) -> AffordanceNetwork:
-    """The network a checkpoint's ``network`` entry describes."""
-    encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
-    return AffordanceNetwork(AffordanceConfig(encoder=PointNet2Config(**encoder), hidden=values["hidden"],
-                                              proposals=values["proposals"]))
-
-
-def roc_auc(scores, labels) -> float:
-    """Area under the ROC curve of ``scores`` (M,) for binary ``labels`` (M,) (ties count half); nan with one class."""
-    scores, labels = torch.as_tensor(scores, dtype=torch.float64), torch.as_tensor(labels).bool()
-    positive, negative = scores[labels], scores[~labels]
-    if len(positive) == 0 or len(negative) == 0:
-        return math.nan
-    above = (positive[:, None] > negative[None]).double() + 0.5 * (positive[:, None] == negative[None]).double()
-    return float(above.mean())
 
 
 def _epoch(network, loader, optimizer, generator, balanced: bool = False) -> dict[str, float]:

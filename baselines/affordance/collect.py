@@ -26,10 +26,23 @@ import json
 import math
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+import torch
+
+from agent_aware_envs.protocols import per_degree
+from agent_aware_envs.robots import FLOATING_FINGER
+from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
+from agent_aware_envs.sensors import SEGMENTATION_IDS
+from agent_aware_envs.tasks.registration import env_id
+from baselines.affordance.config import CollectConfig
+from baselines.proposers import RandomProposer
+from policies.episode import run_policy
+from policies.policy import ControllerConfig, MPPIPolicy
+from policies.poses import InteractionPose, ProposalContext
+from policies.scheduler import Phase, SchedulerConfig
 
 RECORD_KEYS = ("xyz", "normal", "movable", "point", "rotation", "reward", "reached", "task", "start_object", "target",
                "start_robot", "episode", "seed", "params", "wall_s")
@@ -39,45 +52,9 @@ was kept; a shard stacks it only when all of its records have it."""
 CLOUD_KEYS = ("xyz", "normal", "movable")
 
 
-@dataclass(frozen=True)
-class CollectConfig:
-    """One collection run.
-
-    Attributes:
-        task: "open" or "close".
-        robot: "mobile_panda_finger" (agent-aware data) or "floating_finger" (end-effector-aware data).
-        episodes: how many episodes the run holds in all.
-        categories: object categories, taken in turn (paper: trained on ovens and dishwashers).
-        seed: env seed of episode 0.
-        shard_size: episodes per shard file.
-        reach_s, interact_s: the paper's limits on reaching and interacting (s).
-        max_points: object points kept per cloud (uniformly drawn from the camera's returns on the object).
-    """
-
-    task: str = "open"
-    robot: str = "mobile_panda_finger"
-    episodes: int = 100
-    categories: tuple[str, ...] = ("oven", "dishwasher")
-    seed: int = 0
-    shard_size: int = 50
-    reach_s: float = 30.0
-    interact_s: float = 5.0
-    max_points: int = 6000
-
-    def __post_init__(self):
-        if self.task not in ("open", "close"):
-            raise ValueError(f"task must be 'open' or 'close', got {self.task!r}")
-        if self.robot not in ("mobile_panda_finger", "floating_finger"):
-            raise ValueError(f"robot must be 'mobile_panda_finger' or 'floating_finger', got {self.robot!r}")
-        if self.episodes < 1 or self.shard_size < 1:
-            raise ValueError(f"episodes and shard_size must be positive, got {self.episodes}, {self.shard_size}")
-
-
 def object_cloud(base, rng: np.random.Generator, max_points: int) -> dict[str, np.ndarray]:
     """The object's returns in one depth image of the task's camera: ``xyz`` (M, 3), ``normal`` (M, 3),
     ``movable`` (M,) bool; at most ``max_points`` of them, drawn uniformly."""
-    from agent_aware_envs.sensors import SEGMENTATION_IDS
-
     hits = base.sensor.camera.capture(base.sensor.camera_pose())
     cloud = hits.points(np.flatnonzero(hits.valid))
     on_object = np.isin(cloud["segmentation"], [SEGMENTATION_IDS["object_base"], SEGMENTATION_IDS["movable"]])
@@ -91,17 +68,16 @@ def object_cloud(base, rng: np.random.Generator, max_points: int) -> dict[str, n
 class FixedPose:
     """A pose proposer that always gives one pose."""
 
-    def __init__(self, pose):
+    def __init__(self, pose: InteractionPose):
         self.pose = pose
 
-    def propose(self, observation, context):
+    def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
+        """The pose, whatever the observation."""
         return [self.pose]
 
 
-def _place_floating_finger(base, pose) -> None:
+def _place_floating_finger(base, pose: InteractionPose) -> None:
     """Put the floating finger's tip at the pose's point, pointing along its finger axis."""
-    from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
-
     direction = pose.direction
     yaw, pitch = math.atan2(direction[1], direction[0]), -math.asin(max(-1.0, min(1.0, direction[2])))
     root = pose.point - direction * (FINGER_MOUNT_THICKNESS + FINGER_LENGTH)
@@ -114,17 +90,8 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
     """Collect episode ``episode`` of ``config`` (envs: a cache {env id: env} reused across calls); returns its record.
 
     The controller's sampling is seeded with the episode's env seed plus ``controller_seed_offset``: another
-    offset repeats the episode's object, start and pose under other controller noise (:func:`label_repeatability`)."""
-    import gymnasium as gym
-    import torch
-
-    from agent_aware_envs.protocols import per_degree
-    from agent_aware_envs.tasks.registration import env_id
-    from baselines.proposers import CONE_HALF_ANGLE, STANDOFF, cone_direction
-    from policies.policy import ControllerConfig, MPPIPolicy
-    from policies.poses import InteractionPose, frame_along
-    from policies.scheduler import Phase, SchedulerConfig
-
+    offset repeats the episode's object, start and pose under other controller noise
+    (:func:`~baselines.affordance.metrics.label_repeatability`)."""
     torch.set_num_threads(1)
     started = time.perf_counter()
     category = config.categories[episode % len(config.categories)]
@@ -137,87 +104,37 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
     obs, info = env.reset(seed=seed)
     rng = np.random.default_rng([seed, 3])
     cloud = object_cloud(base, rng, config.max_points)
-    movable = np.flatnonzero(cloud["movable"])
-    if len(movable) == 0:
+    if not cloud["movable"].any():
         raise RuntimeError(f"{name} seed {seed}: the camera sees none of the movable part")
-    point = int(rng.choice(movable))
-    # the random agent's pose, at an observed point: the tip one finger radius off the surface, the finger
-    # within 45 deg of pointing straight in
-    direction = cone_direction(-cloud["normal"][point].astype(float), CONE_HALF_ANGLE, rng)
-    pose = InteractionPose(cloud["xyz"][point] + cloud["normal"][point] * STANDOFF, frame_along(direction))
+    point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
     start_robot = base.agent.robot.get_qpos()[0].numpy().copy()
     start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
-    controller = ControllerConfig(scheduler=SchedulerConfig(reach_time_s=config.reach_s))
-    policy = MPPIPolicy(FixedPose(pose), env, closed_loop=False, config=controller, seed=seed + controller_seed_offset)
-    if config.robot == "floating_finger":
+    controller = ControllerConfig(scheduler=SchedulerConfig(reach_time_s=config.reach_s, closed_loop=False))
+    policy = MPPIPolicy(FixedPose(pose), env, config=controller, seed=seed + controller_seed_offset)
+    if config.robot == FLOATING_FINGER:
         _place_floating_finger(base, pose)
         obs = base.get_obs()
-    policy.reset(obs, info)
     interacting_since = None
-    while True:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
-        time_s = float(base.elapsed_steps[0]) / base.control_freq
+
+    def window(time_s: float) -> str | None:
+        """Ends the episode ``interact_s`` after the interaction began."""
+        nonlocal interacting_since
         if interacting_since is None and policy.scheduler.phase is Phase.INTERACTING:
             interacting_since = time_s
         late = interacting_since is not None and time_s - interacting_since >= config.interact_s
-        if late or bool(terminated[0]) or bool(truncated[0]) or policy.scheduler.phase is Phase.DONE:
-            break
-    policy.scheduler.finish(time_s, float(info["object_qpos"][0]), "collection window")
-    report = policy.report
+        return "collection window" if late else None
+
+    result = run_policy(env, policy, obs, info, seed, "random", stop=window)
     spec = base.object_spec
     params = {**spec.params, "category": category, "per_degree": per_degree(spec.joint.type, spec.joint.range)}
     return dict(
         xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"],
-        point=np.int32(point), rotation=pose.rotation.astype(np.float32), reward=np.int8(report.motions >= 1),
-        reached=np.bool_(any(report.reached)), task=np.float32((target - start_object) / spec.joint.range),
+        point=np.int32(point), rotation=pose.rotation.astype(np.float32), reward=np.int8(result.motions >= 1),
+        reached=np.bool_(any(result.reached)), task=np.float32((target - start_object) / spec.joint.range),
         start_object=np.float32(start_object), target=np.float32(target), start_robot=start_robot.astype(np.float32),
         episode=np.int64(episode), seed=np.int64(seed), params=np.array(json.dumps(params, default=float)),
         wall_s=np.float32(time.perf_counter() - started),
     )
-
-
-def label_repeatability(rewards: np.ndarray, bootstrap: int = 1000, seed: int = 0) -> dict[str, float]:
-    """How far one pose's reward is a property of the pose, from each pose run twice under other controller noise.
-
-    Args:
-        rewards: (N, 2) 0/1, the rewards of N episodes' poses in two runs each.
-    Returns:
-        ``rate`` (success fraction), ``split`` (fraction of poses whose two runs disagree), ``run_as_score_auc``
-        (ROC-AUC of run 1's reward as a score for run 2's) and ``ceiling_auc`` with its bootstrap 5-95%
-        interval ``ceiling_low``, ``ceiling_high``: the highest ROC-AUC against one run's reward that scoring each
-        pose by its true success probability p can reach, over every law of p with the mean and variance the
-        pairs give (E[p^2] is the fraction of poses that succeed in both runs; :func:`_ceiling_auc`). No
-        predictor, trained on any amount of such data, scores above the ceiling in expectation.
-    """
-    from baselines.affordance.train import roc_auc
-
-    rewards = np.asarray(rewards, dtype=float)
-    if rewards.ndim != 2 or rewards.shape[1] != 2:
-        raise ValueError(f"rewards must be (N, 2), got {rewards.shape}")
-    first, second = rewards[:, 0] > 0.5, rewards[:, 1] > 0.5
-    run_as_score = roc_auc(rewards[:, 0], second)
-    rng = np.random.default_rng(seed)
-    draws = [_ceiling_auc(rewards[rng.integers(0, len(rewards), len(rewards))]) for _ in range(bootstrap)]
-    return dict(rate=float(rewards.mean()), split=float((first != second).mean()), run_as_score_auc=run_as_score,
-                ceiling_auc=_ceiling_auc(rewards), ceiling_low=float(np.percentile(draws, 5)),
-                ceiling_high=float(np.percentile(draws, 95)))
-
-
-def _ceiling_auc(rewards: np.ndarray) -> float:
-    """The largest ROC-AUC of scoring by p against one Bernoulli(p) label, over every law of p with the pairs'
-    mean m and variance v: 1/2 + sqrt(v / 12) / (m (1 - m)), capped at 1.
-
-    Why: for two poses' p and q drawn from the law, AUC m (1 - m) = E[p (1 - q) ([p > q] + [p = q] / 2)]
-    = E[p U] - m^2 / 2, U the probability transform of p (ties split at random), uniform on [0, 1]. So
-    AUC m (1 - m) = m (1 - m) / 2 + Cov(p, U), and Cauchy-Schwarz bounds the covariance by sqrt(v / 12). A
-    uniform p attains it where one with that mean and variance fits in [0, 1]: there no bound from the two
-    moments alone is lower.
-    """
-    mean, both = rewards.mean(), (rewards.sum(1) == 2).mean()
-    variance = both - mean**2
-    if mean in (0.0, 1.0) or variance <= 0:
-        return 0.5  # no pose-to-pose difference in p is visible: nothing ranks better than chance
-    return float(min(1.0, 0.5 + np.sqrt(variance / 12) / (mean * (1 - mean))))
 
 
 # ---------------------------------------------------------------------------- files

@@ -1,0 +1,5 @@
+"""``python -m aae``: the ``aae`` command."""
+
+from aae.cli import main
+
+main()

@@ -1,0 +1,106 @@
+"""The pose module's run settings: data collection (:class:`CollectConfig`) and training (:class:`TrainConfig`).
+
+Plain dataclasses with no simulator or torch import, so the command line can read their defaults.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from agent_aware_envs.protocols import TASKS
+from agent_aware_envs.robots import MOBILE_PANDA_FINGER, ROBOT_UIDS
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """One collection run.
+
+    Attributes:
+        task: "open" or "close".
+        robot: "mobile_panda_finger" (agent-aware data) or "floating_finger" (end-effector-aware data).
+        episodes: how many episodes the run holds in all.
+        categories: object categories, taken in turn (paper: trained on ovens and dishwashers).
+        seed: env seed of episode 0.
+        shard_size: episodes per shard file.
+        reach_s, interact_s: the paper's limits on reaching and interacting (s).
+        max_points: object points kept per cloud (uniformly drawn from the camera's returns on the object).
+    """
+
+    task: str = "open"
+    robot: str = MOBILE_PANDA_FINGER
+    episodes: int = 100
+    categories: tuple[str, ...] = ("oven", "dishwasher")
+    seed: int = 0
+    shard_size: int = 50
+    reach_s: float = 30.0
+    interact_s: float = 5.0
+    max_points: int = 6000
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
+        if self.robot not in ROBOT_UIDS:
+            raise ValueError(f"robot must be one of {ROBOT_UIDS}, got {self.robot!r}")
+        if self.episodes < 1 or self.shard_size < 1:
+            raise ValueError(f"episodes and shard_size must be positive, got {self.episodes}, {self.shard_size}")
+
+
+BALANCING = {
+    "dropping": "the larger class drawn down (seeded) to the smaller's count (the shipped checkpoints' rule)",
+    "repeating": "the smaller class repeated up to the larger's count, so no episode is left out",
+}
+"""How a training set is made to hold as many successes as failures (paper: "we balance the dataset")."""
+
+
+@dataclass
+class TrainConfig:
+    """Training settings (defaults: the paper's).
+
+    Attributes:
+        learning_rate, batch_size: Adam's rate and the batch size.
+        plateau_patience, plateau_factor, plateau_threshold, min_learning_rate: the learning-rate schedule
+            (ReduceLROnPlateau on the validation loss, relative threshold).
+        stop_patience, stop_threshold: early stopping (epochs without a relative improvement of this much).
+        max_epochs: a hard cap.
+        validation: share of the objects held out.
+        points: cloud size per sample.
+        balance: equal successes and failures in the training set (the paper); off only for tests on a handful
+            of episodes.
+        balance_by: how (a key of :data:`BALANCING`): dropping the larger class, as
+            the shipped checkpoints were trained, or repeating the smaller one, which keeps every episode.
+        validation_loss: how the held-out episodes weigh in the affordance term of the validation loss, which the
+            schedule and early stopping follow (a key of :data:`VALIDATION_LOSSES`).
+        seed: for the split, the balancing, the sampling and the initial weights.
+    """
+
+    learning_rate: float = 1e-4
+    batch_size: int = 10
+    plateau_patience: int = 5
+    plateau_factor: float = 0.2
+    plateau_threshold: float = 0.02
+    min_learning_rate: float = 1e-6
+    stop_patience: int = 12
+    stop_threshold: float = 0.05
+    max_epochs: int = 200
+    validation: float = 0.1
+    points: int = 4096
+    balance: bool = True
+    balance_by: str = "dropping"
+    validation_loss: str = "balanced"
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.balance_by not in BALANCING:
+            raise ValueError(f"balance_by is one of {sorted(BALANCING)}, not {self.balance_by!r}")
+        if self.validation_loss not in VALIDATION_LOSSES:
+            raise ValueError(f"validation_loss is one of {sorted(VALIDATION_LOSSES)}, not {self.validation_loss!r}")
+
+
+VALIDATION_LOSSES = {
+    "balanced": "successes and failures count half each, the paper's loss (it balances its whole dataset) over "
+                "every held-out episode: a network trained on half successes may shift all its predictions where a "
+                "quarter of the held-out poses succeed, and that shift, which leaves their ranking as it is, then "
+                "barely moves the loss",
+    "natural": "each held-out episode counts once, as runs did before this setting",
+}
+"""The weightings of :attr:`TrainConfig.validation_loss`; the ROC-AUC is the same under either."""

@@ -1,0 +1,106 @@
+"""The ``aae leaderboard`` commands.
+
+    aae leaderboard run --agent NAME --suite NAME [--limit N] [--workers N] [--backend local|ray] [--out DIR]
+        run an agent on a frozen suite (leaderboard/suites): one JSON line per finished episode in
+        DIR/SUITE/AGENT.jsonl (default DIR results/leaderboard); rerun to resume.
+    aae leaderboard table --suite NAME [--results DIR ...]
+        the paper's table for the suite: measured rates with 95% Wilson intervals, the paper's beside.
+    aae leaderboard html --out DIR [--results DIR ...]
+        a static page of every table with bar plots.
+    aae leaderboard validate FILE
+        check a result file: suite hash, episode set, no duplicates or missing episodes.
+    aae leaderboard readme [--readme PATH]
+        regenerate the leaderboard tables of PATH (default README.md in the current directory) from the
+        committed results (leaderboard/results).
+
+Parsing imports no simulator; each command imports what it runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_commands(commands: argparse._SubParsersAction) -> None:
+    """Add ``leaderboard`` and its subcommands to the ``aae`` subcommands."""
+    p_board = commands.add_parser("leaderboard", help="run agents on frozen suites; tables, pages, validation")
+    board = p_board.add_subparsers(dest="board_command", required=True)
+    p_run = board.add_parser("run", help="run an agent on a suite (resumes; one JSON line per episode)")
+    p_run.add_argument("--agent", required=True)
+    p_run.add_argument("--suite", required=True)
+    p_run.add_argument("--limit", type=int, default=None, help="only the suite's first N episodes")
+    p_run.add_argument("--workers", type=int, default=1)
+    p_run.add_argument("--backend", default="local", choices=["local", "ray"])
+    p_run.add_argument("--out", default="results/leaderboard")
+    p_run.set_defaults(func=run)
+    p_table = board.add_parser("table", help="a suite's table: measured numbers beside the paper's")
+    p_table.add_argument("--suite", required=True)
+    p_table.add_argument("--results", nargs="+", default=None,
+                         help="result folders (default: leaderboard/results and results/leaderboard)")
+    p_table.set_defaults(func=table)
+    p_html = board.add_parser("html", help="a static page with every table and bar plots")
+    p_html.add_argument("--out", required=True)
+    p_html.add_argument("--results", nargs="+", default=None)
+    p_html.set_defaults(func=html)
+    p_validate = board.add_parser("validate", help="check a result file against its suite")
+    p_validate.add_argument("file")
+    p_validate.set_defaults(func=validate)
+    p_readme = board.add_parser("readme", help="regenerate a README's leaderboard tables from leaderboard/results")
+    p_readme.add_argument("--readme", default="README.md", help="the file to update (default: README.md here)")
+    p_readme.set_defaults(func=readme)
+
+
+def _folders(args: argparse.Namespace) -> list[tuple[str, Path]] | None:
+    """The ``--results`` folders as (label, folder) pairs, or None for the defaults."""
+    return None if args.results is None else [(Path(r).name, Path(r)) for r in args.results]
+
+
+def run(args: argparse.Namespace) -> Path:
+    """``aae leaderboard run``: run (or resume) the agent on the suite; prints the file's counts."""
+    from leaderboard.runner import read_result_file, run_suite
+
+    path = run_suite(args.agent, args.suite, args.limit, args.workers, args.backend, args.out)
+    _, episodes = read_result_file(path)
+    successes = sum(bool(e["success"]) for e in episodes)
+    errors = sum(e.get("error") is not None for e in episodes)
+    print(f"{path}: {len(episodes)} episodes, {successes} successes, {errors} errors")
+    return path
+
+
+def table(args: argparse.Namespace) -> None:
+    """``aae leaderboard table``: print the suite's table."""
+    from leaderboard.tables import suite_table
+
+    try:
+        print(suite_table(args.suite, _folders(args)).text())
+    except ValueError as error:
+        raise SystemExit(f"error: {error}") from error
+
+
+def html(args: argparse.Namespace) -> None:
+    """``aae leaderboard html``: write the page; prints its path."""
+    from leaderboard.tables import write_html
+
+    print(write_html(args.out, _folders(args)))
+
+
+def validate(args: argparse.Namespace) -> None:
+    """``aae leaderboard validate``: check the file; exits with the reason where it is invalid."""
+    from leaderboard.results import validate as validate_file
+
+    try:
+        header, episodes = validate_file(args.file)
+    except ValueError as error:
+        raise SystemExit(f"invalid: {error}") from error
+    limit = f"first {header['limit']} episodes" if header["limit"] else "all episodes"
+    print(f"{args.file}: valid ({header['agent']} {header['agent_version']} on {header['suite']}, {limit}: "
+          f"{len(episodes)})")
+
+
+def readme(args: argparse.Namespace) -> None:
+    """``aae leaderboard readme``: rewrite the file's section between the leaderboard markers."""
+    from leaderboard.tables import update_readme
+
+    changed = update_readme(args.readme)
+    print(f"{args.readme} " + ("updated" if changed else "already up to date"))
