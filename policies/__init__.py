@@ -1,5 +1,3 @@
-"""The shared whole-body controller (MPPI, cost terms, rollout models, task scheduler).
-
-Built in the controller issue; this package exists now so the layout of DESIGN.md
-section 2 is visible from the start.
-"""
+"""The shared whole-body controller: MPPI over rollout models, the cost terms, the task scheduler, and
+:class:`~policies.policy.MPPIPolicy`, which turns any pose proposer (:class:`~policies.poses.PoseProposer`) into a
+policy; :func:`~policies.episode.run_episode` runs one episode of it."""

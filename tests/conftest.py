@@ -81,3 +81,15 @@ def synthetic_collection(directory, rewards) -> None:
             start_robot=np.zeros(6, np.float32), episode=np.int64(i), seed=np.int64(i),
             params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})), wall_s=np.float32(2.0)))
     collection.finish_shard(0)
+
+
+def agent_options(name: str) -> dict:
+    """Options that let agent ``name`` act on both tasks: a pose-module agent shipped for one task only uses
+    that checkpoint for both."""
+    from baselines.affordance.inference import shipped_checkpoint
+
+    if name in ("agent_aware", "ee_aware"):
+        paths = [shipped_checkpoint(name, task) for task in ("open", "close")]
+        if None in paths:
+            return {"checkpoint": str(next(path for path in paths if path is not None))}
+    return {}

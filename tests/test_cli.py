@@ -217,3 +217,31 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert out.count("(time cap)") == 2
     for name in ("OpenOven", "CloseOven"):
         assert (tmp_path / "demo" / f"actionability_{name}_seed1.png").stat().st_size > 10_000
+
+
+def test_the_help_of_every_command_imports_neither_torch_nor_the_simulator():
+    """``aae --help`` and each command's ``--help``, in a fresh interpreter: parsing loads no heavy module."""
+    import subprocess
+    import sys
+
+    code = """
+import argparse, contextlib, io, sys
+from aae.cli import build_parser, main
+
+def helps(parser, words):
+    yield words + ["--help"]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from helps(sub, words + [name])
+
+commands = list(helps(build_parser(), []))
+for words in commands:
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+        main(words)
+print(len(commands), sorted(m for m in ("torch", "sapien", "mani_skill", "open3d") if m in sys.modules))
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    count, loaded = run.stdout.split(maxsplit=1)
+    assert int(count) >= 20 and loaded.strip() == "[]"

@@ -192,24 +192,33 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
 
 
 def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
+    import tomllib
+
     import baselines
 
+    project = tomllib.loads((REPO / "tests" / "example_agent" / "pyproject.toml").read_text())["project"]
+    expected = f"{project['name']} {project['version']}"  # its version is its distribution's
     assert "centre_push" in baselines.list_agents(), "scripts/setup.sh installs tests/example_agent"
-    assert baselines.agent_version("centre_push") == "aae-example-agent 0.1.0"
+    assert baselines.agent_version("centre_push") == expected
     main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--limit", "2",
           "--out", str(tmp_path)])
     header, episodes = validate(tmp_path / "smoke" / "centre_push.jsonl")
-    assert header["agent_version"] == "aae-example-agent 0.1.0"
+    assert header["agent_version"] == expected
     assert len(episodes) == 2 and all(e["error"] is None for e in episodes)
     assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
 
 
-def test_the_readme_table_is_the_committed_results(tmp_path, capsys):
+def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch):
     text = (REPO / "README.md").read_text()
     section = text.split(tables.README_START, 1)[1].split(tables.README_END, 1)[0]
     assert section.strip() == tables.readme_section().strip(), "run: aae leaderboard readme"
+    main(["leaderboard", "readme", "--readme", str(REPO / "README.md")])
+    assert f"{REPO / 'README.md'} already up to date" in capsys.readouterr().out
+    # by default, the README.md of the directory it runs in
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "README.md").write_text(f"{tables.README_START}\n{tables.README_END}\n")
     main(["leaderboard", "readme"])
-    assert "README.md already up to date" in capsys.readouterr().out
+    assert "README.md updated" in capsys.readouterr().out and tables.readme_section() in (tmp_path / "README.md").read_text()
     page = tmp_path / "page.md"
     page.write_text(f"intro\n{tables.README_START}\nold\n{tables.README_END}\noutro\n")
     assert tables.update_readme(page) and not tables.update_readme(page)

@@ -11,10 +11,10 @@ from collections import Counter
 
 import gymnasium as gym
 import pytest
+from conftest import agent_options
 
 import baselines
 from agent_aware_envs import CATEGORIES, env_id
-from baselines.affordance.inference import shipped_checkpoint
 from policies.episode import run_episode
 from policies.policy import MPPIPolicy
 
@@ -30,16 +30,6 @@ def sweep_plan() -> list[tuple[str, bool, int]]:
         task = ("open", "close")[(index // len(CATEGORIES)) % 2]
         plan.append((env_id(task, category), index < EPISODES_PER_AGENT // 2, SWEEP_SEED + index))
     return plan
-
-
-def agent_options(name: str) -> dict:
-    """Options that let ``name`` act on both tasks: a pose-module agent shipped for one task only uses that
-    checkpoint for both."""
-    if name in ("agent_aware", "ee_aware"):
-        paths = [shipped_checkpoint(name, task) for task in ("open", "close")]
-        if None in paths:
-            return {"checkpoint": str(next(path for path in paths if path is not None))}
-    return {}
 
 
 def test_the_plan_covers_every_category_task_and_loop_mode():
