@@ -1,2 +1,4 @@
-"""The ``aae`` command line: the top of the stack, above the env suite, the controller, the agents and the
-leaderboard (:mod:`aae.cli`)."""
+"""The ``aae`` command line (:mod:`aae.cli`): the top of the stack.
+
+It sits above the env suite, the controller, the agents and the leaderboard.
+"""

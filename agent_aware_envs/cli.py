@@ -135,8 +135,10 @@ def assets_list() -> list:
 
 
 def bench_perception(env_id: str, steps: int, seed: int) -> dict:
-    """Time one point-cloud observation with each camera backend (SAPIEN camera where a render device exists,
-    ray cast) beside one env.step in state mode, side by side on the same scene."""
+    """Time one point-cloud observation with each camera backend beside one env.step in state mode.
+
+    The backends are the SAPIEN camera (where a render device exists) and ray casting, side by side on the same scene.
+    """
     import gymnasium as gym
 
     from agent_aware_envs.tasks.articulated import render_device_available

@@ -52,6 +52,7 @@ class Protocol:
 
     @property
     def time_limit_s(self) -> float:
+        """Reach time plus interaction time (s)."""
         return self.reach_time_s + self.interact_time_s
 
     def sample_task(self, rng: np.random.Generator, task: str, joint_type: str, limits) -> tuple[float, float]:
@@ -103,6 +104,7 @@ PROTOCOLS = {
 
 
 def get_protocol(name: str) -> Protocol:
+    """The protocol named ``name``; raises ValueError for an unknown name."""
     if name not in PROTOCOLS:
         raise ValueError(f"unknown protocol {name!r}; valid protocols: {list(PROTOCOLS)}")
     return PROTOCOLS[name]

@@ -6,8 +6,10 @@ import math
 
 
 def text_table(header: list[str], rows: list[list[str]], title: str | None = None) -> str:
-    """``rows`` under ``header`` in left-aligned columns two spaces apart, a rule under the header, and
-    ``title`` above when given."""
+    """``rows`` under ``header`` in left-aligned columns two spaces apart, as one string.
+
+    A rule goes under the header, and ``title`` above when given.
+    """
     widths = [max(len(str(row[i])) for row in [header, *rows]) for i in range(len(header))]
 
     def line(row: list[str]) -> str:

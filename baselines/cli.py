@@ -116,9 +116,11 @@ DEMO_VIDEO_FPS = 10
 
 
 def default_demo_agent(task: str) -> tuple[str, dict]:
-    """The demo's agent for ``task`` ("open" or "close") and its :func:`baselines.make_agent` options: the
-    agent-aware one where its checkpoint for the task is shipped (given as ``checkpoint=`` until the whole pair
-    is), else the oracle."""
+    """The demo's agent for ``task`` ("open" or "close") and its :func:`baselines.make_agent` options.
+
+    It is the agent-aware one where its checkpoint for the task is shipped (given as ``checkpoint=`` until the whole
+    pair is), else the oracle.
+    """
     from baselines.affordance.inference import shipped_checkpoint
 
     path = shipped_checkpoint("agent_aware", task)
@@ -130,9 +132,12 @@ def default_demo_agent(task: str) -> tuple[str, dict]:
 
 def demo(seed: int, output: str, video: str | None = None, agent: str | None = None,
          max_time_s: float | None = None) -> list:
-    """The closed-loop ``agent`` (default: :func:`default_demo_agent` for each task) fully opens, then closes,
-    the procedural oven of ``seed``; prints and plots it (and records it to the MP4 file ``video``). An agent
-    with a pose module (agent_aware, ee_aware) also has the actionability map of its first cloud drawn."""
+    """The closed-loop ``agent`` fully opens, then closes, the procedural oven of ``seed``.
+
+    The agent defaults to :func:`default_demo_agent` for each task. The demo prints and plots it (and records it to
+    the MP4 file ``video``). An agent with a pose module (agent_aware, ee_aware) also has the actionability map of
+    its first cloud drawn.
+    """
     import os
 
     import gymnasium as gym
@@ -210,8 +215,10 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
 
 
 def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: int) -> str:
-    """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point`` (the
-    oracle's chosen tip position; an agent with an affordance model would plot its actionability)."""
+    """PNG of the object's points of ``cloud``: the movable part coloured by closeness to ``point``.
+
+    ``point`` is the oracle's chosen tip position; an agent with an affordance model would plot its actionability.
+    """
     import os
 
     from agent_aware_envs.sensors import SEGMENTATION_IDS
@@ -227,9 +234,11 @@ def _plot_cloud(cloud: dict, point: np.ndarray, output: str, env_id: str, seed: 
 
 
 def _plot_actionability(cloud: dict, model, task: float, output: str, env_id: str, seed: int) -> str:
-    """PNG of the pose module's actionability over the movable points of ``cloud`` (the points it fed the
-    encoder), the most actionable one crossed; the object's base in grey. The colours span this cloud's scores,
-    not 0 to 1: a network's actionability varies little across one object, and a fixed scale hid it."""
+    """PNG of the pose module's actionability over the movable points of ``cloud``, the most actionable one crossed.
+
+    The points are those it fed the encoder; the object's base is in grey. The colours span this cloud's scores,
+    not 0 to 1: a network's actionability varies little across one object, and a fixed scale hid it.
+    """
     import os
 
     from agent_aware_envs.sensors import SEGMENTATION_IDS
@@ -245,9 +254,11 @@ def _plot_actionability(cloud: dict, model, task: float, output: str, env_id: st
 
 
 def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sample_counts=(12, 256)) -> dict:
-    """MPPI iteration rates (both rollout models at each of ``sample_counts``, reaching and interacting; each
-    counted over ``window_s`` wall seconds), one core, and the real-time factor of one full-open episode of the oracle (capped at ``seconds``
-    of simulated time if given)."""
+    """MPPI iteration rates on one core, and the real-time factor of one full-open episode of the oracle.
+
+    The rates are of both rollout models at each of ``sample_counts``, reaching and interacting, each counted over
+    ``window_s`` wall seconds; the episode is capped at ``seconds`` of simulated time if given.
+    """
     import gymnasium as gym
     import torch
 

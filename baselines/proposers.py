@@ -43,8 +43,9 @@ def cone_direction(axis: np.ndarray, half_angle: float, rng: np.random.Generator
 
 @register_agent("random", version="2")
 class RandomProposer:
-    """The paper's random agent: a point of the observed movable part, drawn uniformly from the cloud, with
-    the finger within 45 deg of pointing straight into the surface there.
+    """The paper's random agent: a point of the observed movable part, drawn uniformly from the cloud.
+
+    The finger is within 45 deg of pointing straight into the surface there.
 
     Version 1 drew the point on the object model's surface instead of the observed cloud.
 
@@ -57,8 +58,10 @@ class RandomProposer:
 
     @staticmethod
     def draw(cloud: dict[str, np.ndarray], movable_mask: np.ndarray, rng: np.random.Generator) -> tuple[int, InteractionPose]:
-        """One random pose on ``cloud`` (``xyz`` (N, 3), ``normal`` (N, 3)) among the points of ``movable_mask``
-        (N,): the drawn point's index and the pose, the tip one finger radius off the surface."""
+        """One random pose on ``cloud`` (``xyz`` (N, 3), ``normal`` (N, 3)) among the points of ``movable_mask`` (N,).
+
+        Returns the drawn point's index and the pose, the tip one finger radius off the surface.
+        """
         index = int(rng.choice(np.flatnonzero(movable_mask)))
         normal = cloud["normal"][index]
         direction = cone_direction(-normal.astype(float), CONE_HALF_ANGLE, rng)

@@ -29,8 +29,10 @@ _VERSIONS: dict[str, str] = {}
 
 
 def register_agent(name: str, version: str = "1"):
-    """Class/function decorator adding a pose-proposer factory under ``name``; bump ``version`` when the
-    agent's behaviour changes (results of different versions are different agents)."""
+    """Class/function decorator adding a pose-proposer factory under ``name``.
+
+    Bump ``version`` when the agent's behaviour changes (results of different versions are different agents).
+    """
 
     def decorate(factory):
         if name in _AGENTS and _AGENTS[name] is not factory:

@@ -20,8 +20,10 @@ EPISODE_KEYS = ("id", "success", "wall_s", "error")
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
-    """The Wilson score interval (low, high) of a binomial rate (95% for the default z); (nan, nan) without
-    trials."""
+    """The Wilson score interval (low, high) of a binomial rate (95% for the default z).
+
+    Without trials it is (nan, nan).
+    """
     if trials == 0:
         return math.nan, math.nan
     rate = successes / trials
@@ -31,9 +33,11 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
 
 
 def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]:
-    """Check the result file at ``path`` (see the module docstring); returns (header, episodes) or raises
-    ValueError naming every problem found. ``complete=False`` accepts a run still under way (episodes
-    missing, nothing else wrong)."""
+    """Check the result file at ``path`` (see the module docstring); returns (header, episodes).
+
+    Otherwise it raises ValueError naming every problem found. ``complete=False`` accepts a run still under way
+    (episodes missing, nothing else wrong).
+    """
     header, episodes = read_result_file(path)
     problems = []
     if header.get("format") != RESULT_FORMAT:

@@ -42,8 +42,10 @@ _ENVS: dict = {}  # per process: one env per (id, kwargs), reused across episode
 
 
 def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> dict:
-    """Run one episode (``spec``: an :class:`EpisodeSpec` as a dict) and return its result line's fields;
-    an exception becomes a failed episode with its error."""
+    """Run one episode (``spec``: an :class:`EpisodeSpec` as a dict) and return its result line's fields.
+
+    An exception becomes a failed episode with its error.
+    """
     start = time.perf_counter()
     try:
         import gymnasium as gym
@@ -132,8 +134,10 @@ def _write_atomically(path: Path, text: str) -> None:
 
 
 def _open_result_file(path: Path, header: dict) -> set[str]:
-    """Create the file with ``header``, or check it belongs to the same run and drop a cut-off last line;
-    returns the finished episode ids."""
+    """Create the file with ``header``, or check it belongs to the same run; returns the finished episode ids.
+
+    For an existing file, a cut-off last line is dropped.
+    """
     if not path.exists() or path.stat().st_size == 0:
         path.parent.mkdir(parents=True, exist_ok=True)
         _write_atomically(path, json.dumps(dict(header=header)) + "\n")
@@ -170,9 +174,11 @@ def _worker(connection, episode, agent: str, agent_kwargs: dict) -> None:
 
 
 def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record, episode=run_episode_spec) -> None:
-    """Episodes (``episode(spec, agent, agent_kwargs)``, a module-level function) in ``workers`` spawned
-    processes, each fed one spec at a time; a dead worker's episode is recorded failed and a new worker
-    takes its place."""
+    """Episodes (``episode(spec, agent, agent_kwargs)``, a module-level function) in ``workers`` spawned processes.
+
+    Each process is fed one spec at a time; a dead worker's episode is recorded failed and a new worker takes its
+    place.
+    """
     context = multiprocessing.get_context("spawn")
     queue, running = list(reversed(todo)), {}  # connection -> (process, spec or None)
 
@@ -227,8 +233,10 @@ def _ray_episode(spec: dict, agent: str, agent_kwargs: dict) -> dict:
 
 
 def _run_ray(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record) -> None:
-    """Episodes as Ray tasks, at most ``workers`` in flight; a task that errors or whose worker dies is
-    recorded failed."""
+    """Episodes as Ray tasks, at most ``workers`` in flight.
+
+    A task that errors or whose worker dies is recorded failed.
+    """
     try:
         import ray
     except ImportError as error:
@@ -265,8 +273,10 @@ BACKENDS = {"local": _run_local, "ray": _run_ray}
 
 def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: int = 1, backend: str = "local",
               out: str | Path = RUN_DIR, agent_kwargs: dict | None = None, quiet: bool = False) -> Path:
-    """Run ``agent`` on the first ``limit`` episodes of suite ``suite_name`` into ``out/SUITE/AGENT.jsonl``,
-    skipping the episodes that file already holds; returns its path."""
+    """Run ``agent`` on the first ``limit`` episodes of suite ``suite_name`` into ``out/SUITE/AGENT.jsonl``.
+
+    The episodes that file already holds are skipped; returns its path.
+    """
     import baselines
 
     if backend not in BACKENDS:

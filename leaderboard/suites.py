@@ -63,6 +63,7 @@ class Suite:
 
     @property
     def hash(self) -> str:
+        """SHA-256 of the suite's episodes (:func:`episodes_hash`)."""
         return episodes_hash(self.episodes)
 
     def limited(self, limit: int | None) -> tuple[EpisodeSpec, ...]:
@@ -72,6 +73,7 @@ class Suite:
         return self.episodes if limit is None else self.episodes[:limit]
 
     def to_json(self) -> dict:
+        """The suite as a JSON-serialisable dict: name, description, hash and the episodes as dicts."""
         return dict(name=self.name, description=self.description, hash=self.hash, episodes=[asdict(e) for e in self.episodes])
 
 
@@ -113,6 +115,7 @@ def _by_category(task: str, categories: tuple[str, ...], count: int, seeds: _See
 
 
 def smoke() -> Suite:
+    """The ``smoke`` suite: every task id once, sample protocol, 12 simulated seconds each."""
     seeds = _Seeds(FIRST_SEED)
     cells = [[dict(task=task, category=category, seed=seeds(), closed_loop=True, max_time_s=12.0)]
              for category in ("oven", "dishwasher", "safe", "table", "washing_machine") for task in ("open", "close")]
@@ -121,6 +124,7 @@ def smoke() -> Suite:
 
 
 def paper_table1() -> Suite:
+    """The ``paper-table1`` suite: one interaction per episode, sample protocol, ovens and dishwashers."""
     seeds = _Seeds(FIRST_SEED + 100_000)
     cells = [_by_category(task, ("oven", "dishwasher"), 500, seeds, closed_loop=False) for task in ("open", "close")]
     return Suite("paper-table1", "Table I: one interaction per episode (sample protocol), open and close, ovens and "
@@ -128,6 +132,7 @@ def paper_table1() -> Suite:
 
 
 def paper_table2() -> Suite:
+    """The ``paper-table2`` suite: fully open and fully close ovens and dishwashers, closed loop and fixed pose."""
     seeds = _Seeds(FIRST_SEED + 200_000)
     cells = [_by_category(task, ("oven", "dishwasher"), 250, seeds, closed_loop=closed) for closed in (True, False)
              for task in ("open", "close")]
@@ -137,8 +142,10 @@ def paper_table2() -> Suite:
 
 
 def _vatmart_cell(task: str, joint_type: str, closed: bool, count: int, seeds: _Seeds) -> list[dict]:
-    """``count`` episodes on safes, tables and washing machines in turn whose object has ``joint_type``
-    (drawers: tables only), with the first seeds that build such objects."""
+    """``count`` episodes on safes, tables and washing machines in turn whose object has ``joint_type``.
+
+    Drawers come from tables only; each episode takes the first seed that builds such an object.
+    """
     categories = ("safe", "table", "washing_machine") if joint_type == "revolute" else ("table",)
     out = []
     while len(out) < count:
@@ -151,6 +158,7 @@ def _vatmart_cell(task: str, joint_type: str, closed: bool, count: int, seeds: _
 
 
 def paper_table3() -> Suite:
+    """The ``paper-table3`` suite: VAT-Mart protocol on safes, tables and washing machines, doors and drawers."""
     seeds = _Seeds(FIRST_SEED + 300_000)
     cells = [_vatmart_cell(task, joint, closed, 100, seeds) for closed in (True, False)
              for joint in ("revolute", "prismatic") for task in ("close", "open")]
@@ -160,6 +168,7 @@ def paper_table3() -> Suite:
 
 
 def paper_table4() -> Suite:
+    """The ``paper-table4`` suite: fully open and fully close an oven, closed loop."""
     seeds = _Seeds(FIRST_SEED + 400_000)
     cells = [_by_category(task, ("oven",), 100, seeds, closed_loop=True) for task in ("open", "close")]
     return Suite("paper-table4", "Table IV (simulation rows): fully open and fully close an oven, closed loop, 100 "

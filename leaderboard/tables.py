@@ -46,8 +46,11 @@ PAPER_TABLE4 = {  # task -> (task success %, time s mean, std, interactions mean
 
 @dataclass
 class Bar:
-    """One measured rate for the plots: its group (e.g. the task), series (the row), rate and interval,
-    and the paper's number for the same cell (nan when it has none)."""
+    """One measured rate for the plots, with the paper's number for the same cell.
+
+    It holds its group (e.g. the task), series (the row), rate and interval, and the paper's number (nan when it has
+    none).
+    """
 
     group: str
     series: str
@@ -71,11 +74,13 @@ class Table:
         return text_table(self.header, self.rows, self.title)
 
     def markdown(self) -> str:
+        """The table in Markdown, under its title in bold."""
         lines = [f"**{self.title}**", "", "| " + " | ".join(self.header) + " |", "|" + "---|" * len(self.header)]
         lines += ["| " + " | ".join(r) + " |" for r in self.rows]
         return "\n".join(lines)
 
     def html(self) -> str:
+        """The table as an HTML ``<table>`` under an ``<h2>`` title, text escaped."""
         head = "".join(f"<th>{html.escape(h)}</th>" for h in self.header)
         body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in self.rows)
         return f"<h2>{html.escape(self.title)}</h2>\n<table><tr>{head}</tr>{body}</table>"
@@ -92,6 +97,7 @@ class ResultSet:
 
     @property
     def agent(self) -> str:
+        """The agent named in the result file's header."""
         return self.header["agent"]
 
     def select(self, **where) -> list[dict]:
@@ -111,8 +117,10 @@ def _successes(episodes: list[dict]) -> tuple[int, int]:
 
 
 def _trial_successes(episodes: list[dict]) -> tuple[int, int]:
-    """Table I's sample successes: the pose was reached and the object moved >= 5 deg toward the target (the
-    env's ``sample`` success alone also counts a door the robot knocked while still reaching)."""
+    """Table I's sample successes: the pose was reached and the object moved >= 5 deg toward the target.
+
+    The env's ``sample`` success alone also counts a door the robot knocked while still reaching.
+    """
     return sum(bool(e["success"]) and any(e.get("reached") or []) for e in episodes), len(episodes)
 
 
@@ -174,8 +182,11 @@ def _mode(closed: bool | None) -> str:
 
 
 def _by_mode(title: str, sets: list[ResultSet], columns: list[tuple[str, dict]], paper: dict) -> Table:
-    """Task success per (mode, agent) row, one column per cell (label, spec fields it selects), the paper's
-    ``paper[(row name, closed loop or None)]`` beside each; the paper's rows that no result matches at the end."""
+    """Task success per (mode, agent) row, one column per cell (label, spec fields it selects).
+
+    The paper's ``paper[(row name, closed loop or None)]`` stands beside each; the paper's rows that no result
+    matches come at the end.
+    """
     header = ["mode", "agent"] + [h for label, _ in columns for h in (label, f"paper {label}")]
     rows, bars, shown = [], [], set()
     for closed in (True, False):
@@ -229,9 +240,11 @@ BUILDERS = {"smoke": _smoke, "paper-table1": _table1, "paper-table2": _table2, "
 
 def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = None,
                  complete: bool = False) -> list[ResultSet]:
-    """Every result file of ``suite_name`` under ``directories`` ((label, folder) pairs; default: the
-    committed results, then this checkout's runs); a run under way is labelled with its progress (refused
-    with ``complete``), an invalid file raises."""
+    """Every result file of ``suite_name`` under ``directories``, as result sets.
+
+    ``directories`` are (label, folder) pairs; default: the committed results, then this checkout's runs. A run
+    under way is labelled with its progress (refused with ``complete``), an invalid file raises.
+    """
     if directories is None:
         directories = [("committed", COMMITTED_DIR), ("yours", RUN_DIR)]
     suite = load_suite(suite_name)
@@ -243,7 +256,9 @@ def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = N
             wanted = len(suite.limited(header["limit"]))
             limit = f", first {header['limit']}" if header["limit"] else ""
             done = "" if len(episodes) == wanted else f", {len(episodes)} of {wanted} done"
-            sets.append(ResultSet(f"{header['agent']} ({label}{limit}{done})", header, episodes, specs))
+            version = header["agent_version"]
+            version = f"v{version}" if version.isdigit() else version  # an entry-point agent's is its distribution's
+            sets.append(ResultSet(f"{header['agent']} {version} ({label}{limit}{done})", header, episodes, specs))
     return sets
 
 

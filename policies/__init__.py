@@ -1,3 +1,5 @@
-"""The shared whole-body controller: MPPI over rollout models, the cost terms, the task scheduler, and
-:class:`~policies.policy.MPPIPolicy`, which turns any pose proposer (:class:`~policies.poses.PoseProposer`) into a
-policy; :func:`~policies.episode.run_episode` runs one episode of it."""
+"""The shared whole-body controller: MPPI over rollout models, the cost terms, the task scheduler and the policy.
+
+The policy, :class:`~policies.policy.MPPIPolicy`, turns any pose proposer (:class:`~policies.poses.PoseProposer`)
+into a policy; :func:`~policies.episode.run_episode` runs one episode of it.
+"""

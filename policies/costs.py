@@ -57,6 +57,8 @@ class Reference:
 
 
 class CostTerm(Protocol):
+    """A stage-cost term: maps a rollout and the reference to stage costs (K, T)."""
+
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
         """Stage costs (K, T)."""
         ...
@@ -129,6 +131,7 @@ class ObjectCost:
     weight: float = 100.0
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Stage costs (K, T): w (o - o*)^2 of the rollout's object values."""
         return self.weight * (rollout.object_q - reference.object_target) ** 2
 
 
@@ -144,6 +147,7 @@ class PoseReachCost:
     weights: Sequence[float] = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 0.0)
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Stage costs (K, T): the weighted squared twist from the reference pose to the end-effector pose."""
         error = rigid_inverse(reference.pose.to(rollout.ee_pose.dtype)) @ rollout.ee_pose
         twist = se3_log(error)
         weights = torch.as_tensor(self.weights, dtype=twist.dtype)
@@ -164,6 +168,7 @@ class CollisionCost:
     tolerance: float = 0.0
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Stage costs (K, T) from the rollout's clearance; raises ValueError for a rollout without clearance."""
         if rollout.clearance is None:
             raise ValueError("the collision cost needs a rollout with clearance (a reaching rollout, interacting=False)")
         depth = (-rollout.clearance - self.tolerance).clamp_min(0.0)
@@ -180,6 +185,7 @@ class JointLimitCost:
     quadratic_weight: float = 10000.0
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Stage costs (K, T): the limit costs of the rollout's joint values, summed over joints."""
         above = (rollout.q - self.upper).clamp_min(0.0)
         below = (self.lower - rollout.q).clamp_min(0.0)
         cost = (above > 0) * (self.weight + self.quadratic_weight * above**2)
@@ -196,14 +202,17 @@ class ArmReachCost:
     slope: float = 1000.0
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Stage costs (K, T) of the rollout's arm reach beyond ``max_reach``."""
         excess = rollout.reach - self.max_reach
         return torch.where(excess > 0, self.weight + self.slope * excess, torch.zeros_like(excess))
 
 
 @dataclass
 class CostFunction:
-    """Sum of stage-cost terms over time: (K, T) per term -> (K,), each step weighted by the
-    integration steps it stands for (``Rollout.step_weight``)."""
+    """Sum of stage-cost terms over time: (K, T) per term -> (K,).
+
+    Each step is weighted by the integration steps it stands for (``Rollout.step_weight``).
+    """
 
     terms: list[CostTerm] = field(default_factory=list)
 
@@ -215,6 +224,7 @@ class CostFunction:
         return total
 
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
+        """Total cost (K,): the stage costs summed over time, each step weighted by ``Rollout.step_weight``."""
         stage = self.stage(rollout, reference)
         return stage.sum(-1) if rollout.step_weight is None else stage @ rollout.step_weight.to(stage.dtype)
 

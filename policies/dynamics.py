@@ -60,8 +60,10 @@ class State:
 
 
 def evaluated_steps(num_steps: int, stride: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Indices (T',) of the steps a rollout evaluates (every ``stride``-th, always the last) and
-    how many steps each stands for (T',), summing to ``num_steps``."""
+    """Indices (T',) of the steps a rollout evaluates and how many steps each stands for (T',).
+
+    The evaluated steps are every ``stride``-th and always the last; the counts sum to ``num_steps``.
+    """
     if stride < 1:
         raise ValueError(f"stride must be at least 1, got {stride}")
     index = torch.arange(stride - 1, num_steps, stride)
@@ -75,9 +77,13 @@ CLEARANCE_EXACT_WITHIN = 0.05
 
 
 class Dynamics(Protocol):
+    """A rollout model: predicts rollouts of input sequences from a state."""
+
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
-        """Predict input sequences (K, T, n_u) from ``state``; ``interacting`` enables object motion
-        (and leaves out the clearance: that mode has no collision cost)."""
+        """Predict input sequences (K, T, n_u) from ``state``; ``interacting`` enables object motion.
+
+        ``interacting`` also leaves out the clearance: that mode has no collision cost.
+        """
         ...
 
 
@@ -129,11 +135,14 @@ class ObjectGeometry:
         return motion
 
     def to_object_frame(self, points: torch.Tensor) -> torch.Tensor:
+        """World-frame points (..., 3) expressed in the object frame."""
         return points @ self.world_rotation.T + self.world_offset
 
     def closed_part_transform(self, value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(rotation (..., 3, 3), offset (..., 3)) taking object-frame points into the movable part's
-        closed placement, x' = rotation x + offset, with the part at joint value (...)."""
+        """(rotation (..., 3, 3), offset (..., 3)) taking object-frame points into the movable part's closed placement.
+
+        The transform is x' = rotation x + offset, with the part at joint value (...).
+        """
         eye, hat, hat_squared = self._rodrigues
         if self.joint_type == "prismatic":
             return eye.expand(*value.shape, 3, 3), -value[..., None] * self.axis
@@ -151,25 +160,32 @@ class ObjectGeometry:
         return min_signed_distance(self.movable, self.to_closed_part(object_points, value))
 
     def base_distance(self, object_points: torch.Tensor) -> torch.Tensor:
+        """Signed distance (..., P) of object-frame points (..., P, 3) to the base."""
         return min_signed_distance(self.base, object_points)
 
     @staticmethod
     def _gap(points: torch.Tensor, box) -> torch.Tensor:
-        """Largest per-axis gap (...) from points (..., 3) to ``box`` (centre, half size) (negative inside):
-        a lower bound on the distance to anything in the box, as cheap as a distance gets."""
+        """Largest per-axis gap (...) from points (..., 3) to ``box`` (centre, half size) (negative inside).
+
+        It is a lower bound on the distance to anything in the box, as cheap as a distance gets.
+        """
         centre, half_size = box
         return ((points - centre).abs() - half_size).amax(-1)
 
     def box_gap(self, object_points: torch.Tensor, closed_points: torch.Tensor) -> torch.Tensor:
-        """A lower bound (...) on the distance of points to the object: the smaller gap to the base's box,
-        of the points (..., 3) in the object frame, and to the movable part's box, of the same points
-        (..., 3) in the part's closed placement (:meth:`closed_part_transform`)."""
+        """A lower bound (...) on the distance of points to the object.
+
+        It is the smaller gap to the base's box, of the points (..., 3) in the object frame, and to the movable
+        part's box, of the same points (..., 3) in the part's closed placement (:meth:`closed_part_transform`).
+        """
         base_box, movable_box = self.boxes
         return torch.minimum(self._gap(object_points, base_box), self._gap(closed_points, movable_box))
 
     def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor, exact_within) -> torch.Tensor:
-        """Signed distance (..., P) to the whole object of points given in the object frame (..., P, 3) and in
-        the movable part's closed placement (:meth:`to_closed_part`).
+        """Signed distance (..., P) to the whole object of points given in two frames.
+
+        The points are given in the object frame (..., P, 3) and in the movable part's closed placement
+        (:meth:`to_closed_part`).
 
         Exact where the point is within ``exact_within`` (m, a float or (P,)) of the box
         around the base or around the movable part; elsewhere the gap to that box, a
@@ -279,6 +295,7 @@ class KinematicDynamics:
         return value
 
     def rollout(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool) -> Rollout:
+        """Predict input sequences (K, T, n_u) from ``state`` at the evaluated steps (see the module docstring)."""
         K, T, _ = inputs.shape
         index, weight = evaluated_steps(T, self.cost_stride)
         q = self.robot.integrate(state.q.to(inputs.dtype), inputs, step_s, state.qd)[:, index]
@@ -303,8 +320,10 @@ class KinematicDynamics:
                        reach=self.robot.reach(frames), step_weight=weight.to(inputs.dtype))
 
     def _native_push(self, finger: torch.Tensor, motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
-        """:meth:`push` along all evaluated steps in the native kernel: finger points (K, T', P, 3), their
-        motions (K, T', 3), start values (K,) -> joint values (K, T')."""
+        """:meth:`push` along all evaluated steps in the native kernel.
+
+        Finger points (K, T', P, 3), their motions (K, T', 3), start values (K,) -> joint values (K, T').
+        """
         axis, origin = self._native_joint
         box = self._native_boxes[1]
         return native.push(self._native, finger, motion, value, revolute=self.object.joint_type == "revolute",
@@ -313,8 +332,10 @@ class KinematicDynamics:
                            movable=self._native_movable, box=box)
 
     def frame_clearance(self, frames, object_q: torch.Tensor, exact_within: float = CLEARANCE_EXACT_WITHIN) -> torch.Tensor:
-        """Clearance (...) from chain frames (``KinematicChain.frames`` of (...) joint values) and object values
-        (broadcast to (...)): exact below ``exact_within`` (m), elsewhere a lower bound of at least that.
+        """Clearance (...) from chain frames (``KinematicChain.frames`` of (...) joint values) and object values.
+
+        The object values are broadcast to (...). The clearance is exact below ``exact_within`` (m), elsewhere a
+        lower bound of at least that.
 
         Rollouts ask for exact values below 0 only: the collision cost needs no more, and
         far fewer spheres need their exact distance.
@@ -359,6 +380,9 @@ class KinematicDynamics:
         return clearance
 
     def clearance(self, q: torch.Tensor, object_q: torch.Tensor | float) -> torch.Tensor:
-        """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n) and object values
-        ``object_q`` (...); exact below ``CLEARANCE_EXACT_WITHIN``, a lower bound above."""
+        """Smallest robot-object (and floor) distance (...) (m) at joint values ``q`` (..., n).
+
+        The object values are ``object_q`` (...); the distance is exact below ``CLEARANCE_EXACT_WITHIN``, a lower
+        bound above.
+        """
         return self.frame_clearance(self.robot.chain.frames(q), torch.as_tensor(object_q, dtype=q.dtype))

@@ -80,8 +80,10 @@ def run_policy(env, policy, obs, info, seed: int, agent: str = "", max_time_s: f
     """Act with ``policy`` in ``env``, reset with ``seed`` to ``obs`` and ``info``, until the episode ends.
 
     Args:
-        env, policy: the task env and an :class:`~policies.policy.MPPIPolicy` for it.
-        obs, info: what the reset returned (or the observation after the caller set the scene up further).
+        env: the task env.
+        policy: an :class:`~policies.policy.MPPIPolicy` for it.
+        obs: the observation the reset returned (or the observation after the caller set the scene up further).
+        info: the info the reset returned.
         seed: the reset's seed, for the result.
         agent: the agent's name, for the result.
         max_time_s: end the episode after this much simulated time (reason ``time cap``).

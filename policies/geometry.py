@@ -49,6 +49,7 @@ class PrimitiveSet:
 
     @classmethod
     def from_primitives(cls, primitives, kind: str, dtype=torch.float32) -> PrimitiveSet:
+        """The boxes (``kind`` "box") or the cylinders (``kind`` "cylinder") among ``primitives``, as one set."""
         chosen = [p for p in primitives if isinstance(p, Box if kind == "box" else Cylinder)]
         if kind == "box":
             sizes = [p.half_size for p in chosen]

@@ -117,8 +117,11 @@ class ResolvedRatePrior:
         return velocity / ratio.max(dim=-1, keepdim=True).values.clamp_min(1.0)
 
     def _stance_inputs(self, q: torch.Tensor, point: torch.Tensor, axis: torch.Tensor):
-        """Base inputs (..., 3) (base-frame vx, vy, yaw rate) that drive the shoulder to its stance, facing
-        ``point``, and the arm's gate (...): 0 while the point is out of ``arm_reach``, 1 from 0.2 m closer."""
+        """Base inputs (..., 3) that drive the shoulder to its stance, facing ``point``, and the arm's gate (...).
+
+        The inputs are base-frame vx, vy and yaw rate; the gate is 0 while the point is out of ``arm_reach``, 1 from
+        0.2 m closer.
+        """
         config = self.config
         ix, iy, iyaw = self.robot.base_index
         shoulder = self.robot.chain.frames(q)[self.robot.shoulder_index][1]

@@ -90,9 +90,11 @@ class KinematicChain:
 
     @property
     def n(self) -> int:
+        """Number of active (non-fixed) joints."""
         return len(self.active_joint_names)
 
     def link_index(self, name: str) -> int:
+        """Index of link ``name`` in ``link_names`` (and in :meth:`frames`)."""
         return self.link_names.index(name)
 
     def frames(self, q: torch.Tensor) -> list[tuple[list[torch.Tensor], torch.Tensor]]:

@@ -117,11 +117,15 @@ class MPPI:
 
     @property
     def num_cached(self) -> int:
+        """Number of best sequences kept for the next step: ``caching_factor`` of K, at most K - 1."""
         return min(int(round(self.config.caching_factor * self.config.num_samples)), self.config.num_samples - 1)
 
     def sample(self, candidates: torch.Tensor | None = None) -> torch.Tensor:
-        """Candidate sequences (K, T, n_u): nominal, cached best, ``candidates`` (E, T, n_u) from elsewhere
-        (e.g. a feedback law), and perturbations of the nominal for the rest; clipped to the bounds."""
+        """Candidate sequences (K, T, n_u), clipped to the bounds.
+
+        They are the nominal, the cached best, ``candidates`` (E, T, n_u) from elsewhere (e.g. a feedback law), and
+        perturbations of the nominal for the rest.
+        """
         K, T = self.config.num_samples, self.config.num_steps
         cached = self.cached[: self.num_cached]
         extra = torch.empty(0, T, self.n_u, dtype=self.dtype) if candidates is None else candidates.to(self.dtype)

@@ -176,8 +176,10 @@ class MPPIPolicy:
     # ------------------------------------------------------------------ acting
 
     def observed_state(self, obs) -> State:
-        """Rollout start from an observation (``state``, ``state_dict`` or ``pointcloud`` mode): q, object
-        value, and the velocity in input coordinates."""
+        """Rollout start from an observation (``state``, ``state_dict`` or ``pointcloud`` mode).
+
+        It holds q, the object value, and the velocity in input coordinates.
+        """
         def flat(x):
             return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
 
@@ -252,8 +254,10 @@ class MPPIPolicy:
         return command.numpy().astype(np.float32)
 
     def _cloud_observer(self) -> Callable[[], dict[str, np.ndarray]]:
-        """One proposal's ``observe_cloud``: the env camera's cloud, captured on the first call (with the
-        proposer's generator) and kept for the calls after it."""
+        """One proposal's ``observe_cloud``: the env camera's cloud.
+
+        The cloud is captured on the first call (with the proposer's generator) and kept for the calls after it.
+        """
         captured: dict[str, dict[str, np.ndarray]] = {}
 
         def observe_cloud() -> dict[str, np.ndarray]:
@@ -267,9 +271,11 @@ class MPPIPolicy:
         return observe_cloud
 
     def _observation_configuration(self, q: torch.Tensor) -> torch.Tensor:
-        """Where the robot goes after a proposal gave no pose, (n,): the first time, the arm as at the episode's
-        start (out of the camera's view) with the base where it is, turned to face the object; after that, the
-        whole robot as at the start, whose camera saw the object."""
+        """Where the robot goes after a proposal gave no pose, (n,).
+
+        The first time, the arm as at the episode's start (out of the camera's view) with the base where it is,
+        turned to face the object; after that, the whole robot as at the start, whose camera saw the object.
+        """
         target = self.start_q.clone()
         if self.robot.base_index is not None:
             ix, iy, iyaw = self.robot.base_index

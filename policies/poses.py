@@ -22,8 +22,9 @@ if TYPE_CHECKING:
 
 
 class NoPoseError(Exception):
-    """Raised by a proposer that has no pose to give for this observation (the arm hides the movable part,
-    the cloud is empty, every candidate fails a filter); its message says why.
+    """Raised by a proposer that has no pose to give for this observation; its message says why.
+
+    For instance the arm hides the movable part, the cloud is empty, or every candidate fails a filter.
 
     It is an outcome, not a fault: the policy backs the robot out of the camera's way and asks again, and
     ends the task with the message as its ``reason`` once the re-observations are used up.

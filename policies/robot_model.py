@@ -71,9 +71,11 @@ def finger_spheres() -> tuple[np.ndarray, np.ndarray]:
 
 def link_points(frames, link: int, local: torch.Tensor, rotation: torch.Tensor | None = None,
                 offset: torch.Tensor | None = None) -> torch.Tensor:
-    """Positions (..., P, 3) of points ``local`` (P, 3) fixed in link ``link``, from chain frames: in the
-    world frame, or in the frame x' = rotation x + offset if given (rotation (3, 3) or (..., 3, 3),
-    offset (3,) or (..., 3), per batch entry)."""
+    """Positions (..., P, 3) of points ``local`` (P, 3) fixed in link ``link``, from chain frames.
+
+    They are in the world frame, or in the frame x' = rotation x + offset if given (rotation (3, 3) or (..., 3, 3),
+    offset (3,) or (..., 3), per batch entry).
+    """
     columns, position = frames[link]
     matrix = torch.stack(columns, dim=-1)
     if rotation is not None:
@@ -213,8 +215,10 @@ class RobotModel:
         return matrix
 
     def tip_jacobian(self, q: torch.Tensor, step: float = 1e-3):
-        """Tip positions (..., 3), finger axes (..., 3) and their Jacobians (..., 6, n) with respect to the
-        inputs at ``q`` (..., n): central differences over one batched forward-kinematics call."""
+        """Tip positions (..., 3), finger axes (..., 3) and their Jacobians (..., 6, n) at ``q`` (..., n).
+
+        The Jacobians are with respect to the inputs: central differences over one batched forward-kinematics call.
+        """
         offsets = step * self.input_to_joint_velocity(q).transpose(-1, -2)  # row i: the joint change of input i
         batch = torch.cat([q[..., None, :], q[..., None, :] + offsets, q[..., None, :] - offsets], dim=-2)
         pose = self.ee_pose(self.chain.frames(batch))

@@ -22,6 +22,8 @@ from enum import Enum
 
 
 class Phase(Enum):
+    """The scheduler's state: reaching (m = 1), interacting (m = 2), backing off, or done."""
+
     REACHING = "reaching"
     INTERACTING = "interacting"
     BACKING_OFF = "backing_off"
@@ -100,8 +102,10 @@ class TaskScheduler:
         self.phase, self.phase_start = Phase.REACHING, time_s
 
     def pose_missing(self, time_s: float, why: str) -> None:
-        """A proposal gave no pose (``why``): retreat for ``reobserve_s`` and ask again, or, after
-        ``max_reobservations`` such proposals in a row, end the task with reason "no pose: ``why``"."""
+        """A proposal gave no pose (``why``): retreat for ``reobserve_s`` and ask again.
+
+        After ``max_reobservations`` such proposals in a row, end the task instead, with reason "no pose: ``why``".
+        """
         self.missing_poses += 1
         if self.missing_poses > self.config.max_reobservations:
             self._finish(False, f"no pose: {why}")

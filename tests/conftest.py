@@ -49,8 +49,11 @@ def oven():
 
 
 def configurations_in_front(base, robot, count: int, generator, x=(0.5, 1.2)):
-    """Robot joint values (count, n): the base x in ``x`` (m) in front of the object, |y| < 0.2 m, facing it
-    (as it starts), the arm anywhere within its limits."""
+    """Robot joint values (count, n) with the base in front of the object, facing it, and the arm anywhere.
+
+    The base x is in ``x`` (m) in front of the object, |y| < 0.2 m, facing it (as it starts); the arm is anywhere
+    within its limits.
+    """
     import torch
 
     q = base.agent.robot.get_qpos()[0].expand(count, -1).clone()
@@ -63,8 +66,10 @@ def configurations_in_front(base, robot, count: int, generator, x=(0.5, 1.2)):
 
 
 def synthetic_collection(directory, rewards) -> None:
-    """An ``aae collect --task open --robot floating_finger`` folder, in the collector's format, of one shard of
-    ``len(rewards)`` episodes on as many objects (random 200-point clouds) with these rewards."""
+    """An ``aae collect --task open --robot floating_finger`` folder, in the collector's format.
+
+    It holds one shard of ``len(rewards)`` episodes on as many objects (random 200-point clouds) with these rewards.
+    """
     import json
 
     from baselines.affordance.collect import Collection
@@ -84,8 +89,10 @@ def synthetic_collection(directory, rewards) -> None:
 
 
 def agent_options(name: str) -> dict:
-    """Options that let agent ``name`` act on both tasks: a pose-module agent shipped for one task only uses
-    that checkpoint for both."""
+    """Options that let agent ``name`` act on both tasks.
+
+    A pose-module agent shipped for one task only uses that checkpoint for both.
+    """
     from baselines.affordance.inference import shipped_checkpoint
 
     if name in ("agent_aware", "ee_aware"):

@@ -1,5 +1,6 @@
-"""The agent contract (:class:`policies.poses.PoseProposer`), checked on every agent ``baselines.list_agents()``
-gives: the in-repo ones, the entry-point example, and any added later.
+"""The agent contract (:class:`policies.poses.PoseProposer`), checked on every agent ``baselines.list_agents()`` gives.
+
+These are the in-repo ones, the entry-point example, and any added later.
 
 Each is built from keyword options only (no env handle), proposes valid poses best first or says it has none
 (``NoPoseError`` or ``[]``), gives the same poses for the same generator, keeps to that when the camera shows

@@ -1,5 +1,8 @@
-"""The packages form a clean stack: each imports only the layers below it, and no modules import each other
-round in a circle. Read from the source, every import in a file counted, those inside functions too."""
+"""The packages form a clean stack: each imports only the layers below it.
+
+No modules import each other round in a circle. Read from the source, every import in a file counted, those inside
+functions too.
+"""
 
 from __future__ import annotations
 
@@ -22,8 +25,10 @@ def modules() -> dict[str, Path]:
 
 
 def imports(path: Path, known: dict[str, Path]) -> set[str]:
-    """The project modules ``path`` imports: ``import a.b``, ``from a import b`` (``a.b`` where that is a module)
-    and ``from a.b import name``."""
+    """The project modules ``path`` imports.
+
+    Counted are ``import a.b``, ``from a import b`` (``a.b`` where that is a module) and ``from a.b import name``.
+    """
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):

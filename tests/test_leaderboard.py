@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+import baselines
 from aae.cli import main
 from leaderboard import tables
 from leaderboard.results import validate, wilson_interval
@@ -59,7 +60,7 @@ def test_a_suites_joint_types_are_the_objects_its_episodes_build():
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
-    """random on smoke with the local backend, two workers."""
+    """The ``random`` agent on smoke with the local backend, two workers."""
     out = tmp_path_factory.mktemp("local")
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--out", str(out)])
     return out / "smoke" / "random.jsonl"
@@ -67,14 +68,14 @@ def smoke_run(tmp_path_factory):
 
 def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_same_outcomes(smoke_run, tmp_path, capsys):
     header, episodes = validate(smoke_run)
-    assert header["agent"] == "random" and header["agent_version"] == "1" and header["suite_hash"] == load_suite("smoke").hash
+    assert header["agent"] == "random" and header["agent_version"] == baselines.agent_version("random") and header["suite_hash"] == load_suite("smoke").hash
     assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
     assert len(episodes) == 10 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
     assert "random (" in out and "10" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
-    assert "valid (random 1 on smoke, all episodes: 10)" in capsys.readouterr().out
+    assert f"valid (random {header['agent_version']} on smoke, all episodes: 10)" in capsys.readouterr().out
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
     assert len(again) == 2 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
@@ -170,7 +171,7 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     _result_file(tmp_path / "paper-table2" / "random.jsonl", "paper-table2", episodes, limit=8)
     table = tables.suite_table("paper-table2", [("mine", tmp_path)])
     rows = {tuple(r[:2]): r for r in table.rows}
-    closed = rows[("closed loop", "random (mine, first 8)")]
+    closed = rows[("closed loop", "random v1 (mine, first 8)")]
     assert closed[2] == "100.0% [34.2, 100.0] (n=2)" and closed[3] == "-" and closed[4] == "0.0% [0.0, 65.8] (n=2)"
     assert rows[("closed loop", "(paper) Agent-aware")][3] == "88.6%" and rows[("fixed pose", "(paper) EE-aware")][5] == "44.1%"
     main(["leaderboard", "html", "--out", str(tmp_path / "page"), "--results", str(tmp_path)])
@@ -181,7 +182,7 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
         dict(_episode(0, True), id="paper-table1/00000"), dict(_episode(1, True), id="paper-table1/00001", reached=[False])],
         limit=4)
     one = {r[0]: r for r in tables.suite_table("paper-table1", [("mine", tmp_path)]).rows if r[1].startswith("random")}
-    assert one["OPEN"][1] == "random (mine, first 4, 2 of 4 done)" and one["OPEN"][2].startswith("100.0%")
+    assert one["OPEN"][1] == "random v1 (mine, first 4, 2 of 4 done)" and one["OPEN"][2].startswith("100.0%")
     # a door knocked 5 deg while the pose was never reached is no sample success
     assert one["CLOSE"][2].startswith("0.0%") and one["CLOSE"][3].startswith("0.0%")
     _result_file(tmp_path / "paper-table3" / "random.jsonl", "paper-table3", [], suite_hash="feed")

@@ -35,8 +35,11 @@ def test_the_readme_opens_with_the_setup_then_the_main_job_then_the_setup_then_t
 
 
 def test_the_main_command_runs_as_written(tmp_path):
-    """The main job exactly as the README gives it, after the setup this suite itself was installed by, from a
-    fresh directory: it exits 0, reports both tasks and writes every file it names."""
+    """The main job exactly as the README gives it, from a fresh directory.
+
+    It runs after the setup this suite itself was installed by; it exits 0, reports both tasks and writes every file
+    it names.
+    """
     job = main_command().removeprefix(f"{SETUP} && ")
     (tmp_path / ".venv").symlink_to(ROOT / ".venv")
     run = subprocess.run(job, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=900,
@@ -59,3 +62,8 @@ def test_each_python_block_runs(index, tmp_path):
     code = fenced_blocks("python")[index]
     run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, f"README Python block {index + 1}:\n{code}\n{run.stderr[-3000:]}"
+
+
+def test_the_readme_is_a_guide_of_300_lines_or_fewer():
+    """Reference material lives in docs/; the README keeps to installing, using and extending the suite."""
+    assert len(README.read_text().splitlines()) <= 300

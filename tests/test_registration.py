@@ -50,7 +50,7 @@ def _check_cases():
             yield pytest.param(env_id, name, marks=marks, id=f"{env_id}-{name}")
 
 
-@pytest.mark.parametrize(("env_id", "observation"), _check_cases())
+@pytest.mark.parametrize(("env_id", "observation"), list(_check_cases()))
 def test_gymnasium_and_sb3_check_env(env_id, observation):
     obs_mode = OBSERVATIONS[observation]["obs_mode"]
     env = make_numpy_env(env_id, **OBSERVATIONS[observation])

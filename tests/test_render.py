@@ -1,5 +1,8 @@
-"""``render_mode="rgb_array"``: SAPIEN's shaded image with a render device, ray-cast images shaded by segmentation
-without one (``render_backend="none"`` here, and a hidden device in a subprocess)."""
+"""``render_mode="rgb_array"``: SAPIEN's shaded image with a render device, else ray-cast images.
+
+Without one the images are ray-cast and shaded by segmentation (``render_backend="none"`` here, and a hidden device in
+a subprocess).
+"""
 
 from __future__ import annotations
 

@@ -1,0 +1,1 @@
+"""Articulated objects: procedural generators, PartNet-Mobility models, the simulator builder and the object model."""

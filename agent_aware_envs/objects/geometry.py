@@ -65,6 +65,7 @@ class Box:
     name: str = ""
 
     def moved(self, matrix: np.ndarray) -> Box:
+        """This box moved by ``matrix`` (4, 4): the same box at pose ``matrix @ pose``."""
         return Box(self.half_size, matrix @ self.pose, self.name)
 
     def corners(self) -> np.ndarray:
@@ -84,6 +85,7 @@ class Cylinder:
     name: str = ""
 
     def moved(self, matrix: np.ndarray) -> Cylinder:
+        """This cylinder moved by ``matrix`` (4, 4): the same cylinder at pose ``matrix @ pose``."""
         return Cylinder(self.radius, self.half_length, matrix @ self.pose, self.name)
 
     def corners(self) -> np.ndarray:
@@ -96,8 +98,9 @@ Primitive = Box | Cylinder
 
 @dataclass(frozen=True)
 class MeshFile:
-    """A mesh file of a loaded model: as a collision mesh each connected piece of it is one convex shape; as a
-    visual mesh it is drawn as it is.
+    """A mesh file of a loaded model, used as a collision mesh or as a visual mesh.
+
+    As a collision mesh each connected piece of it is one convex shape; as a visual mesh it is drawn as it is.
 
     Attributes:
         path: the mesh file.
@@ -112,6 +115,7 @@ class MeshFile:
     part: str
 
     def moved(self, matrix: np.ndarray) -> MeshFile:
+        """This mesh file moved by ``matrix`` (4, 4): the same file, scale and part at pose ``matrix @ pose``."""
         return MeshFile(self.path, matrix @ self.pose, self.scale, self.part)
 
 

@@ -60,6 +60,7 @@ class ObjectModel:
 
     @classmethod
     def from_state(cls, spec: ObjectSpec, pose: np.ndarray, qpos: float, qvel: float) -> ObjectModel:
+        """The model of ``spec`` at root pose ``pose`` (4, 4), joint value ``qpos`` and joint velocity ``qvel``."""
         moving = pose @ spec.joint.motion(qpos)
         rotation = pose[:3, :3]
         return cls(

@@ -155,8 +155,11 @@ def export_object(spec: ObjectSpec, directory: str | Path, model_id: str) -> Pat
 
 
 def asset_roots() -> list[Path]:
-    """Folders searched for model directories ``<root>/<id>``: ``$AAE_ASSET_DIR``, then ManiSkill's
-    ``$MS_ASSET_DIR/partnet_mobility/dataset`` (``MS_ASSET_DIR`` defaults to ``~/.maniskill/data``)."""
+    """Folders searched for model directories ``<root>/<id>``, in search order.
+
+    They are ``$AAE_ASSET_DIR``, then ManiSkill's ``$MS_ASSET_DIR/partnet_mobility/dataset`` (``MS_ASSET_DIR``
+    defaults to ``~/.maniskill/data``).
+    """
     roots = []
     if os.environ.get("AAE_ASSET_DIR"):
         roots.append(Path(os.environ["AAE_ASSET_DIR"]))
@@ -238,8 +241,11 @@ def _mesh_file(path: Path, link, element) -> tuple[Path, np.ndarray, np.ndarray]
 
 
 def _read_urdf(path: Path):
-    """(links {name: [(mesh path, (4, 4) pose in the link, scale (3,), element name)]} of collision meshes,
-    visuals {name: [(mesh path, pose, scale)]} of visual meshes, joints [dict]) of a URDF."""
+    """The collision meshes, visual meshes and joints of a URDF, as (links, visuals, joints).
+
+    ``links`` is {name: [(mesh path, (4, 4) pose in the link, scale (3,), element name)]} of collision meshes,
+    ``visuals`` is {name: [(mesh path, pose, scale)]} of visual meshes, and ``joints`` is [dict].
+    """
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as error:

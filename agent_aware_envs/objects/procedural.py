@@ -89,6 +89,7 @@ class JointSpec:
 
     @property
     def range(self) -> float:
+        """Length of the joint's travel, open limit minus closed limit (rad or m)."""
         return self.limits[1] - self.limits[0]
 
     def motion(self, q: float) -> np.ndarray:
@@ -212,8 +213,10 @@ FINGER_CLEARANCE = 0.025
 
 
 def _bar_handle(center, length, along: str, radius, standoff, flat: bool = False):
-    """A bar held ``standoff`` in front of a face at ``center`` (x = face) by two posts: round (a cylinder
-    of ``radius``) or flat (a slat 1.2 ``radius`` deep and 3 ``radius`` wide)."""
+    """A bar held ``standoff`` in front of a face at ``center`` (x = face) by two posts.
+
+    The bar is round (a cylinder of ``radius``) or flat (a slat 1.2 ``radius`` deep and 3 ``radius`` wide).
+    """
     cx, cy, cz = center
     bar_x = cx + standoff
     if flat:

@@ -108,6 +108,7 @@ class _FingerAgent(BaseAgent):
 
 @register_agent()
 class MobilePandaFinger(_FingerAgent):
+    """Holonomic base (virtual x, y, yaw joints), Franka Panda arm and one fixed finger: ``mobile_panda_finger``."""
     uid = MOBILE_PANDA_FINGER
     urdf_file = staticmethod(urdf.mobile_panda_finger_path)
     urdf_config = dict(
@@ -135,6 +136,7 @@ class MobilePandaFinger(_FingerAgent):
 
 @register_agent()
 class FloatingFinger(_FingerAgent):
+    """The finger alone on a free 6-DoF base (x, y, z, yaw, pitch, roll joints): ``floating_finger``."""
     uid = FLOATING_FINGER
     urdf_file = staticmethod(urdf.floating_finger_path)
     urdf_config = MobilePandaFinger.urdf_config

@@ -31,6 +31,7 @@ from mani_skill.agents.controllers.base_controller import BaseController, Contro
 
 
 class PIJointVelController(BaseController):
+    """Dynamically compensated PI joint-velocity controller: torques from a joint-velocity reference."""
     config: PIJointVelControllerConfig
     sets_target_qpos = False
     sets_target_qvel = False
@@ -42,6 +43,7 @@ class PIJointVelController(BaseController):
         self.single_action_space = spaces.Box(low, high, dtype=np.float32)
 
     def set_drive_property(self):
+        """Zero the PhysX drive stiffness, damping, force limit and joint friction of every controlled joint."""
         # torque control: the PhysX drives must not add any force of their own
         for joint in self.joints:
             joint.set_drive_properties(0.0, 0.0, force_limit=0.0, mode="force")
@@ -63,6 +65,7 @@ class PIJointVelController(BaseController):
             self._base_idx = [names.index(name) for name in self.config.base_frame_joints]
 
     def reset(self):
+        """Zero the integrated velocity error, the desired velocity and the reference, shape (num_envs, n) each."""
         num_envs = self.scene.num_envs
         self._integral = np.zeros((num_envs, self._n))
         self._qd_d = np.zeros((num_envs, self._n))
@@ -81,6 +84,7 @@ class PIJointVelController(BaseController):
         return joint
 
     def set_action(self, action):
+        """Take ``action`` as the velocity reference of the next control step, base-frame entries rotated to world."""
         action = self._preprocess_action(action)
         if isinstance(action, torch.Tensor):
             action = action.detach().cpu().numpy()
@@ -93,6 +97,7 @@ class PIJointVelController(BaseController):
         return self._u_next
 
     def before_simulation_step(self):
+        """Ramp the desired velocity toward the reference and apply the compensated PI torques, clipped to effort."""
         # rate-limited reference: the desired velocity follows u at the joints' acceleration limits
         step = np.clip(self._u_next - self._qd_d, -self._accel * self._dt, self._accel * self._dt)
         qdd_d = step / self._dt
@@ -143,9 +148,11 @@ class PIJointVelController(BaseController):
         return float(np.clip((room[limited] / demand[limited]).min(), 0.0, 1.0))
 
     def get_state(self) -> dict:
+        """Copies of the controller state: ``integral``, ``qd_d`` and ``u_next``, each (num_envs, n)."""
         return dict(integral=self._integral.copy(), qd_d=self._qd_d.copy(), u_next=self._u_next.copy())
 
     def set_state(self, state: dict):
+        """Restore the controller state saved by :meth:`get_state`."""
         self._integral = np.array(state["integral"], dtype=np.float64)
         self._qd_d = np.array(state["qd_d"], dtype=np.float64)
         self._u_next = np.array(state["u_next"], dtype=np.float64)

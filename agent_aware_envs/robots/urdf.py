@@ -133,6 +133,7 @@ def _panda_collision_pairs(extra_links: set[str]) -> list[tuple[str, str]]:
 
 
 def mobile_panda_finger_urdf() -> list[ET.Element]:
+    """Links and joints of the mobile robot: virtual x, y, yaw base joints, the base box, the Panda arm, the finger."""
     sx, sy, sz = BASE_SIZE
     base_box = ET.Element("box", size=f"{sx} {sy} {sz}")
     base_center = f"0 0 {BASE_CLEARANCE + sz / 2}"
@@ -226,6 +227,7 @@ def write_robot_files(
 
 
 def mobile_panda_finger_path(visual: bool) -> str:
+    """Path of the mobile robot's generated URDF (with visual shapes when ``visual``), its SRDF beside it."""
     pairs = _panda_collision_pairs(set())
     pairs += [("base_link", "panda_link0"), ("base_link", "panda_link1"), ("base_link", "panda_link2"),
               ("finger", "panda_link7"), ("finger", "panda_link6"), ("finger", "panda_link5")]
@@ -233,4 +235,5 @@ def mobile_panda_finger_path(visual: bool) -> str:
 
 
 def floating_finger_path(visual: bool) -> str:
+    """Path of the floating finger's generated URDF (with visual shapes when ``visual``), its SRDF beside it."""
     return write_robot_files("floating_finger", floating_finger_urdf(), [], visual)

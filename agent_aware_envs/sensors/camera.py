@@ -163,8 +163,11 @@ class DepthReturns:
     normal: np.ndarray | None = None
 
     def points(self, pixels: np.ndarray) -> dict[str, np.ndarray]:
-        """At valid pixel indices (M,): ``xyz`` (M, 3) world frame, ``normal`` (M, 3) unit, facing the
-        camera, ``segmentation`` (M,) int32 body ids."""
+        """The returns at valid pixel indices ``pixels`` (M,), as arrays keyed by name.
+
+        They are ``xyz`` (M, 3) world frame, ``normal`` (M, 3) unit, facing the camera, and ``segmentation`` (M,)
+        int32 body ids.
+        """
         directions = self.directions[pixels]
         normal = self.normal[pixels] if self.normal is not None else self._image_normals(pixels)
         normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
@@ -173,8 +176,10 @@ class DepthReturns:
                     normal=normal.astype(np.float32), segmentation=self.segmentation[pixels].astype(np.int32))
 
     def _image_normals(self, pixels: np.ndarray) -> np.ndarray:
-        """(M, 3) normals at ``pixels`` from the depth image (see ``normal``); a pixel with no valid
-        neighbour on an axis faces the camera."""
+        """(M, 3) normals at ``pixels`` from the depth image (see ``normal``).
+
+        A pixel with no valid neighbour on an axis faces the camera.
+        """
         width, count = self.width, len(self.depth)
         row, column = np.divmod(pixels, width)
         depth = np.where(self.valid, self.depth, np.inf)

@@ -6,8 +6,11 @@ import numpy as np
 
 
 def score_limits(scores: np.ndarray, score_range: tuple[float, float] | None) -> tuple[float, float]:
-    """The (low, high) ends of the colour scale: ``score_range`` as given, or with None the scores' own minimum
-    and maximum (widened by 1e-6 each way when all scores are equal), so small differences still show."""
+    """The (low, high) ends of the colour scale.
+
+    They are ``score_range`` as given, or with None the scores' own minimum and maximum (widened by 1e-6 each way
+    when all scores are equal), so small differences still show.
+    """
     if score_range is None:
         low, high = float(np.min(scores)), float(np.max(scores))
         return (low - 1e-6, high + 1e-6) if high - low < 1e-6 else (low, high)
@@ -20,9 +23,11 @@ def score_limits(scores: np.ndarray, score_range: tuple[float, float] | None) ->
 def plot_point_scores(points: np.ndarray, scores: np.ndarray, path: str, *, title: str = "",
                       marker: np.ndarray | None = None, context: np.ndarray | None = None,
                       score_label: str = "score", score_range: tuple[float, float] | None = (0.0, 1.0)) -> str:
-    """Write a PNG of points (N, 3) coloured by scores (N,) (viridis over ``score_range``, see
-    :func:`score_limits`); optional ``context`` points (M, 3) in grey (e.g. the object's base) and a red cross at
-    ``marker`` (3,) (e.g. the chosen point). Returns ``path``."""
+    """Write a PNG of points (N, 3) coloured by scores (N,) and return ``path``.
+
+    The colours are viridis over ``score_range`` (see :func:`score_limits`); optional ``context`` points (M, 3) are
+    drawn in grey (e.g. the object's base) and a red cross at ``marker`` (3,) (e.g. the chosen point).
+    """
     import matplotlib
 
     matplotlib.use("Agg")

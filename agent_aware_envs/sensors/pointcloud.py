@@ -41,8 +41,10 @@ def task_bodies(task) -> list[tuple[physx.PhysxRigidBaseComponent, int]]:
 
 
 class EmptyCloudError(RuntimeError):
-    """The depth camera has no return within its depth range (something closer than ``near`` fills the view,
-    or it faces away from everything)."""
+    """The depth camera has no return within its depth range.
+
+    Something closer than ``near`` fills the view, or it faces away from everything.
+    """
 
 
 class PointCloudSensor:
@@ -68,9 +70,12 @@ class PointCloudSensor:
         return self._mount() @ self._mount_pose
 
     def observe(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """One cloud: ``xyz`` (N, 3) world frame, ``normal`` (N, 3) unit and facing the camera,
-        ``segmentation`` (N,) int32 ids, ``movable_mask`` (N,) bool. Raises :class:`EmptyCloudError` when no pixel
-        has a return within the depth range."""
+        """One cloud of N points, as arrays keyed by name.
+
+        They are ``xyz`` (N, 3) world frame, ``normal`` (N, 3) unit and facing the camera, ``segmentation`` (N,)
+        int32 ids, ``movable_mask`` (N,) bool. Raises :class:`EmptyCloudError` when no pixel has a return within the
+        depth range.
+        """
         config = self.config
         hits = self.camera.capture(self.camera_pose())
         if config.depth_noise is not None:

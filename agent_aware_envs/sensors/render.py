@@ -42,8 +42,11 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 
 def shade(hits: DepthReturns, config: DepthCameraConfig) -> np.ndarray:
-    """An (H, W, 3) uint8 image of ray-cast returns: segment colour x (0.35 + 0.65 cos) of the
-    angle between surface and view ray; background where nothing was hit."""
+    """An (H, W, 3) uint8 image of ray-cast returns.
+
+    Each hit pixel is its segment colour x (0.35 + 0.65 cos) of the angle between surface and view ray; background
+    where nothing was hit.
+    """
     image = np.empty((config.height * config.width, 3), dtype=np.float32)
     image[:] = BACKGROUND
     pixels = np.flatnonzero(hits.valid)

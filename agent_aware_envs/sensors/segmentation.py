@@ -33,8 +33,10 @@ ICP_DISTANCES = (0.3, 0.12, 0.05, 0.02)
 
 
 def object_box(model: ObjectModel, margin: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """The object's box: (4, 4) pose (object frame -> world) and (3,) half size, covering base and movable
-    part at the model's joint value, grown by ``margin`` (m) on every side."""
+    """The object's box: (4, 4) pose (object frame -> world) and (3,) half size.
+
+    It covers base and movable part at the model's joint value, grown by ``margin`` (m) on every side.
+    """
     spec = model.spec
     moving = spec.joint.motion(model.qpos)
     parts = list(spec.base_parts) + [p.moved(moving) for p in spec.movable_parts + spec.handle_parts]
@@ -52,8 +54,10 @@ def object_box_mask(points: np.ndarray, model: ObjectModel, margin: float = 0.05
 
 
 def expected_cloud(model: ObjectModel, config: DepthCameraConfig, camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """What a camera at ``camera_pose`` (4, 4) sees of the model alone: every valid return's point (M, 3)
-    and movable-part mask (M,)."""
+    """What a camera at ``camera_pose`` (4, 4) sees of the model alone.
+
+    Returns every valid return's point (M, 3) and movable-part mask (M,).
+    """
     camera = RaycastCamera(config, primitive_bodies([
         (model.base_geometry, SEGMENTATION_IDS["object_base"]),
         (model.movable_geometry + model.handle_geometry, SEGMENTATION_IDS["movable"]),
@@ -96,14 +100,13 @@ def register(source: np.ndarray, target: np.ndarray, distances=ICP_DISTANCES) ->
 
 def transfer_mask(points: np.ndarray, expected: np.ndarray, expected_mask: np.ndarray,
                   voxel_size: float = VOXEL_SIZE) -> np.ndarray:
-    """(N,) bool movable mask of observed points (N, 3) from a registered expected cloud (M, 3) and its mask
-    (M,), through voxel maps of ``voxel_size`` (m).
+    """(N,) bool movable mask of observed points (N, 3) from a registered expected cloud (M, 3) and its mask (M,).
 
-    One map holds the voxels of the expected movable points, one those of the rest, each
-    grown by one voxel: a noisy surface crosses cell walls, and the registration is only
-    good to a few mm. A point in the movable map alone is movable; in neither, or in
-    the other alone, it is not (clutter, outliers, the frame); in both (where door and
-    frame meet) it takes the label of its nearest expected point.
+    The labels come through voxel maps of ``voxel_size`` (m). One map holds the voxels of the
+    expected movable points, one those of the rest, each grown by one voxel: a noisy surface
+    crosses cell walls, and the registration is only good to a few mm. A point in the movable
+    map alone is movable; in neither, or in the other alone, it is not (clutter, outliers, the
+    frame); in both (where door and frame meet) it takes the label of its nearest expected point.
     """
     keys = _voxel_index(points, voxel_size)
     movable = _in_grown_map(keys, _voxel_index(expected[expected_mask], voxel_size))

@@ -63,9 +63,11 @@ CAMERA_BACKENDS = ("auto", "sapien", "raycast")
 
 @functools.cache
 def default_render_backend() -> str:
-    """The ManiSkill ``render_backend`` for SAPIEN's default Vulkan device in this process: ``gpu`` for a CUDA
-    one, ``cpu`` for another (Mesa's lavapipe, say, where ManiSkill's ``gpu`` would look for CUDA first and
-    warn before falling back to it), or ``none`` where there is no device."""
+    """The ManiSkill ``render_backend`` for SAPIEN's default Vulkan device in this process.
+
+    It is ``gpu`` for a CUDA one, ``cpu`` for another (Mesa's lavapipe, say, where ManiSkill's ``gpu`` would look
+    for CUDA first and warn before falling back to it), or ``none`` where there is no device.
+    """
     try:
         device = sapien.render.RenderSystem().device
     except RuntimeError:
@@ -108,7 +110,9 @@ def _split_like(vector: torch.Tensor, template: dict) -> dict:
 
 
 class ArticulatedObjectEnv(BaseEnv):
-    """**Task Description:**
+    """Move the movable part of a one-DoF articulated object from its start value to a target value.
+
+    **Task Description:**
     A mobile manipulator with one cylindrical finger (``mobile_panda_finger``), or the
     bare finger (``floating_finger``), must move the movable part of a one-DoF
     articulated object (door or drawer) from its start value to a target value:
@@ -203,8 +207,10 @@ class ArticulatedObjectEnv(BaseEnv):
         )
 
     def _asset_models(self, source: str, ids, path, joint: str | None) -> list[str]:
-        """The model sources of a ``partnet`` env (directories or URDFs), each loaded once here so a bad one
-        fails at ``gym.make``; empty for procedural objects."""
+        """The model sources of a ``partnet`` env (directories or URDFs); empty for procedural objects.
+
+        Each is loaded once here so a bad one fails at ``gym.make``.
+        """
         if source not in ASSET_SOURCES:
             raise ValueError(f"unknown asset_source {source!r}; valid asset sources: {list(ASSET_SOURCES)}")
         if path is not None:
@@ -377,9 +383,11 @@ class ArticulatedObjectEnv(BaseEnv):
 
     @property
     def task_direction(self) -> float:
+        """+1.0 for an ``open`` task, -1.0 for a ``close`` task."""
         return 1.0 if self.TASK == "open" else -1.0
 
     def evaluate(self) -> dict:
+        """Success, fail (= not physics_ok), physics_ok, joint values, progress and moved_toward_target (num_envs,)."""
         qpos = self.object.get_qpos()[:, 0]
         qvel = self.object.get_qvel()[:, 0]
         robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
@@ -421,8 +429,10 @@ class ArticulatedObjectEnv(BaseEnv):
 
     @property
     def sensor(self) -> PointCloudSensor:
-        """The robot's depth camera over the current scene, with the env's :attr:`camera_backend` (built on
-        first use after each new scene)."""
+        """The robot's depth camera over the current scene, with the env's :attr:`camera_backend`.
+
+        It is built on first use after each new scene.
+        """
         if self._sensor is None:
             self._sensor = self.make_sensor(self.camera_backend)
         return self._sensor
@@ -435,8 +445,10 @@ class ArticulatedObjectEnv(BaseEnv):
         return self._camera_backend
 
     def make_sensor(self, backend: str) -> PointCloudSensor:
-        """A new robot depth camera over the current scene with ``backend`` (``sapien`` or ``raycast``), e.g. to
-        compare the two on one scene; :attr:`sensor` is the env's own."""
+        """A new robot depth camera over the current scene with ``backend`` (``sapien`` or ``raycast``).
+
+        It serves e.g. to compare the two on one scene; :attr:`sensor` is the env's own.
+        """
         if backend not in ("sapien", "raycast"):
             raise ValueError(f"unknown camera backend {backend!r}; valid: ['sapien', 'raycast']")
         if backend == "sapien" and not self.scene.can_render():
@@ -466,9 +478,12 @@ class ArticulatedObjectEnv(BaseEnv):
         return {key: torch.from_numpy(cloud[key])[None].to(self.device) for key in CLOUD_KEYS}
 
     def get_obs(self, info: dict | None = None, unflattened: bool = False):
-        """``pointcloud`` mode: ``state`` (the ``state`` mode's vector; with ``unflattened``, its
-        ``agent`` / ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and
-        ``movable_mask`` (see ``agent_aware_envs.sensors``), each with a leading num_envs dim."""
+        """The observation; other modes than ``pointcloud`` are ManiSkill's.
+
+        In ``pointcloud`` mode: ``state`` (the ``state`` mode's vector; with ``unflattened``, its ``agent`` /
+        ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and ``movable_mask`` (see
+        ``agent_aware_envs.sensors``), each with a leading num_envs dim.
+        """
         if self._obs_mode != "pointcloud":
             return super().get_obs(info, unflattened)
         obs = {**self._get_obs_state_dict(self.get_info() if info is None else info), **self._observe_cloud()}
@@ -482,6 +497,7 @@ class ArticulatedObjectEnv(BaseEnv):
 
     @functools.cached_property
     def single_observation_space(self):
+        """ManiSkill's observation space of one sub-scene, with the exact point-cloud spaces in ``pointcloud`` mode."""
         space = BaseEnv.single_observation_space.func(self)
         if self._obs_mode == "pointcloud":
             for key, exact in cloud_spaces(self.camera_config.num_points).items():
@@ -489,17 +505,21 @@ class ArticulatedObjectEnv(BaseEnv):
         return space
 
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        """Progress toward the target clamped to [0, 1], plus 1 on success (num_envs,)."""
         return info["progress"].clamp(0.0, 1.0) + info["success"].float()
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
+        """The dense reward divided by its maximum, 2, so it lies in [0, 1] (num_envs,)."""
         return self.compute_dense_reward(obs, action, info) / 2.0
 
     # ------------------------------------------------------------------ state
 
     def get_state_dict(self) -> dict:
-        """ManiSkill's simulator state (``articulations``; ``controller``, the low-level controller's) plus
-        ``task``: the episode's ``start_qpos`` and ``target_qpos``, which ``evaluate`` and the observation read, and
-        ``elapsed_steps``, which the time limit and the point cloud's sampling read (each (num_envs, 1))."""
+        """ManiSkill's simulator state (``articulations``; ``controller``, the low-level controller's) plus ``task``.
+
+        ``task`` holds the episode's ``start_qpos`` and ``target_qpos``, which ``evaluate`` and the observation read,
+        and ``elapsed_steps``, which the time limit and the point cloud's sampling read (each (num_envs, 1)).
+        """
         state = super().get_state_dict()
         state["task"] = dict(start_qpos=self.start_qpos[:, None].clone(), target_qpos=self.target_qpos[:, None].clone(),
                              elapsed_steps=self._elapsed_steps[:, None].to(torch.float32))
@@ -516,8 +536,11 @@ class ArticulatedObjectEnv(BaseEnv):
         super().set_state_dict({key: value for key, value in state.items() if key != "task"}, env_idx)
 
     def set_state(self, state, env_idx: torch.Tensor | None = None):
-        """Restore a flat :meth:`get_state` vector (num_envs, D) or (D,): it is split in the order of
-        :meth:`get_state_dict` (ManiSkill's own split assumes the scene has dynamic actors; this one has none)."""
+        """Restore a flat :meth:`get_state` vector (num_envs, D) or (D,).
+
+        It is split in the order of :meth:`get_state_dict` (ManiSkill's own split assumes the scene has dynamic
+        actors; this one has none).
+        """
         vector = common.to_tensor(state, device=self.device)
         vector = vector[None] if vector.ndim == 1 else vector
         template = self.get_state_dict()
@@ -529,6 +552,7 @@ class ArticulatedObjectEnv(BaseEnv):
     # ------------------------------------------------------------------ gym API
 
     def reset(self, *, seed=None, options=None):
+        """ManiSkill's reset; a given ``seed`` (its first entry, if a sequence) also seeds Gymnasium's ``np_random``."""
         if seed is not None:
             # ManiSkill never creates Gymnasium's np_random; Gymnasium's checker expects it seeded
             first = int(seed[0]) if np.iterable(seed) else int(seed)
@@ -536,9 +560,11 @@ class ArticulatedObjectEnv(BaseEnv):
         return super().reset(seed=seed, options=options)
 
     def render(self):
-        """``render_mode="rgb_array"``: a (num_envs, H, W, 3) uint8 image, from SAPIEN's render camera where a
-        render device exists, else ray-cast from the same viewpoint and shaded by segmentation
-        (``agent_aware_envs.sensors.render``)."""
+        """``render_mode="rgb_array"``: a (num_envs, H, W, 3) uint8 image.
+
+        It comes from SAPIEN's render camera where a render device exists, else it is ray-cast from the same
+        viewpoint and shaded by segmentation (``agent_aware_envs.sensors.render``).
+        """
         if self.scene.can_render() or self.render_mode != "rgb_array":
             return super().render()
         if self._view is None:
@@ -547,6 +573,7 @@ class ArticulatedObjectEnv(BaseEnv):
         return torch.from_numpy(image)[None].to(self.device)
 
     def step(self, action):
+        """ManiSkill's step, after rejecting a malformed array ``action`` before anything is applied."""
         if action is not None and not isinstance(action, dict):
             action = self._validated_action(action)
         return super().step(action)

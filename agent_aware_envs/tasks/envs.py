@@ -33,8 +33,7 @@ class ProtocolTimeLimit(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
 
 class OpenOvenEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Open the bottom-hinged door of a procedural oven from its start value to the target.
+    """Open the bottom-hinged door of a procedural oven from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -43,8 +42,7 @@ class OpenOvenEnv(ArticulatedObjectEnv):
 
 
 class OpenDishwasherEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Open the bottom-hinged door of a procedural compact dishwasher from its start value to the target.
+    """Open the bottom-hinged door of a procedural compact dishwasher from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -53,8 +51,7 @@ class OpenDishwasherEnv(ArticulatedObjectEnv):
 
 
 class OpenSafeEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Open the side-hinged door of a procedural safe from its start value to the target.
+    """Open the side-hinged door of a procedural safe from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -63,8 +60,7 @@ class OpenSafeEnv(ArticulatedObjectEnv):
 
 
 class OpenTableEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Open the drawer or side-hinged cabinet door of a procedural table from its start value to the target.
+    """Open the drawer or side-hinged cabinet door of a procedural table from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -73,8 +69,7 @@ class OpenTableEnv(ArticulatedObjectEnv):
 
 
 class OpenWashingMachineEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Open the round side-hinged porthole door of a procedural washing machine from its start value to the target.
+    """Open the round side-hinged porthole door of a procedural washing machine from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -83,8 +78,7 @@ class OpenWashingMachineEnv(ArticulatedObjectEnv):
 
 
 class CloseOvenEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Close the bottom-hinged door of a procedural oven from its start value to the target.
+    """Close the bottom-hinged door of a procedural oven from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -93,8 +87,7 @@ class CloseOvenEnv(ArticulatedObjectEnv):
 
 
 class CloseDishwasherEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Close the bottom-hinged door of a procedural compact dishwasher from its start value to the target.
+    """Close the bottom-hinged door of a procedural compact dishwasher from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -103,8 +96,7 @@ class CloseDishwasherEnv(ArticulatedObjectEnv):
 
 
 class CloseSafeEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Close the side-hinged door of a procedural safe from its start value to the target.
+    """Close the side-hinged door of a procedural safe from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -113,8 +105,7 @@ class CloseSafeEnv(ArticulatedObjectEnv):
 
 
 class CloseTableEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Close the drawer or side-hinged cabinet door of a procedural table from its start value to the target.
+    """Close the drawer or side-hinged cabinet door of a procedural table from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """
@@ -123,8 +114,7 @@ class CloseTableEnv(ArticulatedObjectEnv):
 
 
 class CloseWashingMachineEnv(ArticulatedObjectEnv):
-    """**Task Description:**
-    Close the round side-hinged porthole door of a procedural washing machine from its start value to the target.
+    """Close the round side-hinged porthole door of a procedural washing machine from its start value to the target.
 
     Everything else (randomizations, success, observations, rewards): :class:`ArticulatedObjectEnv`.
     """

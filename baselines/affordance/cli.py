@@ -202,11 +202,13 @@ REPEAT_SEED_OFFSET = 7919
 
 
 def bench_labels(task: str, robot: str, episodes: int, seed: int) -> dict:
-    """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise
-    (same object, start and pose): how far a pose's reward is the pose's, and the ROC-AUC ceiling that sets
-    (:func:`~baselines.affordance.metrics.label_repeatability`), and where the runs part: how often the reach flag differs
-    (``reach_split``), the share of poses reached in both (``reached_both``) and how often their rewards differ
-    (``split_reached_both``)."""
+    """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise.
+
+    Both runs share object, start and pose. The result says how far a pose's reward is the pose's, and the ROC-AUC
+    ceiling that sets (:func:`~baselines.affordance.metrics.label_repeatability`), and where the runs part: how often
+    the reach flag differs (``reach_split``), the share of poses reached in both (``reached_both``) and how often
+    their rewards differ (``split_reached_both``).
+    """
     from baselines.affordance.collect import run_collection_episode
     from baselines.affordance.metrics import label_repeatability
 

@@ -53,8 +53,10 @@ CLOUD_KEYS = ("xyz", "normal", "movable")
 
 
 def object_cloud(base, rng: np.random.Generator, max_points: int) -> dict[str, np.ndarray]:
-    """The object's returns in one depth image of the task's camera: ``xyz`` (M, 3), ``normal`` (M, 3),
-    ``movable`` (M,) bool; at most ``max_points`` of them, drawn uniformly."""
+    """The object's returns in one depth image of the task's camera, at most ``max_points`` of them, drawn uniformly.
+
+    The arrays are ``xyz`` (M, 3), ``normal`` (M, 3) and ``movable`` (M,) bool.
+    """
     hits = base.sensor.camera.capture(base.sensor.camera_pose())
     cloud = hits.points(np.flatnonzero(hits.valid))
     on_object = np.isin(cloud["segmentation"], [SEGMENTATION_IDS["object_base"], SEGMENTATION_IDS["movable"]])
@@ -91,7 +93,8 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
 
     The controller's sampling is seeded with the episode's env seed plus ``controller_seed_offset``: another
     offset repeats the episode's object, start and pose under other controller noise
-    (:func:`~baselines.affordance.metrics.label_repeatability`)."""
+    (:func:`~baselines.affordance.metrics.label_repeatability`).
+    """
     torch.set_num_threads(1)
     started = time.perf_counter()
     category = config.categories[episode % len(config.categories)]
@@ -174,9 +177,11 @@ class Collection:
 
     @property
     def shards(self) -> int:
+        """Number of shards of the run: ``episodes`` over ``shard_size``, rounded up."""
         return math.ceil(self.config.episodes / self.config.shard_size)
 
     def shard_episodes(self, shard: int) -> range:
+        """Indices of the episodes of shard ``shard``."""
         size = self.config.shard_size
         return range(shard * size, min((shard + 1) * size, self.config.episodes))
 
@@ -185,16 +190,19 @@ class Collection:
         return json.loads(path.read_text()) if path.exists() else {}
 
     def shard_done(self, shard: int) -> bool:
+        """Whether shard ``shard`` is merged and recorded in the manifest with exactly its episodes."""
         entry = self._manifest().get(f"shard-{shard:05d}.npz")
         return entry is not None and entry["episodes"] == list(self.shard_episodes(shard))
 
     def missing(self, shard: int) -> list[int]:
+        """Indices of the episodes of shard ``shard`` not yet written; none once the shard is done."""
         if self.shard_done(shard):
             return []
         staging = self.directory / f"shard-{shard:05d}"
         return [i for i in self.shard_episodes(shard) if not (staging / f"ep-{i:07d}.npz").exists()]
 
     def save_episode(self, shard: int, episode: int, record: dict) -> None:
+        """Write ``record`` of episode ``episode`` atomically into shard ``shard``'s staging folder."""
         staging = self.directory / f"shard-{shard:05d}"
         staging.mkdir(exist_ok=True)
         _atomic_save(staging / f"ep-{episode:07d}.npz", record)
@@ -252,8 +260,10 @@ def _work(arguments) -> int:
 
 
 def collect(config: CollectConfig, directory: str | Path, workers: int = 1, quiet: bool = False) -> dict:
-    """Collect the missing episodes of ``config`` into ``directory`` with ``workers`` processes (a progress bar
-    per finished shard unless ``quiet``); returns counts."""
+    """Collect the missing episodes of ``config`` into ``directory`` with ``workers`` processes; returns counts.
+
+    A progress bar is shown per finished shard unless ``quiet``.
+    """
     from tqdm import tqdm
 
     collection = Collection.create(directory, config)

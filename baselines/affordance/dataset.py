@@ -44,8 +44,11 @@ def object_key(params: str) -> str:
 
 
 def _draw(size: int, count: int, balance: str, rng: np.random.Generator) -> np.ndarray:
-    """``count`` indices into a class of ``size`` episodes: distinct ones when dropping; when repeating, every
-    episode once, then a seeded order of them again until the count is reached."""
+    """``count`` indices into a class of ``size`` episodes.
+
+    They are distinct ones when dropping; when repeating, every episode once, then a seeded order of them again
+    until the count is reached.
+    """
     if balance == "dropping":
         return rng.choice(size, count, replace=False)
     return np.concatenate([rng.permutation(size) for _ in range(-(-count // size))])[:count]
@@ -107,6 +110,7 @@ class PoseDataset(torch.utils.data.Dataset):
 
     @property
     def objects(self) -> list[str]:
+        """The objects of the selected episodes, sorted, each once."""
         return sorted({r["object"] for r in self.records})
 
     def __len__(self) -> int:
@@ -125,9 +129,11 @@ class PoseDataset(torch.utils.data.Dataset):
 
 
 class WithStructure(torch.utils.data.Dataset):
-    """A dataset's samples with the encoder's structure of each cloud at its point 0
-    (:meth:`~baselines.affordance.pointnet2.PointNet2.structure`), computed on first read and kept: a sample's
-    cloud is the same at every read, so its sampling and grouping are too."""
+    """A dataset's samples with the encoder's structure of each cloud at its point 0.
+
+    The structure (:meth:`~baselines.affordance.pointnet2.PointNet2.structure`) is computed on first read and kept: a
+    sample's cloud is the same at every read, so its sampling and grouping are too.
+    """
 
     def __init__(self, samples: torch.utils.data.Dataset, encoder):
         self.samples, self.encoder, self.kept = samples, encoder, {}
@@ -147,8 +153,10 @@ class WithStructure(torch.utils.data.Dataset):
 
 
 def to_batch(samples: dict) -> Batch:
-    """A collated batch of :class:`PoseDataset` (or :class:`WithStructure`) samples as the network's
-    :class:`Batch` (point 0 of each cloud)."""
+    """A collated batch of :class:`PoseDataset` (or :class:`WithStructure`) samples as the network's :class:`Batch`.
+
+    The batch's poses are at point 0 of each cloud.
+    """
     xyz = samples["xyz"]
     return Batch(xyz=xyz, point=torch.zeros(len(xyz), dtype=torch.long), quaternion=samples["quaternion"],
                  task=samples["task"], reward=samples["reward"], structure=samples.get("structure"))

@@ -25,8 +25,10 @@ CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 
 
 def shipped_checkpoint(agent: str, task: str, directory: str | Path | None = None) -> Path | None:
-    """The checkpoint of ``agent`` for ``task`` ("open" or "close") in ``directory`` (default
-    :data:`CHECKPOINT_DIR`), or None when there is none."""
+    """The checkpoint of ``agent`` for ``task`` ("open" or "close") in ``directory``, or None when there is none.
+
+    ``directory`` defaults to :data:`CHECKPOINT_DIR`.
+    """
     if task not in TASKS:
         raise ValueError(f"task must be one of {TASKS}, got {task!r}")
     path = Path(CHECKPOINT_DIR if directory is None else directory) / f"{agent}-{task}.pt"
@@ -67,8 +69,11 @@ class AffordanceModel:
 
     @torch.no_grad()
     def score(self, cloud: dict, task: float, rng: np.random.Generator):
-        """Actionability of the movable points of ``cloud`` (``xyz``, ``normal``, ``movable_mask``): (the points'
-        indices into the cloud (P,), their scores (P,)), plus the encoder's context at every fed point."""
+        """Actionability of the movable points of ``cloud`` (``xyz``, ``normal``, ``movable_mask``).
+
+        Returns (the points' indices into the cloud (P,), their scores (P,)), plus the encoder's context at every fed
+        point.
+        """
         movable = np.flatnonzero(cloud["movable_mask"])
         if len(movable) == 0:
             raise ValueError("the cloud shows none of the movable part: no pose to propose")
@@ -80,9 +85,11 @@ class AffordanceModel:
 
     @torch.no_grad()
     def best_poses(self, cloud: dict, task: float, n: int = 1, rng: np.random.Generator | None = None) -> list[InteractionPose]:
-        """``n`` poses, best first: the ``n`` most actionable movable points, each with the best of
-        ``orientations`` proposals by the affordance head. ``task``: the signed task distance
-        (o* - o) / joint range (positive opens), the network's form of the target."""
+        """``n`` poses, best first: the ``n`` most actionable movable points, each with its best orientation.
+
+        Each point gets the best of ``orientations`` proposals by the affordance head. ``task``: the signed task
+        distance (o* - o) / joint range (positive opens), the network's form of the target.
+        """
         rng = np.random.default_rng(0) if rng is None else rng
         index, actionability, context = self.score(cloud, task, rng)
         best = np.argsort(-actionability)[:n]
@@ -131,8 +138,10 @@ class AffordanceAgent:
         return self.models["open" if task > 0 else "close"]
 
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
-        """The best pose on the cloud the robot's camera sees now; :class:`~policies.poses.NoPoseError` where
-        that cloud shows none of the movable part."""
+        """The best pose on the cloud the robot's camera sees now.
+
+        Raises :class:`~policies.poses.NoPoseError` where that cloud shows none of the movable part.
+        """
         cloud = context.observe_cloud()
         if not np.any(cloud["movable_mask"]):
             raise NoPoseError("the cloud shows none of the movable part")

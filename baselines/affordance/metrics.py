@@ -23,6 +23,9 @@ def label_repeatability(rewards: np.ndarray, bootstrap: int = 1000, seed: int = 
 
     Args:
         rewards: (N, 2) 0/1, the rewards of N episodes' poses in two runs each.
+        bootstrap: number of bootstrap resamples of the N pairs behind the ceiling's 5-95% interval.
+        seed: seed of the bootstrap's resampling.
+
     Returns:
         ``rate`` (success fraction), ``split`` (fraction of poses whose two runs disagree), ``run_as_score_auc``
         (ROC-AUC of run 1's reward as a score for run 2's) and ``ceiling_auc`` with its bootstrap 5-95%
@@ -44,8 +47,9 @@ def label_repeatability(rewards: np.ndarray, bootstrap: int = 1000, seed: int = 
 
 
 def _ceiling_auc(rewards: np.ndarray) -> float:
-    """The largest ROC-AUC of scoring by p against one Bernoulli(p) label, over every law of p with the pairs'
-    mean m and variance v: 1/2 + sqrt(v / 12) / (m (1 - m)), capped at 1.
+    """The largest ROC-AUC of scoring by p against one Bernoulli(p) label, over every law of p with given moments.
+
+    The moments are the pairs' mean m and variance v; the AUC is 1/2 + sqrt(v / 12) / (m (1 - m)), capped at 1.
 
     Why: for two poses' p and q drawn from the law, AUC m (1 - m) = E[p (1 - q) ([p > q] + [p = q] / 2)]
     = E[p U] - m^2 / 2, U the probability transform of p (ties split at random), uniform on [0, 1]. So

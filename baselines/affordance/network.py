@@ -76,8 +76,10 @@ class AffordanceNetwork(nn.Module):
 
     def features(self, xyz: torch.Tensor, structure: dict[str, torch.Tensor] | None = None,
                  at: torch.Tensor | None = None) -> torch.Tensor:
-        """Per-point features (B, N, F) of unit-sphere-normalized clouds (B, N, 3), or (B, P, F) at the points
-        ``at`` (B, P) only; ``structure``: the encoder's precomputed :meth:`~PointNet2.structure`, if any."""
+        """Per-point features (B, N, F) of unit-sphere-normalized clouds (B, N, 3), or (B, P, F) at ``at`` (B, P) only.
+
+        ``structure``: the encoder's precomputed :meth:`~PointNet2.structure`, if any.
+        """
         return self.encoder(xyz, structure, at)
 
     def propose_orientations(self, context: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
@@ -95,8 +97,10 @@ class AffordanceNetwork(nn.Module):
 
 def point_context(network: AffordanceNetwork, xyz: torch.Tensor, index: torch.Tensor, task: torch.Tensor,
                   structure: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
-    """Contexts (B, P, F + 4) (feature, point, task) at points ``index`` (B, P) of normalized clouds ``xyz``
-    (B, N, 3) for tasks (B,); the encoder's features are computed at those points only."""
+    """Contexts (B, P, F + 4) (feature, point, task) at points ``index`` (B, P) of normalized clouds ``xyz`` (B, N, 3).
+
+    The tasks are (B,); the encoder's features are computed at those points only.
+    """
     rows = torch.arange(len(index), device=index.device)[:, None]
     features = network.features(xyz, structure, at=index)
     return torch.cat([features, xyz[rows, index], task[:, None, None].expand(*index.shape, 1)], dim=-1)
@@ -126,8 +130,11 @@ class Batch:
 
 def losses(network: AffordanceNetwork, batch: Batch,
            generator: torch.Generator | None = None) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
-    """The three losses (scalars) of a batch and their sum ``total`` (see the module docstring), and the
-    affordance logits (B,) of the recorded poses (what a validation ROC-AUC scores, so it needs no second pass)."""
+    """The three losses (scalars) of a batch and their sum ``total``, and the affordance logits (B,).
+
+    The losses are those of the module docstring; the logits are of the recorded poses (what a validation ROC-AUC
+    scores, so it needs no second pass).
+    """
     context = point_context(network, batch.xyz, batch.point[:, None], batch.task, batch.structure)[:, 0]  # (B, F + 4)
     logit = network.affordance_logit(context, batch.quaternion)
     affordance = functional.binary_cross_entropy_with_logits(logit, batch.reward.float())

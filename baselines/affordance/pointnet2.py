@@ -26,8 +26,10 @@ from torch import nn
 
 
 def farthest_point_sample(xyz: torch.Tensor, count: int) -> torch.Tensor:
-    """Indices (B, count) of ``count`` points of ``xyz`` (B, N, 3), each the farthest from those before
-    (the first: point 0, so the result is deterministic)."""
+    """Indices (B, count) of ``count`` points of ``xyz`` (B, N, 3), each the farthest from those before.
+
+    The first is point 0, so the result is deterministic.
+    """
     batch, n, _ = xyz.shape
     chosen = torch.zeros(batch, count, dtype=torch.long, device=xyz.device)
     nearest = torch.full((batch, n), torch.inf, dtype=xyz.dtype, device=xyz.device)
@@ -42,9 +44,11 @@ def farthest_point_sample(xyz: torch.Tensor, count: int) -> torch.Tensor:
 
 
 def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, count: int) -> torch.Tensor:
-    """Indices (B, S, count) of points of ``xyz`` (B, N, 3) within ``radius`` of each centre (B, S, 3): the
-    first ``count`` in index order, repeated (the first of them) where fewer lie within. Each centre is one
-    of the points, so none is empty."""
+    """Indices (B, S, count) of points of ``xyz`` (B, N, 3) within ``radius`` of each centre (B, S, 3).
+
+    They are the first ``count`` in index order, repeated (the first of them) where fewer lie within. Each centre
+    is one of the points, so none is empty.
+    """
     n = xyz.shape[1]
     distance = torch.cdist(centres, xyz)  # (B, S, N)
     index = torch.arange(n, device=xyz.device).expand_as(distance)
@@ -55,7 +59,7 @@ def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, count: i
 
 
 def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-    """values (B, N, C) at index (B, ...) -> (B, ..., C)."""
+    """Values (B, N, C) at index (B, ...) -> (B, ..., C)."""
     batch = values.shape[0]
     flat = index.reshape(batch, -1)
     out = torch.gather(values, 1, flat[..., None].expand(-1, -1, values.shape[-1]))
@@ -84,8 +88,11 @@ class SetAbstraction(nn.Module):
 
     def forward(self, xyz: torch.Tensor, features: torch.Tensor | None, centroids: torch.Tensor,
                 group: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """xyz (B, N, 3), features (B, N, C) or None, :meth:`structure` -> centroids (B, S, 3), their features
-        (B, S, C')."""
+        """Centroids (B, S, 3) and their features (B, S, C') of one set-abstraction level.
+
+        ``xyz`` (B, N, 3), ``features`` (B, N, C) or None, :meth:`structure` -> centroids (B, S, 3), their features
+        (B, S, C').
+        """
         centres = _gather(xyz, centroids)
         local = (_gather(xyz, group) - centres[:, :, None]) / self.radius
         grouped = local if features is None else torch.cat([local, _gather(features, group)], dim=-1)
@@ -155,10 +162,12 @@ class PointNet2(nn.Module):
         self.feature_size = carried
 
     def structure(self, xyz: torch.Tensor, at: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
-        """Everything a forward pass on clouds ``xyz`` (B, N, 3) takes from the coordinates alone, batch first
-        (so per-cloud entries stack into a batch's): per set-abstraction level l, ``centroids{l}`` (B, S) and
+        """Everything a forward pass on clouds ``xyz`` (B, N, 3) takes from the coordinates alone, batch first.
+
+        Batch first, so per-cloud entries stack into a batch's. Per set-abstraction level l, ``centroids{l}`` (B, S) and
         ``groups{l}`` (B, S, K); per propagation level, ``nearest{l}`` and ``weights{l}`` (B, N_l, 3), the last
-        level's only for the query points ``at`` (B, P) when given."""
+        level's only for the query points ``at`` (B, P) when given.
+        """
         structure, points = {}, [xyz]
         for level, abstraction in enumerate(self.abstractions):
             centroids, groups = abstraction.structure(points[-1])
@@ -175,7 +184,9 @@ class PointNet2(nn.Module):
     def forward(self, xyz: torch.Tensor, structure: dict[str, torch.Tensor] | None = None,
                 at: torch.Tensor | None = None) -> torch.Tensor:
         """Per-point features (B, N, F) of ``xyz`` (B, N, 3), or (B, P, F) at the query points ``at`` (B, P) only.
-        ``structure``: :meth:`structure` of the same clouds (and ``at``), computed here when None."""
+
+        ``structure``: :meth:`structure` of the same clouds (and ``at``), computed here when None.
+        """
         if structure is None:
             with torch.no_grad():
                 structure = self.structure(xyz, at)

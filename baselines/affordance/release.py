@@ -57,8 +57,10 @@ def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
 
 
 def stop_reason(last: dict) -> str:
-    """Why the run whose newest checkpoint is ``last`` (its ``last.pt``) ended: early stopping, the epoch cap,
-    or neither, when it was released before it finished."""
+    """Why the run whose newest checkpoint is ``last`` (its ``last.pt``) ended.
+
+    The reason is early stopping, the epoch cap, or neither, when it was released before it finished.
+    """
     training, stale = last["training"], last["stale"]
     if EarlyStopping(training["stop_patience"], training["stop_threshold"], stale=stale).done:
         return "stopped by early stopping"
@@ -69,8 +71,11 @@ def stop_reason(last: dict) -> str:
 
 
 def _validation_successes(collections: dict[str, dict], training: dict) -> tuple[int, int]:
-    """(episodes, successes) of the objects the run held out: its split redone from the episodes' objects (the
-    checkpoint keeps the counts of samples, not of the successes among them, which an AUC is read against)."""
+    """(episodes, successes) of the objects the run held out.
+
+    The run's split is redone from the episodes' objects: the checkpoint keeps the counts of samples, not of the
+    successes among them, which an AUC is read against.
+    """
     objects = [key for c in collections.values() for key in c["objects"]]
     rewards = np.concatenate([c["rewards"] for c in collections.values()])
     _, held = split_objects(sorted(set(objects)), training["validation"], training["seed"])
@@ -86,8 +91,10 @@ def _collect_command(directory: Path, settings: dict) -> str:
 
 
 def release(run: str | Path, name: str, directory: str | Path | None = None) -> tuple[Path, Path]:
-    """Ship the best epoch of training run ``run`` as ``NAME.pt`` with its model card ``NAME.md`` in
-    ``directory`` (default :data:`CHECKPOINT_DIR`); returns both paths."""
+    """Ship the best epoch of training run ``run`` as ``NAME.pt`` with its model card ``NAME.md``; returns both paths.
+
+    Both go into ``directory`` (default :data:`CHECKPOINT_DIR`).
+    """
     run = Path(run)
     directory = Path(CHECKPOINT_DIR if directory is None else directory)
     directory.mkdir(parents=True, exist_ok=True)

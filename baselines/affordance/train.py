@@ -63,13 +63,17 @@ class EarlyStopping:
 
     @property
     def done(self) -> bool:
+        """Whether ``patience`` epochs in a row have passed without an improvement."""
         return self.stale >= self.patience
 
 
 def _epoch(network, loader, optimizer, generator, balanced: bool = False) -> dict[str, float]:
-    """One pass over ``loader``: the mean losses, stepping ``optimizer`` unless None; a pass without one
-    (validation) also gives ``affordance_auc``, the affordance head's ROC-AUC of each recorded pose against its
-    reward, and with ``balanced`` its affordance term (and the total) weighs successes and failures half each."""
+    """One pass over ``loader``: the mean losses, stepping ``optimizer`` unless None.
+
+    A pass without one (validation) also gives ``affordance_auc``, the affordance head's ROC-AUC of each recorded
+    pose against its reward, and with ``balanced`` its affordance term (and the total) weighs successes and failures
+    half each.
+    """
     totals, count, scores, labels = {}, 0, [], []
     for samples in loader:
         batch = to_batch(samples)
@@ -97,14 +101,20 @@ def _epoch(network, loader, optimizer, generator, balanced: bool = False) -> dic
 
 
 def completed_settings(settings: dict) -> dict:
-    """A run's TrainConfig fields (as a dict) with the ones it lacks (a run from before the field) at what such
-    runs did: the default, or :data:`BEFORE_SETTING`'s value."""
+    """A run's TrainConfig fields (as a dict), with the ones it lacks filled in.
+
+    A lacking field (a run from before the field) is set at what such runs did: the default, or
+    :data:`BEFORE_SETTING`'s value.
+    """
     return {**dataclasses.asdict(TrainConfig()), **BEFORE_SETTING, **settings}
 
 
 def changed_settings(settings: dict, reference: dict) -> dict:
-    """{field: (value in ``settings``, value in ``reference``)} for the TrainConfig fields (as dicts, see
-    :func:`completed_settings`) that differ, the epoch cap aside (it bounds a run, it is not its recipe)."""
+    """{field: (value in ``settings``, value in ``reference``)} for the TrainConfig fields that differ.
+
+    Both are given as dicts (see :func:`completed_settings`); the epoch cap is left aside (it bounds a run, it is not
+    its recipe).
+    """
     settings = completed_settings(settings)
     return {key: (settings[key], value) for key, value in reference.items()
             if key != "max_epochs" and settings[key] != value}

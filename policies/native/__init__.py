@@ -99,8 +99,11 @@ def _f32(tensor: torch.Tensor) -> torch.Tensor:
 def clearance(lib: ctypes.CDLL, link_rotation, link_position, object_rotation, object_offset, closed_rotation,
               closed_offset, link_ball, link_floor, sphere_link, sphere_local, sphere_radius, boxes, base, movable,
               exact_within: float) -> torch.Tensor:
-    """``kernels.c: clearance`` on tensors: link poses (N, L, 3, 3) and (N, L, 3), world -> closed-part
-    transforms (N, 3, 3) and (N, 3); returns (N,)."""
+    """``kernels.c: clearance`` on tensors; returns (N,).
+
+    The inputs include link poses (N, L, 3, 3) and (N, L, 3), and world -> closed-part transforms (N, 3, 3) and
+    (N, 3).
+    """
     link_rotation, link_position = _f32(link_rotation), _f32(link_position)
     closed_rotation, closed_offset = _f32(closed_rotation), _f32(closed_offset)
     n, links = link_position.shape[:2]
@@ -114,8 +117,10 @@ def clearance(lib: ctypes.CDLL, link_rotation, link_position, object_rotation, o
 
 def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origin, lower: float, upper: float,
          finger_radius: float, iterations: int, movable, box) -> torch.Tensor:
-    """``kernels.c: push`` on tensors: finger points (K, T, P, 3), motions (K, T, 3), start values (K,);
-    returns the joint values (K, T)."""
+    """``kernels.c: push`` on tensors; returns the joint values (K, T).
+
+    The inputs include finger points (K, T, P, 3), motions (K, T, 3) and start values (K,).
+    """
     finger, motion, value = _f32(finger), _f32(motion), _f32(value)
     samples, steps, count = finger.shape[:3]
     out = torch.empty(samples, steps, dtype=torch.float32)
