@@ -20,6 +20,8 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from agent_aware_envs.objects.procedural import CATEGORIES
+from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.tasks.articulated import procedural_object
 from agent_aware_envs.tasks.registration import env_id
 
@@ -118,7 +120,7 @@ def smoke() -> Suite:
     """The ``smoke`` suite: every task id once, sample protocol, 12 simulated seconds each."""
     seeds = _Seeds(FIRST_SEED)
     cells = [[dict(task=task, category=category, seed=seeds(), closed_loop=True, max_time_s=12.0)]
-             for category in ("oven", "dishwasher", "safe", "table", "washing_machine") for task in ("open", "close")]
+             for category in CATEGORIES for task in TASKS]
     return Suite("smoke", "every task id once, sample protocol, 12 simulated seconds each: a quick check that an agent "
                  "runs", _episodes("smoke", cells, "sample"))
 
@@ -126,7 +128,7 @@ def smoke() -> Suite:
 def paper_table1() -> Suite:
     """The ``paper-table1`` suite: one interaction per episode, sample protocol, ovens and dishwashers."""
     seeds = _Seeds(FIRST_SEED + 100_000)
-    cells = [_by_category(task, ("oven", "dishwasher"), 500, seeds, closed_loop=False) for task in ("open", "close")]
+    cells = [_by_category(task, ("oven", "dishwasher"), 500, seeds, closed_loop=False) for task in TASKS]
     return Suite("paper-table1", "Table I: one interaction per episode (sample protocol), open and close, ovens and "
                  "dishwashers, 500 episodes per task; sample success and reach rate", _episodes("paper-table1", cells, "sample"))
 
@@ -135,7 +137,7 @@ def paper_table2() -> Suite:
     """The ``paper-table2`` suite: fully open and fully close ovens and dishwashers, closed loop and fixed pose."""
     seeds = _Seeds(FIRST_SEED + 200_000)
     cells = [_by_category(task, ("oven", "dishwasher"), 250, seeds, closed_loop=closed) for closed in (True, False)
-             for task in ("open", "close")]
+             for task in TASKS]
     return Suite("paper-table2", "Table II: fully open (0 -> 90 deg) and fully close, ovens and dishwashers, closed loop "
                  "and fixed pose, 250 episodes per cell (1000 in all); task success rate",
                  _episodes("paper-table2", cells, "full"))
@@ -170,7 +172,7 @@ def paper_table3() -> Suite:
 def paper_table4() -> Suite:
     """The ``paper-table4`` suite: fully open and fully close an oven, closed loop."""
     seeds = _Seeds(FIRST_SEED + 400_000)
-    cells = [_by_category(task, ("oven",), 100, seeds, closed_loop=True) for task in ("open", "close")]
+    cells = [_by_category(task, ("oven",), 100, seeds, closed_loop=True) for task in TASKS]
     return Suite("paper-table4", "Table IV (simulation rows): fully open and fully close an oven, closed loop, 100 "
                  "episodes per task; task success, time, interactions, motions", _episodes("paper-table4", cells, "full"))
 

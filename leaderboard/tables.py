@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.reports import text_table
 from leaderboard.results import COMMITTED_DIR, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
@@ -158,7 +159,7 @@ def _smoke(sets: list[ResultSet]) -> Table:
 
 def _table1(sets: list[ResultSet]) -> Table:
     rows, bars = [], []
-    for task in ("open", "close"):
+    for task in TASKS:
         paper = PAPER_TABLE1[task]
         shown = set()
         for s in sets:
@@ -218,7 +219,7 @@ def _table3(sets: list[ResultSet]) -> Table:
 
 def _table4(sets: list[ResultSet]) -> Table:
     rows, bars = [], []
-    for task in ("open", "close"):
+    for task in TASKS:
         paper = PAPER_TABLE4[task]
         for s in sets:
             episodes = s.select(task=task)

@@ -93,10 +93,11 @@ def agent_options(name: str) -> dict:
 
     A pose-module agent shipped for one task only uses that checkpoint for both.
     """
+    from agent_aware_envs import TASKS
     from baselines.affordance.inference import shipped_checkpoint
 
     if name in ("agent_aware", "ee_aware"):
-        paths = [shipped_checkpoint(name, task) for task in ("open", "close")]
+        paths = [shipped_checkpoint(name, task) for task in TASKS]
         if None in paths:
             return {"checkpoint": str(next(path for path in paths if path is not None))}
     return {}

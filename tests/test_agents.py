@@ -255,3 +255,19 @@ def test_oracle_with_the_robot_ranks_candidates_by_a_reach_check():
     # closing tries pushes on the outer face and hooks behind the handle
     closing = oracle.propose(obs, ProposalContext(model, 0.0, -1.0, robot_q=obs[0, :10].numpy(), robot=robot))
     assert len(closing) == 27 + 30
+
+
+def test_the_policy_uses_the_callers_config_as_given(oven):
+    from policies.mppi import MPPIConfig
+
+    env, _ = oven
+    oracle = baselines.make_agent("oracle")
+    paper = MPPIPolicy(oracle, env)
+    assert torch.allclose(paper.mppi.noise_std ** 2, torch.tensor([0.05] * 3 + [0.25] * 7, dtype=paper.mppi.noise_std.dtype))
+    chosen = MPPIPolicy(oracle, env, config=ControllerConfig(mppi=MPPIConfig(noise_variance=0.1)))
+    assert torch.allclose(chosen.mppi.noise_std ** 2, torch.full((10,), 0.1, dtype=chosen.mppi.noise_std.dtype))
+    assert paper.scheduler.config.closed_loop and not MPPIPolicy(oracle, env, closed_loop=False).scheduler.config.closed_loop
+    fixed = ControllerConfig(scheduler=SchedulerConfig(closed_loop=False))
+    assert not MPPIPolicy(oracle, env, config=fixed).scheduler.config.closed_loop
+    with pytest.raises(ValueError, match="closed_loop=True contradicts config.scheduler.closed_loop=False"):
+        MPPIPolicy(oracle, env, closed_loop=True, config=fixed)

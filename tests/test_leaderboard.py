@@ -73,7 +73,7 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert len(episodes) == 10 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
-    assert "random (" in out and "10" in out and "%" in out
+    assert f"random v{header['agent_version']} (" in out and "10" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
     assert f"valid (random {header['agent_version']} on smoke, all episodes: 10)" in capsys.readouterr().out
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])

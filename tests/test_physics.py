@@ -10,6 +10,7 @@ from conftest import make, run_substeps_with, zero_action
 
 from agent_aware_envs.objects.calibration import measure_joint_response
 from agent_aware_envs.objects.procedural import CATEGORIES, PRISMATIC_PHYSICS, REVOLUTE_PHYSICS
+from agent_aware_envs.robots import ROBOT_UIDS
 from agent_aware_envs.tasks.registration import env_id
 
 TABLE_DRAWER_SEED = 3  # seed whose table variant is a drawer (prismatic); seed 0 gives a door
@@ -19,7 +20,7 @@ def _finger_tip(base) -> np.ndarray:
     return base.agent.ee_link.pose.p[0].numpy().copy()
 
 
-@pytest.mark.parametrize("robot", ["mobile_panda_finger", "floating_finger"])
+@pytest.mark.parametrize("robot", ROBOT_UIDS)
 def test_zero_command_holds_robot(robot):
     env, base = make(robot_uids=robot)
     env.reset(seed=1)
@@ -37,7 +38,7 @@ def _base_frame_velocity(qpos, qvel):
     return np.array([c * qvel[0] + s * qvel[1], -s * qvel[0] + c * qvel[1], qvel[2]])
 
 
-@pytest.mark.parametrize("robot", ["mobile_panda_finger", "floating_finger"])
+@pytest.mark.parametrize("robot", ROBOT_UIDS)
 def test_constant_velocity_reference_is_tracked(robot):
     env, base = make(robot_uids=robot)
     env.reset(seed=2)
@@ -119,7 +120,7 @@ def test_joint_friction_and_damping_calibration(joint, seed, applied, seconds):
     """Under a constant push the part settles where push = friction + damping * speed.
 
     PhysX's force-limited drive resists somewhat more than its nominal limit (measured
-    5-25%, README's calibration table), hence the band on the friction.
+    5-25%, the calibration table in docs/objects-and-assets.md), hence the band on the friction.
     """
     env, base = make("AgentAware/OpenTable-v0")
     env.reset(seed=seed)

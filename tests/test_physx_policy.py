@@ -1,4 +1,4 @@
-"""Slow: the oracle with the physx rollout model fully opens ovens (issue 3's acceptance line)."""
+"""Slow: the oracle with the physx rollout model fully opens ovens."""
 
 from __future__ import annotations
 

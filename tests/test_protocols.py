@@ -1,4 +1,4 @@
-"""Start/target sampling and success of the three protocols (paper appendix, DESIGN section 3)."""
+"""Start/target sampling and success of the three protocols (paper appendix)."""
 
 from __future__ import annotations
 

@@ -7,10 +7,11 @@ import pytest
 import torch
 from conftest import make
 
+from agent_aware_envs.robots import ROBOT_UIDS
 from policies.robot_model import RobotModel
 
 
-@pytest.mark.parametrize("robot", ["mobile_panda_finger", "floating_finger"])
+@pytest.mark.parametrize("robot", ROBOT_UIDS)
 def test_integrated_inputs_match_the_tracked_motion(robot):
     env, base = make(robot_uids=robot)
     env.reset(seed=4)

@@ -14,7 +14,7 @@ import pytest
 from conftest import agent_options
 
 import baselines
-from agent_aware_envs import CATEGORIES, env_id
+from agent_aware_envs import CATEGORIES, TASKS, env_id
 from policies.episode import run_episode
 from policies.policy import MPPIPolicy
 
@@ -27,7 +27,7 @@ def sweep_plan() -> list[tuple[str, bool, int]]:
     plan = []
     for index in range(EPISODES_PER_AGENT):
         category = CATEGORIES[index % len(CATEGORIES)]
-        task = ("open", "close")[(index // len(CATEGORIES)) % 2]
+        task = TASKS[(index // len(CATEGORIES)) % 2]
         plan.append((env_id(task, category), index < EPISODES_PER_AGENT // 2, SWEEP_SEED + index))
     return plan
 

@@ -1,4 +1,4 @@
-"""Measure how the object joints respond to a constant push (the calibration in README.md).
+"""Measure how the object joints respond to a constant push (the calibration in docs/objects-and-assets.md).
 
 ``measure_joint_response`` applies a constant joint torque (revolute) or force
 (prismatic) to the movable part of a real task env, on top of the joint's own

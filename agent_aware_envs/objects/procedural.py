@@ -343,7 +343,7 @@ def _front_door_appliance(rng, params, width, depth, height, door_bottom, door_t
 def sample_oven(rng: np.random.Generator) -> ObjectSpec:
     """Wall oven at counter height: bottom-hinged door, a round or flat bar handle near its top.
 
-    Bars, as DESIGN gives for ovens and dishwashers: a lip on a bottom-hinged door opens
+    Bars only, as on the dishwasher: a lip on a bottom-hinged door opens
     downward, and the finger, entering it from below, could not reach in past the door.
     """
     width, depth, height = (float(rng.uniform(*r)) for r in ((0.55, 0.76), (0.48, 0.62), (0.45, 0.70)))
