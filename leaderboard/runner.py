@@ -81,7 +81,8 @@ def _failed(spec: dict, error: str) -> dict:
 
 
 def _git_commit() -> str | None:
-    root = Path(__file__).resolve().parent.parent
+    """The commit (``-dirty`` with uncommitted changes) of the checkout this package runs from; None outside one."""
+    root = Path(__file__).resolve().parent  # git finds the checkout from inside it
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True,

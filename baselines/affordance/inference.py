@@ -23,7 +23,6 @@ CHECKPOINT_DIR = Path(__file__).with_name("checkpoints")
 """Where the shipped checkpoints live (``{agent}-{task}.pt`` and ``.md``)."""
 
 
-
 def shipped_checkpoint(agent: str, task: str, directory: str | Path | None = None) -> Path | None:
     """The checkpoint of ``agent`` for ``task`` ("open" or "close") in ``directory``, or None when there is none.
 
@@ -111,7 +110,7 @@ class AffordanceAgent:
 
     Args:
         checkpoint: one checkpoint for every task, or None for the shipped pair (``{name}-open.pt`` and
-            ``{name}-close.pt`` in :data:`~baselines.affordance.release.CHECKPOINT_DIR`), picked by the task's
+            ``{name}-close.pt`` in :data:`CHECKPOINT_DIR`), picked by the task's
             direction at each proposal.
         orientations: orientation proposals drawn per candidate point.
     """
