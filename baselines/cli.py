@@ -1,4 +1,4 @@
-"""The ``aae`` commands that run agents: ``demo`` (the main job), ``run`` and the bench ``controller``.
+"""The ``aae`` commands that run agents: ``demo`` (the main job), ``run`` and the benches ``controller``, ``profile``.
 
     aae demo [--seed N] [--output DIR] [--video FILE.mp4] [--agent NAME] [--max-time S]
         the main job: a closed-loop agent with the MPPI controller fully opens, then closes,
@@ -15,6 +15,10 @@
         given), one core, at the start pose and with the finger at the handle, each counted over W wall
         seconds; and the real-time factor (simulated / wall time) of one full-open oven episode of the
         closed-loop oracle (seed N; capped at S simulated seconds).
+    aae bench profile [--env ID] [--agent NAME] [--seed N] [--protocol P] [--seconds S]
+        where one control step of an episode (default: the oracle fully opening the demo's oven) spends its
+        wall time, one core: physics, the low-level controller, evaluation, observation, the agent, the
+        scheduler and the MPPI controller's parts, in ms per step and as a share of the step.
 
 Parsing imports no simulator and no torch; each command imports what it runs.
 """
@@ -28,7 +32,7 @@ import time
 import numpy as np
 
 from agent_aware_envs.protocols import PROTOCOLS, TASKS
-from agent_aware_envs.reports import joint_text
+from agent_aware_envs.reports import joint_text, text_table
 from agent_aware_envs.tasks.registration import ENV_IDS
 
 
@@ -55,7 +59,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
 
 
 def add_benches(benches: argparse._SubParsersAction) -> None:
-    """Add the bench ``controller`` to ``aae bench``."""
+    """Add the benches ``controller`` and ``profile`` to ``aae bench``."""
     p_controller = benches.add_parser("controller", help="MPPI iteration rates and one episode's real-time factor")
     p_controller.add_argument("--seed", type=int, default=1, help="the oven's seed (default: the demo's)")
     p_controller.add_argument("--seconds", type=float, default=None,
@@ -66,6 +70,14 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
                               help="the sample counts K whose iteration rates are measured")
     p_controller.set_defaults(func=lambda args: bench_controller(args.seconds, args.seed, args.window,
                                                                  tuple(args.samples)))
+    p_profile = benches.add_parser("profile", help="where one control step of an episode spends its time")
+    p_profile.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(ENV_IDS))
+    p_profile.add_argument("--agent", default="oracle")
+    p_profile.add_argument("--seed", type=int, default=1, help="the episode's seed (default: the demo's oven)")
+    p_profile.add_argument("--protocol", choices=list(PROTOCOLS), default="full")
+    p_profile.add_argument("--seconds", type=float, default=None,
+                           help="cap on the episode's simulated seconds (default: the whole episode)")
+    p_profile.set_defaults(func=lambda args: bench_profile(args.env, args.agent, args.seed, args.protocol, args.seconds))
 
 
 def _episode_line(result) -> str:
@@ -311,3 +323,98 @@ def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sa
           f"{result.time_s:.1f} s simulated in {result.wall_s:.1f} s = real-time factor {factor:.2f}")
     env.close()
     return dict(rates=rates, real_time_factor=factor)
+
+
+PROFILE_GROUPS = {
+    "env.step": ("physics (scene.step)", "low-level controller (PI, inverse dynamics)", "object joint damping",
+                 "evaluation", "observation", "reward", "env.step, rest"),
+    "policy": ("agent (propose)", "camera cloud for the agent", "scheduler", "IK candidate", "MPPI sampling",
+               "rollout: integration", "forward kinematics", "rollout: clearance", "rollout: push model",
+               "rollout, rest", "costs", "MPPI weights and update", "policy, rest"),
+}
+"""The profile's sections, by the part of a control step they belong to."""
+
+
+def _install_profile(timer, env, policy) -> None:
+    """Wrap the env's and the policy's parts in ``timer``'s sections.
+
+    Call it after ``policy.reset``, which builds the rollout model and the costs anew.
+    """
+    base = env.unwrapped
+    for owner, name, section in (
+        (base.scene, "step", "physics (scene.step)"),
+        (base.agent, "set_action", "low-level controller (PI, inverse dynamics)"),
+        (base.agent, "before_simulation_step", "low-level controller (PI, inverse dynamics)"),
+        (base, "_before_simulation_step", "object joint damping"),
+        (base, "evaluate", "evaluation"),
+        (base, "get_obs", "observation"),
+        (base, "get_reward", "reward"),
+        (env, "step", "env.step, rest"),
+        (policy.proposer, "propose", "agent (propose)"),
+        (base.sensor, "observe", "camera cloud for the agent"),
+        (policy.scheduler, "update", "scheduler"),
+        (policy.mppi, "sample", "MPPI sampling"),
+        (policy.mppi, "optimize", "MPPI weights and update"),
+        (policy.robot, "integrate", "rollout: integration"),
+        (policy.robot.chain, "frames", "forward kinematics"),
+        (policy.dynamics, "rollout", "rollout, rest"),
+        (policy, "act", "policy, rest"),
+    ):
+        timer.wrap(owner, name, section)
+    if policy.guide is not None:
+        timer.wrap(policy.guide, "sequence", "IK candidate")
+    for name, section in (("frame_clearance", "rollout: clearance"), ("_native_push", "rollout: push model"),
+                          ("push", "rollout: push model")):
+        if hasattr(policy.dynamics, name):
+            timer.wrap(policy.dynamics, name, section)
+    timer.wrap_items(policy.costs, "costs")
+
+
+def bench_profile(env_id: str, agent: str, seed: int, protocol: str, seconds: float | None) -> dict:
+    """Where one control step of an episode spends its wall time, one core: exclusive ms per step and share.
+
+    The episode (``agent`` closed loop with the MPPI controller, default the oracle fully opening the demo's
+    oven) runs once with the env's and the controller's parts wrapped in timed sections
+    (:class:`~agent_aware_envs.profiling.SectionTimer`). The steps are timed, not the reset; the episode loop's
+    own time is the rest.
+    """
+    import gymnasium as gym
+    import torch
+
+    from agent_aware_envs.profiling import SectionTimer
+    from baselines.registry import make_agent
+    from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
+
+    torch.set_num_threads(1)
+    env = gym.make(env_id, protocol=protocol)
+    policy = MPPIPolicy(make_agent(agent), env, seed=seed)
+    timer = SectionTimer()
+    start = None
+
+    def install_once():  # run_episode calls it after the reset, then after every step: time the steps only
+        nonlocal start
+        if start is None:
+            _install_profile(timer, env, policy)
+            start = time.perf_counter()
+
+    result = run_episode(env, policy, seed, agent, max_time_s=seconds, on_step=install_once)
+    wall = time.perf_counter() - start
+    timer.uninstall()
+    env.close()
+    steps = len(result.history)
+    loop_rest = max(wall - timer.total, 0.0)
+    print(f"{env_id} seed {seed}, {agent} closed loop ({protocol}): {steps} control steps, {result.time_s:.1f} s "
+          f"simulated in {wall:.1f} s = real-time factor {result.time_s / wall:.2f} (one core, sections timed); "
+          f"{result.reason}")
+    rows = []
+    for group, sections in PROFILE_GROUPS.items():
+        group_s = sum(timer.seconds[name] for name in sections)
+        rows.append([group, f"{1e3 * group_s / steps:.2f}", f"{group_s / wall:.1%}", ""])
+        rows += [[f"  {name}", f"{1e3 * timer.seconds[name] / steps:.2f}", f"{timer.seconds[name] / wall:.1%}",
+                  f"{timer.calls[name] / steps:.1f}"] for name in sections]
+    rows.append(["episode loop, rest", f"{1e3 * loop_rest / steps:.2f}", f"{loop_rest / wall:.1%}", ""])
+    rows.append(["one control step", f"{1e3 * wall / steps:.2f}", "100.0%", ""])
+    print(text_table(["section", "ms per control step", "share", "calls per step"], rows))
+    return dict(steps=steps, wall_s=wall, sim_s=result.time_s, seconds=dict(timer.seconds), loop_rest_s=loop_rest,
+                calls=dict(timer.calls))

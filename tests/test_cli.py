@@ -245,3 +245,18 @@ print(len(commands), sorted(m for m in ("torch", "sapien", "mani_skill", "open3d
     assert run.returncode == 0, run.stderr
     count, loaded = run.stdout.split(maxsplit=1)
     assert int(count) >= 20 and loaded.strip() == "[]"
+
+
+def test_bench_profile_breaks_a_control_step_into_sections_that_add_up(capsys):
+    main(["bench", "profile", "--seconds", "0.4"])
+    out = capsys.readouterr().out
+    assert "AgentAware/OpenOven-v0 seed 1, oracle closed loop (full): 20 control steps" in out
+    for section in ("physics (scene.step)", "low-level controller (PI, inverse dynamics)", "observation",
+                    "agent (propose)", "scheduler", "MPPI sampling", "rollout: integration", "forward kinematics",
+                    "rollout: clearance", "rollout: push model", "costs", "episode loop, rest"):
+        assert f"{section}  " in out, section
+    # the parts of a step (env.step, policy, the loop's rest) make the whole step
+    shares = dict(re.findall(r"^(env\.step|policy|episode loop, rest)\s+[\d.]+\s+([\d.]+)%", out, flags=re.M))
+    assert set(shares) == {"env.step", "policy", "episode loop, rest"}
+    assert abs(sum(float(share) for share in shares.values()) - 100.0) < 0.5
+    assert re.search(r"^one control step\s+[\d.]+\s+100\.0%", out, flags=re.M)

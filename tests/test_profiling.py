@@ -1,0 +1,45 @@
+"""The section timer counts each wrapped call toward its own section only, and puts everything back."""
+
+from __future__ import annotations
+
+import time
+
+from agent_aware_envs.profiling import SectionTimer
+
+
+class _Work:
+    def inner(self) -> int:
+        return sum(range(20_000))
+
+    def outer(self) -> int:
+        return self.inner() + self.inner()
+
+
+def test_nested_sections_are_exclusive_and_add_up_to_the_outer_call():
+    work, timer = _Work(), SectionTimer()
+    timer.wrap(work, "inner", "inner")
+    timer.wrap(work, "outer", "outer")
+    start = time.perf_counter()
+    assert work.outer() == 2 * sum(range(20_000))
+    elapsed = time.perf_counter() - start
+    assert timer.calls == {"outer": 1, "inner": 2}
+    assert timer.seconds["inner"] > 0 and timer.seconds["outer"] >= 0
+    # the outer call's own time plus the inner calls' is the outer call's whole time, within the call itself
+    assert timer.total <= elapsed
+
+
+def test_uninstall_puts_back_methods_attributes_and_dict_values():
+    work, timer = _Work(), SectionTimer()
+    own = lambda: 3  # noqa: E731  (an attribute set on the instance, not a method)
+    work.own = own
+    costs = {"a": abs, "b": len}
+    timer.wrap(work, "inner", "inner")
+    timer.wrap(work, "own", "own")
+    timer.wrap_items(costs, "costs")
+    work.inner()
+    assert work.own() == 3 and costs["a"](-2) == 2 and costs["b"]([1]) == 1
+    assert timer.calls == {"inner": 1, "own": 1, "costs": 2}
+    timer.uninstall()
+    assert "inner" not in vars(work) and work.own is own and costs == {"a": abs, "b": len}
+    work.inner()
+    assert timer.calls["inner"] == 1  # no longer timed
