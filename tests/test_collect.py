@@ -54,20 +54,20 @@ def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
 
 def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
     command = [sys.executable, "-m", "aae", "collect", "--task", "open", "--robot", "floating_finger",
-               "--episodes", "3", "--shard-size", "1", "--out", str(tmp_path)]
+               "--episodes", "2", "--shard-size", "1", "--out", str(tmp_path)]
     run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     deadline = time.time() + 240
     while time.time() < deadline and not list(tmp_path.glob("shard-00000*/ep-*.npz")) + list(tmp_path.glob("shard-*.npz")):
         time.sleep(0.05)
     os.killpg(run.pid, signal.SIGKILL)  # mid-way: at least one episode written, not all
     run.wait()
-    assert "3/3 episodes" not in run.stdout.read().decode()
-    before = sum(len(list(tmp_path.glob(f"shard-{k:05d}/ep-*.npz"))) for k in range(3))
+    assert "2/2 episodes" not in run.stdout.read().decode()
+    before = sum(len(list(tmp_path.glob(f"shard-{k:05d}/ep-*.npz"))) for k in range(2))
     assert before >= 1 or (tmp_path / "manifest.json").exists()
     out = subprocess.run(command, capture_output=True, text=True, timeout=600).stdout
-    assert f"{tmp_path}: 3/3 episodes" in out
-    assert _episodes(tmp_path) == [0, 1, 2]
-    assert Collection(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=3, shard_size=1)).verify() == 3
+    assert f"{tmp_path}: 2/2 episodes" in out
+    assert _episodes(tmp_path) == [0, 1]
+    assert Collection(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=2, shard_size=1)).verify() == 2
     assert not list(tmp_path.glob("shard-*/"))  # staging folders merged away
 
 

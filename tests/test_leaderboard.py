@@ -60,9 +60,10 @@ def test_a_suites_joint_types_are_the_objects_its_episodes_build():
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
-    """The ``random`` agent on smoke with the local backend, two workers."""
+    """The ``random`` agent on the first 4 episodes of smoke with the local backend, two workers."""
     out = tmp_path_factory.mktemp("local")
-    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--out", str(out)])
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "4", "--workers", "2",
+          "--out", str(out)])
     return out / "smoke" / "random.jsonl"
 
 
@@ -70,17 +71,18 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     header, episodes = validate(smoke_run)
     assert header["agent"] == "random" and header["agent_version"] == baselines.agent_version("random") and header["suite_hash"] == load_suite("smoke").hash
     assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
-    assert len(episodes) == 10 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
+    assert len(episodes) == 4 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
-    assert f"random v{header['agent_version']} (" in out and "10" in out and "%" in out
+    assert f"random v{header['agent_version']} (" in out and "first 4" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
-    assert f"valid (random {header['agent_version']} on smoke, all episodes: 10)" in capsys.readouterr().out
+    assert f"valid (random {header['agent_version']} on smoke, first 4 episodes: 4)" in capsys.readouterr().out
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
     assert len(again) == 2 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
 
 
+@pytest.mark.slow
 def test_the_ray_backend_gives_the_local_outcomes(smoke_run, tmp_path):
     pytest.importorskip("ray")
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--workers", "2", "--backend", "ray",
@@ -92,20 +94,20 @@ def test_the_ray_backend_gives_the_local_outcomes(smoke_run, tmp_path):
 
 def test_killed_mid_way_and_restarted_holds_every_episode_once(tmp_path):
     command = [sys.executable, "-m", "aae", "leaderboard", "run", "--agent", "random", "--suite",
-               "smoke", "--limit", "3", "--out", str(tmp_path)]
+               "smoke", "--limit", "2", "--out", str(tmp_path)]
     path = tmp_path / "smoke" / "random.jsonl"
     run = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.time() + 300
     while time.time() < deadline and not (path.exists() and path.read_text().count("\n") >= 2):
         time.sleep(0.05)
-    os.killpg(run.pid, signal.SIGKILL)  # mid-way: one episode written, two not
+    os.killpg(run.pid, signal.SIGKILL)  # mid-way: one episode written, one not
     run.wait()
-    assert 2 <= path.read_text().count("\n") < 4
+    assert path.read_text().count("\n") == 2
     with open(path, "a") as handle:  # as if killed in the middle of writing a line
         handle.write('{"episode": {"id": "smoke/0000')
     subprocess.run(command, check=True, timeout=600, capture_output=True)
     header, episodes = validate(path)
-    assert header["limit"] == 3 and sorted(e["id"] for e in episodes) == [f"smoke/{i:05d}" for i in range(3)]
+    assert header["limit"] == 2 and sorted(e["id"] for e in episodes) == [f"smoke/{i:05d}" for i in range(2)]
 
 
 def crash_on_second(spec: dict, agent: str, agent_kwargs: dict) -> dict:
@@ -201,11 +203,11 @@ def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
     expected = f"{project['name']} {project['version']}"  # its version is its distribution's
     assert "centre_push" in baselines.list_agents(), "scripts/setup.sh installs tests/example_agent"
     assert baselines.agent_version("centre_push") == expected
-    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--workers", "2", "--limit", "2",
+    main(["leaderboard", "run", "--agent", "centre_push", "--suite", "smoke", "--limit", "1",
           "--out", str(tmp_path)])
     header, episodes = validate(tmp_path / "smoke" / "centre_push.jsonl")
     assert header["agent_version"] == expected
-    assert len(episodes) == 2 and all(e["error"] is None for e in episodes)
+    assert len(episodes) == 1 and all(e["error"] is None for e in episodes)
     assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
 
 

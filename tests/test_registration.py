@@ -36,15 +36,17 @@ def test_ten_ids_registered_with_gymnasium_and_maniskill():
 OBSERVATIONS = {"state": {"obs_mode": "state"},
                 "pointcloud-raycast": {"obs_mode": "pointcloud", "camera_backend": "raycast"},
                 "pointcloud-sapien": {"obs_mode": "pointcloud", "camera_backend": "sapien"}}
-"""Observation modes and camera backends; the point-cloud ones run on every id under ``-m slow``, and by
-default with each backend on one task."""
-DEFAULT_CLOUDS = ("AgentAware/OpenTable-v0-pointcloud-sapien", "AgentAware/CloseWashingMachine-v0-pointcloud-raycast")
+"""Observation modes and camera backends; every id in every mode runs under ``-m slow``. By default: state mode on
+one id per category (open and close in turn), and each point-cloud backend on one task."""
+DEFAULT_CHECKS = ("AgentAware/OpenOven-v0-state", "AgentAware/CloseDishwasher-v0-state", "AgentAware/OpenSafe-v0-state",
+                  "AgentAware/CloseTable-v0-state", "AgentAware/OpenWashingMachine-v0-state",
+                  "AgentAware/OpenTable-v0-pointcloud-sapien", "AgentAware/CloseWashingMachine-v0-pointcloud-raycast")
 
 
 def _check_cases():
     for env_id in sorted(EXPECTED_IDS):
         for name in OBSERVATIONS:
-            marks = [] if name == "state" or f"{env_id}-{name}" in DEFAULT_CLOUDS else [pytest.mark.slow]
+            marks = [] if f"{env_id}-{name}" in DEFAULT_CHECKS else [pytest.mark.slow]
             if name.endswith("sapien"):
                 marks.append(needs_render_device)
             yield pytest.param(env_id, name, marks=marks, id=f"{env_id}-{name}")
