@@ -109,6 +109,7 @@ def test_assets_export_then_list(capsys, tmp_path, monkeypatch):
     assert f"looking in: {tmp_path}" in out and "table_3" in out and "table_4" in out and "table " in out
 
 
+@pytest.mark.slow
 def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys):
     main(["bench", "affordance", "--episodes", "1"])
     out = capsys.readouterr().out

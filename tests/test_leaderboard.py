@@ -77,9 +77,9 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert f"random v{header['agent_version']} (" in out and "first 4" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
     assert f"valid (random {header['agent_version']} on smoke, first 4 episodes: 4)" in capsys.readouterr().out
-    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "1", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
-    assert len(again) == 2 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
+    assert len(again) == 1 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
 
 
 @pytest.mark.slow

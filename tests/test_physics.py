@@ -57,7 +57,15 @@ def test_constant_velocity_reference_is_tracked(robot):
     assert error.max() <= 0.10, f"relative tracking errors {np.round(error, 3)}"
 
 
-@pytest.mark.parametrize("category", CATEGORIES)
+DEFAULT_CATEGORIES = ("oven", "table")
+"""The categories the default run checks (a door and, with the table, a drawer); every one under ``-m slow``."""
+
+
+def _categories() -> list:
+    return [c if c in DEFAULT_CATEGORIES else pytest.param(c, marks=pytest.mark.slow) for c in CATEGORIES]
+
+
+@pytest.mark.parametrize("category", _categories())
 def test_untouched_object_stays_put(category):
     # an intermediate start (vatmart) and a start at the open limit (closing, full protocol)
     cases = [(env_id("open", category), "vatmart"), (env_id("close", category), "full")]
@@ -91,7 +99,7 @@ def _push_at_handle(base, magnitude: float, direction: float):
     return hook
 
 
-@pytest.mark.parametrize("category", CATEGORIES)
+@pytest.mark.parametrize("category", _categories())
 @pytest.mark.parametrize("task", ["open", "close"])
 def test_pushed_part_travels_its_full_range(category, task):
     env, base = make(env_id(task, category), protocol="full")
