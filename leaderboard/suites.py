@@ -177,8 +177,22 @@ def paper_table4() -> Suite:
                  "episodes per task; task success, time, interactions, motions", _episodes("paper-table4", cells, "full"))
 
 
+def behaviour() -> Suite:
+    """The ``behaviour`` suite: four objects of every category and task, fully opened or closed, closed loop.
+
+    A regression set rather than a table: run the oracle on it before and after a change to the simulator or the
+    controller, and compare the episodes' outcomes (``leaderboard.results.compare_outcomes``).
+    """
+    seeds = _Seeds(FIRST_SEED + 500_000)
+    cells = [[dict(task=task, category=category, seed=seeds(), closed_loop=True) for _ in range(4)]
+             for category in CATEGORIES for task in TASKS]
+    return Suite("behaviour", "a regression set: four objects of every category and task, full protocol, closed loop "
+                 "(40 episodes); the oracle's outcomes on it are compared before and after a change to the simulator "
+                 "or the controller", _episodes("behaviour", cells, "full"))
+
+
 GENERATORS = {"smoke": smoke, "paper-table1": paper_table1, "paper-table2": paper_table2,
-              "paper-table3": paper_table3, "paper-table4": paper_table4}
+              "paper-table3": paper_table3, "paper-table4": paper_table4, "behaviour": behaviour}
 """Suite name -> its generator."""
 
 

@@ -66,7 +66,7 @@ class CostTerm(Protocol):
 
 def so3_log(rotation: torch.Tensor) -> torch.Tensor:
     """Rotation vectors (..., 3) of rotation matrices (..., 3, 3); stable near 0 and pi."""
-    trace = rotation.diagonal(dim1=-2, dim2=-1).sum(-1)
+    trace = rotation[..., 0, 0] + rotation[..., 1, 1] + rotation[..., 2, 2]
     cos = ((trace - 1) / 2).clamp(-1.0, 1.0)
     angle = torch.acos(cos)
     skew = torch.stack([
@@ -74,11 +74,12 @@ def so3_log(rotation: torch.Tensor) -> torch.Tensor:
         rotation[..., 0, 2] - rotation[..., 2, 0],
         rotation[..., 1, 0] - rotation[..., 0, 1],
     ], dim=-1)
-    sin = torch.sin(angle)
     small = angle < 1e-4
-    near_pi = angle > torch.pi - 1e-2
-    scale = torch.where(small, 0.5 + angle**2 / 12, angle / (2 * sin.clamp_min(1e-12)))
+    scale = torch.where(small, 0.5 + angle**2 / 12, angle / (2 * torch.sin(angle).clamp_min(1e-12)))
     vector = skew * scale[..., None]
+    near_pi = angle > torch.pi - 1e-2
+    if not bool(near_pi.any()):  # the usual case: the exact branch below costs as much as everything above
+        return vector
     # near pi the skew part vanishes; the symmetric part gives a a^T = (S - cos I) / (1 - cos) exactly,
     # and its largest column the axis a
     symmetric = (rotation + rotation.transpose(-1, -2)) / 2
@@ -104,23 +105,17 @@ def rigid_inverse(transform: torch.Tensor) -> torch.Tensor:
 def se3_log(transform: torch.Tensor) -> torch.Tensor:
     """Twist coordinates (..., 6) = (rho, phi) of rigid transforms (..., 4, 4)."""
     phi = so3_log(transform[..., :3, :3])
-    angle = phi.norm(dim=-1, keepdim=True)
-    zero = torch.zeros_like(phi[..., 0])
-    hat = torch.stack([
-        torch.stack([zero, -phi[..., 2], phi[..., 1]], -1),
-        torch.stack([phi[..., 2], zero, -phi[..., 0]], -1),
-        torch.stack([-phi[..., 1], phi[..., 0], zero], -1),
-    ], dim=-2)
-    # V^-1 = I - hat/2 + (1/theta^2)(1 - theta sin(theta) / (2 (1 - cos theta))) hat^2
-    theta = angle[..., None]
+    theta = phi.norm(dim=-1, keepdim=True)
+    # rho = V^-1 p with V^-1 = I - hat/2 + (1/theta^2)(1 - theta sin(theta) / (2 (1 - cos theta))) hat^2, where
+    # hat v = phi x v: two cross products instead of building hat
     safe = theta.clamp_min(1e-6)
     coefficient = torch.where(
         theta < 1e-4, torch.full_like(theta, 1.0 / 12.0),
         (1 - safe * torch.sin(safe) / (2 * (1 - torch.cos(safe)))) / safe**2,
     )
-    eye = torch.eye(3, dtype=transform.dtype).expand_as(hat)
-    v_inv = eye - 0.5 * hat + coefficient * (hat @ hat)
-    rho = (v_inv @ transform[..., :3, 3:4])[..., 0]
+    position = transform[..., :3, 3]
+    turned = torch.linalg.cross(phi, position)
+    rho = position - 0.5 * turned + coefficient * torch.linalg.cross(phi, turned)
     return torch.cat([rho, phi], dim=-1)
 
 

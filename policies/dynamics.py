@@ -40,6 +40,7 @@ from agent_aware_envs.objects.model import ObjectModel
 from policies import native
 from policies.costs import Rollout
 from policies.geometry import PrimitiveSet, min_signed_distance
+from policies.kinematics import link_rotations_and_positions
 from policies.robot_model import RobotModel, link_points
 
 
@@ -347,8 +348,7 @@ class KinematicDynamics:
         to_closed = (closed_rotation @ to_object[0], (closed_rotation @ to_object[1]) + closed_offset)
         if self._native is not None:
             batch = frames[0][1].shape[:-1]
-            rotation = torch.stack([torch.stack(frames[link][0], dim=-1) for link in self._native_links], dim=-3)
-            position = torch.stack([frames[link][1] for link in self._native_links], dim=-2)
+            rotation, position = link_rotations_and_positions(frames, self._native_links)
             closed = [part.expand(*batch, *part.shape[object_q.dim():]).reshape(-1, *part.shape[object_q.dim():])
                       for part in to_closed]
             value = native.clearance(

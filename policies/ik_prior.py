@@ -10,12 +10,17 @@ posture. MPPI scores it with the same rollout and cost as every other sample, so
 it only wins when the model predicts it is better (e.g. it is collision free).
 
 Shapes: n inputs; the task error is 6-dimensional (tip position, finger axis).
+
+The algebra runs in NumPy (float64) on the model's Jacobian: it is a few dozen
+operations on 6 x n matrices, where each torch call costs more than the arithmetic.
+Tensors go in and come out.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from policies.robot_model import RobotModel
@@ -70,6 +75,23 @@ class ResolvedRatePrior:
     def __init__(self, robot: RobotModel, config: ResolvedRateConfig | None = None):
         self.robot = robot
         self.config = config or ResolvedRateConfig()
+        # the base's inputs and the arm's (the solved ones) as slices: list indexing costs more than the algebra
+        n, base = robot.n, robot.base_index
+        if base is None:
+            self._base, self._solved = None, slice(0, n)
+        elif base == list(range(base[0], base[0] + 3)) and base[0] in (0, n - 3):
+            self._base = slice(base[0], base[0] + 3)
+            self._solved = slice(3, n) if base[0] == 0 else slice(0, n - 3)
+        else:
+            raise ValueError(f"the base inputs {base} must be the first or the last three")
+
+        def numpy(tensor):
+            return None if tensor is None else tensor.double().numpy()
+
+        self._lower, self._upper = numpy(robot.joint_lower)[self._solved], numpy(robot.joint_upper)[self._solved]
+        self._velocity_lower, self._velocity_upper = numpy(robot.velocity_lower), numpy(robot.velocity_upper)
+        self._rest_pull = None if robot.rest is None else numpy(robot.rest * robot.posture_mask)[self._solved]
+        self._posture_mask = numpy(robot.posture_mask)[self._solved]
 
     def velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """Inputs (..., n) that move the tip from joint values ``q`` (..., n) toward ``pose`` (..., 4, 4).
@@ -79,68 +101,71 @@ class ResolvedRatePrior:
         base solves the task with all its inputs.
         """
         config = self.config
-        tip, axis, jacobian = self.robot.tip_jacobian(q, config.step)  # (..., 3), (..., 3), (..., 6, n)
-        position_error = pose[..., :3, 3] - tip
-        distance = position_error.norm(dim=-1, keepdim=True)
-        speed = (config.gain * distance).clamp_max(config.max_tip_speed)
-        error = torch.cat([position_error / distance.clamp_min(1e-9) * speed,
-                           config.gain * config.axis_weight * (pose[..., :3, 2] - axis)], dim=-1)
-        jacobian = torch.cat([jacobian[..., :3, :], config.axis_weight * jacobian[..., 3:, :]], dim=-2)
-        velocity = torch.zeros_like(q)
-        solved = list(range(self.robot.n))
-        if self.robot.base_index is not None:
-            base = self.robot.base_index
-            solved = [i for i in solved if i not in base]
-            velocity[..., base], gate = self._stance_inputs(q, pose[..., :3, 3], pose[..., :3, 2])
+        tip, axis, jacobian = (x.double().numpy() for x in self.robot.tip_jacobian(q, config.step))
+        q_np = q.detach().double().numpy()
+        pose = pose.detach().double().numpy()
+        point, finger_axis = pose[..., :3, 3], pose[..., :3, 2]
+        position_error = point - tip
+        distance = np.linalg.norm(position_error, axis=-1, keepdims=True)
+        speed = np.minimum(config.gain * distance, config.max_tip_speed)
+        error = np.concatenate([position_error / np.maximum(distance, 1e-9) * speed,
+                                config.gain * config.axis_weight * (finger_axis - axis)], axis=-1)
+        jacobian = np.concatenate([jacobian[..., :3, :], config.axis_weight * jacobian[..., 3:, :]], axis=-2)
+        velocity = np.zeros(np.broadcast_shapes(q_np.shape, point.shape[:-1] + q_np.shape[-1:]))
+        solved = self._solved
+        if self._base is not None:
+            base = self._base
+            velocity[..., base], gate = self._stance_inputs(q, q_np, point, finger_axis)
             error = error - (jacobian[..., base] @ velocity[..., base, None])[..., 0]
             # the arm reaches only once the point comes within its reach; before, it keeps its posture
             error = error * gate[..., None]
         # joints near a limit take a smaller share of the task (weighted damped least squares)
-        lower, upper = self.robot.joint_lower[solved], self.robot.joint_upper[solved]
-        room = torch.minimum(q[..., solved] - lower, upper - q[..., solved])
-        weight = (room / config.limit_zone).clamp(0.05, 1.0)
+        lower, upper, arm_q = self._lower, self._upper, q_np[..., solved]
+        room = np.minimum(arm_q - lower, upper - arm_q)
+        weight = np.clip(room / config.limit_zone, 0.05, 1.0)
         arm = jacobian[..., solved]
-        weighted = arm.transpose(-1, -2) * weight[..., None]  # W A^T, (..., m, 6)
-        gram = arm @ weighted + config.damping**2 * torch.eye(6, dtype=q.dtype)
-        inverse = weighted @ torch.linalg.inv(gram)  # (..., m, 6)
-        velocity[..., solved] = (inverse @ error[..., None])[..., 0]
-        if self.robot.rest is not None:
+        weighted = np.swapaxes(arm, -1, -2) * weight[..., None]  # W A^T, (..., m, 6)
+        gram = arm @ weighted + config.damping**2 * np.eye(6)
+        inverse = weighted @ np.linalg.inv(gram)  # (..., m, 6)
+        arm_velocity = (inverse @ error[..., None])[..., 0]
+        if self._rest_pull is not None:
             # posture pull projected into the task's null space
-            pull = (config.posture_gain * (self.robot.rest - q) * self.robot.posture_mask)[..., solved]
-            velocity[..., solved] += pull - (inverse @ (arm @ pull[..., None]))[..., 0]
+            pull = config.posture_gain * (self._rest_pull - arm_q * self._posture_mask)
+            arm_velocity = arm_velocity + pull - (inverse @ (arm @ pull[..., None]))[..., 0]
         # never drive a joint closer than limit_margin to its limit
         margin = config.limit_margin
-        velocity[..., solved] = torch.maximum(torch.minimum(velocity[..., solved], config.gain * (upper - margin - q[..., solved])),
-                                              config.gain * (lower + margin - q[..., solved]))
+        velocity[..., solved] = np.maximum(np.minimum(arm_velocity, config.gain * (upper - margin - arm_q)),
+                                           config.gain * (lower + margin - arm_q))
         # scale the whole vector into the bounds, so the direction of the motion is kept
-        ratio = torch.maximum(velocity / self.robot.velocity_upper, velocity / self.robot.velocity_lower)
-        return velocity / ratio.max(dim=-1, keepdim=True).values.clamp_min(1.0)
+        ratio = np.maximum(velocity / self._velocity_upper, velocity / self._velocity_lower)
+        velocity = velocity / np.maximum(ratio.max(axis=-1, keepdims=True), 1.0)
+        return torch.as_tensor(velocity, dtype=q.dtype)
 
-    def _stance_inputs(self, q: torch.Tensor, point: torch.Tensor, axis: torch.Tensor):
+    def _stance_inputs(self, q: torch.Tensor, q_np: np.ndarray, point: np.ndarray, axis: np.ndarray):
         """Base inputs (..., 3) that drive the shoulder to its stance, facing ``point``, and the arm's gate (...).
 
         The inputs are base-frame vx, vy and yaw rate; the gate is 0 while the point is out of ``arm_reach``, 1 from
-        0.2 m closer.
+        0.2 m closer. ``q`` (..., n) is given as the tensor (for the chain) and as ``q_np``.
         """
         config = self.config
         ix, iy, iyaw = self.robot.base_index
-        shoulder = self.robot.chain.frames(q)[self.robot.shoulder_index][1]
+        shoulder = self.robot.chain.frames(q)[self.robot.shoulder_index][1].double().numpy()
         behind = -axis[..., :2]
         toward_robot = shoulder[..., :2] - point[..., :2]
-        direction = torch.where(behind.norm(dim=-1, keepdim=True) < 0.3, toward_robot, behind)
-        direction = direction / direction.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        direction = np.where(np.linalg.norm(behind, axis=-1, keepdims=True) < 0.3, toward_robot, behind)
+        direction = direction / np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
         height = point[..., 2] - shoulder[..., 2]
-        horizontal = (config.stance_reach**2 - height**2).clamp_min(0.0).sqrt()
-        horizontal = horizontal.clamp(config.stance_min_distance, config.stance_max_distance)
+        horizontal = np.sqrt(np.maximum(config.stance_reach**2 - height**2, 0.0))
+        horizontal = np.clip(horizontal, config.stance_min_distance, config.stance_max_distance)
         stance = point[..., :2] + horizontal[..., None] * direction
         world = config.stance_gain * (stance - shoulder[..., :2])
-        facing = torch.atan2(point[..., 1] - q[..., iy], point[..., 0] - q[..., ix])
-        turn = torch.remainder(facing - q[..., iyaw] + torch.pi, 2 * torch.pi) - torch.pi
-        c, s = torch.cos(q[..., iyaw]), torch.sin(q[..., iyaw])
+        facing = np.arctan2(point[..., 1] - q_np[..., iy], point[..., 0] - q_np[..., ix])
+        turn = np.remainder(facing - q_np[..., iyaw] + np.pi, 2 * np.pi) - np.pi
+        c, s = np.cos(q_np[..., iyaw]), np.sin(q_np[..., iyaw])
         # world-frame velocity -> base frame
-        inputs = torch.stack([c * world[..., 0] + s * world[..., 1], -s * world[..., 0] + c * world[..., 1],
-                              config.stance_gain * turn], dim=-1)
-        gate = ((config.arm_reach - (point - shoulder).norm(dim=-1)) / 0.2).clamp(0.0, 1.0)
+        inputs = np.stack([c * world[..., 0] + s * world[..., 1], -s * world[..., 0] + c * world[..., 1],
+                           config.stance_gain * turn], axis=-1)
+        gate = np.clip((config.arm_reach - np.linalg.norm(point - shoulder, axis=-1)) / 0.2, 0.0, 1.0)
         return inputs, gate
 
     def sequence(self, q: torch.Tensor, pose: torch.Tensor, num_steps: int) -> torch.Tensor:

@@ -4,18 +4,25 @@ The chain is read from the robot's URDF (the same file the simulator loads), fro
 the root link to a tip link. ``forward(q)`` maps joint values of shape (..., n)
 to the world poses of every link on the chain, shape (..., L, 4, 4), so a whole
 MPPI batch (K samples x T steps) is one call.
+
+In float32 without gradients the frames come from one native call
+(``policies.native``, ``chain_frames``) where a C compiler builds it: the torch code
+here defines them and is the fallback, but it is about a hundred small tensor
+operations per call, whatever the batch.
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from agent_aware_envs.objects.geometry import rpy_matrix
+from policies import native
 
 
 @dataclass(frozen=True)
@@ -45,9 +52,15 @@ class KinematicChain:
         active_joint_names: names of the moving joints, in the order of ``q``.
         link_names: the links whose poses ``forward`` returns: root first, then each joint's child.
         lower, upper: (n,) joint limits (continuous joints get +-inf).
+
+    Args:
+        urdf_path: the URDF file.
+        tip_link: the chain's last link.
+        dtype: tensor dtype of the returned frames.
+        use_native: compute float32 frames without gradients in the native kernel where it builds.
     """
 
-    def __init__(self, urdf_path: str, tip_link: str, dtype: torch.dtype = torch.float32):
+    def __init__(self, urdf_path: str, tip_link: str, dtype: torch.dtype = torch.float32, use_native: bool = True):
         root = ET.parse(urdf_path).getroot()
         by_child = {}
         limits = {}
@@ -87,6 +100,14 @@ class KinematicChain:
         self._has_offset = [bool(np.any(j.origin[:3, 3] != 0)) for j in self.joints]
         self._has_turn = [not np.allclose(j.origin[:3, :3], np.eye(3)) for j in self.joints]
         self._last_single: tuple[torch.Tensor, list] | None = None
+        self._native = native.library() if use_native else None
+        types = {"fixed": 0, "revolute": 1, "prismatic": 2}
+        self._native_chain = (
+            torch.tensor([types[j.type] for j in self.joints], dtype=torch.int32),
+            torch.tensor(np.stack([j.axis for j in self.joints]), dtype=torch.float32),
+            torch.tensor(np.stack([np.concatenate([j.origin[:3, :3].reshape(9), j.origin[:3, 3]]) for j in self.joints]),
+                         dtype=torch.float32),
+        )
 
     @property
     def n(self) -> int:
@@ -97,7 +118,7 @@ class KinematicChain:
         """Index of link ``name`` in ``link_names`` (and in :meth:`frames`)."""
         return self.link_names.index(name)
 
-    def frames(self, q: torch.Tensor) -> list[tuple[list[torch.Tensor], torch.Tensor]]:
+    def frames(self, q: torch.Tensor) -> Sequence[tuple[list[torch.Tensor], torch.Tensor]]:
         """Per link of ``link_names``: its rotation as three column tensors (..., 3) and its position (..., 3).
 
         Carrying rotations as columns makes the constant joint origins (mostly signed
@@ -118,7 +139,9 @@ class KinematicChain:
             return frames
         return self._frames(q)
 
-    def _frames(self, q: torch.Tensor) -> list[tuple[list[torch.Tensor], torch.Tensor]]:
+    def _frames(self, q: torch.Tensor) -> Sequence[tuple[list[torch.Tensor], torch.Tensor]]:
+        if self._native is not None and q.dtype == torch.float32 and not q.requires_grad:
+            return NativeFrames(native.chain_frames(self._native, *self._native_chain, q))
         batch = q.shape[:-1]
         ones, zeros = torch.ones(batch, dtype=q.dtype), torch.zeros(batch, dtype=q.dtype)
         columns = [torch.stack([ones, zeros, zeros], -1), torch.stack([zeros, ones, zeros], -1),
@@ -149,6 +172,34 @@ class KinematicChain:
         out[..., :3, 3] = torch.stack([position for _, position in frames], dim=-2)
         out[..., 3, 3] = 1.0
         return out
+
+
+class NativeFrames(Sequence):
+    """The frames of :meth:`KinematicChain.frames` as views into the native kernel's output (..., L, 12).
+
+    A link's (columns, position) is made when asked for: callers read a few links of many.
+    """
+
+    def __init__(self, packed: torch.Tensor):
+        self.packed = packed
+
+    def __len__(self) -> int:
+        return self.packed.shape[-2]
+
+    def __getitem__(self, link):
+        if isinstance(link, slice):
+            return [self[i] for i in range(*link.indices(len(self)))]
+        frame = self.packed[..., link, :]
+        return [frame[..., m:9:3] for m in range(3)], frame[..., 9:12]
+
+
+def link_rotations_and_positions(frames, links: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rotations (..., len(links), 3, 3) and positions (..., len(links), 3) of ``links`` from chain frames."""
+    if isinstance(frames, NativeFrames):
+        packed = frames.packed[..., list(links), :]
+        return packed[..., :9].unflatten(-1, (3, 3)), packed[..., 9:12]
+    return (torch.stack([torch.stack(frames[link][0], dim=-1) for link in links], dim=-3),
+            torch.stack([frames[link][1] for link in links], dim=-2))
 
 
 def _combine(columns: list[torch.Tensor], weights: np.ndarray) -> torch.Tensor:

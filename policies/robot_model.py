@@ -18,7 +18,8 @@ from scipy.cluster.vq import kmeans2
 
 from agent_aware_envs.objects.geometry import rpy_matrix
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_RADIUS, FINGER_MOUNT_THICKNESS, FINGER_RADIUS
-from policies.kinematics import KinematicChain
+from policies import native
+from policies.kinematics import KinematicChain, link_rotations_and_positions
 
 SPHERE_SPACING = 0.045
 """Roughly one sphere per this many metres of a link's largest extent."""
@@ -114,13 +115,16 @@ class RobotModel:
         rest: (n,) rest posture, or None.
         posture_joints: names of the joints that a posture term pulls toward ``rest`` (the arm's).
         dtype: tensor dtype.
+        use_native: integrate and evaluate the chain in the native kernels (``policies.native``) where they build;
+            False: always the torch code.
     """
 
     def __init__(self, urdf_path: str, joint_names, velocity_lower, velocity_upper, base_frame_joints=None,
                  shoulder_link: str | None = None, ee_link: str = "finger_tip", acceleration_limit=None,
-                 rest=None, posture_joints=(), dtype=torch.float32):
+                 rest=None, posture_joints=(), dtype=torch.float32, use_native: bool = True):
         self.urdf_path = urdf_path
-        self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype)
+        self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype, use_native=use_native)
+        self._native = native.library() if use_native else None
         if list(joint_names) != self.chain.active_joint_names:
             raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain {self.chain.active_joint_names}")
         self.dtype = dtype
@@ -132,6 +136,8 @@ class RobotModel:
         self.joint_lower = torch.as_tensor(self.chain.lower, dtype=dtype)
         self.joint_upper = torch.as_tensor(self.chain.upper, dtype=dtype)
         self.base_index = None if base_frame_joints is None else [joint_names.index(n) for n in base_frame_joints]
+        if self.base_index is not None and self.base_index != list(range(self.base_index[0], self.base_index[0] + 3)):
+            raise ValueError(f"base joints {list(base_frame_joints)} must be consecutive inputs x, y, yaw")
         self.ee_index = self.chain.link_index(ee_link)
         self.shoulder_index = None if shoulder_link is None else self.chain.link_index(shoulder_link)
         self.spheres = self._fit_spheres(urdf_path)
@@ -139,7 +145,7 @@ class RobotModel:
         self.posture_mask = torch.tensor([name in posture_joints for name in joint_names], dtype=dtype)
 
     @classmethod
-    def from_agent(cls, agent, dtype=torch.float32) -> RobotModel:
+    def from_agent(cls, agent, dtype=torch.float32, use_native: bool = True) -> RobotModel:
         """The model of a ``mobile_panda_finger`` / ``floating_finger`` agent of a task env."""
         mobile = agent.uid == "mobile_panda_finger"
         return cls(
@@ -148,7 +154,7 @@ class RobotModel:
             shoulder_link="panda_link2" if mobile else None,
             acceleration_limit=agent._controller_configs["pi_joint_vel"].acceleration_limit,
             rest=agent.keyframes["rest"].qpos if mobile else None,
-            posture_joints=agent.joint_names[3:] if mobile else (), dtype=dtype,
+            posture_joints=agent.joint_names[3:] if mobile else (), dtype=dtype, use_native=use_native,
         )
 
     def _fit_spheres(self, urdf_path: str) -> Spheres:
@@ -186,6 +192,10 @@ class RobotModel:
         (the current velocity in input coordinates; default zero). Base-frame inputs
         (vx, vy, yaw rate) are then rotated by the yaw at each step.
         """
+        base = None if self.base_index is None else self.base_index[0]
+        if (self._native is not None and inputs.dtype == torch.float32 and not inputs.requires_grad
+                and self.n <= native.MAX_INTEGRATED_JOINTS):
+            return native.integrate(self._native, q0, inputs, step_s, velocity0, self.acceleration_limit, base)
         if self.acceleration_limit is not None:
             realized = []
             velocity = (torch.zeros(self.n, dtype=inputs.dtype) if velocity0 is None else velocity0.to(inputs.dtype))
@@ -239,9 +249,9 @@ class RobotModel:
 
     def ee_pose(self, frames) -> torch.Tensor:
         """End-effector poses (..., 4, 4) from ``KinematicChain.frames`` output."""
-        columns, position = frames[self.ee_index]
-        pose = torch.zeros(*position.shape[:-1], 4, 4, dtype=position.dtype)
-        pose[..., :3, :3] = torch.stack(columns, dim=-1)
-        pose[..., :3, 3] = position
+        rotation, position = link_rotations_and_positions(frames, [self.ee_index])
+        pose = torch.zeros(*position.shape[:-2], 4, 4, dtype=position.dtype)
+        pose[..., :3, :3] = rotation[..., 0, :, :]
+        pose[..., :3, 3] = position[..., 0, :]
         pose[..., 3, 3] = 1.0
         return pose

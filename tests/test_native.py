@@ -85,3 +85,23 @@ def test_without_a_compiler_the_torch_code_runs(monkeypatch, oven):
         assert KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model)._native is None
     finally:
         native.library.cache_clear()
+
+
+@pytest.mark.parametrize("robot_uid", ["mobile_panda_finger", "floating_finger"])
+def test_native_chain_frames_and_integration_equal_the_torch_ones(robot_uid):
+    env, base = make("AgentAware/OpenOven-v0", robot_uids=robot_uid, protocol="full")
+    env.reset(seed=0)
+    fast, reference = RobotModel.from_agent(base.agent), RobotModel.from_agent(base.agent, use_native=False)
+    assert fast.chain._native is not None and reference.chain._native is None
+    generator = torch.Generator().manual_seed(2)
+    q = (torch.rand(12, 17, fast.n, generator=generator) * 2 - 1) * 2.0
+    ours, theirs = fast.chain.frames(q), reference.chain.frames(q)
+    assert len(ours) == len(theirs) == len(fast.chain.link_names)
+    for (our_columns, our_position), (their_columns, their_position) in zip(ours, theirs, strict=True):
+        assert torch.allclose(torch.stack(our_columns, -1), torch.stack(their_columns, -1), atol=2e-6)
+        assert torch.allclose(our_position, their_position, atol=2e-6)
+    assert torch.allclose(fast.ee_pose(ours), reference.ee_pose(theirs), atol=2e-6)
+    inputs = torch.randn(12, 67, fast.n, generator=generator)
+    for velocity0 in (None, 0.1 * torch.randn(fast.n, generator=generator)):
+        assert torch.allclose(fast.integrate(q[0, 0], inputs, 0.015, velocity0),
+                              reference.integrate(q[0, 0], inputs, 0.015, velocity0), atol=2e-6)

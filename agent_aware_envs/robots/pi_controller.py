@@ -60,6 +60,8 @@ class PIJointVelController(BaseController):
         self._accel = np.broadcast_to(np.asarray(self.config.acceleration_limit, dtype=np.float64), n).copy()
         self._models = [art.create_pinocchio_model() for art in self.articulation._objs]
         self._indices = self.active_joint_indices.cpu().numpy()
+        self._all_joints = np.array_equal(self._indices, np.arange(self.articulation.max_dof))
+        self._accel_step = self._accel * self._dt
         if self.config.base_frame_joints is not None:
             names = [j.name for j in self.joints]
             self._base_idx = [names.index(name) for name in self.config.base_frame_joints]
@@ -99,10 +101,10 @@ class PIJointVelController(BaseController):
     def before_simulation_step(self):
         """Ramp the desired velocity toward the reference and apply the compensated PI torques, clipped to effort."""
         # rate-limited reference: the desired velocity follows u at the joints' acceleration limits
-        step = np.clip(self._u_next - self._qd_d, -self._accel * self._dt, self._accel * self._dt)
+        # (np.minimum/np.maximum rather than np.clip: this runs at every sub-step, and small-array calls dominate)
+        step = np.minimum(np.maximum(self._u_next - self._qd_d, -self._accel_step), self._accel_step)
         qdd_d = step / self._dt
         self._qd_d = self._qd_d + step
-        qd_d = self._qd_d
         gpu = self.scene.gpu_sim_enabled
         if gpu:
             qpos_all = self.articulation.get_qpos().cpu().numpy().astype(np.float64)
@@ -111,25 +113,30 @@ class PIJointVelController(BaseController):
         for env, (model, physx_art) in enumerate(zip(self._models, self.articulation._objs, strict=True)):
             # on the CPU backend read the PhysX articulation directly: the batched torch views cost more than the physics
             q, qd = (qpos_all[env], qvel_all[env]) if gpu else (physx_art.qpos.astype(np.float64), physx_art.qvel.astype(np.float64))
-            err = qd[self._indices] - qd_d[env]
-            qd_ref = qd.copy()
-            qd_ref[self._indices] = qd_d[env]
-            acc = np.zeros_like(q)
-            acc[self._indices] = qdd_d[env] - self._kd * err - self._ki * self._integral[env]
+            qd_d = self._qd_d[env]
+            err = qd[self._indices] - qd_d
+            acceleration = qdd_d[env] - self._kd * err - self._ki * self._integral[env]
+            if self._all_joints:  # the controlled joints are the articulation's, in order: no scatter and gather
+                qd_ref, acc = qd_d, acceleration
+            else:
+                qd_ref, acc = qd.copy(), np.zeros_like(q)
+                qd_ref[self._indices], acc[self._indices] = qd_d, acceleration
             full = model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices]
             scale = 1.0
-            if np.any(np.abs(full) > self._effort):
+            if (np.abs(full) > self._effort).any():
                 # scale the whole acceleration down until every torque fits its limit: clipping joints one
                 # by one would break the inertial decoupling and can drive the light wrist joints unstable
                 bias = model.compute_inverse_dynamics(q, qd_ref, np.zeros_like(q))[self._indices]  # C qd_d + g
                 scale = self._feasible_scale(bias, full - bias)
-                full = bias + scale * (full - bias)
-            tau = np.zeros_like(q)
-            tau[self._indices] = np.clip(full, -self._effort, self._effort)
+                full = np.clip(bias + scale * (full - bias), -self._effort, self._effort)
             if scale >= 1.0:  # anti-windup: integrate only while the command is realizable
-                self._integral[env] = np.clip(
-                    self._integral[env] + err * self._dt, -self.config.integral_limit, self.config.integral_limit
-                )
+                limit = self.config.integral_limit
+                self._integral[env] = np.minimum(np.maximum(self._integral[env] + err * self._dt, -limit), limit)
+            if self._all_joints:
+                tau = full
+            else:
+                tau = np.zeros_like(q)
+                tau[self._indices] = full
             if gpu:
                 tau_all[env] = tau
             else:

@@ -1,4 +1,4 @@
-"""Native kernels of the kinematic rollout model: the robot-object clearance and the finger push.
+"""Native kernels of the kinematic rollout model: input integration, chain frames, the clearance and the finger push.
 
 ``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
 ``cc``) into a cache folder (``$AAE_CACHE_DIR``, default ``~/.cache/agent_aware_envs``)
@@ -69,6 +69,10 @@ def library() -> ctypes.CDLL | None:
     lib.push.argtypes = [integer, integer, integer, pointer, pointer, pointer, integer, pointer, pointer, real, real, real,
                          integer, pointer, integer, pointer, pointer]
     lib.push.restype = None
+    lib.chain_frames.argtypes = [integer, integer, pointer, pointer, pointer, integer, pointer, pointer]
+    lib.chain_frames.restype = None
+    lib.integrate.argtypes = [integer, integer, integer, pointer, pointer, real, pointer, pointer, integer, pointer]
+    lib.integrate.restype = None
     return lib
 
 
@@ -127,4 +131,41 @@ def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origi
     lib.push(samples, steps, count, _ptr(finger), _ptr(motion), _ptr(value), int(revolute), _ptr(axis), _ptr(origin),
              float(lower), float(upper), float(finger_radius), int(iterations), _ptr(movable), len(movable), _ptr(box),
              _ptr(out))
+    return out
+
+
+def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, q: torch.Tensor) -> torch.Tensor:
+    """``kernels.c: chain_frames`` on tensors; returns the link frames (..., J + 1, 12) of joint values q (..., dof).
+
+    The chain is given as joint types (J,) int32 (0 fixed, 1 revolute, 2 prismatic), axes (J, 3) and origins (J, 12),
+    float32. A frame is its rotation (row-major) then its position.
+    """
+    flat = _f32(q).reshape(-1, q.shape[-1])
+    joints = len(joint_type)
+    out = torch.empty(*q.shape[:-1], joints + 1, 12, dtype=torch.float32)
+    lib.chain_frames(flat.shape[0], joints, _ptr(joint_type), _ptr(joint_axis), _ptr(joint_origin), q.shape[-1],
+                     _ptr(flat), _ptr(out))
+    return out
+
+
+MAX_INTEGRATED_JOINTS = 64
+"""The integration kernel's state size: robots with more joints use the torch code."""
+
+
+def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: float, velocity0: torch.Tensor | None,
+              acceleration_limit: torch.Tensor | None, base: int | None) -> torch.Tensor:
+    """``kernels.c: integrate`` on tensors; returns joint trajectories (K, T, n).
+
+    The inputs are q0 (n,), inputs (K, T, n), the start velocity (n,) or None, acceleration limits (n,) or None,
+    and the index of a base's first (x) input, its y and yaw following it, or None.
+    """
+    samples, steps, n = inputs.shape
+    q0, inputs = _f32(q0), _f32(inputs)
+    velocity0 = None if velocity0 is None else _f32(velocity0)
+    acceleration_limit = None if acceleration_limit is None else _f32(acceleration_limit)
+    out = torch.empty(samples, steps, n, dtype=torch.float32)
+    lib.integrate(samples, steps, n, _ptr(q0), _ptr(inputs), float(step_s),
+                  None if velocity0 is None else _ptr(velocity0),
+                  None if acceleration_limit is None else _ptr(acceleration_limit), -1 if base is None else int(base),
+                  _ptr(out))
     return out

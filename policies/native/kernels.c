@@ -218,3 +218,91 @@ void push(int samples, int steps, int count, const float *finger, const float *m
         }
     }
 }
+
+/* Link frames of N configurations of a serial chain (policies/kinematics.py: KinematicChain._frames).
+ *
+ * joint_type (J): 0 fixed, 1 revolute, 2 prismatic; joint_axis (J, 3): unit axes in the joint frames;
+ * joint_origin (J, 12): each joint frame in its parent link (3x3 rotation row-major, then the translation).
+ * q (N, dof): the moving joints' values, root to tip. out (N, J + 1, 12): the root (identity) and each joint's
+ * child link, as rotation row-major then position. Sums run in double, as one chain is a product of J frames.
+ */
+void chain_frames(int n, int joints, const int *joint_type, const float *joint_axis, const float *joint_origin,
+                  int dof, const float *q, float *out) {
+    for (int k = 0; k < n; k++) {
+        double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0};
+        float *frame = out + (size_t)k * (joints + 1) * 12;
+        for (int i = 0; i < 9; i++) frame[i] = (float)r[i];
+        for (int i = 0; i < 3; i++) frame[9 + i] = 0.0f;
+        int index = 0;
+        for (int j = 0; j < joints; j++) {
+            const float *o = joint_origin + 12 * j, *a = joint_axis + 3 * j;
+            double turned[9];
+            for (int i = 0; i < 3; i++) {
+                p[i] += r[3 * i] * o[9] + r[3 * i + 1] * o[10] + r[3 * i + 2] * o[11];
+                for (int c = 0; c < 3; c++)
+                    turned[3 * i + c] = r[3 * i] * o[c] + r[3 * i + 1] * o[3 + c] + r[3 * i + 2] * o[6 + c];
+            }
+            for (int i = 0; i < 9; i++) r[i] = turned[i];
+            if (joint_type[j] == 1) {
+                /* R <- R Rot(a, angle), Rodrigues: Rot = I + sin K + (1 - cos) K^2 */
+                double angle = q[(size_t)k * dof + index++], s = sin(angle), c = 1.0 - cos(angle);
+                double x = a[0], y = a[1], z = a[2];
+                double rot[9] = {1 - c * (y * y + z * z), -s * z + c * x * y, s * y + c * x * z,
+                                 s * z + c * x * y, 1 - c * (x * x + z * z), -s * x + c * y * z,
+                                 -s * y + c * x * z, s * x + c * y * z, 1 - c * (x * x + y * y)};
+                for (int i = 0; i < 3; i++)
+                    for (int col = 0; col < 3; col++)
+                        turned[3 * i + col] = r[3 * i] * rot[col] + r[3 * i + 1] * rot[3 + col] + r[3 * i + 2] * rot[6 + col];
+                for (int i = 0; i < 9; i++) r[i] = turned[i];
+            } else if (joint_type[j] == 2) {
+                double value = q[(size_t)k * dof + index++];
+                for (int i = 0; i < 3; i++) p[i] += (r[3 * i] * a[0] + r[3 * i + 1] * a[1] + r[3 * i + 2] * a[2]) * value;
+            }
+            frame += 12;
+            for (int i = 0; i < 9; i++) frame[i] = (float)r[i];
+            for (int i = 0; i < 3; i++) frame[9 + i] = (float)p[i];
+        }
+    }
+}
+
+/* Joint trajectories (K, T, n) under velocity inputs (K, T, n) (policies/robot_model.py: RobotModel.integrate).
+ *
+ * The realized velocity follows the inputs within acceleration_limit * step per step (acceleration_limit (n) may be
+ * NULL: the inputs are the velocity), starting from velocity0 (n) (NULL: rest). With base >= 0 the inputs base,
+ * base + 1 (vx, vy) are base-frame velocities, rotated by the yaw (input base + 2) at the start of each step.
+ */
+void integrate(int samples, int steps, int n, const float *q0, const float *inputs, float step,
+               const float *velocity0, const float *acceleration_limit, int base, float *out) {
+    for (int k = 0; k < samples; k++) {
+        double q[64], v[64];
+        for (int j = 0; j < n; j++) {
+            q[j] = q0[j];
+            v[j] = velocity0 ? velocity0[j] : 0.0;
+        }
+        for (int t = 0; t < steps; t++) {
+            const float *u = inputs + ((size_t)k * steps + t) * n;
+            float *row = out + ((size_t)k * steps + t) * n;
+            for (int j = 0; j < n; j++) {
+                if (acceleration_limit) {
+                    double change = (double)acceleration_limit[j] * step, wanted = u[j] - v[j];
+                    v[j] += wanted > change ? change : (wanted < -change ? -change : wanted);
+                } else {
+                    v[j] = u[j];
+                }
+            }
+            double world_x = v[0], world_y = v[1];
+            if (base >= 0) {
+                double c = cos(q[base + 2]), s = sin(q[base + 2]);
+                world_x = c * v[base] - s * v[base + 1];
+                world_y = s * v[base] + c * v[base + 1];
+            }
+            for (int j = 0; j < n; j++) {
+                double velocity = v[j];
+                if (base >= 0 && j == base) velocity = world_x;
+                if (base >= 0 && j == base + 1) velocity = world_y;
+                q[j] += velocity * step;
+                row[j] = (float)q[j];
+            }
+        }
+    }
+}
