@@ -40,7 +40,7 @@ from agent_aware_envs.objects.model import ObjectModel
 from policies import native
 from policies.costs import Rollout
 from policies.geometry import PrimitiveSet, min_signed_distance
-from policies.kinematics import link_rotations_and_positions
+from policies.kinematics import NativeFrames, link_pose
 from policies.robot_model import RobotModel, link_points
 
 
@@ -247,7 +247,7 @@ class KinematicDynamics:
         self._native_base = native.pack_primitives(geometry.base)
         self._native_movable = native.pack_primitives(geometry.movable)
         self._native_boxes = torch.cat([torch.cat(box) for box in geometry.boxes]).to(f32).reshape(2, 6).contiguous()
-        self._native_links = [link for link, *_ in self._sphere_links]
+        self._native_links = torch.tensor([link for link, *_ in self._sphere_links], dtype=torch.int32)
         self._native_spheres = (
             torch.cat([torch.full((len(radii),), i, dtype=torch.int32) for i, (_, _, radii, _, _) in enumerate(self._sphere_links)]),
             torch.cat([local for _, local, _, _, _ in self._sphere_links]).to(f32).contiguous(),
@@ -348,11 +348,12 @@ class KinematicDynamics:
         to_closed = (closed_rotation @ to_object[0], (closed_rotation @ to_object[1]) + closed_offset)
         if self._native is not None:
             batch = frames[0][1].shape[:-1]
-            rotation, position = link_rotations_and_positions(frames, self._native_links)
+            poses = frames.poses if isinstance(frames, NativeFrames) else torch.stack(
+                [link_pose(frames, link) for link in range(len(frames))], dim=-3)
             closed = [part.expand(*batch, *part.shape[object_q.dim():]).reshape(-1, *part.shape[object_q.dim():])
                       for part in to_closed]
             value = native.clearance(
-                self._native, rotation.reshape(-1, *rotation.shape[-3:]), position.reshape(-1, *position.shape[-2:]),
+                self._native, poses.reshape(-1, *poses.shape[-3:]), self._native_links,
                 to_object[0].float().contiguous(), to_object[1].float().contiguous(), *closed, self._native_balls,
                 self._native_floor, *self._native_spheres, self._native_boxes, self._native_base,
                 self._native_movable, exact_within)

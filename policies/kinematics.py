@@ -107,6 +107,7 @@ class KinematicChain:
             torch.tensor(np.stack([j.axis for j in self.joints]), dtype=torch.float32),
             torch.tensor(np.stack([np.concatenate([j.origin[:3, :3].reshape(9), j.origin[:3, 3]]) for j in self.joints]),
                          dtype=torch.float32),
+            torch.tensor(self._has_turn, dtype=torch.int32),
         )
 
     @property
@@ -167,6 +168,8 @@ class KinematicChain:
     def forward(self, q: torch.Tensor) -> torch.Tensor:
         """Link poses (..., L, 4, 4) in the root frame for joint values ``q`` (..., n)."""
         frames = self.frames(q)
+        if isinstance(frames, NativeFrames):
+            return frames.poses
         out = torch.zeros(*q.shape[:-1], len(frames), 4, 4, dtype=q.dtype)
         out[..., :3, :3] = torch.stack([torch.stack(columns, dim=-1) for columns, _ in frames], dim=-3)
         out[..., :3, 3] = torch.stack([position for _, position in frames], dim=-2)
@@ -175,31 +178,43 @@ class KinematicChain:
 
 
 class NativeFrames(Sequence):
-    """The frames of :meth:`KinematicChain.frames` as views into the native kernel's output (..., L, 12).
+    """The frames of :meth:`KinematicChain.frames` as views into the native kernel's link poses (..., L, 4, 4).
 
     A link's (columns, position) is made when asked for: callers read a few links of many.
     """
 
-    def __init__(self, packed: torch.Tensor):
-        self.packed = packed
+    def __init__(self, poses: torch.Tensor):
+        self.poses = poses
 
     def __len__(self) -> int:
-        return self.packed.shape[-2]
+        return self.poses.shape[-3]
 
     def __getitem__(self, link):
         if isinstance(link, slice):
             return [self[i] for i in range(*link.indices(len(self)))]
-        frame = self.packed[..., link, :]
-        return [frame[..., m:9:3] for m in range(3)], frame[..., 9:12]
+        pose = self.poses[..., link, :3, :]
+        return [pose[..., m] for m in range(3)], pose[..., 3]
 
 
-def link_rotations_and_positions(frames, links: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Rotations (..., len(links), 3, 3) and positions (..., len(links), 3) of ``links`` from chain frames."""
+def link_rotation_and_position(frames, link: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The rotation (..., 3, 3) and position (..., 3) of link ``link`` from chain frames."""
     if isinstance(frames, NativeFrames):
-        packed = frames.packed[..., list(links), :]
-        return packed[..., :9].unflatten(-1, (3, 3)), packed[..., 9:12]
-    return (torch.stack([torch.stack(frames[link][0], dim=-1) for link in links], dim=-3),
-            torch.stack([frames[link][1] for link in links], dim=-2))
+        pose = frames.poses[..., link, :3, :]
+        return pose[..., :3], pose[..., 3]
+    columns, position = frames[link]
+    return torch.stack(columns, dim=-1), position
+
+
+def link_pose(frames, link: int) -> torch.Tensor:
+    """The world poses (..., 4, 4) of link ``link`` from chain frames (a view of the native kernel's output)."""
+    if isinstance(frames, NativeFrames):
+        return frames.poses[..., link, :, :]
+    columns, position = frames[link]
+    pose = torch.zeros(*position.shape[:-1], 4, 4, dtype=position.dtype)
+    pose[..., :3, :3] = torch.stack(columns, dim=-1)
+    pose[..., :3, 3] = position
+    pose[..., 3, 3] = 1.0
+    return pose
 
 
 def _combine(columns: list[torch.Tensor], weights: np.ndarray) -> torch.Tensor:

@@ -296,7 +296,7 @@ class MPPIPolicy:
         interacting = phase is Phase.INTERACTING
         if phase is Phase.BACKING_OFF:
             if self.retreat is None:
-                tip = self.robot.ee_pose(self.robot.chain.frames(state.q)).numpy()
+                tip = self.robot.ee_pose(self.robot.chain.frames(state.q)).numpy().copy()  # the frames are shared
                 tip[:3, 3] -= tip[:3, 2] * self.config.back_off_distance
                 self.retreat = tip
             pose = self.retreat

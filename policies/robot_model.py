@@ -19,7 +19,7 @@ from scipy.cluster.vq import kmeans2
 from agent_aware_envs.objects.geometry import rpy_matrix
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_RADIUS, FINGER_MOUNT_THICKNESS, FINGER_RADIUS
 from policies import native
-from policies.kinematics import KinematicChain, link_rotations_and_positions
+from policies.kinematics import KinematicChain, link_pose, link_rotation_and_position
 
 SPHERE_SPACING = 0.045
 """Roughly one sphere per this many metres of a link's largest extent."""
@@ -77,8 +77,7 @@ def link_points(frames, link: int, local: torch.Tensor, rotation: torch.Tensor |
     They are in the world frame, or in the frame x' = rotation x + offset if given (rotation (3, 3) or (..., 3, 3),
     offset (3,) or (..., 3), per batch entry).
     """
-    columns, position = frames[link]
-    matrix = torch.stack(columns, dim=-1)
+    matrix, position = link_rotation_and_position(frames, link)
     if rotation is not None:
         # move the link frame first: the per-point work stays one product
         matrix, position = rotation @ matrix, torch.einsum("...ij,...j->...i", rotation, position) + offset
@@ -248,10 +247,5 @@ class RobotModel:
         return (tip - frames[self.shoulder_index][1]).norm(dim=-1)
 
     def ee_pose(self, frames) -> torch.Tensor:
-        """End-effector poses (..., 4, 4) from ``KinematicChain.frames`` output."""
-        rotation, position = link_rotations_and_positions(frames, [self.ee_index])
-        pose = torch.zeros(*position.shape[:-2], 4, 4, dtype=position.dtype)
-        pose[..., :3, :3] = rotation[..., 0, :, :]
-        pose[..., :3, 3] = position[..., 0, :]
-        pose[..., 3, 3] = 1.0
-        return pose
+        """End-effector poses (..., 4, 4) from ``KinematicChain.frames`` output (shared with them: do not change in place)."""
+        return link_pose(frames, self.ee_index)

@@ -105,3 +105,17 @@ def test_native_chain_frames_and_integration_equal_the_torch_ones(robot_uid):
     for velocity0 in (None, 0.1 * torch.randn(fast.n, generator=generator)):
         assert torch.allclose(fast.integrate(q[0, 0], inputs, 0.015, velocity0),
                               reference.integrate(q[0, 0], inputs, 0.015, velocity0), atol=2e-6)
+
+
+def test_native_farthest_point_sample_and_ball_query_equal_the_torch_ones(monkeypatch):
+    from baselines.affordance import pointnet2
+
+    generator = torch.Generator().manual_seed(4)
+    xyz = torch.rand(2, 3000, 3, generator=generator) * 2 - 1
+    fast = pointnet2.farthest_point_sample(xyz, 700)
+    centres = pointnet2._gather(xyz, fast)
+    fast_groups = [pointnet2.ball_query(xyz, centres, radius, 32) for radius in (0.1, 0.2, 0.4)]
+    monkeypatch.setattr(native, "library", lambda: None)  # the torch code
+    assert torch.equal(fast, pointnet2.farthest_point_sample(xyz, 700))
+    for radius, group in zip((0.1, 0.2, 0.4), fast_groups, strict=True):
+        assert torch.equal(group, pointnet2.ball_query(xyz, centres, radius, 32))

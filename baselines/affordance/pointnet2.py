@@ -1,7 +1,9 @@
 """PointNet++ (single-scale grouping) in plain PyTorch: per-point features of a point cloud.
 
 No custom CUDA ops: farthest-point sampling is a loop over the samples with every
-cloud of the batch updated at once, the ball query a masked sort. Shapes: B clouds,
+cloud of the batch updated at once, the ball query a masked sort. On the CPU both
+run in native kernels (``policies.native``) where a C compiler builds them: the
+same indices, without a thousand tensor operations per cloud. Shapes: B clouds,
 N points, S sampled centroids, K neighbours per centroid, C channels, P query points.
 
 Which points are sampled and grouped, and which coarse points each finer one reads,
@@ -24,12 +26,17 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
+from policies import native
+
 
 def farthest_point_sample(xyz: torch.Tensor, count: int) -> torch.Tensor:
     """Indices (B, count) of ``count`` points of ``xyz`` (B, N, 3), each the farthest from those before.
 
     The first is point 0, so the result is deterministic.
     """
+    lib = native.library() if xyz.device.type == "cpu" and not xyz.requires_grad else None
+    if lib is not None:
+        return native.farthest_point_sample(lib, xyz, count)
     batch, n, _ = xyz.shape
     chosen = torch.zeros(batch, count, dtype=torch.long, device=xyz.device)
     nearest = torch.full((batch, n), torch.inf, dtype=xyz.dtype, device=xyz.device)
@@ -49,8 +56,12 @@ def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, count: i
     They are the first ``count`` in index order, repeated (the first of them) where fewer lie within. Each centre
     is one of the points, so none is empty.
     """
+    lib = native.library() if xyz.device.type == "cpu" and not xyz.requires_grad else None
+    if lib is not None:
+        return native.ball_query(lib, xyz, centres, radius, count)
     n = xyz.shape[1]
-    distance = torch.cdist(centres, xyz)  # (B, S, N)
+    # exact distances (no matrix-product shortcut): whether a point lies within must not depend on the batch size
+    distance = torch.cdist(centres, xyz, compute_mode="donot_use_mm_for_euclid_dist")  # (B, S, N)
     index = torch.arange(n, device=xyz.device).expand_as(distance)
     index = torch.where(distance <= radius, index, n)
     index = index.topk(min(count, n), dim=-1, largest=False).values  # the smallest indices: the first within

@@ -1,10 +1,14 @@
-"""Native kernels of the kinematic rollout model: input integration, chain frames, the clearance and the finger push.
+"""Native kernels of the kinematic rollout model and of the point-cloud encoder, from ``kernels.c``.
+
+The rollout model's are the input integration, the chain frames, the clearance and the
+finger push; the encoder's (``baselines.affordance.pointnet2``) farthest-point sampling
+and the ball query.
 
 ``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
 ``cc``) into a cache folder (``$AAE_CACHE_DIR``, default ``~/.cache/agent_aware_envs``)
 and loaded with ctypes; a changed source gets a new file. Without a compiler
-:func:`library` returns None and the rollout model uses its torch code, which
-defines what the kernels compute (``tests/test_native.py`` holds them to it).
+:func:`library` returns None and the callers use their torch code, which defines
+what the kernels compute (``tests/test_native.py`` holds them to it).
 They take float32 tensors and run on one thread.
 """
 
@@ -52,27 +56,33 @@ def library() -> ctypes.CDLL | None:
     """The loaded kernels, or None (with a warning) where no C compiler builds them."""
     compiler = os.environ.get("CC", "cc")
     if shutil.which(compiler) is None:
-        warnings.warn(f"no C compiler {compiler!r}: the kinematic rollout model runs its slower torch code", stacklevel=2)
+        warnings.warn(f"no C compiler {compiler!r}: the rollout model and the point-cloud encoder run their slower torch code",
+                      stacklevel=2)
         return None
     try:
         path = _compile(compiler)
     except (OSError, subprocess.CalledProcessError) as error:
         detail = getattr(error, "stderr", b"") or b""
         warnings.warn(f"building {SOURCE.name} failed ({error}; {detail.decode(errors='replace')[:500]}): "
-                      "the kinematic rollout model runs its slower torch code", stacklevel=2)
+                      "the rollout model and the point-cloud encoder run their slower torch code", stacklevel=2)
         return None
     lib = ctypes.CDLL(str(path))
     pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
-    lib.clearance.argtypes = [integer, integer, pointer, pointer, pointer, pointer, pointer, pointer, pointer, pointer,
-                              integer, pointer, pointer, pointer, pointer, pointer, integer, pointer, integer, real, pointer]
+    lib.clearance.argtypes = [integer, integer, pointer, integer, pointer, pointer, pointer, pointer, pointer, pointer,
+                              pointer, integer, pointer, pointer, pointer, pointer, pointer, integer, pointer, integer, real,
+                              pointer]
     lib.clearance.restype = None
     lib.push.argtypes = [integer, integer, integer, pointer, pointer, pointer, integer, pointer, pointer, real, real, real,
                          integer, pointer, integer, pointer, pointer]
     lib.push.restype = None
-    lib.chain_frames.argtypes = [integer, integer, pointer, pointer, pointer, integer, pointer, pointer]
+    lib.chain_frames.argtypes = [integer, integer, pointer, pointer, pointer, pointer, integer, pointer, pointer]
     lib.chain_frames.restype = None
     lib.integrate.argtypes = [integer, integer, integer, pointer, pointer, real, pointer, pointer, integer, pointer]
     lib.integrate.restype = None
+    lib.farthest_point_sample.argtypes = [integer, integer, pointer, integer, pointer, pointer]
+    lib.farthest_point_sample.restype = None
+    lib.ball_query.argtypes = [integer, integer, pointer, integer, pointer, real, integer, pointer]
+    lib.ball_query.restype = None
     return lib
 
 
@@ -100,20 +110,20 @@ def _f32(tensor: torch.Tensor) -> torch.Tensor:
     return tensor.to(torch.float32).contiguous()
 
 
-def clearance(lib: ctypes.CDLL, link_rotation, link_position, object_rotation, object_offset, closed_rotation,
-              closed_offset, link_ball, link_floor, sphere_link, sphere_local, sphere_radius, boxes, base, movable,
+def clearance(lib: ctypes.CDLL, link_poses, link_index, object_rotation, object_offset, closed_rotation, closed_offset,
+              link_ball, link_floor, sphere_link, sphere_local, sphere_radius, boxes, base, movable,
               exact_within: float) -> torch.Tensor:
     """``kernels.c: clearance`` on tensors; returns (N,).
 
-    The inputs include link poses (N, L, 3, 3) and (N, L, 3), and world -> closed-part transforms (N, 3, 3) and
-    (N, 3).
+    The inputs include the chain's link poses (N, A, 4, 4), the indices (L,) int32 of the links with spheres, and
+    world -> closed-part transforms (N, 3, 3) and (N, 3).
     """
-    link_rotation, link_position = _f32(link_rotation), _f32(link_position)
+    link_poses = _f32(link_poses)
     closed_rotation, closed_offset = _f32(closed_rotation), _f32(closed_offset)
-    n, links = link_position.shape[:2]
+    n, all_links = link_poses.shape[:2]
     out = torch.empty(n, dtype=torch.float32)
-    lib.clearance(n, links, *map(_ptr, (link_rotation, link_position, object_rotation, object_offset, closed_rotation,
-                                        closed_offset, link_ball, link_floor)),
+    lib.clearance(n, all_links, _ptr(link_poses), len(link_index), _ptr(link_index),
+                  *map(_ptr, (object_rotation, object_offset, closed_rotation, closed_offset, link_ball, link_floor)),
                   len(sphere_radius), _ptr(sphere_link), _ptr(sphere_local), _ptr(sphere_radius), _ptr(boxes),
                   _ptr(base), len(base), _ptr(movable), len(movable), float(exact_within), _ptr(out))
     return out
@@ -134,17 +144,17 @@ def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origi
     return out
 
 
-def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, q: torch.Tensor) -> torch.Tensor:
-    """``kernels.c: chain_frames`` on tensors; returns the link frames (..., J + 1, 12) of joint values q (..., dof).
+def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, origin_turns, q: torch.Tensor) -> torch.Tensor:
+    """``kernels.c: chain_frames`` on tensors; returns the link poses (..., J + 1, 4, 4) of joint values q (..., dof).
 
-    The chain is given as joint types (J,) int32 (0 fixed, 1 revolute, 2 prismatic), axes (J, 3) and origins (J, 12),
-    float32. A frame is its rotation (row-major) then its position.
+    The chain is given as joint types (J,) int32 (0 fixed, 1 revolute, 2 prismatic), axes (J, 3) and origins (J, 12)
+    float32 (rotation row-major, then translation), and whether each origin rotates (J,) int32.
     """
     flat = _f32(q).reshape(-1, q.shape[-1])
     joints = len(joint_type)
-    out = torch.empty(*q.shape[:-1], joints + 1, 12, dtype=torch.float32)
-    lib.chain_frames(flat.shape[0], joints, _ptr(joint_type), _ptr(joint_axis), _ptr(joint_origin), q.shape[-1],
-                     _ptr(flat), _ptr(out))
+    out = torch.empty(*q.shape[:-1], joints + 1, 4, 4, dtype=torch.float32)
+    lib.chain_frames(flat.shape[0], joints, _ptr(joint_type), _ptr(joint_axis), _ptr(joint_origin), _ptr(origin_turns),
+                     q.shape[-1], _ptr(flat), _ptr(out))
     return out
 
 
@@ -168,4 +178,22 @@ def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: 
                   None if velocity0 is None else _ptr(velocity0),
                   None if acceleration_limit is None else _ptr(acceleration_limit), -1 if base is None else int(base),
                   _ptr(out))
+    return out
+
+
+def farthest_point_sample(lib: ctypes.CDLL, xyz: torch.Tensor, count: int) -> torch.Tensor:
+    """``kernels.c: farthest_point_sample`` on a CPU tensor: indices (B, count) int64 of points of xyz (B, N, 3)."""
+    xyz = _f32(xyz)
+    batch, n, _ = xyz.shape
+    out, nearest = torch.empty(batch, count, dtype=torch.int64), torch.empty(n, dtype=torch.float32)
+    lib.farthest_point_sample(batch, n, _ptr(xyz), count, _ptr(nearest), _ptr(out))
+    return out
+
+
+def ball_query(lib: ctypes.CDLL, xyz: torch.Tensor, centres: torch.Tensor, radius: float, count: int) -> torch.Tensor:
+    """``kernels.c: ball_query`` on CPU tensors: indices (B, S, count) int64 into xyz (B, N, 3) per centre (B, S, 3)."""
+    xyz, centres = _f32(xyz), _f32(centres)
+    batch, n, _ = xyz.shape
+    out = torch.empty(batch, centres.shape[1], count, dtype=torch.int64)
+    lib.ball_query(batch, n, _ptr(xyz), centres.shape[1], _ptr(centres), float(radius), count, _ptr(out))
     return out

@@ -67,7 +67,7 @@ static void transform(const float *rotation, const float *offset, const float *x
 
 /* Clearance of N configurations.
  *
- * link_rotation (N, L, 3, 3), link_position (N, L, 3): world poses of the L links with spheres.
+ * link_poses (N, A, 4, 4): world poses of the chain's A links (row-major); link_index (L): the L links with spheres.
  * object_rotation (3, 3), object_offset (3): world -> object frame.
  * closed_rotation (N, 3, 3), closed_offset (N, 3): world -> the movable part's closed placement.
  * link_ball (L): radius about the link origin holding its spheres; link_floor (L): the floor stops it.
@@ -75,7 +75,7 @@ static void transform(const float *rotation, const float *offset, const float *x
  * boxes (2, 6): (centre, half size) around the base (object frame) and the movable part (closed frame).
  * Exact below exact_within, a lower bound of at least exact_within elsewhere. out (N).
  */
-void clearance(int n, int links, const float *link_rotation, const float *link_position,
+void clearance(int n, int all_links, const float *link_poses, int links, const int *link_index,
                const float *object_rotation, const float *object_offset,
                const float *closed_rotation, const float *closed_offset,
                const float *link_ball, const int *link_floor,
@@ -87,7 +87,12 @@ void clearance(int n, int links, const float *link_rotation, const float *link_p
         float best = INFINITY;
         int s = 0;
         for (int l = 0; l < links; l++) {
-            const float *rotation = link_rotation + 9 * (k * links + l), *position = link_position + 3 * (k * links + l);
+            const float *pose = link_poses + 16 * ((size_t)k * all_links + link_index[l]);
+            float rotation[9], position[3];
+            for (int i = 0; i < 3; i++) {
+                for (int c = 0; c < 3; c++) rotation[3 * i + c] = pose[4 * i + c];
+                position[i] = pose[4 * i + 3];
+            }
             int first = s;
             while (s < spheres && sphere_link[s] == l) s++;
             float in_object[3], in_closed[3];
@@ -222,45 +227,65 @@ void push(int samples, int steps, int count, const float *finger, const float *m
 /* Link frames of N configurations of a serial chain (policies/kinematics.py: KinematicChain._frames).
  *
  * joint_type (J): 0 fixed, 1 revolute, 2 prismatic; joint_axis (J, 3): unit axes in the joint frames;
- * joint_origin (J, 12): each joint frame in its parent link (3x3 rotation row-major, then the translation).
- * q (N, dof): the moving joints' values, root to tip. out (N, J + 1, 12): the root (identity) and each joint's
- * child link, as rotation row-major then position. Sums run in double, as one chain is a product of J frames.
+ * joint_origin (J, 12): each joint frame in its parent link (3x3 rotation row-major, then the translation);
+ * origin_turns (J): whether that rotation differs from the identity.
+ * q (N, dof): the moving joints' values, root to tip. out (N, J + 1, 4, 4): the world poses of the root (the
+ * identity) and of each joint's child link, row-major. Sums run in double, as one chain is a product of J frames.
  */
 void chain_frames(int n, int joints, const int *joint_type, const float *joint_axis, const float *joint_origin,
-                  int dof, const float *q, float *out) {
+                  const int *origin_turns, int dof, const float *q, float *out) {
     for (int k = 0; k < n; k++) {
-        double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0};
-        float *frame = out + (size_t)k * (joints + 1) * 12;
-        for (int i = 0; i < 9; i++) frame[i] = (float)r[i];
-        for (int i = 0; i < 3; i++) frame[9 + i] = 0.0f;
+        double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0}, turned[9];
+        float *frame = out + (size_t)k * (joints + 1) * 16;
         int index = 0;
-        for (int j = 0; j < joints; j++) {
-            const float *o = joint_origin + 12 * j, *a = joint_axis + 3 * j;
-            double turned[9];
+        for (int j = 0; j <= joints; j++) {
+            if (j > 0) {
+                const float *o = joint_origin + 12 * (j - 1), *a = joint_axis + 3 * (j - 1);
+                int type = joint_type[j - 1];
+                for (int i = 0; i < 3; i++) p[i] += r[3 * i] * o[9] + r[3 * i + 1] * o[10] + r[3 * i + 2] * o[11];
+                if (origin_turns[j - 1]) {
+                    for (int i = 0; i < 3; i++)
+                        for (int c = 0; c < 3; c++)
+                            turned[3 * i + c] = r[3 * i] * o[c] + r[3 * i + 1] * o[3 + c] + r[3 * i + 2] * o[6 + c];
+                    for (int i = 0; i < 9; i++) r[i] = turned[i];
+                }
+                if (type == 1) {
+                    double angle = q[(size_t)k * dof + index++], s = sin(angle), c = cos(angle);
+                    int axis = fabsf(a[0]) == 1.0f ? 0 : (fabsf(a[1]) == 1.0f ? 1 : (fabsf(a[2]) == 1.0f ? 2 : -1));
+                    if (axis >= 0) {
+                        /* about a coordinate axis: only the two other columns turn */
+                        int u = (axis + 1) % 3, v = (axis + 2) % 3;
+                        double signed_s = s * a[axis];
+                        for (int i = 0; i < 3; i++) {
+                            double cu = r[3 * i + u], cv = r[3 * i + v];
+                            r[3 * i + u] = cu * c + cv * signed_s;
+                            r[3 * i + v] = cv * c - cu * signed_s;
+                        }
+                    } else {
+                        /* R <- R Rot(a, angle), Rodrigues: Rot = I + sin K + (1 - cos) K^2 */
+                        double x = a[0], y = a[1], z = a[2], w = 1.0 - c;
+                        double rot[9] = {1 - w * (y * y + z * z), -s * z + w * x * y, s * y + w * x * z,
+                                         s * z + w * x * y, 1 - w * (x * x + z * z), -s * x + w * y * z,
+                                         -s * y + w * x * z, s * x + w * y * z, 1 - w * (x * x + y * y)};
+                        for (int i = 0; i < 3; i++)
+                            for (int col = 0; col < 3; col++)
+                                turned[3 * i + col] = r[3 * i] * rot[col] + r[3 * i + 1] * rot[3 + col] + r[3 * i + 2] * rot[6 + col];
+                        for (int i = 0; i < 9; i++) r[i] = turned[i];
+                    }
+                } else if (type == 2) {
+                    double value = q[(size_t)k * dof + index++];
+                    for (int i = 0; i < 3; i++) p[i] += (r[3 * i] * a[0] + r[3 * i + 1] * a[1] + r[3 * i + 2] * a[2]) * value;
+                }
+            }
             for (int i = 0; i < 3; i++) {
-                p[i] += r[3 * i] * o[9] + r[3 * i + 1] * o[10] + r[3 * i + 2] * o[11];
-                for (int c = 0; c < 3; c++)
-                    turned[3 * i + c] = r[3 * i] * o[c] + r[3 * i + 1] * o[3 + c] + r[3 * i + 2] * o[6 + c];
+                frame[4 * i] = (float)r[3 * i];
+                frame[4 * i + 1] = (float)r[3 * i + 1];
+                frame[4 * i + 2] = (float)r[3 * i + 2];
+                frame[4 * i + 3] = (float)p[i];
             }
-            for (int i = 0; i < 9; i++) r[i] = turned[i];
-            if (joint_type[j] == 1) {
-                /* R <- R Rot(a, angle), Rodrigues: Rot = I + sin K + (1 - cos) K^2 */
-                double angle = q[(size_t)k * dof + index++], s = sin(angle), c = 1.0 - cos(angle);
-                double x = a[0], y = a[1], z = a[2];
-                double rot[9] = {1 - c * (y * y + z * z), -s * z + c * x * y, s * y + c * x * z,
-                                 s * z + c * x * y, 1 - c * (x * x + z * z), -s * x + c * y * z,
-                                 -s * y + c * x * z, s * x + c * y * z, 1 - c * (x * x + y * y)};
-                for (int i = 0; i < 3; i++)
-                    for (int col = 0; col < 3; col++)
-                        turned[3 * i + col] = r[3 * i] * rot[col] + r[3 * i + 1] * rot[3 + col] + r[3 * i + 2] * rot[6 + col];
-                for (int i = 0; i < 9; i++) r[i] = turned[i];
-            } else if (joint_type[j] == 2) {
-                double value = q[(size_t)k * dof + index++];
-                for (int i = 0; i < 3; i++) p[i] += (r[3 * i] * a[0] + r[3 * i + 1] * a[1] + r[3 * i + 2] * a[2]) * value;
-            }
-            frame += 12;
-            for (int i = 0; i < 9; i++) frame[i] = (float)r[i];
-            for (int i = 0; i < 3; i++) frame[9 + i] = (float)p[i];
+            frame[12] = frame[13] = frame[14] = 0.0f;
+            frame[15] = 1.0f;
+            frame += 16;
         }
     }
 }
@@ -303,6 +328,61 @@ void integrate(int samples, int steps, int n, const float *q0, const float *inpu
                 q[j] += velocity * step;
                 row[j] = (float)q[j];
             }
+        }
+    }
+}
+
+/* Farthest-point sampling (baselines/affordance/pointnet2.py: farthest_point_sample).
+ *
+ * xyz (B, N, 3): clouds; out (B, count): indices, the first point 0, each next the farthest (squared distance,
+ * summed x, y, z in that order, as the torch code does) from those before; ties go to the lowest index.
+ * nearest (N): scratch.
+ */
+void farthest_point_sample(int batch, int n, const float *xyz, int count, float *nearest, long long *out) {
+    for (int b = 0; b < batch; b++) {
+        const float *cloud = xyz + (size_t)b * n * 3;
+        for (int i = 0; i < n; i++) nearest[i] = INFINITY;
+        int latest = 0;
+        for (int s = 0; s < count; s++) {
+            out[(size_t)b * count + s] = latest;
+            const float *p = cloud + 3 * (size_t)latest;
+            float best = -1.0f;
+            int next = 0;
+            for (int i = 0; i < n; i++) {
+                float dx = cloud[3 * i] - p[0], dy = cloud[3 * i + 1] - p[1], dz = cloud[3 * i + 2] - p[2];
+                float d = dx * dx + dy * dy + dz * dz;
+                if (d < nearest[i]) nearest[i] = d;
+                if (nearest[i] > best) {
+                    best = nearest[i];
+                    next = i;
+                }
+            }
+            latest = next;
+        }
+    }
+}
+
+/* Ball query (baselines/affordance/pointnet2.py: ball_query).
+ *
+ * xyz (B, N, 3), centres (B, S, 3); out (B, S, count): the first count points in index order whose distance
+ * (the root of the squares summed x, y, z, as torch.cdist without matrix products) to the centre is at most the
+ * radius, the first of them repeated where fewer lie within (a centre that is not one of the points and has none
+ * within gets point 0).
+ */
+void ball_query(int batch, int n, const float *xyz, int centres_count, const float *centres, float radius, int count,
+                long long *out) {
+    for (int b = 0; b < batch; b++) {
+        const float *cloud = xyz + (size_t)b * n * 3;
+        for (int s = 0; s < centres_count; s++) {
+            const float *c = centres + ((size_t)b * centres_count + s) * 3;
+            long long *row = out + ((size_t)b * centres_count + s) * count;
+            int found = 0;
+            for (int i = 0; i < n && found < count; i++) {
+                float dx = cloud[3 * i] - c[0], dy = cloud[3 * i + 1] - c[1], dz = cloud[3 * i + 2] - c[2];
+                if (sqrtf(dx * dx + dy * dy + dz * dz) <= radius) row[found++] = i;
+            }
+            long long first = found ? row[0] : 0;
+            for (int k = found; k < count; k++) row[k] = first;
         }
     }
 }
