@@ -3,7 +3,7 @@
 Each package adds the commands that drive it, with the code that runs them:
 
 * :mod:`agent_aware_envs.cli`: ``tasks``, ``assets``, ``bench env|joints|perception``;
-* :mod:`baselines.cli`: ``demo`` (the main job), ``run``, ``bench controller``;
+* :mod:`baselines.cli`: ``demo`` (the main job), ``run``, ``bench controller|profile``;
 * :mod:`baselines.affordance.cli`: ``collect``, ``train``, ``release``, ``bench affordance|labels``;
 * :mod:`leaderboard.cli`: ``leaderboard run|table|html|validate|readme``.
 
