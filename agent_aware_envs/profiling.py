@@ -1,7 +1,7 @@
 """Where the time goes: exclusive wall time per named section of a running program.
 
-:class:`SectionTimer` replaces chosen attributes (bound methods, functions, callables in a
-dict) by timed wrappers for as long as it is installed. A section's time is exclusive: a
+:class:`SectionTimer` replaces chosen attributes (bound methods, functions) by timed
+wrappers for as long as it is installed. A section's time is exclusive: a
 wrapped call made inside another wrapped call counts toward its own section only, so the
 sections add up to the time spent in wrapped calls.
 """
@@ -45,13 +45,6 @@ class SectionTimer:
         had_own = name in vars(owner)
         setattr(owner, name, self.timed(original, section))
         self._restore.append(lambda: setattr(owner, name, original) if had_own else delattr(owner, name))
-
-    def wrap_items(self, mapping: dict, section: str) -> None:
-        """Time every callable value of ``mapping`` as ``section``."""
-        originals = dict(mapping)
-        for key, value in originals.items():
-            mapping[key] = self.timed(value, section)
-        self._restore.append(lambda: mapping.update(originals))
 
     def uninstall(self) -> None:
         """Put every wrapped attribute back, newest first."""

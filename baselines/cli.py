@@ -280,7 +280,7 @@ def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sa
     from policies.episode import run_episode
     from policies.ik_prior import ResolvedRatePrior
     from policies.mppi import MPPI, MPPIConfig
-    from policies.policy import DYNAMICS, MPPIPolicy, make_dynamics
+    from policies.policy import DYNAMICS, MPPIPolicy, make_dynamics, mode_rollout_cost
 
     torch.set_num_threads(1)
     env = gym.make("AgentAware/OpenOven-v0", protocol="full")
@@ -304,8 +304,8 @@ def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sa
             for where, state in states.items():
                 for mode in (REACHING, INTERACTING):
 
-                    def rollout_cost(u, mode=mode, dynamics=dynamics, state=state):
-                        return policy.costs[mode](dynamics.rollout(state, u, step_s, mode == INTERACTING), reference)
+                    rollout_cost = mode_rollout_cost(dynamics, policy.costs[mode], state, step_s, mode == INTERACTING,
+                                                     reference, policy.part)
 
                     mppi.optimize(rollout_cost)
                     start, count = time.perf_counter(), 0
@@ -329,8 +329,9 @@ PROFILE_GROUPS = {
     "env.step": ("physics (scene.step)", "low-level controller (PI, inverse dynamics)", "object joint damping",
                  "evaluation", "observation", "reward", "env.step, rest"),
     "policy": ("agent (propose)", "camera cloud for the agent", "scheduler", "IK candidate", "MPPI sampling",
-               "rollout: integration", "forward kinematics", "rollout: clearance", "rollout: push model",
-               "rollout, rest", "costs", "MPPI weights and update", "policy, rest"),
+               "rollout and costs (one native call)", "rollout: integration", "forward kinematics",
+               "rollout: clearance", "rollout: push model", "rollout, rest", "costs", "MPPI weights and update",
+               "policy, rest"),
 }
 """The profile's sections, by the part of a control step they belong to."""
 
@@ -363,11 +364,12 @@ def _install_profile(timer, env, policy) -> None:
         timer.wrap(owner, name, section)
     if policy.guide is not None:
         timer.wrap(policy.guide, "sequence", "IK candidate")
-    for name, section in (("frame_clearance", "rollout: clearance"), ("_native_push", "rollout: push model"),
-                          ("push", "rollout: push model")):
+    for name, section in (("fused_cost", "rollout and costs (one native call)"), ("frame_clearance", "rollout: clearance"),
+                          ("_native_push", "rollout: push model"), ("push", "rollout: push model")):
         if hasattr(policy.dynamics, name):
             timer.wrap(policy.dynamics, name, section)
-    timer.wrap_items(policy.costs, "costs")
+    for cost in policy.costs.values():  # the terms; the fused native call (where it applies) leaves them out
+        timer.wrap(cost, "stage", "costs")
 
 
 def bench_profile(env_id: str, agent: str, seed: int, protocol: str, seconds: float | None) -> dict:

@@ -236,3 +236,23 @@ def mode_cost(mode: int, *, object_cost: ObjectCost, pose: PoseReachCost, collis
     if mode == INTERACTING:
         return CostFunction([object_cost, limits, reach, pose])
     raise ValueError(f"unknown controller mode {mode!r}; valid modes: {REACHING} (reaching), {INTERACTING} (interacting)")
+
+
+def mode_cost_parameters(cost: CostFunction, object_target: float) -> tuple[int, torch.Tensor, JointLimitCost] | None:
+    """A :func:`mode_cost` cost as the native rollout kernel reads it, or None for any other cost.
+
+    Returns the mode, the 17 parameters (collision weight, depth weight, tolerance; joint-limit weight, quadratic
+    weight; max reach, reach weight, slope; the six pose weights; object weight, ``object_target``) and the
+    joint-limit term (its bounds). The terms must be exactly those :func:`mode_cost` builds, of exactly these types:
+    a cost with other terms, or subclasses, keeps the torch code.
+    """
+    kinds = [type(term) for term in cost.terms]
+    if kinds == [CollisionCost, JointLimitCost, ArmReachCost, PoseReachCost]:
+        mode, (collision, limits, reach, pose), objective = REACHING, cost.terms, ObjectCost(0.0)
+    elif kinds == [ObjectCost, JointLimitCost, ArmReachCost, PoseReachCost]:
+        mode, (objective, limits, reach, pose), collision = INTERACTING, cost.terms, CollisionCost(0.0)
+    else:
+        return None
+    values = [collision.weight, collision.depth_weight, collision.tolerance, limits.weight, limits.quadratic_weight,
+              reach.max_reach, reach.weight, reach.slope, *pose.weights, objective.weight, object_target]
+    return mode, torch.tensor(values, dtype=torch.float32), limits

@@ -38,7 +38,7 @@ import torch
 from agent_aware_envs.objects.geometry import bounds
 from agent_aware_envs.objects.model import ObjectModel
 from policies import native
-from policies.costs import Rollout
+from policies.costs import INTERACTING, REACHING, Reference, Rollout, mode_cost_parameters
 from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.kinematics import NativeFrames, link_pose
 from policies.robot_model import RobotModel, link_points
@@ -256,6 +256,53 @@ class KinematicDynamics:
         self._native_balls = torch.tensor([ball for *_, ball, _ in self._sphere_links], dtype=f32)
         self._native_floor = torch.tensor([on_floor for *_, on_floor in self._sphere_links], dtype=torch.int32)
         self._native_joint = (geometry.axis.to(f32).contiguous(), geometry.origin.to(f32).contiguous())
+        chain, robot = self.robot.chain, self.robot
+        self._native_world = tuple(x.to(f32).contiguous() for x in (geometry.world_rotation, geometry.world_offset,
+                                                                     geometry.world_axis, geometry.world_origin))
+        self._native_finger = self._finger_local.to(f32).contiguous()
+        self._native_limits = (robot.joint_lower.to(f32).contiguous(), robot.joint_upper.to(f32).contiguous())
+        self._native_acceleration = None if robot.acceleration_limit is None else robot.acceleration_limit.to(f32).contiguous()
+        ptr = native.pointer
+        world_rotation, world_offset, world_axis, world_origin = self._native_world
+        spheres = self._native_spheres
+        self._native_scene = (
+            [len(chain.joints), *map(ptr, chain._native_chain), robot.ee_index,
+             -1 if robot.shoulder_index is None else robot.shoulder_index,
+             len(self._native_links), ptr(self._native_links), ptr(self._native_balls), ptr(self._native_floor),
+             len(spheres[2]), *map(ptr, spheres), ptr(self._native_boxes), ptr(self._native_base),
+             len(self._native_base), ptr(self._native_movable), len(self._native_movable), ptr(world_rotation),
+             ptr(world_offset), int(geometry.joint_type == "revolute"), *map(ptr, self._native_joint),
+             float(geometry.lower), float(geometry.upper), ptr(world_axis), ptr(world_origin)],
+            [self._finger_link, len(self._native_finger), ptr(self._native_finger), self.finger_radius,
+             self.push_iterations],
+        )
+        self._native_steps: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
+
+    def fused_cost(self, state: State, inputs: torch.Tensor, step_s: float, interacting: bool, cost,
+                   reference: Reference) -> torch.Tensor | None:
+        """Costs (K,) of input sequences (K, T, n) in one native call, or None where that call does not apply.
+
+        The costs are ``cost(rollout, reference')`` of :meth:`rollout`, where ``reference'`` is ``reference`` while
+        reaching and, while interacting, its pose carried with the part to each step's predicted joint value (as
+        :class:`~policies.policy.MPPIPolicy` asks). It applies with the native kernels built, float32 inputs without
+        gradients, a :func:`~policies.costs.mode_cost` cost of the matching mode, and one (4, 4) reference pose.
+        """
+        if self._native is None or inputs.dtype != torch.float32 or inputs.requires_grad or reference.pose.shape != (4, 4):
+            return None
+        packed = mode_cost_parameters(cost, reference.object_target)
+        if packed is None or packed[0] != (INTERACTING if interacting else REACHING):
+            return None
+        _, parameters, limits = packed
+        if not (torch.equal(limits.lower, self.robot.joint_lower) and torch.equal(limits.upper, self.robot.joint_upper)):
+            return None
+        steps = inputs.shape[1]
+        if steps not in self._native_steps:
+            index, weight = evaluated_steps(steps, self.cost_stride)
+            self._native_steps[steps] = (index.to(torch.int32), weight.to(torch.float32))
+        base = None if self.robot.base_index is None else self.robot.base_index[0]
+        return native.rollout_cost(self._native, self._native_scene, state.q, state.qd, inputs, step_s,
+                                   self._native_acceleration, base, self._native_steps[steps], state.object_q,
+                                   interacting, reference.pose, parameters, *self._native_limits)
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Joint values (K,) after the finger pushes the part from ``value`` (K,).

@@ -30,6 +30,7 @@ from policies.costs import (
     REACHING,
     ArmReachCost,
     CollisionCost,
+    CostFunction,
     JointLimitCost,
     ObjectCost,
     PoseReachCost,
@@ -54,6 +55,27 @@ def make_dynamics(name: str, robot: RobotModel, object_model, num_samples: int):
     if name == "physx":
         return PhysxDynamics(robot, object_model, num_samples)
     return KinematicDynamics(robot, object_model)
+
+
+def mode_rollout_cost(dynamics, cost: CostFunction, state: State, step_s: float, interacting: bool,
+                      reference: Reference, part: ObjectGeometry) -> Callable[[torch.Tensor], torch.Tensor]:
+    """The function (K, T, n) -> (K,) one MPPI iteration minimizes: ``cost`` of ``dynamics``' rollouts from ``state``.
+
+    While interacting the reference pose rides on the part: at every rollout step it is where the predicted joint
+    value has carried it (``part.part_motion``). A :class:`KinematicDynamics` does it all in one native call where
+    that applies (``KinematicDynamics.fused_cost``, the same costs to float32 rounding); otherwise the rollout and
+    the cost terms run in torch.
+    """
+    def rollout_cost(samples: torch.Tensor) -> torch.Tensor:
+        if isinstance(dynamics, KinematicDynamics):
+            fused = dynamics.fused_cost(state, samples, step_s, interacting, cost, reference)
+            if fused is not None:
+                return fused
+        rollout = dynamics.rollout(state, samples, step_s, interacting)
+        pose = part.part_motion(rollout.object_q - state.object_q) @ reference.pose if interacting else reference.pose
+        return cost(rollout, Reference(reference.object_target, pose))
+
+    return rollout_cost
 
 
 @dataclass
@@ -307,22 +329,14 @@ class MPPIPolicy:
             pose = self._reaching_reference(state.q)
         pose = torch.tensor(pose, dtype=torch.float32)
         target = self.scheduler.target
-        cost = self.costs[INTERACTING if interacting else REACHING]
-        step = self.mppi.config.step_s
-        part = self.part
-
-        def rollout_cost(samples: torch.Tensor) -> torch.Tensor:
-            rollout = self.dynamics.rollout(state, samples, step, interacting)
-            # interacting: the reference rides on the part, to where each step's predicted joint value has carried it
-            reference = part.part_motion(rollout.object_q - state.object_q) @ pose if interacting else pose
-            return cost(rollout, Reference(target, reference))
-
+        rollout_cost = mode_rollout_cost(self.dynamics, self.costs[INTERACTING if interacting else REACHING], state,
+                                         self.mppi.config.step_s, interacting, Reference(target, pose), self.part)
         guide_pose = pose
         if interacting:
             joint = self.base.object_spec.joint
             reach = self.config.interacting_guide_step_deg * per_degree(joint.type, joint.range)
             towards = float(np.clip(target - state.object_q, -reach, reach))
-            guide_pose = part.part_motion(torch.tensor(towards)) @ pose
+            guide_pose = self.part.part_motion(torch.tensor(towards)) @ pose
         for _ in range(self.config.iterations_per_step):
             guided = None if self.guide is None else self.guide.sequence(state.q, guide_pose, self.mppi.config.num_steps)
             self.mppi.optimize(rollout_cost, guided)

@@ -119,3 +119,37 @@ def test_native_farthest_point_sample_and_ball_query_equal_the_torch_ones(monkey
     assert torch.equal(fast, pointnet2.farthest_point_sample(xyz, 700))
     for radius, group in zip((0.1, 0.2, 0.4), fast_groups, strict=True):
         assert torch.equal(group, pointnet2.ball_query(xyz, centres, radius, 32))
+
+
+@pytest.mark.parametrize("env_id", ["AgentAware/OpenOven-v0", "AgentAware/CloseTable-v0"])
+def test_fused_rollout_cost_equals_the_torch_rollout_and_cost(env_id):
+    from baselines.registry import make_agent
+    from policies.costs import INTERACTING, REACHING, Reference
+    from policies.ik_prior import ResolvedRatePrior
+    from policies.policy import MPPIPolicy, mode_rollout_cost
+
+    env, base = make(env_id, protocol="full")
+    obs, info = env.reset(seed=3)
+    policy = MPPIPolicy(make_agent("oracle"), env, seed=1)
+    policy.reset(obs, info)
+    obs, *_ = env.step(policy.act(obs))
+    start = policy.observed_state(obs)
+    pose = torch.tensor(policy.pose.matrix, dtype=torch.float32)
+    at_handle = ResolvedRatePrior(policy.robot).solve(start.q, pose[None], duration_s=8.0)[0, -1]
+    torch_model = KinematicDynamics(policy.robot, base.object_model, use_native=False)
+    generator = torch.Generator().manual_seed(0)
+    reference = Reference(float(policy.scheduler.target), pose)
+    for state in (start, State(at_handle, start.object_q, start.qd)):
+        for mode in (REACHING, INTERACTING):
+            inputs = policy.mppi.nominal[None] + 0.3 * torch.randn(32, 67, policy.robot.n, generator=generator)
+            interacting = mode == INTERACTING
+            fused = policy.dynamics.fused_cost(state, inputs, 0.015, interacting, policy.costs[mode], reference)
+            assert fused is not None
+            theirs = mode_rollout_cost(torch_model, policy.costs[mode], state, 0.015, interacting, reference,
+                                       policy.part)(inputs)
+            assert torch.allclose(fused, theirs, rtol=1e-4, atol=1e-3)
+            # the other mode's cost, a per-step reference or a cost of other terms keep the torch code
+            other = policy.costs[REACHING if interacting else INTERACTING]
+            assert policy.dynamics.fused_cost(state, inputs, 0.015, interacting, other, reference) is None
+            per_step = Reference(reference.object_target, pose.expand(32, 17, 4, 4))
+            assert policy.dynamics.fused_cost(state, inputs, 0.015, interacting, policy.costs[mode], per_step) is None

@@ -28,18 +28,16 @@ def test_nested_sections_are_exclusive_and_add_up_to_the_outer_call():
     assert timer.total <= elapsed
 
 
-def test_uninstall_puts_back_methods_attributes_and_dict_values():
+def test_uninstall_puts_back_methods_and_attributes():
     work, timer = _Work(), SectionTimer()
     own = lambda: 3  # noqa: E731  (an attribute set on the instance, not a method)
     work.own = own
-    costs = {"a": abs, "b": len}
     timer.wrap(work, "inner", "inner")
     timer.wrap(work, "own", "own")
-    timer.wrap_items(costs, "costs")
     work.inner()
-    assert work.own() == 3 and costs["a"](-2) == 2 and costs["b"]([1]) == 1
-    assert timer.calls == {"inner": 1, "own": 1, "costs": 2}
+    assert work.own() == 3
+    assert timer.calls == {"inner": 1, "own": 1}
     timer.uninstall()
-    assert "inner" not in vars(work) and work.own is own and costs == {"a": abs, "b": len}
+    assert "inner" not in vars(work) and work.own is own
     work.inner()
     assert timer.calls["inner"] == 1  # no longer timed

@@ -79,6 +79,14 @@ def library() -> ctypes.CDLL | None:
     lib.chain_frames.restype = None
     lib.integrate.argtypes = [integer, integer, integer, pointer, pointer, real, pointer, pointer, integer, pointer]
     lib.integrate.restype = None
+    i, p, f = integer, pointer, real
+    lib.rollout_cost.argtypes = [i, i, i, p, p, p, f, p, i, i, p, p,  # inputs and evaluated steps
+                                 i, p, p, p, p, i, i,  # chain
+                                 i, p, p, p, i, p, p, p, p, p, i, p, i, p, p,  # spheres and object
+                                 i, p, p, f, f, p, p, f,  # the part's joint and its value
+                                 i, i, p, f, i,  # finger
+                                 i, p, p, p, p, p]  # cost and out
+    lib.rollout_cost.restype = None
     lib.farthest_point_sample.argtypes = [integer, integer, pointer, integer, pointer, pointer]
     lib.farthest_point_sample.restype = None
     lib.ball_query.argtypes = [integer, integer, pointer, integer, pointer, real, integer, pointer]
@@ -102,8 +110,11 @@ def pack_primitives(sets: list[PrimitiveSet]) -> torch.Tensor:
     return packed.float().contiguous()
 
 
-def _ptr(tensor: torch.Tensor) -> int:
+def pointer(tensor: torch.Tensor) -> int:
+    """The address of a contiguous tensor's data, for the kernels (the caller keeps the tensor alive)."""
     return tensor.data_ptr()
+
+
 
 
 def _f32(tensor: torch.Tensor) -> torch.Tensor:
@@ -122,10 +133,10 @@ def clearance(lib: ctypes.CDLL, link_poses, link_index, object_rotation, object_
     closed_rotation, closed_offset = _f32(closed_rotation), _f32(closed_offset)
     n, all_links = link_poses.shape[:2]
     out = torch.empty(n, dtype=torch.float32)
-    lib.clearance(n, all_links, _ptr(link_poses), len(link_index), _ptr(link_index),
-                  *map(_ptr, (object_rotation, object_offset, closed_rotation, closed_offset, link_ball, link_floor)),
-                  len(sphere_radius), _ptr(sphere_link), _ptr(sphere_local), _ptr(sphere_radius), _ptr(boxes),
-                  _ptr(base), len(base), _ptr(movable), len(movable), float(exact_within), _ptr(out))
+    lib.clearance(n, all_links, pointer(link_poses), len(link_index), pointer(link_index),
+                  *map(pointer, (object_rotation, object_offset, closed_rotation, closed_offset, link_ball, link_floor)),
+                  len(sphere_radius), pointer(sphere_link), pointer(sphere_local), pointer(sphere_radius), pointer(boxes),
+                  pointer(base), len(base), pointer(movable), len(movable), float(exact_within), pointer(out))
     return out
 
 
@@ -138,9 +149,9 @@ def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origi
     finger, motion, value = _f32(finger), _f32(motion), _f32(value)
     samples, steps, count = finger.shape[:3]
     out = torch.empty(samples, steps, dtype=torch.float32)
-    lib.push(samples, steps, count, _ptr(finger), _ptr(motion), _ptr(value), int(revolute), _ptr(axis), _ptr(origin),
-             float(lower), float(upper), float(finger_radius), int(iterations), _ptr(movable), len(movable), _ptr(box),
-             _ptr(out))
+    lib.push(samples, steps, count, pointer(finger), pointer(motion), pointer(value), int(revolute), pointer(axis), pointer(origin),
+             float(lower), float(upper), float(finger_radius), int(iterations), pointer(movable), len(movable), pointer(box),
+             pointer(out))
     return out
 
 
@@ -153,8 +164,8 @@ def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, origin_
     flat = _f32(q).reshape(-1, q.shape[-1])
     joints = len(joint_type)
     out = torch.empty(*q.shape[:-1], joints + 1, 4, 4, dtype=torch.float32)
-    lib.chain_frames(flat.shape[0], joints, _ptr(joint_type), _ptr(joint_axis), _ptr(joint_origin), _ptr(origin_turns),
-                     q.shape[-1], _ptr(flat), _ptr(out))
+    lib.chain_frames(flat.shape[0], joints, pointer(joint_type), pointer(joint_axis), pointer(joint_origin), pointer(origin_turns),
+                     q.shape[-1], pointer(flat), pointer(out))
     return out
 
 
@@ -174,10 +185,10 @@ def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: 
     velocity0 = None if velocity0 is None else _f32(velocity0)
     acceleration_limit = None if acceleration_limit is None else _f32(acceleration_limit)
     out = torch.empty(samples, steps, n, dtype=torch.float32)
-    lib.integrate(samples, steps, n, _ptr(q0), _ptr(inputs), float(step_s),
-                  None if velocity0 is None else _ptr(velocity0),
-                  None if acceleration_limit is None else _ptr(acceleration_limit), -1 if base is None else int(base),
-                  _ptr(out))
+    lib.integrate(samples, steps, n, pointer(q0), pointer(inputs), float(step_s),
+                  None if velocity0 is None else pointer(velocity0),
+                  None if acceleration_limit is None else pointer(acceleration_limit), -1 if base is None else int(base),
+                  pointer(out))
     return out
 
 
@@ -186,7 +197,7 @@ def farthest_point_sample(lib: ctypes.CDLL, xyz: torch.Tensor, count: int) -> to
     xyz = _f32(xyz)
     batch, n, _ = xyz.shape
     out, nearest = torch.empty(batch, count, dtype=torch.int64), torch.empty(n, dtype=torch.float32)
-    lib.farthest_point_sample(batch, n, _ptr(xyz), count, _ptr(nearest), _ptr(out))
+    lib.farthest_point_sample(batch, n, pointer(xyz), count, pointer(nearest), pointer(out))
     return out
 
 
@@ -195,5 +206,30 @@ def ball_query(lib: ctypes.CDLL, xyz: torch.Tensor, centres: torch.Tensor, radiu
     xyz, centres = _f32(xyz), _f32(centres)
     batch, n, _ = xyz.shape
     out = torch.empty(batch, centres.shape[1], count, dtype=torch.int64)
-    lib.ball_query(batch, n, _ptr(xyz), centres.shape[1], _ptr(centres), float(radius), count, _ptr(out))
+    lib.ball_query(batch, n, pointer(xyz), centres.shape[1], pointer(centres), float(radius), count, pointer(out))
+    return out
+
+
+def rollout_cost(lib: ctypes.CDLL, scene: tuple[list, list], q0: torch.Tensor, velocity0: torch.Tensor | None,
+                 inputs: torch.Tensor, step_s: float, acceleration_limit: torch.Tensor | None, base: int | None,
+                 evaluated: tuple[torch.Tensor, torch.Tensor], object_q: float, interacting: bool,
+                 reference: torch.Tensor, cost: torch.Tensor, joint_lower: torch.Tensor,
+                 joint_upper: torch.Tensor) -> torch.Tensor:
+    """``kernels.c: rollout_cost``: costs (K,) of input sequences (K, T, n).
+
+    ``scene`` is the constant part of the arguments (chain, spheres, object and joint; finger), as
+    ``KinematicDynamics`` packs it; ``evaluated`` the evaluated steps (E,) int32 and their weights (E,);
+    ``reference`` the (4, 4) pose; ``cost`` the 17 cost parameters (``policies.costs.mode_cost_parameters``).
+    """
+    samples, steps, n = inputs.shape
+    q0, inputs, reference, cost = _f32(q0), _f32(inputs), _f32(reference), _f32(cost)
+    velocity0 = None if velocity0 is None else _f32(velocity0)
+    index, weight = evaluated
+    out = torch.empty(samples, dtype=torch.float32)
+    before, after = scene
+    lib.rollout_cost(samples, steps, n, pointer(q0), None if velocity0 is None else pointer(velocity0), pointer(inputs),
+                     float(step_s), None if acceleration_limit is None else pointer(acceleration_limit),
+                     -1 if base is None else int(base), len(index), pointer(index), pointer(weight), *before,
+                     float(object_q), *after, int(interacting), pointer(reference), pointer(cost), pointer(joint_lower),
+                     pointer(joint_upper), pointer(out))
     return out

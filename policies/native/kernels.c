@@ -75,6 +75,61 @@ static void transform(const float *rotation, const float *offset, const float *x
  * boxes (2, 6): (centre, half size) around the base (object frame) and the movable part (closed frame).
  * Exact below exact_within, a lower bound of at least exact_within elsewhere. out (N).
  */
+typedef struct {
+    int links;
+    const int *link_index, *link_floor;
+    const float *link_ball;
+    int spheres;
+    const int *sphere_link;
+    const float *sphere_local, *sphere_radius, *boxes, *base;
+    int base_count;
+    const float *movable;
+    int movable_count;
+    const float *object_rotation, *object_offset;
+} Spheres;
+
+/* The clearance of one configuration: pose (A, 4, 4) its chain's link poses; closed_rotation (3, 3) and
+ * closed_offset (3) world -> the movable part's closed placement. */
+static float configuration_clearance(const Spheres *g, const float *link_poses, const float *cr, const float *co,
+                                     float exact_within) {
+    float best = INFINITY;
+    int s = 0;
+    for (int l = 0; l < g->links; l++) {
+        const float *pose = link_poses + 16 * g->link_index[l];
+        float rotation[9], position[3];
+        for (int i = 0; i < 3; i++) {
+            for (int c = 0; c < 3; c++) rotation[3 * i + c] = pose[4 * i + c];
+            position[i] = pose[4 * i + 3];
+        }
+        int first = s;
+        while (s < g->spheres && g->sphere_link[s] == l) s++;
+        float in_object[3], in_closed[3];
+        transform(g->object_rotation, g->object_offset, position, in_object);
+        transform(cr, co, position, in_closed);
+        float ball = g->link_ball[l];
+        float bound = fminf(box_gap(g->boxes, in_object), box_gap(g->boxes + 6, in_closed)) - ball;
+        float floor_bound = g->link_floor[l] ? position[2] - ball : INFINITY;
+        if (bound >= exact_within && floor_bound >= exact_within) {
+            best = fminf(best, fminf(bound, floor_bound));
+            continue;
+        }
+        for (int i = first; i < s; i++) {
+            float centre[3], object_point[3], closed_point[3], radius = g->sphere_radius[i];
+            transform(rotation, position, g->sphere_local + 3 * i, centre);
+            transform(g->object_rotation, g->object_offset, centre, object_point);
+            transform(cr, co, centre, closed_point);
+            float near = exact_within + radius;
+            float to_base = box_gap(g->boxes, object_point), to_movable = box_gap(g->boxes + 6, closed_point);
+            if (to_base < near) to_base = set_distance(g->base, g->base_count, object_point);
+            if (to_movable < near) to_movable = set_distance(g->movable, g->movable_count, closed_point);
+            float d = fminf(to_base, to_movable) - radius;
+            if (g->link_floor[l]) d = fminf(d, centre[2] - radius);
+            if (d < best) best = d;
+        }
+    }
+    return best;
+}
+
 void clearance(int n, int all_links, const float *link_poses, int links, const int *link_index,
                const float *object_rotation, const float *object_offset,
                const float *closed_rotation, const float *closed_offset,
@@ -82,45 +137,11 @@ void clearance(int n, int all_links, const float *link_poses, int links, const i
                int spheres, const int *sphere_link, const float *sphere_local, const float *sphere_radius,
                const float *boxes, const float *base, int base_count, const float *movable, int movable_count,
                float exact_within, float *out) {
-    for (int k = 0; k < n; k++) {
-        const float *cr = closed_rotation + 9 * k, *co = closed_offset + 3 * k;
-        float best = INFINITY;
-        int s = 0;
-        for (int l = 0; l < links; l++) {
-            const float *pose = link_poses + 16 * ((size_t)k * all_links + link_index[l]);
-            float rotation[9], position[3];
-            for (int i = 0; i < 3; i++) {
-                for (int c = 0; c < 3; c++) rotation[3 * i + c] = pose[4 * i + c];
-                position[i] = pose[4 * i + 3];
-            }
-            int first = s;
-            while (s < spheres && sphere_link[s] == l) s++;
-            float in_object[3], in_closed[3];
-            transform(object_rotation, object_offset, position, in_object);
-            transform(cr, co, position, in_closed);
-            float ball = link_ball[l];
-            float bound = fminf(box_gap(boxes, in_object), box_gap(boxes + 6, in_closed)) - ball;
-            float floor_bound = link_floor[l] ? position[2] - ball : INFINITY;
-            if (bound >= exact_within && floor_bound >= exact_within) {
-                best = fminf(best, fminf(bound, floor_bound));
-                continue;
-            }
-            for (int i = first; i < s; i++) {
-                float centre[3], object_point[3], closed_point[3], radius = sphere_radius[i];
-                transform(rotation, position, sphere_local + 3 * i, centre);
-                transform(object_rotation, object_offset, centre, object_point);
-                transform(cr, co, centre, closed_point);
-                float near = exact_within + radius;
-                float to_base = box_gap(boxes, object_point), to_movable = box_gap(boxes + 6, closed_point);
-                if (to_base < near) to_base = set_distance(base, base_count, object_point);
-                if (to_movable < near) to_movable = set_distance(movable, movable_count, closed_point);
-                float d = fminf(to_base, to_movable) - radius;
-                if (link_floor[l]) d = fminf(d, centre[2] - radius);
-                if (d < best) best = d;
-            }
-        }
-        out[k] = best;
-    }
+    Spheres g = {links, link_index, link_floor, link_ball, spheres, sphere_link, sphere_local, sphere_radius, boxes,
+                 base, base_count, movable, movable_count, object_rotation, object_offset};
+    for (int k = 0; k < n; k++)
+        out[k] = configuration_clearance(&g, link_poses + 16 * (size_t)k * all_links, closed_rotation + 9 * k,
+                                         closed_offset + 3 * k, exact_within);
 }
 
 typedef struct {
@@ -198,9 +219,8 @@ static float push_step(const Joint *j, const float *points, int count, const flo
 /* Joint values (K, T) of K samples pushed along T evaluated steps from value (K).
  * finger (K, T, P, 3): finger sphere centres (object frame); motion (K, T, 3): their mean's motion
  * over each step. axis, origin: the joint (object frame); box (6): around the movable part (closed frame). */
-void push(int samples, int steps, int count, const float *finger, const float *motion, const float *value,
-          int revolute, const float *axis, const float *origin, float lower, float upper, float finger_radius,
-          int iterations, const float *movable, int movable_count, const float *box, float *out) {
+static Joint make_joint(int revolute, const float *axis, const float *origin, float lower, float upper,
+                        float finger_radius, const float *movable, int movable_count, const float *box) {
     Joint j = {.revolute = revolute, .lower = lower, .upper = upper, .finger_radius = finger_radius,
                .movable = movable, .movable_count = movable_count, .box = box};
     for (int i = 0; i < 3; i++) {
@@ -214,6 +234,13 @@ void push(int samples, int steps, int count, const float *finger, const float *m
             j.hat[3 * r + col] = hat[3 * r + col];
             j.hat_squared[3 * r + col] = hat[3 * r] * hat[col] + hat[3 * r + 1] * hat[3 + col] + hat[3 * r + 2] * hat[6 + col];
         }
+    return j;
+}
+
+void push(int samples, int steps, int count, const float *finger, const float *motion, const float *value,
+          int revolute, const float *axis, const float *origin, float lower, float upper, float finger_radius,
+          int iterations, const float *movable, int movable_count, const float *box, float *out) {
+    Joint j = make_joint(revolute, axis, origin, lower, upper, finger_radius, movable, movable_count, box);
     for (int k = 0; k < samples; k++) {
         float v = value[k];
         for (int t = 0; t < steps; t++) {
@@ -221,6 +248,72 @@ void push(int samples, int steps, int count, const float *finger, const float *m
             v = push_step(&j, finger + at * count * 3, count, motion + at * 3, v, iterations);
             out[at] = v;
         }
+    }
+}
+
+typedef struct {
+    int joints;
+    const int *joint_type;
+    const float *joint_axis, *joint_origin;
+    const int *origin_turns;
+} Chain;
+
+/* The link poses (J + 1, 4, 4) of one configuration q (dof). */
+static void configuration_frames(const Chain *chain, const float *q, float *out) {
+    int joints = chain->joints;
+    const int *joint_type = chain->joint_type, *origin_turns = chain->origin_turns;
+    const float *joint_axis = chain->joint_axis, *joint_origin = chain->joint_origin;
+    double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0}, turned[9];
+    float *frame = out;
+    int index = 0;
+    for (int j = 0; j <= joints; j++) {
+        if (j > 0) {
+            const float *o = joint_origin + 12 * (j - 1), *a = joint_axis + 3 * (j - 1);
+            int type = joint_type[j - 1];
+            for (int i = 0; i < 3; i++) p[i] += r[3 * i] * o[9] + r[3 * i + 1] * o[10] + r[3 * i + 2] * o[11];
+            if (origin_turns[j - 1]) {
+                for (int i = 0; i < 3; i++)
+                    for (int c = 0; c < 3; c++)
+                        turned[3 * i + c] = r[3 * i] * o[c] + r[3 * i + 1] * o[3 + c] + r[3 * i + 2] * o[6 + c];
+                for (int i = 0; i < 9; i++) r[i] = turned[i];
+            }
+            if (type == 1) {
+                double angle = q[index++], s = sin(angle), c = cos(angle);
+                int axis = fabsf(a[0]) == 1.0f ? 0 : (fabsf(a[1]) == 1.0f ? 1 : (fabsf(a[2]) == 1.0f ? 2 : -1));
+                if (axis >= 0) {
+                    /* about a coordinate axis: only the two other columns turn */
+                    int u = (axis + 1) % 3, v = (axis + 2) % 3;
+                    double signed_s = s * a[axis];
+                    for (int i = 0; i < 3; i++) {
+                        double cu = r[3 * i + u], cv = r[3 * i + v];
+                        r[3 * i + u] = cu * c + cv * signed_s;
+                        r[3 * i + v] = cv * c - cu * signed_s;
+                    }
+                } else {
+                    /* R <- R Rot(a, angle), Rodrigues: Rot = I + sin K + (1 - cos) K^2 */
+                    double x = a[0], y = a[1], z = a[2], w = 1.0 - c;
+                    double rot[9] = {1 - w * (y * y + z * z), -s * z + w * x * y, s * y + w * x * z,
+                                     s * z + w * x * y, 1 - w * (x * x + z * z), -s * x + w * y * z,
+                                     -s * y + w * x * z, s * x + w * y * z, 1 - w * (x * x + y * y)};
+                    for (int i = 0; i < 3; i++)
+                        for (int col = 0; col < 3; col++)
+                            turned[3 * i + col] = r[3 * i] * rot[col] + r[3 * i + 1] * rot[3 + col] + r[3 * i + 2] * rot[6 + col];
+                    for (int i = 0; i < 9; i++) r[i] = turned[i];
+                }
+            } else if (type == 2) {
+                double value = q[index++];
+                for (int i = 0; i < 3; i++) p[i] += (r[3 * i] * a[0] + r[3 * i + 1] * a[1] + r[3 * i + 2] * a[2]) * value;
+            }
+        }
+        for (int i = 0; i < 3; i++) {
+            frame[4 * i] = (float)r[3 * i];
+            frame[4 * i + 1] = (float)r[3 * i + 1];
+            frame[4 * i + 2] = (float)r[3 * i + 2];
+            frame[4 * i + 3] = (float)p[i];
+        }
+        frame[12] = frame[13] = frame[14] = 0.0f;
+        frame[15] = 1.0f;
+        frame += 16;
     }
 }
 
@@ -234,60 +327,8 @@ void push(int samples, int steps, int count, const float *finger, const float *m
  */
 void chain_frames(int n, int joints, const int *joint_type, const float *joint_axis, const float *joint_origin,
                   const int *origin_turns, int dof, const float *q, float *out) {
-    for (int k = 0; k < n; k++) {
-        double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0}, turned[9];
-        float *frame = out + (size_t)k * (joints + 1) * 16;
-        int index = 0;
-        for (int j = 0; j <= joints; j++) {
-            if (j > 0) {
-                const float *o = joint_origin + 12 * (j - 1), *a = joint_axis + 3 * (j - 1);
-                int type = joint_type[j - 1];
-                for (int i = 0; i < 3; i++) p[i] += r[3 * i] * o[9] + r[3 * i + 1] * o[10] + r[3 * i + 2] * o[11];
-                if (origin_turns[j - 1]) {
-                    for (int i = 0; i < 3; i++)
-                        for (int c = 0; c < 3; c++)
-                            turned[3 * i + c] = r[3 * i] * o[c] + r[3 * i + 1] * o[3 + c] + r[3 * i + 2] * o[6 + c];
-                    for (int i = 0; i < 9; i++) r[i] = turned[i];
-                }
-                if (type == 1) {
-                    double angle = q[(size_t)k * dof + index++], s = sin(angle), c = cos(angle);
-                    int axis = fabsf(a[0]) == 1.0f ? 0 : (fabsf(a[1]) == 1.0f ? 1 : (fabsf(a[2]) == 1.0f ? 2 : -1));
-                    if (axis >= 0) {
-                        /* about a coordinate axis: only the two other columns turn */
-                        int u = (axis + 1) % 3, v = (axis + 2) % 3;
-                        double signed_s = s * a[axis];
-                        for (int i = 0; i < 3; i++) {
-                            double cu = r[3 * i + u], cv = r[3 * i + v];
-                            r[3 * i + u] = cu * c + cv * signed_s;
-                            r[3 * i + v] = cv * c - cu * signed_s;
-                        }
-                    } else {
-                        /* R <- R Rot(a, angle), Rodrigues: Rot = I + sin K + (1 - cos) K^2 */
-                        double x = a[0], y = a[1], z = a[2], w = 1.0 - c;
-                        double rot[9] = {1 - w * (y * y + z * z), -s * z + w * x * y, s * y + w * x * z,
-                                         s * z + w * x * y, 1 - w * (x * x + z * z), -s * x + w * y * z,
-                                         -s * y + w * x * z, s * x + w * y * z, 1 - w * (x * x + y * y)};
-                        for (int i = 0; i < 3; i++)
-                            for (int col = 0; col < 3; col++)
-                                turned[3 * i + col] = r[3 * i] * rot[col] + r[3 * i + 1] * rot[3 + col] + r[3 * i + 2] * rot[6 + col];
-                        for (int i = 0; i < 9; i++) r[i] = turned[i];
-                    }
-                } else if (type == 2) {
-                    double value = q[(size_t)k * dof + index++];
-                    for (int i = 0; i < 3; i++) p[i] += (r[3 * i] * a[0] + r[3 * i + 1] * a[1] + r[3 * i + 2] * a[2]) * value;
-                }
-            }
-            for (int i = 0; i < 3; i++) {
-                frame[4 * i] = (float)r[3 * i];
-                frame[4 * i + 1] = (float)r[3 * i + 1];
-                frame[4 * i + 2] = (float)r[3 * i + 2];
-                frame[4 * i + 3] = (float)p[i];
-            }
-            frame[12] = frame[13] = frame[14] = 0.0f;
-            frame[15] = 1.0f;
-            frame += 16;
-        }
-    }
+    Chain chain = {joints, joint_type, joint_axis, joint_origin, origin_turns};
+    for (int k = 0; k < n; k++) configuration_frames(&chain, q + (size_t)k * dof, out + (size_t)k * (joints + 1) * 16);
 }
 
 /* Joint trajectories (K, T, n) under velocity inputs (K, T, n) (policies/robot_model.py: RobotModel.integrate).
@@ -296,40 +337,46 @@ void chain_frames(int n, int joints, const int *joint_type, const float *joint_a
  * NULL: the inputs are the velocity), starting from velocity0 (n) (NULL: rest). With base >= 0 the inputs base,
  * base + 1 (vx, vy) are base-frame velocities, rotated by the yaw (input base + 2) at the start of each step.
  */
-void integrate(int samples, int steps, int n, const float *q0, const float *inputs, float step,
-               const float *velocity0, const float *acceleration_limit, int base, float *out) {
-    for (int k = 0; k < samples; k++) {
-        double q[64], v[64];
+/* One sample's joint trajectory (T, n) under inputs (T, n); see integrate. */
+static void sample_integrate(int steps, int n, const float *q0, const float *inputs, float step,
+                             const float *velocity0, const float *acceleration_limit, int base, float *out) {
+    double q[64], v[64];
+    for (int j = 0; j < n; j++) {
+        q[j] = q0[j];
+        v[j] = velocity0 ? velocity0[j] : 0.0;
+    }
+    for (int t = 0; t < steps; t++) {
+        const float *u = inputs + (size_t)t * n;
+        float *row = out + (size_t)t * n;
         for (int j = 0; j < n; j++) {
-            q[j] = q0[j];
-            v[j] = velocity0 ? velocity0[j] : 0.0;
+            if (acceleration_limit) {
+                double change = (double)acceleration_limit[j] * step, wanted = u[j] - v[j];
+                v[j] += wanted > change ? change : (wanted < -change ? -change : wanted);
+            } else {
+                v[j] = u[j];
+            }
         }
-        for (int t = 0; t < steps; t++) {
-            const float *u = inputs + ((size_t)k * steps + t) * n;
-            float *row = out + ((size_t)k * steps + t) * n;
-            for (int j = 0; j < n; j++) {
-                if (acceleration_limit) {
-                    double change = (double)acceleration_limit[j] * step, wanted = u[j] - v[j];
-                    v[j] += wanted > change ? change : (wanted < -change ? -change : wanted);
-                } else {
-                    v[j] = u[j];
-                }
-            }
-            double world_x = v[0], world_y = v[1];
-            if (base >= 0) {
-                double c = cos(q[base + 2]), s = sin(q[base + 2]);
-                world_x = c * v[base] - s * v[base + 1];
-                world_y = s * v[base] + c * v[base + 1];
-            }
-            for (int j = 0; j < n; j++) {
-                double velocity = v[j];
-                if (base >= 0 && j == base) velocity = world_x;
-                if (base >= 0 && j == base + 1) velocity = world_y;
-                q[j] += velocity * step;
-                row[j] = (float)q[j];
-            }
+        double world_x = v[0], world_y = v[1];
+        if (base >= 0) {
+            double c = cos(q[base + 2]), s = sin(q[base + 2]);
+            world_x = c * v[base] - s * v[base + 1];
+            world_y = s * v[base] + c * v[base + 1];
+        }
+        for (int j = 0; j < n; j++) {
+            double velocity = v[j];
+            if (base >= 0 && j == base) velocity = world_x;
+            if (base >= 0 && j == base + 1) velocity = world_y;
+            q[j] += velocity * step;
+            row[j] = (float)q[j];
         }
     }
+}
+
+void integrate(int samples, int steps, int n, const float *q0, const float *inputs, float step,
+               const float *velocity0, const float *acceleration_limit, int base, float *out) {
+    for (int k = 0; k < samples; k++)
+        sample_integrate(steps, n, q0, inputs + (size_t)k * steps * n, step, velocity0, acceleration_limit, base,
+                         out + (size_t)k * steps * n);
 }
 
 /* Farthest-point sampling (baselines/affordance/pointnet2.py: farthest_point_sample).
@@ -384,5 +431,192 @@ void ball_query(int batch, int n, const float *xyz, int centres_count, const flo
             long long first = found ? row[0] : 0;
             for (int k = found; k < count; k++) row[k] = first;
         }
+    }
+}
+
+/* Rotation vector (3) of a rotation (3x3 row-major) (policies/costs.py: so3_log), stable near 0 and pi. */
+static void so3_log(const double *r, double *phi) {
+    double cosine = fmin(fmax((r[0] + r[4] + r[8] - 1.0) / 2.0, -1.0), 1.0), angle = acos(cosine);
+    double skew[3] = {r[7] - r[5], r[2] - r[6], r[3] - r[1]};
+    double scale = angle < 1e-4 ? 0.5 + angle * angle / 12.0 : angle / (2.0 * fmax(sin(angle), 1e-12));
+    if (angle <= M_PI - 1e-2) {
+        for (int i = 0; i < 3; i++) phi[i] = skew[i] * scale;
+        return;
+    }
+    /* near pi: a a^T = (S - cos I) / (1 - cos), its largest diagonal entry's column is the axis */
+    double outer[9], denominator = fmax(1.0 - cosine, 1e-12);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) outer[3 * i + j] = ((r[3 * i + j] + r[3 * j + i]) / 2.0 - (i == j ? cosine : 0.0)) / denominator;
+    int column = 0;
+    for (int i = 1; i < 3; i++)
+        if (outer[4 * i] > outer[4 * column]) column = i;
+    double a[3] = {outer[column], outer[3 + column], outer[6 + column]};
+    double norm = fmax(sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]), 1e-12), sign = 1.0;
+    if ((a[0] * skew[0] + a[1] * skew[1] + a[2] * skew[2]) / norm < 0.0) sign = -1.0;
+    for (int i = 0; i < 3; i++) phi[i] = sign * a[i] / norm * angle;
+}
+
+/* Twist (6) = (rho, phi) of a rigid transform given as rotation (3x3 row-major) and translation (policies/costs.py:
+ * se3_log). */
+static void se3_log(const double *r, const double *p, double *twist) {
+    double *phi = twist + 3;
+    so3_log(r, phi);
+    double theta = sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]), safe = fmax(theta, 1e-6);
+    double coefficient = theta < 1e-4 ? 1.0 / 12.0 : (1.0 - safe * sin(safe) / (2.0 * (1.0 - cos(safe)))) / (safe * safe);
+    double turned[3] = {phi[1] * p[2] - phi[2] * p[1], phi[2] * p[0] - phi[0] * p[2], phi[0] * p[1] - phi[1] * p[0]};
+    double twice[3] = {phi[1] * turned[2] - phi[2] * turned[1], phi[2] * turned[0] - phi[0] * turned[2],
+                       phi[0] * turned[1] - phi[1] * turned[0]};
+    for (int i = 0; i < 3; i++) twist[i] = p[i] - 0.5 * turned[i] + coefficient * twice[i];
+}
+
+/* Rotation (3x3 row-major) by angle about a unit axis (Rodrigues). */
+static void axis_rotation(const float *axis, double angle, double *r) {
+    double x = axis[0], y = axis[1], z = axis[2], s = sin(angle), w = 1.0 - cos(angle);
+    double rotation[9] = {1 - w * (y * y + z * z), -s * z + w * x * y, s * y + w * x * z,
+                          s * z + w * x * y, 1 - w * (x * x + z * z), -s * x + w * y * z,
+                          -s * y + w * x * z, s * x + w * y * z, 1 - w * (x * x + y * y)};
+    for (int i = 0; i < 9; i++) r[i] = rotation[i];
+}
+
+/* Mean (3) of a link's points local (P, 3) in the object frame, their positions into points (P, 3). */
+static void finger_points(const float *pose, int count, const float *local, const float *object_rotation,
+                          const float *object_offset, float *points, float *mean) {
+    float rotation[9], position[3];
+    for (int i = 0; i < 3; i++) {
+        for (int c = 0; c < 3; c++) rotation[3 * i + c] = pose[4 * i + c];
+        position[i] = pose[4 * i + 3];
+        mean[i] = 0.0f;
+    }
+    for (int p = 0; p < count; p++) {
+        float world[3];
+        transform(rotation, position, local + 3 * p, world);
+        transform(object_rotation, object_offset, world, points + 3 * p);
+        for (int i = 0; i < 3; i++) mean[i] += points[3 * p + i];
+    }
+    for (int i = 0; i < 3; i++) mean[i] /= (float)count;
+}
+
+/* The kinematic rollout model and the controller's mode cost in one call: costs (K) of input sequences (K, T, n).
+ *
+ * It is KinematicDynamics.rollout (policies/dynamics.py) followed by the reaching or the interacting CostFunction
+ * of policies/costs.py: mode_cost, the pose reference attached to the part while interacting, as MPPIPolicy has it.
+ * Inputs as integrate; the evaluated steps (E) and their weights; the chain as chain_frames with its end-effector
+ * and shoulder links (-1: none); the spheres and object as clearance; the part's joint in the object frame (axis,
+ * origin, limits) and in the world (world_axis, world_origin), at object_q now; the finger's points (P, 3) in
+ * finger_link, their radius and the push iterations; reference (4, 4) the pose; cost (17): collision weight, depth
+ * weight, tolerance; joint-limit weight, quadratic weight; max reach, reach weight, slope; six pose weights;
+ * object weight, object target; joint_lower, joint_upper (n).
+ */
+void rollout_cost(int samples, int steps, int n, const float *q0, const float *velocity0, const float *inputs,
+                  float step, const float *acceleration_limit, int base, int evaluated, const int *evaluated_index,
+                  const float *evaluated_weight, int joints, const int *joint_type, const float *joint_axis,
+                  const float *joint_origin, const int *origin_turns, int ee_link, int shoulder_link, int links,
+                  const int *link_index, const float *link_ball, const int *link_floor, int spheres,
+                  const int *sphere_link, const float *sphere_local, const float *sphere_radius, const float *boxes,
+                  const float *base_primitives, int base_count, const float *movable, int movable_count,
+                  const float *object_rotation, const float *object_offset, int revolute, const float *axis,
+                  const float *origin, float lower, float upper, const float *world_axis, const float *world_origin,
+                  float object_q, int finger_link, int finger_count, const float *finger_local, float finger_radius,
+                  int iterations, int interacting, const float *reference, const float *cost,
+                  const float *joint_lower, const float *joint_upper, float *out) {
+    Chain chain = {joints, joint_type, joint_axis, joint_origin, origin_turns};
+    Spheres g = {links, link_index, link_floor, link_ball, spheres, sphere_link, sphere_local, sphere_radius, boxes,
+                 base_primitives, base_count, movable, movable_count, object_rotation, object_offset};
+    Joint j = make_joint(revolute, axis, origin, lower, upper, finger_radius, movable, movable_count, boxes + 6);
+    float trajectory[steps * n], frames[(joints + 1) * 16], points[finger_count * 3], start_mean[3];
+    /* world -> the movable part's closed placement at object_q (reaching: the part does not move) */
+    float closed_rotation[9], closed_offset[3];
+    {
+        double rc[9], oc[3];
+        if (revolute) {
+            axis_rotation(axis, -(double)object_q, rc);
+            for (int i = 0; i < 3; i++) oc[i] = origin[i] - (rc[3 * i] * origin[0] + rc[3 * i + 1] * origin[1] + rc[3 * i + 2] * origin[2]);
+        } else {
+            for (int i = 0; i < 9; i++) rc[i] = i % 4 == 0;
+            for (int i = 0; i < 3; i++) oc[i] = -(double)object_q * axis[i];
+        }
+        for (int i = 0; i < 3; i++) {
+            for (int c = 0; c < 3; c++)
+                closed_rotation[3 * i + c] = (float)(rc[3 * i] * object_rotation[c] + rc[3 * i + 1] * object_rotation[3 + c] + rc[3 * i + 2] * object_rotation[6 + c]);
+            closed_offset[i] = (float)(rc[3 * i] * object_offset[0] + rc[3 * i + 1] * object_offset[1] + rc[3 * i + 2] * object_offset[2] + oc[i]);
+        }
+    }
+    if (interacting) {
+        configuration_frames(&chain, q0, frames);
+        finger_points(frames + 16 * finger_link, finger_count, finger_local, object_rotation, object_offset, points, start_mean);
+    }
+    double reference_r[9], reference_p[3];
+    for (int i = 0; i < 3; i++) {
+        for (int c = 0; c < 3; c++) reference_r[3 * i + c] = reference[4 * i + c];
+        reference_p[i] = reference[4 * i + 3];
+    }
+    for (int k = 0; k < samples; k++) {
+        sample_integrate(steps, n, q0, inputs + (size_t)k * steps * n, step, velocity0, acceleration_limit, base, trajectory);
+        float v = object_q, previous_mean[3] = {start_mean[0], start_mean[1], start_mean[2]};
+        double total = 0.0;
+        for (int e = 0; e < evaluated; e++) {
+            const float *q = trajectory + (size_t)evaluated_index[e] * n;
+            configuration_frames(&chain, q, frames);
+            const float *ee = frames + 16 * ee_link;
+            double stage = 0.0;
+            if (interacting) {
+                float mean[3], motion[3];
+                finger_points(frames + 16 * finger_link, finger_count, finger_local, object_rotation, object_offset, points, mean);
+                for (int i = 0; i < 3; i++) {
+                    motion[i] = mean[i] - previous_mean[i];
+                    previous_mean[i] = mean[i];
+                }
+                v = push_step(&j, points, finger_count, motion, v, iterations);
+                double off = (double)v - cost[15];
+                stage += cost[14] * off * off;
+            } else {
+                float depth = fmaxf(-configuration_clearance(&g, frames, closed_rotation, closed_offset, 0.0f) - cost[2], 0.0f);
+                if (depth > 0.0f) stage += cost[0] + cost[1] * depth;
+            }
+            for (int i = 0; i < n; i++) {
+                double above = fmax((double)q[i] - joint_upper[i], 0.0), below = fmax((double)joint_lower[i] - q[i], 0.0);
+                if (above > 0.0) stage += cost[3] + cost[4] * above * above;
+                if (below > 0.0) stage += cost[3] + cost[4] * below * below;
+            }
+            if (shoulder_link >= 0) {
+                const float *shoulder = frames + 16 * shoulder_link;
+                double dx = ee[3] - shoulder[3], dy = ee[7] - shoulder[7], dz = ee[11] - shoulder[11];
+                double excess = sqrt(dx * dx + dy * dy + dz * dz) - cost[5];
+                if (excess > 0.0) stage += cost[6] + cost[7] * excess;
+            } else if (-cost[5] > 0.0) {
+                stage += cost[6] - cost[7] * cost[5];
+            }
+            /* the pose reference, carried with the part while interacting */
+            double rr[9], rp[3];
+            for (int i = 0; i < 9; i++) rr[i] = reference_r[i];
+            for (int i = 0; i < 3; i++) rp[i] = reference_p[i];
+            if (interacting) {
+                double change = (double)v - object_q, mr[9], mt[3];
+                if (revolute) {
+                    axis_rotation(world_axis, change, mr);
+                    for (int i = 0; i < 3; i++)
+                        mt[i] = world_origin[i] - (mr[3 * i] * world_origin[0] + mr[3 * i + 1] * world_origin[1] + mr[3 * i + 2] * world_origin[2]);
+                } else {
+                    for (int i = 0; i < 9; i++) mr[i] = i % 4 == 0;
+                    for (int i = 0; i < 3; i++) mt[i] = change * world_axis[i];
+                }
+                for (int i = 0; i < 3; i++) {
+                    for (int c = 0; c < 3; c++)
+                        rr[3 * i + c] = mr[3 * i] * reference_r[c] + mr[3 * i + 1] * reference_r[3 + c] + mr[3 * i + 2] * reference_r[6 + c];
+                    rp[i] = mr[3 * i] * reference_p[0] + mr[3 * i + 1] * reference_p[1] + mr[3 * i + 2] * reference_p[2] + mt[i];
+                }
+            }
+            /* error = reference^-1 ee: (R^T R_ee, R^T (p_ee - p)) */
+            double er[9], ep[3], twist[6];
+            for (int i = 0; i < 3; i++) {
+                for (int c = 0; c < 3; c++)
+                    er[3 * i + c] = rr[i] * ee[c] + rr[3 + i] * ee[4 + c] + rr[6 + i] * ee[8 + c];
+                ep[i] = rr[i] * (ee[3] - rp[0]) + rr[3 + i] * (ee[7] - rp[1]) + rr[6 + i] * (ee[11] - rp[2]);
+            }
+            se3_log(er, ep, twist);
+            for (int i = 0; i < 6; i++) stage += cost[8 + i] * twist[i] * twist[i];
+            total += evaluated_weight[e] * stage;
+        }
+        out[k] = (float)total;
     }
 }
