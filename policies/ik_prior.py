@@ -13,7 +13,9 @@ Shapes: n inputs; the task error is 6-dimensional (tip position, finger axis).
 
 The algebra runs in NumPy (float64) on the model's Jacobian: it is a few dozen
 operations on 6 x n matrices, where each torch call costs more than the arithmetic.
-Tensors go in and come out.
+Tensors go in and come out. In float32 without gradients the whole law, Jacobian
+included, is one native call (``policies.native``, ``resolved_rate``) where a C
+compiler builds it; the NumPy code defines it.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from policies import native
 from policies.robot_model import RobotModel
 
 
@@ -92,6 +95,19 @@ class ResolvedRatePrior:
         self._velocity_lower, self._velocity_upper = numpy(robot.velocity_lower), numpy(robot.velocity_upper)
         self._rest_pull = None if robot.rest is None else numpy(robot.rest * robot.posture_mask)[self._solved]
         self._posture_mask = numpy(robot.posture_mask)[self._solved]
+        # the native kernel's constant inputs
+        self._native = robot.chain._native
+        f32 = torch.float32
+        rest = torch.zeros(n) if robot.rest is None else robot.rest * robot.posture_mask
+        self._native_bounds = tuple(x.to(f32).contiguous() for x in (
+            robot.joint_lower, robot.joint_upper, robot.velocity_lower, robot.velocity_upper))
+        self._native_posture = (rest.to(f32).contiguous(), (robot.posture_mask if robot.rest is not None
+                                                             else torch.zeros(n)).to(f32).contiguous())
+        c = self.config
+        self._native_config = torch.tensor(
+            [c.gain, c.max_tip_speed, c.damping, c.axis_weight, c.posture_gain, c.stance_gain, c.stance_reach,
+             c.stance_min_distance, c.stance_max_distance, c.arm_reach, c.limit_zone, c.limit_margin, c.step],
+            dtype=f32)
 
     def velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """Inputs (..., n) that move the tip from joint values ``q`` (..., n) toward ``pose`` (..., 4, 4).
@@ -100,6 +116,8 @@ class ResolvedRatePrior:
         solves the tip task with the base motion as feed-forward; a robot without a
         base solves the task with all its inputs.
         """
+        if self._native is not None and q.dtype == torch.float32 and not q.requires_grad:
+            return self._native_velocity(q, pose)
         config = self.config
         tip, axis, jacobian = (x.double().numpy() for x in self.robot.tip_jacobian(q, config.step))
         q_np = q.detach().double().numpy()
@@ -140,6 +158,18 @@ class ResolvedRatePrior:
         ratio = np.maximum(velocity / self._velocity_upper, velocity / self._velocity_lower)
         velocity = velocity / np.maximum(ratio.max(axis=-1, keepdims=True), 1.0)
         return torch.as_tensor(velocity, dtype=q.dtype)
+
+    def _native_velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+        """:meth:`velocity` in one native call (``policies.native``, ``resolved_rate``)."""
+        batch = torch.broadcast_shapes(q.shape[:-1], pose.shape[:-2])
+        flat_q = q.expand(*batch, q.shape[-1]).reshape(-1, q.shape[-1])
+        flat_pose = pose.expand(*batch, 4, 4).reshape(-1, 4, 4)
+        robot = self.robot
+        base = None if self._base is None else self._base.start
+        inputs = native.resolved_rate(self._native, flat_q, flat_pose, robot.chain._native_chain, robot.ee_index,
+                                      robot.shoulder_index, base, self._native_bounds, self._native_posture,
+                                      self._native_config)
+        return inputs.reshape(*batch, q.shape[-1])
 
     def _stance_inputs(self, q: torch.Tensor, q_np: np.ndarray, point: np.ndarray, axis: np.ndarray):
         """Base inputs (..., 3) that drive the shoulder to its stance, facing ``point``, and the arm's gate (...).

@@ -153,3 +153,25 @@ def test_fused_rollout_cost_equals_the_torch_rollout_and_cost(env_id):
             assert policy.dynamics.fused_cost(state, inputs, 0.015, interacting, other, reference) is None
             per_step = Reference(reference.object_target, pose.expand(32, 17, 4, 4))
             assert policy.dynamics.fused_cost(state, inputs, 0.015, interacting, policy.costs[mode], per_step) is None
+
+
+@pytest.mark.parametrize("robot_uid", ["mobile_panda_finger", "floating_finger"])
+def test_native_resolved_rate_equals_the_numpy_one(robot_uid):
+    from policies.ik_prior import ResolvedRatePrior
+
+    env, base = make("AgentAware/OpenOven-v0", robot_uids=robot_uid, protocol="full")
+    env.reset(seed=1)
+    robot = RobotModel.from_agent(base.agent)
+    prior = ResolvedRatePrior(robot)
+    assert prior._native is not None
+    generator = torch.Generator().manual_seed(0)
+    q = base.agent.robot.get_qpos()[0].float() + 0.3 * torch.randn(50, robot.n, generator=generator)
+    poses = robot.ee_pose(robot.chain.frames(q)).clone()
+    poses[:, :3, 3] += 0.3 * torch.randn(50, 3, generator=generator)
+    fast = prior.velocity(q, poses)
+    one = prior.velocity(q[0], poses[0])  # one configuration, and one pose for many configurations
+    many = prior.velocity(q, poses[0])
+    prior._native = None  # the NumPy code
+    assert torch.allclose(fast, prior.velocity(q, poses), atol=1e-5)
+    assert torch.allclose(one, prior.velocity(q[0], poses[0]), atol=1e-5)
+    assert torch.allclose(many, prior.velocity(q, poses[0]), atol=1e-5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import gc
 import logging
 import math
 from pathlib import Path
@@ -107,6 +108,17 @@ def _split_like(vector: torch.Tensor, template: dict) -> dict:
 
     fill(template, out)
     return out
+
+
+FULL_COLLECTION_EVERY = 10
+"""A CPU env's reset to a new scene runs Python's full garbage collection every this many resets in the process
+(ManiSkill runs it at every one)."""
+_clears_without_collection = 0
+
+
+def _no_full_collection(generation: int = 2) -> int:
+    """Stands in for ``gc.collect`` while a CPU scene is cleared (see ``ArticulatedObjectEnv._clear``)."""
+    return 0
 
 
 class ArticulatedObjectEnv(BaseEnv):
@@ -355,6 +367,23 @@ class ArticulatedObjectEnv(BaseEnv):
             self.target_qpos = torch.zeros(self.num_envs, device=device)
         self.start_qpos[env_idx] = torch.tensor(starts, dtype=torch.float32, device=device)
         self.target_qpos[env_idx] = torch.tensor(targets, dtype=torch.float32, device=device)
+
+    def _clear(self):
+        # ManiSkill's _clear ends in a full gc.collect(), there to release GPU memory. With torch loaded that takes
+        # about 170 ms, most of a CPU reset to a new object. The old scenes are freed by the cycle collector only,
+        # so a CPU env still runs it, every FULL_COLLECTION_EVERY-th clear in the process.
+        global _clears_without_collection
+        _clears_without_collection += 1
+        if self.backend.sim_backend == "physx_cuda" or _clears_without_collection >= FULL_COLLECTION_EVERY:
+            _clears_without_collection = 0
+            super()._clear()
+            return
+        collect = gc.collect
+        gc.collect = _no_full_collection
+        try:
+            super()._clear()
+        finally:
+            gc.collect = collect
 
     def _before_simulation_step(self):
         # viscous joint damping (the Coulomb part is the object's velocity drive)

@@ -87,6 +87,8 @@ def library() -> ctypes.CDLL | None:
                                  i, i, p, f, i,  # finger
                                  i, p, p, p, p, p]  # cost and out
     lib.rollout_cost.restype = None
+    lib.resolved_rate.argtypes = [i, i, p, p, i, p, p, p, p, i, i, i, p, p, p, p, p, p, p, p]
+    lib.resolved_rate.restype = None
     lib.farthest_point_sample.argtypes = [integer, integer, pointer, integer, pointer, pointer]
     lib.farthest_point_sample.restype = None
     lib.ball_query.argtypes = [integer, integer, pointer, integer, pointer, real, integer, pointer]
@@ -232,4 +234,22 @@ def rollout_cost(lib: ctypes.CDLL, scene: tuple[list, list], q0: torch.Tensor, v
                      -1 if base is None else int(base), len(index), pointer(index), pointer(weight), *before,
                      float(object_q), *after, int(interacting), pointer(reference), pointer(cost), pointer(joint_lower),
                      pointer(joint_upper), pointer(out))
+    return out
+
+
+def resolved_rate(lib: ctypes.CDLL, q: torch.Tensor, pose: torch.Tensor, chain: tuple, ee_link: int,
+                  shoulder_link: int | None, base: int | None, bounds: tuple, posture: tuple,
+                  config: torch.Tensor) -> torch.Tensor:
+    """``kernels.c: resolved_rate``: inputs (B, n) for joint values q (B, n) and poses (B, 4, 4).
+
+    ``chain`` is ``KinematicChain``'s packed chain; ``bounds`` the joint and velocity bounds (lower, upper, lower,
+    upper), each (n,); ``posture`` the rest posture times the posture mask and the mask, each (n,); ``config`` the 13
+    settings of ``ResolvedRateConfig`` in the kernel's order.
+    """
+    q, pose = _f32(q), _f32(pose)
+    batch, n = q.shape
+    out = torch.empty(batch, n, dtype=torch.float32)
+    lib.resolved_rate(batch, n, pointer(q), pointer(pose), len(chain[0]), *map(pointer, chain), ee_link,
+                      -1 if shoulder_link is None else shoulder_link, -1 if base is None else base,
+                      *map(pointer, bounds), *map(pointer, posture), pointer(config), pointer(out))
     return out

@@ -620,3 +620,157 @@ void rollout_cost(int samples, int steps, int n, const float *q0, const float *v
         out[k] = (float)total;
     }
 }
+
+/* Solves the symmetric positive definite system a x = b (6x6, in place: a is overwritten) by Cholesky. */
+static void solve6(double *a, double *b) {
+    for (int j = 0; j < 6; j++) {
+        double d = a[7 * j];
+        for (int k = 0; k < j; k++) d -= a[6 * j + k] * a[6 * j + k];
+        d = sqrt(d);
+        a[7 * j] = d;
+        for (int i = j + 1; i < 6; i++) {
+            double v = a[6 * i + j];
+            for (int k = 0; k < j; k++) v -= a[6 * i + k] * a[6 * j + k];
+            a[6 * i + j] = v / d;
+        }
+    }
+    for (int i = 0; i < 6; i++) {
+        for (int k = 0; k < i; k++) b[i] -= a[6 * i + k] * b[k];
+        b[i] /= a[7 * i];
+    }
+    for (int i = 5; i >= 0; i--) {
+        for (int k = i + 1; k < 6; k++) b[i] -= a[6 * k + i] * b[k];
+        b[i] /= a[7 * i];
+    }
+}
+
+/* The resolved-rate input (policies/ik_prior.py: ResolvedRatePrior.velocity) for B configurations q (B, n) and
+ * poses (B, 4, 4): out (B, n).
+ *
+ * The chain as chain_frames with its end-effector and shoulder links (-1: none); base: the index of the base's x
+ * input (y and yaw follow; -1: no base, every input is solved); joint and velocity bounds (n); rest_pull (n): the
+ * rest posture times the posture mask, posture_mask (n); config (13): gain, max tip speed, damping, axis weight,
+ * posture gain, stance gain, stance reach, stance min and max distance, arm reach, limit zone, limit margin and
+ * the Jacobian's finite-difference step. The Jacobian is taken in float32 as RobotModel.tip_jacobian takes it,
+ * the rest in double; the damped system is solved by Cholesky instead of an inverse.
+ */
+void resolved_rate(int batch, int n, const float *q_all, const float *pose_all, int joints, const int *joint_type,
+                   const float *joint_axis, const float *joint_origin, const int *origin_turns, int ee_link,
+                   int shoulder_link, int base, const float *joint_lower, const float *joint_upper,
+                   const float *velocity_lower, const float *velocity_upper, const float *rest_pull,
+                   const float *posture_mask, const float *config, float *out) {
+    Chain chain = {joints, joint_type, joint_axis, joint_origin, origin_turns};
+    double gain = config[0], max_tip_speed = config[1], damping = config[2], axis_weight = config[3];
+    double posture_gain = config[4], stance_gain = config[5], stance_reach = config[6], stance_min = config[7];
+    double stance_max = config[8], arm_reach = config[9], limit_zone = config[10], limit_margin = config[11];
+    float step = config[12];
+    float frames[(joints + 1) * 16], moved[n], plus[6], minus[6];
+    double jacobian[6 * n], velocity[n];
+    for (int b = 0; b < batch; b++) {
+        const float *q = q_all + (size_t)b * n, *pose = pose_all + 16 * (size_t)b;
+        float *result = out + (size_t)b * n;
+        /* inputs -> joint velocities: the base's (vx, vy) turn by its yaw */
+        float c_yaw = base >= 0 ? cosf(q[base + 2]) : 1.0f, s_yaw = base >= 0 ? sinf(q[base + 2]) : 0.0f;
+        for (int i = 0; i < n; i++) {
+            for (int side = 0; side < 2; side++) {
+                float sign = side ? -1.0f : 1.0f;
+                for (int j = 0; j < n; j++) moved[j] = q[j];
+                if (base >= 0 && i == base) {
+                    moved[base] = q[base] + sign * (step * c_yaw);
+                    moved[base + 1] = q[base + 1] + sign * (step * s_yaw);
+                } else if (base >= 0 && i == base + 1) {
+                    moved[base] = q[base] + sign * (step * -s_yaw);
+                    moved[base + 1] = q[base + 1] + sign * (step * c_yaw);
+                } else {
+                    moved[i] = q[i] + sign * step;
+                }
+                configuration_frames(&chain, moved, frames);
+                const float *ee = frames + 16 * ee_link;
+                float *f = side ? minus : plus;
+                f[0] = ee[3], f[1] = ee[7], f[2] = ee[11], f[3] = ee[2], f[4] = ee[6], f[5] = ee[10];
+            }
+            for (int r = 0; r < 6; r++) jacobian[r * n + i] = (plus[r] - minus[r]) / (2.0f * step);
+        }
+        configuration_frames(&chain, q, frames);
+        const float *ee = frames + 16 * ee_link;
+        double tip[3] = {ee[3], ee[7], ee[11]}, axis[3] = {ee[2], ee[6], ee[10]};
+        double point[3] = {pose[3], pose[7], pose[11]}, finger_axis[3] = {pose[2], pose[6], pose[10]};
+        double error[6], position_error[3], distance = 0.0;
+        for (int i = 0; i < 3; i++) {
+            position_error[i] = point[i] - tip[i];
+            distance += position_error[i] * position_error[i];
+        }
+        distance = sqrt(distance);
+        double speed = fmin(gain * distance, max_tip_speed);
+        for (int i = 0; i < 3; i++) {
+            error[i] = position_error[i] / fmax(distance, 1e-9) * speed;
+            error[3 + i] = gain * axis_weight * (finger_axis[i] - axis[i]);
+        }
+        for (int r = 3; r < 6; r++)
+            for (int i = 0; i < n; i++) jacobian[r * n + i] *= axis_weight;
+        for (int i = 0; i < n; i++) velocity[i] = 0.0;
+        int first = 0, last = n;  /* the solved (arm) inputs */
+        if (base >= 0) {
+            const float *shoulder_pose = frames + 16 * shoulder_link;
+            double shoulder[3] = {shoulder_pose[3], shoulder_pose[7], shoulder_pose[11]};
+            double behind[2] = {-finger_axis[0], -finger_axis[1]}, direction[2];
+            if (sqrt(behind[0] * behind[0] + behind[1] * behind[1]) < 0.3) {
+                direction[0] = shoulder[0] - point[0], direction[1] = shoulder[1] - point[1];
+            } else {
+                direction[0] = behind[0], direction[1] = behind[1];
+            }
+            double norm = fmax(sqrt(direction[0] * direction[0] + direction[1] * direction[1]), 1e-9);
+            double height = point[2] - shoulder[2];
+            double horizontal = sqrt(fmax(stance_reach * stance_reach - height * height, 0.0));
+            horizontal = fmin(fmax(horizontal, stance_min), stance_max);
+            double world[2];
+            for (int i = 0; i < 2; i++) world[i] = stance_gain * (point[i] + horizontal * direction[i] / norm - shoulder[i]);
+            double yaw = q[base + 2], facing = atan2(point[1] - q[base + 1], point[0] - q[base]);
+            double turn = fmod(facing - yaw + M_PI, 2.0 * M_PI);
+            if (turn < 0.0) turn += 2.0 * M_PI;
+            turn -= M_PI;
+            double c = cos(yaw), s = sin(yaw);
+            velocity[base] = c * world[0] + s * world[1];
+            velocity[base + 1] = -s * world[0] + c * world[1];
+            velocity[base + 2] = stance_gain * turn;
+            double reach[3] = {point[0] - shoulder[0], point[1] - shoulder[1], point[2] - shoulder[2]};
+            double gate = fmin(fmax((arm_reach - sqrt(reach[0] * reach[0] + reach[1] * reach[1] + reach[2] * reach[2])) / 0.2, 0.0), 1.0);
+            for (int r = 0; r < 6; r++) {
+                double feed = 0.0;
+                for (int i = base; i < base + 3; i++) feed += jacobian[r * n + i] * velocity[i];
+                error[r] = (error[r] - feed) * gate;
+            }
+            if (base == 0) first = 3; else last = n - 3;
+        }
+        int m = last - first;
+        double weight[m], pull[m], gram[36], right[6];
+        for (int i = 0; i < m; i++) {
+            int j = first + i;
+            double room = fmin(q[j] - joint_lower[j], joint_upper[j] - q[j]);
+            weight[i] = fmin(fmax(room / limit_zone, 0.05), 1.0);
+            pull[i] = posture_gain * (rest_pull[j] - q[j] * posture_mask[j]);
+        }
+        for (int r = 0; r < 6; r++) {
+            for (int c = 0; c < 6; c++) {
+                double sum = 0.0;
+                for (int i = 0; i < m; i++) sum += jacobian[r * n + first + i] * weight[i] * jacobian[c * n + first + i];
+                gram[6 * r + c] = sum + (r == c ? damping * damping : 0.0);
+            }
+            /* the posture pull projected into the task's null space: solve for (error - arm pull) */
+            double arm_pull = 0.0;
+            for (int i = 0; i < m; i++) arm_pull += jacobian[r * n + first + i] * pull[i];
+            right[r] = error[r] - arm_pull;
+        }
+        solve6(gram, right);
+        for (int i = 0; i < m; i++) {
+            int j = first + i;
+            double v = pull[i];
+            for (int r = 0; r < 6; r++) v += weight[i] * jacobian[r * n + j] * right[r];
+            v = fmin(v, gain * (joint_upper[j] - limit_margin - q[j]));
+            velocity[j] = fmax(v, gain * (joint_lower[j] + limit_margin - q[j]));
+        }
+        double ratio = 1.0;
+        for (int j = 0; j < n; j++) ratio = fmax(ratio, fmax(velocity[j] / velocity_upper[j], velocity[j] / velocity_lower[j]));
+        for (int j = 0; j < n; j++) result[j] = (float)(velocity[j] / ratio);
+    }
+}
