@@ -161,7 +161,7 @@ class ResolvedRatePrior:
 
     def _native_velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """:meth:`velocity` in one native call (``policies.native``, ``resolved_rate``)."""
-        batch = torch.broadcast_shapes(q.shape[:-1], pose.shape[:-2])
+        batch = np.broadcast_shapes(q.shape[:-1], pose.shape[:-2])  # torch.broadcast_shapes imports sympy
         flat_q = q.expand(*batch, q.shape[-1]).reshape(-1, q.shape[-1])
         flat_pose = pose.expand(*batch, 4, 4).reshape(-1, 4, 4)
         robot = self.robot

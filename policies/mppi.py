@@ -104,6 +104,7 @@ class MPPI:
         if config.num_samples < 2:
             raise ValueError(f"num_samples must be at least 2, got {config.num_samples}")
         self.dtype = dtype
+        self._shift: tuple | None = None  # advance's interpolation for its last elapsed time
         self.generator = torch.Generator()
         self.reset()
 
@@ -177,12 +178,13 @@ class MPPI:
 
     def advance(self, elapsed_s: float) -> None:
         """Shift the nominal and cached sequences forward by ``elapsed_s`` (linear interpolation, end held)."""
-        T, step = self.config.num_steps, self.config.step_s
-        times = torch.arange(T, dtype=self.dtype) * step + elapsed_s
-        position = (times / step).clamp(0, T - 1)
-        below = position.floor().long()
-        above = (below + 1).clamp(max=T - 1)
-        frac = (position - below)[:, None]
+        if self._shift is None or self._shift[0] != elapsed_s:  # kept: a policy advances by one control step each time
+            T, step = self.config.num_steps, self.config.step_s
+            times = torch.arange(T, dtype=self.dtype) * step + elapsed_s
+            position = (times / step).clamp(0, T - 1)
+            below = position.floor().long()
+            self._shift = (elapsed_s, below, (below + 1).clamp(max=T - 1), (position - below)[:, None])
+        _, below, above, frac = self._shift
 
         def shift(sequence):
             return sequence[..., below, :] * (1 - frac) + sequence[..., above, :] * frac

@@ -169,6 +169,8 @@ class MPPIPolicy:
         """Start an episode (call after ``env.reset``)."""
         model = self.base.object_model
         self.part = ObjectGeometry(model)  # where interaction poses attached to the part move to
+        self._model = model
+        self._closed_inverse = np.linalg.inv(model.movable_transform(0.0))
         self.dynamics = make_dynamics(self.dynamics_name, self.robot, model, self.mppi.config.num_samples)
         self.rng = np.random.default_rng(self.seed)
         self.mppi.reset(self.seed)
@@ -203,19 +205,20 @@ class MPPIPolicy:
         It holds q, the object value, and the velocity in input coordinates.
         """
         def flat(x):
-            return torch.as_tensor(np.asarray(x, dtype=np.float32)).reshape(-1)
+            return np.asarray(x, dtype=np.float32).reshape(-1)
 
         if isinstance(obs, dict) and "agent" in obs:
             q, qd, o = flat(obs["agent"]["qpos"]), flat(obs["agent"]["qvel"]), flat(obs["extra"]["object_qpos"])
         else:
             vector, n = flat(obs["state"] if isinstance(obs, dict) else obs), self.robot.n
-            q, qd, o = vector[:n], vector[n:2 * n].clone(), vector[2 * n:]
+            q, qd, o = vector[:n], vector[n:2 * n], vector[2 * n:]
+        q, qd = q.copy(), qd.copy()  # the state owns its arrays (these may be views of the observation)
         if self.robot.base_index is not None:
             # world-frame base velocity -> base frame, as the inputs are given
             ix, iy, iyaw = self.robot.base_index
-            c, s = torch.cos(q[iyaw]), torch.sin(q[iyaw])
+            c, s = math.cos(q[iyaw]), math.sin(q[iyaw])
             qd[ix], qd[iy] = c * qd[ix] + s * qd[iy], -s * qd[ix] + c * qd[iy]
-        return State(q, float(o[0]), qd)
+        return State(torch.from_numpy(q), float(o[0]), torch.from_numpy(qd))
 
     def _errors(self, q: torch.Tensor, pose: np.ndarray) -> tuple[float, float]:
         """Finger-tip distance (m) and finger-axis angle (rad) at ``q`` from ``pose`` (4, 4)."""
@@ -314,6 +317,10 @@ class MPPIPolicy:
         inputs = torch.linalg.solve(self.robot.input_to_joint_velocity(q), velocity)
         return torch.minimum(torch.maximum(inputs, self.robot.velocity_lower), self.robot.velocity_upper)
 
+    def _part_motion(self, change: float) -> np.ndarray:
+        """``self.part.part_motion`` of one joint change, in NumPy: the world transform (4, 4) that carries the part."""
+        return self._model.movable_transform(change) @ self._closed_inverse
+
     def _optimize(self, state: State, phase: Phase) -> torch.Tensor:
         interacting = phase is Phase.INTERACTING
         if phase is Phase.BACKING_OFF:
@@ -324,7 +331,7 @@ class MPPIPolicy:
             pose = self.retreat
         elif interacting:
             pose = self.pose.matrix
-            pose = self.part.part_motion(torch.tensor(state.object_q - self.pose_object_q)).numpy() @ pose
+            pose = self._part_motion(state.object_q - self.pose_object_q) @ pose
         else:
             pose = self._reaching_reference(state.q)
         pose = torch.tensor(pose, dtype=torch.float32)
@@ -336,7 +343,7 @@ class MPPIPolicy:
             joint = self.base.object_spec.joint
             reach = self.config.interacting_guide_step_deg * per_degree(joint.type, joint.range)
             towards = float(np.clip(target - state.object_q, -reach, reach))
-            guide_pose = self.part.part_motion(torch.tensor(towards)) @ pose
+            guide_pose = torch.from_numpy((self._part_motion(towards) @ pose.numpy()).astype(np.float32))
         for _ in range(self.config.iterations_per_step):
             guided = None if self.guide is None else self.guide.sequence(state.q, guide_pose, self.mppi.config.num_steps)
             self.mppi.optimize(rollout_cost, guided)

@@ -164,3 +164,18 @@ def test_physx_copies_track_the_inputs_like_the_kinematic_model(oven):
     assert bool((physx.object_q == 0.0).all())  # far from the oven: nothing touches it
     with pytest.raises(ValueError, match="copies"):
         PhysxDynamics(robot, base.object_model, 2).rollout(state, inputs, 0.015, interacting=False)
+
+
+@pytest.mark.parametrize("env_id", ["AgentAware/OpenOven-v0", "AgentAware/OpenTable-v0"])
+def test_the_policys_part_motion_is_the_rollout_models(env_id):
+    from baselines.registry import make_agent
+    from policies.policy import MPPIPolicy
+
+    env, _ = make(env_id, protocol="full")
+    for seed in range(4):  # tables: doors and drawers
+        obs, info = env.reset(seed=seed)
+        policy = MPPIPolicy(make_agent("oracle"), env)
+        policy.reset(obs, info)
+        for change in (-0.2, 0.05, 0.4):
+            assert np.allclose(policy._part_motion(change), policy.part.part_motion(torch.tensor(change)).numpy(),
+                               atol=1e-5)
