@@ -103,8 +103,8 @@ class PIJointVelController(BaseController):
         # rate-limited reference: the desired velocity follows u at the joints' acceleration limits
         # (np.minimum/np.maximum rather than np.clip: this runs at every sub-step, and small-array calls dominate)
         step = np.minimum(np.maximum(self._u_next - self._qd_d, -self._accel_step), self._accel_step)
-        qdd_d = step / self._dt
         self._qd_d = self._qd_d + step
+        feedforward = step / self._dt  # qdd_d
         gpu = self.scene.gpu_sim_enabled
         if gpu:
             qpos_all = self.articulation.get_qpos().cpu().numpy().astype(np.float64)
@@ -114,19 +114,23 @@ class PIJointVelController(BaseController):
             # on the CPU backend read the PhysX articulation directly: the batched torch views cost more than the physics
             q, qd = (qpos_all[env], qvel_all[env]) if gpu else (physx_art.qpos.astype(np.float64), physx_art.qvel.astype(np.float64))
             qd_d = self._qd_d[env]
-            err = qd[self._indices] - qd_d
-            acceleration = qdd_d[env] - self._kd * err - self._ki * self._integral[env]
+            err = (qd if self._all_joints else qd[self._indices]) - qd_d
+            acceleration = feedforward[env] - self._kd * err - self._ki * self._integral[env]
             if self._all_joints:  # the controlled joints are the articulation's, in order: no scatter and gather
                 qd_ref, acc = qd_d, acceleration
             else:
                 qd_ref, acc = qd.copy(), np.zeros_like(q)
                 qd_ref[self._indices], acc[self._indices] = qd_d, acceleration
-            full = model.compute_inverse_dynamics(q, qd_ref, acc)[self._indices]
+            full = model.compute_inverse_dynamics(q, qd_ref, acc)
+            if not self._all_joints:
+                full = full[self._indices]
             scale = 1.0
             if (np.abs(full) > self._effort).any():
                 # scale the whole acceleration down until every torque fits its limit: clipping joints one
                 # by one would break the inertial decoupling and can drive the light wrist joints unstable
-                bias = model.compute_inverse_dynamics(q, qd_ref, np.zeros_like(q))[self._indices]  # C qd_d + g
+                bias = model.compute_inverse_dynamics(q, qd_ref, np.zeros_like(q))  # C qd_d + g
+                if not self._all_joints:
+                    bias = bias[self._indices]
                 scale = self._feasible_scale(bias, full - bias)
                 full = np.clip(bias + scale * (full - bias), -self._effort, self._effort)
             if scale >= 1.0:  # anti-windup: integrate only while the command is realizable

@@ -315,6 +315,8 @@ class ArticulatedObjectEnv(BaseEnv):
         self._joint_lower = tensor([s.joint.limits[0] for s in specs])
         self._joint_upper = tensor([s.joint.limits[1] for s in specs])
         self._per_degree = tensor([per_degree(s.joint.type, s.joint.range) for s in specs])
+        slack = 0.1 * (self._joint_upper - self._joint_lower)
+        self._joint_bounds = (self._joint_lower - slack, self._joint_upper + slack)
         self._damping = tensor([[s.physics.damping] for s in specs])
         self._damping_np = [np.float32(s.physics.damping) for s in specs]
         if self.num_envs == 1:
@@ -420,13 +422,11 @@ class ArticulatedObjectEnv(BaseEnv):
         qpos = self.object.get_qpos()[:, 0]
         qvel = self.object.get_qvel()[:, 0]
         robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
-        lo, hi = self._joint_lower, self._joint_upper
-        slack = 0.1 * (hi - lo)
+        lower, upper = self._joint_bounds  # the limits widened by 10% of the range
+        finite = torch.isfinite(torch.cat([robot_q, robot_qd, qpos[:, None], qvel[:, None]], dim=-1)).all(-1)
         physics_ok = (
-            torch.isfinite(robot_q).all(-1) & torch.isfinite(robot_qd).all(-1)
-            & torch.isfinite(qpos) & torch.isfinite(qvel)
-            & (robot_qd.abs().max(-1).values < MAX_ROBOT_SPEED) & (qvel.abs() < MAX_OBJECT_SPEED)
-            & (qpos > lo - slack) & (qpos < hi + slack)
+            finite & (robot_qd.abs().amax(-1) < MAX_ROBOT_SPEED) & (qvel.abs() < MAX_OBJECT_SPEED)
+            & (qpos > lower) & (qpos < upper)
         )
         start, target = self.start_qpos, self.target_qpos
         success = self.protocol.success(start, target, qpos, self._per_degree) & physics_ok
