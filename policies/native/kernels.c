@@ -89,9 +89,11 @@ typedef struct {
 } Spheres;
 
 /* The clearance of one configuration: pose (A, 4, 4) its chain's link poses; closed_rotation (3, 3) and
- * closed_offset (3) world -> the movable part's closed placement. */
+ * closed_offset (3) world -> the movable part's closed placement. It returns at the first sphere found closer than
+ * stop_below (a value below it, not the smallest): a caller that only asks whether the clearance is below a
+ * threshold stops there. */
 static float configuration_clearance(const Spheres *g, const float *link_poses, const float *cr, const float *co,
-                                     float exact_within) {
+                                     float exact_within, float stop_below) {
     float best = INFINITY;
     int s = 0;
     for (int l = 0; l < g->links; l++) {
@@ -125,6 +127,7 @@ static float configuration_clearance(const Spheres *g, const float *link_poses, 
             float d = fminf(to_base, to_movable) - radius;
             if (g->link_floor[l]) d = fminf(d, centre[2] - radius);
             if (d < best) best = d;
+            if (best < stop_below) return best;
         }
     }
     return best;
@@ -141,7 +144,7 @@ void clearance(int n, int all_links, const float *link_poses, int links, const i
                  base, base_count, movable, movable_count, object_rotation, object_offset};
     for (int k = 0; k < n; k++)
         out[k] = configuration_clearance(&g, link_poses + 16 * (size_t)k * all_links, closed_rotation + 9 * k,
-                                         closed_offset + 3 * k, exact_within);
+                                         closed_offset + 3 * k, exact_within, -INFINITY);
 }
 
 typedef struct {
@@ -570,7 +573,11 @@ void rollout_cost(int samples, int steps, int n, const float *q0, const float *v
                 double off = (double)v - cost[15];
                 stage += cost[14] * off * off;
             } else {
-                float depth = fmaxf(-configuration_clearance(&g, frames, closed_rotation, closed_offset, 0.0f) - cost[2], 0.0f);
+                /* exact only below -tolerance, where the cost needs it; with no depth weight any value below will do */
+                float below = -cost[2];
+                float clearance = configuration_clearance(&g, frames, closed_rotation, closed_offset, below,
+                                                          cost[1] == 0.0f ? below : -INFINITY);
+                float depth = fmaxf(-clearance - cost[2], 0.0f);
                 if (depth > 0.0f) stage += cost[0] + cost[1] * depth;
             }
             for (int i = 0; i < n; i++) {
