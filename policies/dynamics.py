@@ -21,7 +21,8 @@ cost changes little over 0.06 s, and the evaluation is where the time goes.
 The clearance and the push run in small C kernels (:mod:`policies.native`) where a
 C compiler builds them: per sphere and per primitive they skip what cannot be near,
 where the torch code here (their definition, and the fallback) can only skip per
-batch. Near the object that is 2-6x faster.
+batch. :meth:`KinematicDynamics.fused_cost` goes further: the whole rollout and the
+controller's mode cost in one native call, as MPPI evaluates them.
 
 It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
 :class:`~policies.robot_model.RobotModel`, never from simulator state.
