@@ -189,7 +189,8 @@ class RobotModel:
         As the PI controller's reference does, the realized velocity follows the
         inputs at the joints' acceleration limits, starting from ``velocity0`` (n,)
         (the current velocity in input coordinates; default zero). Base-frame inputs
-        (vx, vy, yaw rate) are then rotated by the yaw at each step.
+        (vx, vy, yaw rate) are then rotated by the yaw at each step. In float32 without
+        gradients this runs in the native kernel (``policies.native``, ``integrate``).
         """
         base = None if self.base_index is None else self.base_index[0]
         if (self._native is not None and inputs.dtype == torch.float32 and not inputs.requires_grad

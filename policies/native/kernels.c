@@ -526,7 +526,7 @@ void rollout_cost(int samples, int steps, int n, const float *q0, const float *v
     Spheres g = {links, link_index, link_floor, link_ball, spheres, sphere_link, sphere_local, sphere_radius, boxes,
                  base_primitives, base_count, movable, movable_count, object_rotation, object_offset};
     Joint j = make_joint(revolute, axis, origin, lower, upper, finger_radius, movable, movable_count, boxes + 6);
-    float trajectory[steps * n], frames[(joints + 1) * 16], points[finger_count * 3], start_mean[3];
+    float trajectory[steps * n], frames[(joints + 1) * 16], points[finger_count * 3], start_mean[3] = {0.0f, 0.0f, 0.0f};
     /* world -> the movable part's closed placement at object_q (reaching: the part does not move) */
     float closed_rotation[9], closed_offset[3];
     {
