@@ -89,7 +89,7 @@ class ResolvedRatePrior:
             raise ValueError(f"the base inputs {base} must be the first or the last three")
 
         def numpy(tensor):
-            return None if tensor is None else tensor.double().numpy()
+            return tensor.double().numpy()
 
         self._lower, self._upper = numpy(robot.joint_lower)[self._solved], numpy(robot.joint_upper)[self._solved]
         self._velocity_lower, self._velocity_upper = numpy(robot.velocity_lower), numpy(robot.velocity_upper)
