@@ -144,17 +144,21 @@ def _mean_std(values: list[float]) -> str:
     return f"{np.mean(values):.1f} ± {np.std(values):.1f}" if values else "-"
 
 
-def _smoke(sets: list[ResultSet]) -> Table:
-    rows, bars = [], []
-    for s in sets:
-        k, n = _successes(s.episodes)
-        reached = _reaches(s.episodes)
-        errors = sum(e.get("error") is not None for e in s.episodes)
-        rows.append([s.label, _rate(k, n), _rate(*reached), str(errors), str(n),
-                     _mean_std([e["sim_s"] for e in s.episodes if "sim_s" in e])])
-        bars.append(_bar("all", s.label, (k, n)))
-    return Table("smoke: every task id once (sample protocol, 12 s cap)",
-                 ["agent", "success", "reach rate", "errors", "episodes", "sim time (s)"], rows, bars)
+def _overall(title: str):
+    """A builder of one row per agent over all of a suite's episodes: success, reach rate, errors, simulated time."""
+
+    def build(sets: list[ResultSet]) -> Table:
+        rows, bars = [], []
+        for s in sets:
+            k, n = _successes(s.episodes)
+            reached = _reaches(s.episodes)
+            errors = sum(e.get("error") is not None for e in s.episodes)
+            rows.append([s.label, _rate(k, n), _rate(*reached), str(errors), str(n),
+                         _mean_std([e["sim_s"] for e in s.episodes if "sim_s" in e])])
+            bars.append(_bar("all", s.label, (k, n)))
+        return Table(title, ["agent", "success", "reach rate", "errors", "episodes", "sim time (s)"], rows, bars)
+
+    return build
 
 
 def _table1(sets: list[ResultSet]) -> Table:
@@ -235,8 +239,9 @@ def _table4(sets: list[ResultSet]) -> Table:
                  ["task", "agent", "task s. r.", "time (s)", "n. int.", "n. mot.", "episodes"], rows, bars)
 
 
-BUILDERS = {"smoke": _smoke, "paper-table1": _table1, "paper-table2": _table2, "paper-table3": _table3,
-            "paper-table4": _table4}
+BUILDERS = {"smoke": _overall("smoke: every task id once (sample protocol, 12 s cap)"), "paper-table1": _table1,
+            "paper-table2": _table2, "paper-table3": _table3, "paper-table4": _table4,
+            "behaviour": _overall("behaviour: four objects of every category and task (full protocol, closed loop)")}
 
 
 def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = None,

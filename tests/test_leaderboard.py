@@ -26,6 +26,7 @@ REPO = Path(__file__).resolve().parent.parent
 def test_committed_suites_are_the_generators_output_and_carry_their_hash(tmp_path):
     for path in write_suites(tmp_path):
         assert path.read_text() == (SUITE_DIR / path.name).read_text(), f"{path.name}: regenerate the suites"
+    assert set(tables.BUILDERS) == set(GENERATORS)  # every suite has its table
     sizes = {name: len(load_suite(name).episodes) for name in GENERATORS}
     assert sizes == {"smoke": 10, "paper-table1": 1000, "paper-table2": 1000, "paper-table3": 800, "paper-table4": 200, "behaviour": 40}
     table1 = load_suite("paper-table1")
