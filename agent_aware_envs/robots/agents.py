@@ -40,6 +40,10 @@ BASE_EFFORT_LIMIT = np.array([2000.0, 2000.0, 500.0])
 BASE_ACCELERATION_LIMIT = np.array([2.0, 2.0, 4.0])
 """Base acceleration limits: m/s^2 (x, y) and rad/s^2 (yaw)."""
 
+MAX_DEPENETRATION_SPEED = 1.0
+"""How fast (m/s) PhysX may push a robot link out of a penetration. Its default (1e32) lets a wrist link that is
+wedged against a part leave it within one 2 ms sub-step at tens of rad/s, which ends the episode's physics check."""
+
 ARM_REST = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785])
 """Arm tucked in front of the body, finger pointing forward-down."""
 
@@ -82,6 +86,9 @@ class _FingerAgent(BaseAgent):
         # visuals only exist where a render device does
         self.urdf_path = self.urdf_file(self.scene.can_render())
         super()._load_articulation(initial_pose)
+        for link in self.robot.links:
+            for component in link._objs:
+                component.max_depenetration_velocity = MAX_DEPENETRATION_SPEED
 
     @classmethod
     def control_modes(cls) -> list[str]:
