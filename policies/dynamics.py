@@ -261,7 +261,6 @@ class KinematicDynamics:
         self._native_world = tuple(x.to(f32).contiguous() for x in (geometry.world_rotation, geometry.world_offset,
                                                                      geometry.world_axis, geometry.world_origin))
         self._native_finger = self._finger_local.to(f32).contiguous()
-        self._native_limits = (robot.joint_lower.to(f32).contiguous(), robot.joint_upper.to(f32).contiguous())
         self._native_acceleration = None if robot.acceleration_limit is None else robot.acceleration_limit.to(f32).contiguous()
         ptr = native.pointer
         world_rotation, world_offset, world_axis, world_origin = self._native_world
@@ -286,16 +285,17 @@ class KinematicDynamics:
         The costs are ``cost(rollout, reference')`` of :meth:`rollout`, where ``reference'`` is ``reference`` while
         reaching and, while interacting, its pose carried with the part to each step's predicted joint value (as
         :class:`~policies.policy.MPPIPolicy` asks). It applies with the native kernels built, float32 inputs without
-        gradients, a :func:`~policies.costs.mode_cost` cost of the matching mode, and one (4, 4) reference pose.
+        gradients, a :func:`~policies.costs.mode_cost` cost of the matching mode (its own joint limits are used),
+        one (4, 4) reference pose, and a robot of at most ``native.MAX_INTEGRATED_JOINTS`` joints.
         """
         if self._native is None or inputs.dtype != torch.float32 or inputs.requires_grad or reference.pose.shape != (4, 4):
             return None
         packed = mode_cost_parameters(cost, reference.object_target)
         if packed is None or packed[0] != (INTERACTING if interacting else REACHING):
             return None
-        _, parameters, limits = packed
-        if not (torch.equal(limits.lower, self.robot.joint_lower) and torch.equal(limits.upper, self.robot.joint_upper)):
+        if self.robot.n > native.MAX_INTEGRATED_JOINTS:
             return None
+        _, parameters, limits = packed
         steps = inputs.shape[1]
         if steps not in self._native_steps:
             index, weight = evaluated_steps(steps, self.cost_stride)
@@ -303,7 +303,7 @@ class KinematicDynamics:
         base = None if self.robot.base_index is None else self.robot.base_index[0]
         return native.rollout_cost(self._native, self._native_scene, state.q, state.qd, inputs, step_s,
                                    self._native_acceleration, base, self._native_steps[steps], state.object_q,
-                                   interacting, reference.pose, parameters, *self._native_limits)
+                                   interacting, reference.pose, parameters, limits.lower, limits.upper)
 
     def push(self, finger_points: torch.Tensor, finger_motion: torch.Tensor, value: torch.Tensor) -> torch.Tensor:
         """Joint values (K,) after the finger pushes the part from ``value`` (K,).

@@ -172,7 +172,7 @@ def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, origin_
 
 
 MAX_INTEGRATED_JOINTS = 64
-"""The integration kernel's state size: robots with more joints use the torch code."""
+"""The integration's state size (``integrate``, ``rollout_cost``): robots with more joints use the torch code."""
 
 
 def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: float, velocity0: torch.Tensor | None,
@@ -225,6 +225,7 @@ def rollout_cost(lib: ctypes.CDLL, scene: tuple[list, list], q0: torch.Tensor, v
     """
     samples, steps, n = inputs.shape
     q0, inputs, reference, cost = _f32(q0), _f32(inputs), _f32(reference), _f32(cost)
+    joint_lower, joint_upper = _f32(joint_lower), _f32(joint_upper)
     velocity0 = None if velocity0 is None else _f32(velocity0)
     index, weight = evaluated
     out = torch.empty(samples, dtype=torch.float32)
