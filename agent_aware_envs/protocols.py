@@ -81,18 +81,24 @@ class Protocol:
 
     def success(self, start: torch.Tensor, target: torch.Tensor, current: torch.Tensor,
                 unit: torch.Tensor) -> torch.Tensor:
-        """Success flags (num_envs,) for joint values (num_envs,); ``unit`` (num_envs,) from :func:`per_degree`."""
-        error = (current - target).abs()
+        """Success flags (num_envs,) for joint values (num_envs,); ``unit`` (num_envs,) from :func:`per_degree`.
+
+        Torch tensors or NumPy arrays alike (operators only).
+        """
+        error = abs(current - target)
         if self.name == "sample":
             return moved_toward_target(start, target, current, unit)
         if self.name == "full":
             return error <= MOVED_THRESHOLD_DEG * unit
-        return error <= 0.15 * (target - start).abs()
+        return error <= 0.15 * abs(target - start)
 
 
 def moved_toward_target(start, target, current, unit) -> torch.Tensor:
-    """True where the object came at least 5 degrees (or the prismatic equivalent) closer to the target."""
-    gained = (start - target).abs() - (current - target).abs()
+    """True where the object came at least 5 degrees (or the prismatic equivalent) closer to the target.
+
+    Torch tensors or NumPy arrays alike (operators only).
+    """
+    gained = abs(start - target) - abs(current - target)
     return gained >= MOVED_THRESHOLD_DEG * unit
 
 

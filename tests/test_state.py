@@ -87,3 +87,18 @@ def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_obje
     assert math.degrees(abs(final - recorded)) < 0.5
     assert abs(recorded - math.pi / 2) > math.radians(5)  # the replayed motion is not trivial
     np.testing.assert_allclose(final, recorded, atol=1e-6)
+
+
+def test_the_state_observation_is_maniskills_flattening_of_its_dict():
+    from mani_skill.utils import common
+
+    env, base = make("AgentAware/OpenOven-v0")
+    env.reset(seed=2)
+    _random_steps(env, base, 5)
+    flat, unflattened = base.get_obs(), base.get_obs(unflattened=True)
+    assert torch.equal(flat, common.flatten_state_dict(unflattened, use_torch=True))
+    # the CPU observation and evaluation read PhysX's arrays: they equal ManiSkill's batched views
+    assert torch.equal(unflattened["agent"]["qpos"], base.agent.robot.get_qpos())
+    assert torch.equal(unflattened["extra"]["object_qvel"], base.object.get_qvel())
+    assert torch.equal(base.get_info()["object_qpos"], base.object.get_qpos()[:, 0])
+    env.close()

@@ -17,6 +17,7 @@ from copy import deepcopy
 
 import numpy as np
 import sapien
+import torch
 from mani_skill.agents.base_agent import BaseAgent, Keyframe
 from mani_skill.agents.controllers import PDJointPosControllerConfig
 from mani_skill.agents.registration import register_agent
@@ -103,6 +104,13 @@ class _FingerAgent(BaseAgent):
         if not self.scene._gpu_sim_initialized:
             for link in self.robot.links:
                 link.disable_gravity = not compensates
+
+    def set_action(self, action):
+        """ManiSkill's: reject a NaN action on the CPU backend, then hand it to the controller."""
+        # ManiSkill runs the check through NumPy on the torch tensor, which costs a tenth of an env step
+        if not self.scene.gpu_sim_enabled and bool(torch.as_tensor(action).isnan().any()):
+            raise ValueError("Action cannot be NaN. Environment received:", action)
+        self.controller.set_action(action)
 
     def _after_init(self):
         self.ee_link = self.robot.links_map[self.ee_link_name]

@@ -17,6 +17,8 @@ from pathlib import Path
 
 from mani_skill import PACKAGE_ASSET_DIR
 
+from agent_aware_envs.native import cache_dir
+
 PANDA_DIR = Path(PACKAGE_ASSET_DIR) / "robots" / "panda"
 PANDA_URDF = PANDA_DIR / "panda_v2.urdf"
 PANDA_SRDF = PANDA_DIR / "panda_v2.srdf"
@@ -40,10 +42,7 @@ ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 9)]
 
 
 def _cache_dir() -> Path:
-    root = os.environ.get("AAE_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "agent_aware_envs"
-    )
-    path = Path(root) / "robots"
+    path = cache_dir() / "robots"
     path.mkdir(parents=True, exist_ok=True)
     return path
 

@@ -110,6 +110,14 @@ def _split_like(vector: torch.Tensor, template: dict) -> dict:
     return out
 
 
+def _flat_state(state: dict) -> torch.Tensor:
+    """The state observation (``agent`` and ``extra`` dicts of (N, d) float tensors) as (N, D).
+
+    The same vector as ManiSkill's ``flatten_state_dict`` in one concatenation.
+    """
+    return torch.cat([leaf for part in state.values() for leaf in part.values()], dim=-1)
+
+
 FULL_COLLECTION_EVERY = 10
 """A CPU env's reset to a new scene runs Python's full garbage collection every this many resets in the process
 (ManiSkill runs it at every one)."""
@@ -317,8 +325,10 @@ class ArticulatedObjectEnv(BaseEnv):
         self._per_degree = tensor([per_degree(s.joint.type, s.joint.range) for s in specs])
         slack = 0.1 * (self._joint_upper - self._joint_lower)
         self._joint_bounds = (self._joint_lower - slack, self._joint_upper + slack)
+        self._joint_bounds_np = tuple(bound.cpu().numpy() for bound in self._joint_bounds)
+        self._per_degree_np = self._per_degree.cpu().numpy()
         self._damping = tensor([[s.physics.damping] for s in specs])
-        self._damping_np = [np.float32(s.physics.damping) for s in specs]
+        self._negative_damping_np = [np.float32(-s.physics.damping) for s in specs]
         if self.num_envs == 1:
             self.object = objects[0]
         else:
@@ -393,8 +403,8 @@ class ArticulatedObjectEnv(BaseEnv):
             self.object.set_qf(-self._damping * self.object.get_qvel())
             self.scene.px.gpu_apply_articulation_qf()
         else:
-            for art, damping in zip(self.object._objs, self._damping_np, strict=True):
-                art.set_qf(-damping * art.qvel)
+            for art, negative_damping in zip(self.object._objs, self._negative_damping_np, strict=True):
+                art.set_qf(negative_damping * art.qvel)
 
     # ------------------------------------------------------------------ model and evaluation
 
@@ -419,37 +429,55 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def evaluate(self) -> dict:
         """Success, fail (= not physics_ok), physics_ok, joint values, progress and moved_toward_target (num_envs,)."""
-        qpos = self.object.get_qpos()[:, 0]
-        qvel = self.object.get_qvel()[:, 0]
-        robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
-        lower, upper = self._joint_bounds  # the limits widened by 10% of the range
-        finite = torch.isfinite(torch.cat([robot_q, robot_qd, qpos[:, None], qvel[:, None]], dim=-1)).all(-1)
+        if self.gpu_sim_enabled:
+            robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
+            qpos, qvel = self.object.get_qpos()[:, 0], self.object.get_qvel()[:, 0]
+            values = self._evaluation(qpos, qvel, robot_q, robot_qd, self._joint_bounds, self._per_degree,
+                                      self.start_qpos, self.target_qpos)
+            return {key: value.clone() if key in ("start_qpos", "target_qpos") else value for key, value in values.items()}
+        # one CPU env: the same formulas on the PhysX arrays in NumPy, where tiny torch calls would cost more
+        robot, part = self.agent.robot._objs[0], self.object._objs[0]
+        values = self._evaluation(part.qpos[:1], part.qvel[:1], robot.qpos[None], robot.qvel[None], self._joint_bounds_np,
+                                  self._per_degree_np, self.start_qpos.numpy().copy(), self.target_qpos.numpy().copy())
+        return {key: torch.from_numpy(np.asarray(value)) for key, value in values.items()}
+
+    def _evaluation(self, qpos, qvel, robot_q, robot_qd, bounds, unit, start, target) -> dict:
+        """:meth:`evaluate`'s formulas on torch tensors or NumPy arrays alike (operators and ``all`` only)."""
+        lower, upper = bounds  # the limits widened by 10% of the range
         physics_ok = (
-            finite & (robot_qd.abs().amax(-1) < MAX_ROBOT_SPEED) & (qvel.abs() < MAX_OBJECT_SPEED)
-            & (qpos > lower) & (qpos < upper)
-        )
-        start, target = self.start_qpos, self.target_qpos
-        success = self.protocol.success(start, target, qpos, self._per_degree) & physics_ok
+            (abs(robot_q) < math.inf).all(-1) & (abs(robot_qd) < MAX_ROBOT_SPEED).all(-1)
+            & (abs(qvel) < MAX_OBJECT_SPEED) & (qpos > lower) & (qpos < upper)
+        )  # NaN fails every comparison, so a non-finite state is never ok
+        success = self.protocol.success(start, target, qpos, unit) & physics_ok
         return dict(
             success=success,
             fail=~physics_ok,
             physics_ok=physics_ok,
             object_qpos=qpos,
-            start_qpos=start.clone(),
-            target_qpos=target.clone(),
+            start_qpos=start,
+            target_qpos=target,
             progress=(qpos - start) / (target - start),
-            moved_toward_target=moved_toward_target(start, target, qpos, self._per_degree),
+            moved_toward_target=moved_toward_target(start, target, qpos, unit),
         )
 
     # observations are copies: views of simulator or task buffers would change under the caller's feet
+    # (one CPU env reads the PhysX arrays, which are copies already)
     def _get_obs_agent(self):
-        return dict(qpos=self.agent.robot.get_qpos().clone(), qvel=self.agent.robot.get_qvel().clone())
+        if self.gpu_sim_enabled:
+            return dict(qpos=self.agent.robot.get_qpos().clone(), qvel=self.agent.robot.get_qvel().clone())
+        robot = self.agent.robot._objs[0]
+        return dict(qpos=torch.from_numpy(robot.qpos[None]), qvel=torch.from_numpy(robot.qvel[None]))
 
     def _get_obs_extra(self, info: dict):
         n = self.num_envs
+        if self.gpu_sim_enabled:
+            qpos, qvel = self.object.get_qpos().reshape(n, 1).clone(), self.object.get_qvel().reshape(n, 1).clone()
+        else:
+            part = self.object._objs[0]
+            qpos, qvel = torch.from_numpy(part.qpos.reshape(1, 1)), torch.from_numpy(part.qvel.reshape(1, 1))
         return dict(
-            object_qpos=self.object.get_qpos().reshape(n, 1).clone(),
-            object_qvel=self.object.get_qvel().reshape(n, 1).clone(),
+            object_qpos=qpos,
+            object_qvel=qvel,
             target_qpos=self.target_qpos.reshape(n, 1).clone(),
             task_direction=torch.full((n, 1), self.task_direction, device=self.device),
         )
@@ -519,10 +547,12 @@ class ArticulatedObjectEnv(BaseEnv):
         return obs if unflattened else self._flatten_raw_obs(obs)
 
     def _flatten_raw_obs(self, obs: Any):
+        if self._obs_mode == "state":
+            return _flat_state(obs)
         if self._obs_mode != "pointcloud":
             return super()._flatten_raw_obs(obs)
         state = dict(agent=obs.pop("agent"), extra=obs.pop("extra"))
-        return {"state": common.flatten_state_dict(state, use_torch=True, device=self.device), **obs}
+        return {"state": _flat_state(state), **obs}
 
     @functools.cached_property
     def single_observation_space(self):

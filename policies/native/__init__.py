@@ -5,8 +5,8 @@ finger push; the encoder's (``baselines.affordance.pointnet2``) farthest-point s
 and the ball query.
 
 ``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
-``cc``) into a cache folder (``$AAE_CACHE_DIR``, default ``~/.cache/agent_aware_envs``)
-and loaded with ctypes; a changed source gets a new file. Without a compiler
+``cc``) into the suite's cache folder and loaded with ctypes (``agent_aware_envs.native``);
+a changed source gets a new file. Without a compiler
 :func:`library` returns None and the callers use their torch code, which defines
 what the kernels compute (``tests/test_native.py`` holds them to it).
 They take float32 tensors and run on one thread.
@@ -16,57 +16,23 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-import warnings
 from pathlib import Path
 
 import torch
 
+from agent_aware_envs import native
 from policies.geometry import PrimitiveSet
 
 SOURCE = Path(__file__).with_name("kernels.c")
-FLAGS = ("-O3", "-shared", "-fPIC", "-fno-fast-math")
 PRIMITIVE_FLOATS = 20
-
-
-def _cache_dir() -> Path:
-    return Path(os.environ.get("AAE_CACHE_DIR") or Path.home() / ".cache" / "agent_aware_envs")
-
-
-def _compile(compiler: str) -> Path:
-    source = SOURCE.read_bytes()
-    key = hashlib.sha256(source + " ".join((compiler, *FLAGS)).encode()).hexdigest()[:16]
-    target = _cache_dir() / f"kernels-{key}.so"
-    if not target.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        # build beside the target and rename: parallel processes never load a half-written file
-        with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
-            built = Path(scratch) / target.name
-            subprocess.run([compiler, *FLAGS, "-o", str(built), str(SOURCE), "-lm"], check=True, capture_output=True)
-            os.replace(built, target)
-    return target
 
 
 @functools.cache
 def library() -> ctypes.CDLL | None:
     """The loaded kernels, or None (with a warning) where no C compiler builds them."""
-    compiler = os.environ.get("CC", "cc")
-    if shutil.which(compiler) is None:
-        warnings.warn(f"no C compiler {compiler!r}: the rollout model and the point-cloud encoder run their slower torch code",
-                      stacklevel=2)
+    lib = native.load(SOURCE, "the rollout model and the point-cloud encoder run their slower torch code")
+    if lib is None:
         return None
-    try:
-        path = _compile(compiler)
-    except (OSError, subprocess.CalledProcessError) as error:
-        detail = getattr(error, "stderr", b"") or b""
-        warnings.warn(f"building {SOURCE.name} failed ({error}; {detail.decode(errors='replace')[:500]}): "
-                      "the rollout model and the point-cloud encoder run their slower torch code", stacklevel=2)
-        return None
-    lib = ctypes.CDLL(str(path))
     pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
     lib.clearance.argtypes = [integer, integer, pointer, integer, pointer, pointer, pointer, pointer, pointer, pointer,
                               pointer, integer, pointer, pointer, pointer, pointer, pointer, integer, pointer, integer, real,

@@ -1,0 +1,59 @@
+"""Native kernels: C sources compiled on first use with the system C compiler and loaded with ctypes.
+
+A source is compiled with ``$CC`` (default ``cc``) into the suite's cache folder
+(``$AAE_CACHE_DIR``, else ``$XDG_CACHE_HOME/agent_aware_envs``, else
+``~/.cache/agent_aware_envs``); a changed source or compiler gets a new file. Without a
+compiler, or where the build fails, :func:`load` warns and returns None, and each
+caller runs its Python code, which defines what its kernel computes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+FLAGS = ("-O3", "-shared", "-fPIC", "-fno-fast-math")
+
+
+def cache_dir() -> Path:
+    """The suite's cache folder (generated robot files, compiled kernels); it is not created here."""
+    root = os.environ.get("AAE_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "agent_aware_envs"
+    )
+    return Path(root)
+
+
+def _compile(compiler: str, source: Path) -> Path:
+    text = source.read_bytes()
+    key = hashlib.sha256(text + " ".join((compiler, *FLAGS)).encode()).hexdigest()[:16]
+    target = cache_dir() / f"{source.stem}-{key}.so"
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        # build beside the target and rename: parallel processes never load a half-written file
+        with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
+            built = Path(scratch) / target.name
+            subprocess.run([compiler, *FLAGS, "-o", str(built), str(source), "-lm"], check=True, capture_output=True)
+            os.replace(built, target)
+    return target
+
+
+def load(source: Path, fallback: str) -> ctypes.CDLL | None:
+    """The compiled ``source``, or None with a warning that names ``fallback`` (what runs instead)."""
+    compiler = os.environ.get("CC", "cc")
+    if shutil.which(compiler) is None:
+        warnings.warn(f"no C compiler {compiler!r}: {fallback}", stacklevel=3)
+        return None
+    try:
+        path = _compile(compiler, source)
+    except (OSError, subprocess.CalledProcessError) as error:
+        detail = getattr(error, "stderr", b"") or b""
+        warnings.warn(f"building {source.name} failed ({error}; {detail.decode(errors='replace')[:500]}): {fallback}",
+                      stacklevel=3)
+        return None
+    return ctypes.CDLL(str(path))
