@@ -4,7 +4,8 @@ A source is compiled with ``$CC`` (default ``cc``) into the suite's cache folder
 (``$AAE_CACHE_DIR``, else ``$XDG_CACHE_HOME/agent_aware_envs``, else
 ``~/.cache/agent_aware_envs``); a changed source or compiler gets a new file. Without a
 compiler, or where the build fails, :func:`load` warns and returns None, and each
-caller runs its Python code, which defines what its kernel computes.
+caller runs its Python code, which defines what its kernel computes. The build is for the
+machine's own CPU (``-march=native``), so the cache key includes the CPU's features.
 """
 
 from __future__ import annotations
@@ -12,13 +13,14 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
 import warnings
 from pathlib import Path
 
-FLAGS = ("-O3", "-shared", "-fPIC", "-fno-fast-math")
+FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-fno-fast-math")
 
 
 def cache_dir() -> Path:
@@ -29,9 +31,18 @@ def cache_dir() -> Path:
     return Path(root)
 
 
+def _processor() -> str:
+    """What ``-march=native`` builds for: the CPU's feature flags (a cache moved to another CPU builds anew)."""
+    try:
+        with open("/proc/cpuinfo") as info:
+            return next((line for line in info if line.startswith(("flags", "Features"))), platform.processor())
+    except OSError:
+        return platform.machine() + platform.processor()
+
+
 def _compile(compiler: str, source: Path) -> Path:
     text = source.read_bytes()
-    key = hashlib.sha256(text + " ".join((compiler, *FLAGS)).encode()).hexdigest()[:16]
+    key = hashlib.sha256(text + " ".join((compiler, *FLAGS, _processor())).encode()).hexdigest()[:16]
     target = cache_dir() / f"{source.stem}-{key}.so"
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)

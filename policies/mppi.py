@@ -104,6 +104,12 @@ class MPPI:
         if config.num_samples < 2:
             raise ValueError(f"num_samples must be at least 2, got {config.num_samples}")
         self.dtype = dtype
+        T = config.num_steps
+        knots = max(2, round((T - 1) * config.step_s / config.noise_interval_s) + 1)
+        # (T, knots): row t holds the weights of the knots at step t (linear, the ends on the first and last step);
+        # None where every step has a knot of its own (white noise)
+        self._interpolation = None if knots >= T else torch.nn.functional.interpolate(
+            torch.eye(knots, dtype=dtype)[None], size=T, mode="linear", align_corners=True)[0].T.contiguous()
         self._shift: tuple | None = None  # advance's interpolation for its last elapsed time
         self.generator = torch.Generator()
         self.reset()
@@ -135,15 +141,22 @@ class MPPI:
         n_noisy = K - 1 - cached.shape[0] - extra.shape[0]
         if n_noisy < 1:
             raise ValueError(f"{extra.shape[0]} candidates leave no room for perturbed samples among K = {K}")
-        knots = max(2, round((T - 1) * self.config.step_s / self.config.noise_interval_s) + 1)
-        noise = torch.randn(n_noisy, knots, self.n_u, generator=self.generator, dtype=self.dtype) * self.noise_std
-        if knots < T:
-            noise = torch.nn.functional.interpolate(noise.transpose(1, 2), size=T, mode="linear",
-                                                    align_corners=True).transpose(1, 2)
-        else:
-            noise = noise[:, :T]
-        samples = torch.cat([self.nominal[None], cached, extra, self.nominal[None] + noise])
-        return samples.clamp(self.lower, self.upper)
+        # filled in place: at K = 256 each pass over (K, T, n_u) costs as much as a tenth of the rollouts
+        samples = torch.empty(K, T, self.n_u, dtype=self.dtype)
+        samples[0] = self.nominal
+        fixed = 1 + cached.shape[0] + extra.shape[0]
+        samples[1 : 1 + cached.shape[0]] = cached
+        samples[1 + cached.shape[0] : fixed] = extra
+        noisy = samples[fixed:]
+        if self._interpolation is None:  # white noise
+            torch.randn(n_noisy, T, self.n_u, generator=self.generator, dtype=self.dtype, out=noisy)
+            noisy *= self.noise_std
+        else:  # drawn at the knots, interpolated linearly over T
+            knots = self._interpolation.shape[1]
+            noise = torch.randn(n_noisy, knots, self.n_u, generator=self.generator, dtype=self.dtype) * self.noise_std
+            torch.matmul(self._interpolation, noise, out=noisy)
+        noisy += self.nominal
+        return samples.clamp_(self.lower, self.upper)
 
     def optimize(self, rollout_cost: Callable[[torch.Tensor], torch.Tensor],
                  candidates: torch.Tensor | None = None) -> torch.Tensor:
@@ -161,7 +174,8 @@ class MPPI:
         spread = (top - costs.min()).clamp_min(1e-9)
         weights = torch.exp(-self.config.temperature * (costs - costs.min()) / spread)
         weights = weights / weights.sum()
-        self.nominal = self._smooth((weights[:, None, None] * samples).sum(0)).clamp(self.lower, self.upper)
+        mean = (weights @ samples.reshape(samples.shape[0], -1)).reshape(samples.shape[1:])
+        self.nominal = self._smooth(mean).clamp(self.lower, self.upper)
         order = torch.argsort(costs)
         self.cached = samples[order[: self.num_cached]]
         self.last_costs = costs

@@ -8,6 +8,8 @@ its cluster), for the collision cost's sphere-vs-object distance.
 
 from __future__ import annotations
 
+import functools
+import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -84,6 +86,32 @@ def link_points(frames, link: int, local: torch.Tensor, rotation: torch.Tensor |
     return position[..., None, :] + torch.einsum("...ij,pj->...pi", matrix, local)
 
 
+@functools.lru_cache(maxsize=8)
+def _fitted_spheres(urdf_path: str, modified_ns: int, link_names: tuple[str, ...]):
+    """The collision spheres of the URDF's links (chain order): link indices [S], centres (S, 3) and radii (S,).
+
+    Kept per file and modification time: a collection builds one model per episode, and the fit costs tens of ms.
+    """
+    rng = np.random.default_rng(0)
+    links = {element.get("name"): element for element in ET.parse(urdf_path).getroot().iter("link")}
+    index, centres, radii = [], [], []
+    for i, name in enumerate(link_names):
+        collisions = links[name].findall("collision") if name in links else []
+        if not collisions:
+            continue
+        if name == "finger":
+            c, r = finger_spheres()
+        else:
+            points = np.concatenate([_collision_points(c, rng) for c in collisions])
+            extent = float(np.ptp(points, axis=0).max())
+            count = int(np.clip(round(extent / SPHERE_SPACING), 1, MAX_SPHERES_PER_LINK))
+            c, r = fit_spheres(points, count, seed=i)
+        index += [i] * len(r)
+        centres.append(c)
+        radii.append(r)
+    return index, np.concatenate(centres), np.concatenate(radii)
+
+
 @dataclass
 class Spheres:
     """Robot collision spheres.
@@ -157,25 +185,8 @@ class RobotModel:
         )
 
     def _fit_spheres(self, urdf_path: str) -> Spheres:
-        rng = np.random.default_rng(0)
-        links = {element.get("name"): element for element in ET.parse(urdf_path).getroot().iter("link")}
-        index, centres, radii = [], [], []
-        for i, name in enumerate(self.chain.link_names):
-            collisions = links[name].findall("collision") if name in links else []
-            if not collisions:
-                continue
-            if name == "finger":
-                c, r = finger_spheres()
-            else:
-                points = np.concatenate([_collision_points(c, rng) for c in collisions])
-                extent = float(np.ptp(points, axis=0).max())
-                count = int(np.clip(round(extent / SPHERE_SPACING), 1, MAX_SPHERES_PER_LINK))
-                c, r = fit_spheres(points, count, seed=i)
-            index += [i] * len(r)
-            centres.append(c)
-            radii.append(r)
-        spheres = Spheres(torch.tensor(index), torch.tensor(np.concatenate(centres), dtype=self.dtype),
-                          torch.tensor(np.concatenate(radii), dtype=self.dtype))
+        index, centres, radii = _fitted_spheres(urdf_path, os.stat(urdf_path).st_mtime_ns, tuple(self.chain.link_names))
+        spheres = Spheres(torch.tensor(index), torch.tensor(centres, dtype=self.dtype), torch.tensor(radii, dtype=self.dtype))
         # per link with spheres, in chain order: (link index, centres (P, 3), radii (P,)); the spheres are stored
         # grouped so, so per-link results concatenate in sphere order
         self.sphere_groups = [(link, spheres.centres[spheres.link_index == link], spheres.radii[spheres.link_index == link])

@@ -18,6 +18,10 @@
 
 #define PRIMITIVE_FLOATS 20
 
+/* fminf and fmaxf stay library calls under -fno-fast-math (their NaN rules); these compile to one instruction */
+static inline float lesser(float a, float b) { return b < a ? b : a; }
+static inline float greater(float a, float b) { return b > a ? b : a; }
+
 static float primitive_distance(const float *p, const float *x) {
     float l[3];
     for (int i = 0; i < 3; i++) l[i] = p[3 * i] * x[0] + p[3 * i + 1] * x[1] + p[3 * i + 2] * x[2] + p[9 + i];
@@ -29,12 +33,12 @@ static float primitive_distance(const float *p, const float *x) {
             if (q[i] > 0.0f) outside += q[i] * q[i];
             if (q[i] > inside) inside = q[i];
         }
-        return sqrtf(outside) + fminf(inside, 0.0f);
+        return sqrtf(outside) + lesser(inside, 0.0f);
     }
     float axial = fabsf(l[0]) - size[1];
     float radial = sqrtf(l[1] * l[1] + l[2] * l[2]) - size[0];
-    float a = fmaxf(axial, 0.0f), r = fmaxf(radial, 0.0f);
-    return sqrtf(a * a + r * r) + fminf(fmaxf(axial, radial), 0.0f);
+    float a = greater(axial, 0.0f), r = greater(radial, 0.0f);
+    return sqrtf(a * a + r * r) + lesser(greater(axial, radial), 0.0f);
 }
 
 /* Smallest distance of x to the set; primitives whose ball is farther than the best so far are skipped. */
@@ -109,10 +113,10 @@ static float configuration_clearance(const Spheres *g, const float *link_poses, 
         transform(g->object_rotation, g->object_offset, position, in_object);
         transform(cr, co, position, in_closed);
         float ball = g->link_ball[l];
-        float bound = fminf(box_gap(g->boxes, in_object), box_gap(g->boxes + 6, in_closed)) - ball;
+        float bound = lesser(box_gap(g->boxes, in_object), box_gap(g->boxes + 6, in_closed)) - ball;
         float floor_bound = g->link_floor[l] ? position[2] - ball : INFINITY;
         if (bound >= exact_within && floor_bound >= exact_within) {
-            best = fminf(best, fminf(bound, floor_bound));
+            best = lesser(best, lesser(bound, floor_bound));
             continue;
         }
         for (int i = first; i < s; i++) {
@@ -124,8 +128,8 @@ static float configuration_clearance(const Spheres *g, const float *link_poses, 
             float to_base = box_gap(g->boxes, object_point), to_movable = box_gap(g->boxes + 6, closed_point);
             if (to_base < near) to_base = set_distance(g->base, g->base_count, object_point);
             if (to_movable < near) to_movable = set_distance(g->movable, g->movable_count, closed_point);
-            float d = fminf(to_base, to_movable) - radius;
-            if (g->link_floor[l]) d = fminf(d, centre[2] - radius);
+            float d = lesser(to_base, to_movable) - radius;
+            if (g->link_floor[l]) d = lesser(d, centre[2] - radius);
             if (d < best) best = d;
             if (best < stop_below) return best;
         }
@@ -157,25 +161,26 @@ typedef struct {
 } Joint;
 
 /* Object-frame point x in the movable part's closed placement with the part at joint value v. */
-static void to_closed(const Joint *j, float v, const float *x, float *out) {
-    if (!j->revolute) {
-        for (int i = 0; i < 3; i++) out[i] = x[i] - v * j->axis[i];
-        return;
-    }
-    float c = cosf(v), s = sinf(v), rotation[9], offset[3];
+/* A door's transform from its placement at joint value v to its closed one: rotation (3, 3) row-major, offset (3). */
+static void closed_transform(const Joint *j, float v, float *rotation, float *offset) {
+    float c = cosf(v), s = sinf(v);
     for (int i = 0; i < 9; i++) rotation[i] = (i % 4 == 0 ? 1.0f : 0.0f) - s * j->hat[i] + (1.0f - c) * j->hat_squared[i];
     for (int i = 0; i < 3; i++)
         offset[i] = j->origin[i] - (rotation[3 * i] * j->origin[0] + rotation[3 * i + 1] * j->origin[1] + rotation[3 * i + 2] * j->origin[2]);
-    transform(rotation, offset, x, out);
 }
 
 /* Deepest finger penetration over P points at joint value v; *contact gets its point. Points whose
  * gap to the part's box already rules out a deeper one are skipped. */
 static float depth_at(const Joint *j, const float *points, int count, float v, int *contact) {
-    float deepest = -INFINITY;
+    float deepest = -INFINITY, rotation[9], offset[3];
+    if (j->revolute) closed_transform(j, v, rotation, offset);  /* once per value, not per point */
     for (int p = 0; p < count; p++) {
         float x[3];
-        to_closed(j, v, points + 3 * p, x);
+        if (j->revolute) {
+            transform(rotation, offset, points + 3 * p, x);
+        } else {  /* a slide: the subtraction alone, as the torch code does it */
+            for (int i = 0; i < 3; i++) x[i] = points[3 * p + i] - v * j->axis[i];
+        }
         if (j->finger_radius - box_gap(j->box, x) <= deepest) continue;
         float depth = j->finger_radius - set_distance(j->movable, j->movable_count, x);
         if (depth > deepest) {
@@ -186,7 +191,7 @@ static float depth_at(const Joint *j, const float *points, int count, float v, i
     return deepest;
 }
 
-static float clamp(float v, float lower, float upper) { return fminf(fmaxf(v, lower), upper); }
+static float clamp(float v, float lower, float upper) { return lesser(greater(v, lower), upper); }
 
 /* KinematicDynamics.push for one sample and step: the joint value after the finger pushes the part. */
 static float push_step(const Joint *j, const float *points, int count, const float *motion, float v, int iterations) {
@@ -206,15 +211,15 @@ static float push_step(const Joint *j, const float *points, int count, const flo
     }
     float along = motion[0] * velocity[0] + motion[1] * velocity[1] + motion[2] * velocity[2];
     float direction = along == 0.0f ? 1.0f : (along > 0.0f ? 1.0f : -1.0f);
-    float speed = fmaxf(sqrtf(velocity[0] * velocity[0] + velocity[1] * velocity[1] + velocity[2] * velocity[2]), 1e-6f);
-    float carry = fminf(fabsf(along) / speed, depth) / speed;
+    float speed = greater(sqrtf(velocity[0] * velocity[0] + velocity[1] * velocity[1] + velocity[2] * velocity[2]), 1e-6f);
+    float carry = lesser(fabsf(along) / speed, depth) / speed;
     v = clamp(v + direction * carry, j->lower, j->upper);
     for (int i = 0; i < iterations - 1; i++) {
         depth = depth_at(j, points, count, v, 0);
         if (depth <= 0.0f) break;
         float moved = depth_at(j, points, count, v + direction * step, 0);
-        float slope = fmaxf(depth - moved, 1e-3f) / step;
-        v = clamp(v + direction * fminf(depth / slope, 0.25f), j->lower, j->upper);
+        float slope = greater(depth - moved, 1e-3f) / step;
+        v = clamp(v + direction * lesser(depth / slope, 0.25f), j->lower, j->upper);
     }
     return v;
 }
@@ -281,7 +286,9 @@ static void configuration_frames(const Chain *chain, const float *q, float *out)
                 for (int i = 0; i < 9; i++) r[i] = turned[i];
             }
             if (type == 1) {
-                double angle = q[index++], s = sin(angle), c = cos(angle);
+                /* single precision suffices here (q is float32, the frames are too) and costs half the time */
+                const float angle = q[index++];
+                const double s = sinf(angle), c = cosf(angle);
                 int axis = fabsf(a[0]) == 1.0f ? 0 : (fabsf(a[1]) == 1.0f ? 1 : (fabsf(a[2]) == 1.0f ? 2 : -1));
                 if (axis >= 0) {
                     /* about a coordinate axis: only the two other columns turn */
@@ -361,7 +368,8 @@ static void sample_integrate(int steps, int n, const float *q0, const float *inp
         }
         double world_x = v[0], world_y = v[1];
         if (base >= 0) {
-            double c = cos(q[base + 2]), s = sin(q[base + 2]);
+            const float yaw = (float)q[base + 2];  /* single-precision trigonometry, as the torch code has it */
+            const double c = cosf(yaw), s = sinf(yaw);
             world_x = c * v[base] - s * v[base + 1];
             world_y = s * v[base] + c * v[base + 1];
         }
@@ -577,7 +585,7 @@ void rollout_cost(int samples, int steps, int n, const float *q0, const float *v
                 float below = -cost[2];
                 float clearance = configuration_clearance(&g, frames, closed_rotation, closed_offset, below,
                                                           cost[1] == 0.0f ? below : -INFINITY);
-                float depth = fmaxf(-clearance - cost[2], 0.0f);
+                float depth = greater(-clearance - cost[2], 0.0f);
                 if (depth > 0.0f) stage += cost[0] + cost[1] * depth;
             }
             for (int i = 0; i < n; i++) {
