@@ -66,7 +66,7 @@ class AffordanceModel:
         network.load_state_dict(state["weights"])
         return cls(network, points=state["training"]["points"], **kwargs)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def score(self, cloud: dict, task: float, rng: np.random.Generator):
         """Actionability of the movable points of ``cloud`` (``xyz``, ``normal``, ``movable_mask``).
 
@@ -82,7 +82,7 @@ class AffordanceModel:
         context = point_context(self.network, xyz, torch.as_tensor(on_part)[None], torch.tensor([float(task)]))[0]
         return fed[on_part], self.network.actionability_score(context).numpy(), context
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def best_poses(self, cloud: dict, task: float, n: int = 1, rng: np.random.Generator | None = None) -> list[InteractionPose]:
         """``n`` poses, best first: the ``n`` most actionable movable points, each with its best orientation.
 

@@ -446,13 +446,16 @@ void ball_query(int batch, int n, const float *xyz, int centres_count, const flo
 }
 
 /* Rotation vector (3) of a rotation (3x3 row-major) (policies/costs.py: so3_log), stable near 0 and pi. */
-static void so3_log(const double *r, double *phi) {
+/* It returns the angle; *sine and *cosine get its sine and cosine (sin(acos c) = sqrt((1 - c)(1 + c)), no sin call). */
+static double so3_log(const double *r, double *phi, double *sine, double *cosine_out) {
     double cosine = fmin(fmax((r[0] + r[4] + r[8] - 1.0) / 2.0, -1.0), 1.0), angle = acos(cosine);
     double skew[3] = {r[7] - r[5], r[2] - r[6], r[3] - r[1]};
-    double scale = angle < 1e-4 ? 0.5 + angle * angle / 12.0 : angle / (2.0 * fmax(sin(angle), 1e-12));
+    *sine = sqrt((1.0 - cosine) * (1.0 + cosine));
+    *cosine_out = cosine;
+    double scale = angle < 1e-4 ? 0.5 + angle * angle / 12.0 : angle / (2.0 * fmax(*sine, 1e-12));
     if (angle <= M_PI - 1e-2) {
         for (int i = 0; i < 3; i++) phi[i] = skew[i] * scale;
-        return;
+        return angle;
     }
     /* near pi: a a^T = (S - cos I) / (1 - cos), its largest diagonal entry's column is the axis */
     double outer[9], denominator = fmax(1.0 - cosine, 1e-12);
@@ -465,15 +468,16 @@ static void so3_log(const double *r, double *phi) {
     double norm = fmax(sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]), 1e-12), sign = 1.0;
     if ((a[0] * skew[0] + a[1] * skew[1] + a[2] * skew[2]) / norm < 0.0) sign = -1.0;
     for (int i = 0; i < 3; i++) phi[i] = sign * a[i] / norm * angle;
+    return angle;
 }
 
 /* Twist (6) = (rho, phi) of a rigid transform given as rotation (3x3 row-major) and translation (policies/costs.py:
  * se3_log). */
 static void se3_log(const double *r, const double *p, double *twist) {
-    double *phi = twist + 3;
-    so3_log(r, phi);
-    double theta = sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]), safe = fmax(theta, 1e-6);
-    double coefficient = theta < 1e-4 ? 1.0 / 12.0 : (1.0 - safe * sin(safe) / (2.0 * (1.0 - cos(safe)))) / (safe * safe);
+    double *phi = twist + 3, sine, cosine;
+    /* |phi| is the angle: its sine and cosine come with it */
+    const double theta = so3_log(r, phi, &sine, &cosine);
+    double coefficient = theta < 1e-4 ? 1.0 / 12.0 : (1.0 - theta * sine / (2.0 * (1.0 - cosine))) / (theta * theta);
     double turned[3] = {phi[1] * p[2] - phi[2] * p[1], phi[2] * p[0] - phi[0] * p[2], phi[0] * p[1] - phi[1] * p[0]};
     double twice[3] = {phi[1] * turned[2] - phi[2] * turned[1], phi[2] * turned[0] - phi[0] * turned[2],
                        phi[0] * turned[1] - phi[1] * turned[0]};
