@@ -111,6 +111,16 @@ class MPPI:
         self._interpolation = None if knots >= T else torch.nn.functional.interpolate(
             torch.eye(knots, dtype=dtype)[None], size=T, mode="linear", align_corners=True)[0].T.contiguous()
         self._shift: tuple | None = None  # advance's interpolation for its last elapsed time
+        window = config.smoothing_window
+        # (T, T): the moving average over the window, the sequence's ends repeated beyond them
+        self._smoothing = None
+        if window > 1:
+            offsets = torch.arange(window) - window // 2
+            rows = torch.arange(T)[:, None]
+            smoothing = torch.zeros(T, T, dtype=torch.float64)
+            smoothing.index_put_((rows.expand(-1, window), (rows + offsets).clamp(0, T - 1)),
+                                 torch.full((T, window), 1.0 / window, dtype=torch.float64), accumulate=True)
+            self._smoothing = smoothing.to(dtype)
         self.generator = torch.Generator()
         self.reset()
 
@@ -135,22 +145,23 @@ class MPPI:
         """
         K, T = self.config.num_samples, self.config.num_steps
         cached = self.cached[: self.num_cached]
-        extra = torch.empty(0, T, self.n_u, dtype=self.dtype) if candidates is None else candidates.to(self.dtype)
-        if extra.shape[1:] != (T, self.n_u):
-            raise ValueError(f"candidates must have shape (E, {T}, {self.n_u}), got {tuple(extra.shape)}")
-        n_noisy = K - 1 - cached.shape[0] - extra.shape[0]
+        extra = 0 if candidates is None else candidates.shape[0]
+        if candidates is not None and candidates.shape[1:] != (T, self.n_u):
+            raise ValueError(f"candidates must have shape (E, {T}, {self.n_u}), got {tuple(candidates.shape)}")
+        fixed = 1 + cached.shape[0] + extra
+        n_noisy = K - fixed
         if n_noisy < 1:
-            raise ValueError(f"{extra.shape[0]} candidates leave no room for perturbed samples among K = {K}")
+            raise ValueError(f"{extra} candidates leave no room for perturbed samples among K = {K}")
         # filled in place: at K = 256 each pass over (K, T, n_u) costs as much as a tenth of the rollouts
         samples = torch.empty(K, T, self.n_u, dtype=self.dtype)
         samples[0] = self.nominal
-        fixed = 1 + cached.shape[0] + extra.shape[0]
         samples[1 : 1 + cached.shape[0]] = cached
-        samples[1 + cached.shape[0] : fixed] = extra
+        if candidates is not None:
+            samples[1 + cached.shape[0] : fixed] = candidates
         noisy = samples[fixed:]
         if self._interpolation is None:  # white noise
             torch.randn(n_noisy, T, self.n_u, generator=self.generator, dtype=self.dtype, out=noisy)
-            noisy *= self.noise_std
+            noisy.mul_(self.noise_std)
         else:  # drawn at the knots, interpolated linearly over T
             knots = self._interpolation.shape[1]
             noise = torch.randn(n_noisy, knots, self.n_u, generator=self.generator, dtype=self.dtype) * self.noise_std
@@ -171,9 +182,9 @@ class MPPI:
             raise ValueError(f"rollout cost must have shape ({samples.shape[0]},), got {tuple(costs.shape)}")
         costs = torch.nan_to_num(costs.to(self.dtype), nan=torch.finfo(self.dtype).max)
         top = costs.max() if self.config.weight_spread == "range" else costs.median()
-        spread = (top - costs.min()).clamp_min(1e-9)
-        weights = torch.exp(-self.config.temperature * (costs - costs.min()) / spread)
-        weights = weights / weights.sum()
+        spread = max(float(top - costs.min()), 1e-9)
+        # exp(-h (J - J_min) / spread) normalized: a softmax, which is blind to the shift by J_min
+        weights = torch.softmax(costs * (-self.config.temperature / spread), dim=0)
         mean = (weights @ samples.reshape(samples.shape[0], -1)).reshape(samples.shape[1:])
         self.nominal = self._smooth(mean).clamp(self.lower, self.upper)
         order = torch.argsort(costs)
@@ -182,29 +193,24 @@ class MPPI:
         return self.nominal
 
     def _smooth(self, sequence: torch.Tensor) -> torch.Tensor:
-        window = self.config.smoothing_window
-        if window <= 1:
-            return sequence
-        # centred moving average with edge padding, so the ends are not pulled to zero
-        pad = window // 2
-        padded = torch.cat([sequence[:1].expand(pad, -1), sequence, sequence[-1:].expand(window - 1 - pad, -1)])
-        return padded.unfold(0, window, 1).mean(-1)
+        """The centred moving average of ``sequence`` (T, n_u) along time, the ends padded with the end values."""
+        return sequence if self._smoothing is None else self._smoothing @ sequence
 
     def advance(self, elapsed_s: float) -> None:
         """Shift the nominal and cached sequences forward by ``elapsed_s`` (linear interpolation, end held)."""
         if self._shift is None or self._shift[0] != elapsed_s:  # kept: a policy advances by one control step each time
             T, step = self.config.num_steps, self.config.step_s
-            times = torch.arange(T, dtype=self.dtype) * step + elapsed_s
-            position = (times / step).clamp(0, T - 1)
+            position = ((torch.arange(T, dtype=torch.float64) * step + elapsed_s) / step).clamp(0, T - 1)
             below = position.floor().long()
-            self._shift = (elapsed_s, below, (below + 1).clamp(max=T - 1), (position - below)[:, None])
-        _, below, above, frac = self._shift
-
-        def shift(sequence):
-            return sequence[..., below, :] * (1 - frac) + sequence[..., above, :] * frac
-
-        self.nominal = shift(self.nominal)
-        self.cached = shift(self.cached)
+            frac = position - below
+            # (T, T): row t interpolates the old sequence at t + elapsed_s / step_s
+            shift = torch.zeros(T, T, dtype=torch.float64)
+            shift[torch.arange(T), below] += 1 - frac
+            shift[torch.arange(T), (below + 1).clamp(max=T - 1)] += frac
+            self._shift = (elapsed_s, shift.to(self.dtype))
+        shift = self._shift[1]
+        self.nominal = shift @ self.nominal
+        self.cached = shift @ self.cached
 
     @property
     def command(self) -> torch.Tensor:

@@ -185,6 +185,7 @@ class MPPIPolicy:
         self.retreat: np.ndarray | None = None
         self.observation_q: torch.Tensor | None = None  # where the robot goes to observe again
         self.approached = False
+        self._tip_at: tuple | None = None  # (q, finger-tip pose (4, 4)) of the last error query
         self.history = []
         weights = self.config
         limits = JointLimitCost(self.robot.joint_lower, self.robot.joint_upper)
@@ -222,7 +223,9 @@ class MPPIPolicy:
 
     def _errors(self, q: torch.Tensor, pose: np.ndarray) -> tuple[float, float]:
         """Finger-tip distance (m) and finger-axis angle (rad) at ``q`` from ``pose`` (4, 4)."""
-        tip = self.robot.ee_pose(self.robot.chain.frames(q)).numpy()
+        if self._tip_at is None or self._tip_at[0] is not q:  # a step asks twice (the pose, the approach) at one q
+            self._tip_at = (q, self.robot.ee_pose(self.robot.chain.frames(q)).numpy().copy())
+        tip = self._tip_at[1]
         return (float(np.linalg.norm(tip[:3, 3] - pose[:3, 3])),
                 math.acos(float(np.clip(tip[:3, 2] @ pose[:3, 2], -1.0, 1.0))))
 

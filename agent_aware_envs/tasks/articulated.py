@@ -118,7 +118,7 @@ def _flat_state(state: dict) -> torch.Tensor:
     return torch.cat([leaf for part in state.values() for leaf in part.values()], dim=-1)
 
 
-FULL_COLLECTION_EVERY = 10
+FULL_COLLECTION_EVERY = 20
 """A CPU env's reset to a new scene runs Python's full garbage collection every this many resets in the process
 (ManiSkill runs it at every one)."""
 _clears_without_collection = 0

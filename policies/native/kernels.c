@@ -46,8 +46,9 @@ static float set_distance(const float *primitives, int count, const float *x) {
     float best = INFINITY;
     for (int m = 0; m < count; m++) {
         const float *p = primitives + m * PRIMITIVE_FLOATS;
-        float dx = x[0] - p[15], dy = x[1] - p[16], dz = x[2] - p[17];
-        if (sqrtf(dx * dx + dy * dy + dz * dz) - p[18] >= best) continue;
+        /* skip when |x - centre| - radius >= best, compared squared (no root) */
+        float dx = x[0] - p[15], dy = x[1] - p[16], dz = x[2] - p[17], reach = best + p[18];
+        if (reach <= 0.0f || dx * dx + dy * dy + dz * dz >= reach * reach) continue;
         float d = primitive_distance(p, x);
         if (d < best) best = d;
     }
