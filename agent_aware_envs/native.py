@@ -4,7 +4,7 @@ A source is compiled with ``$CC`` (default ``cc``) into the suite's cache folder
 (``$AAE_CACHE_DIR``, else ``$XDG_CACHE_HOME/agent_aware_envs``, else
 ``~/.cache/agent_aware_envs``); a changed source or compiler gets a new file. Without a
 compiler, or where the build fails, :func:`load` warns and returns None, and each
-caller runs its Python code, which defines what its kernel computes. The build is for the
+caller runs its Python code, which defines what its kernel computes. A build may be for the
 machine's own CPU (``-march=native``), so the cache key includes the CPU's features.
 """
 
@@ -20,7 +20,8 @@ import tempfile
 import warnings
 from pathlib import Path
 
-FLAGS = ("-O3", "-march=native", "-fno-math-errno", "-shared", "-fPIC", "-fno-fast-math")
+FLAGS = ("-O3", "-fno-math-errno", "-shared", "-fPIC", "-fno-fast-math")
+"""Every build's flags; a caller may add its own (the controller's kernels: ``-march=native``)."""
 
 
 def cache_dir() -> Path:
@@ -40,28 +41,31 @@ def _processor() -> str:
         return platform.machine() + platform.processor()
 
 
-def _compile(compiler: str, source: Path) -> Path:
+def _compile(compiler: str, source: Path, flags: tuple[str, ...]) -> Path:
     text = source.read_bytes()
-    key = hashlib.sha256(text + " ".join((compiler, *FLAGS, _processor())).encode()).hexdigest()[:16]
+    key = hashlib.sha256(text + " ".join((compiler, *flags, _processor())).encode()).hexdigest()[:16]
     target = cache_dir() / f"{source.stem}-{key}.so"
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)
         # build beside the target and rename: parallel processes never load a half-written file
         with tempfile.TemporaryDirectory(dir=target.parent) as scratch:
             built = Path(scratch) / target.name
-            subprocess.run([compiler, *FLAGS, "-o", str(built), str(source), "-lm"], check=True, capture_output=True)
+            subprocess.run([compiler, *flags, "-o", str(built), str(source), "-lm"], check=True, capture_output=True)
             os.replace(built, target)
     return target
 
 
-def load(source: Path, fallback: str) -> ctypes.CDLL | None:
-    """The compiled ``source``, or None with a warning that names ``fallback`` (what runs instead)."""
+def load(source: Path, fallback: str, extra_flags: tuple[str, ...] = ()) -> ctypes.CDLL | None:
+    """The compiled ``source`` (:data:`FLAGS` plus ``extra_flags``), or None with a warning naming ``fallback``.
+
+    ``fallback`` says what runs instead.
+    """
     compiler = os.environ.get("CC", "cc")
     if shutil.which(compiler) is None:
         warnings.warn(f"no C compiler {compiler!r}: {fallback}", stacklevel=3)
         return None
     try:
-        path = _compile(compiler, source)
+        path = _compile(compiler, source, (*FLAGS, *extra_flags))
     except (OSError, subprocess.CalledProcessError) as error:
         detail = getattr(error, "stderr", b"") or b""
         warnings.warn(f"building {source.name} failed ({error}; {detail.decode(errors='replace')[:500]}): {fallback}",

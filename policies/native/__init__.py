@@ -30,7 +30,9 @@ PRIMITIVE_FLOATS = 20
 @functools.cache
 def library() -> ctypes.CDLL | None:
     """The loaded kernels, or None (with a warning) where no C compiler builds them."""
-    lib = native.load(SOURCE, "the rollout model and the point-cloud encoder run their slower torch code")
+    # for this CPU: its vector instructions gave 7-19% more K = 256 iterations a second in paired runs
+    lib = native.load(SOURCE, "the rollout model and the point-cloud encoder run their slower torch code",
+                      extra_flags=("-march=native",))
     if lib is None:
         return None
     pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
