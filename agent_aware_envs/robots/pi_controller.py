@@ -176,8 +176,8 @@ class PIJointVelController(BaseController):
 
     @property
     def velocity_reference(self) -> np.ndarray:
-        """The joint-space velocity reference of the current control step, shape (num_envs, n)."""
-        return self._u_next
+        """The joint-space velocity reference of the current control step, shape (num_envs, n) (a copy)."""
+        return self._u_next.copy()
 
     def before_simulation_step(self):
         """Ramp the desired velocity toward the reference and apply the compensated PI torques, clipped to effort."""
