@@ -43,7 +43,8 @@ def _processor() -> str:
 
 def _compile(compiler: str, source: Path, flags: tuple[str, ...]) -> Path:
     text = source.read_bytes()
-    key = hashlib.sha256(text + " ".join((compiler, *flags, _processor())).encode()).hexdigest()[:16]
+    cpu = _processor() if "-march=native" in flags else ""
+    key = hashlib.sha256(text + " ".join((compiler, *flags, cpu)).encode()).hexdigest()[:16]
     target = cache_dir() / f"{source.stem}-{key}.so"
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)

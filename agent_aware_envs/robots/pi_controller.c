@@ -43,9 +43,10 @@ static void rotate(const double *r, const double *v, double *out) {
     for (int i = 0; i < 3; i++) out[i] = r[3 * i] * v[0] + r[3 * i + 1] * v[1] + r[3 * i + 2] * v[2];
 }
 
-/* Joint forces tau[n] = M(q) qdd + C(q, qd) qd + g(q), by recursive Newton-Euler in the root frame. */
-static void inverse_dynamics(const int *model_ints, const double *model, const double *q, const double *qd,
-                             const double *qdd, double *tau) {
+/* Joint forces tau[n] = M(q) qdd + C(q, qd) qd + g(q), by recursive Newton-Euler in the root frame (exported for
+ * the tests). */
+void joint_forces(const int *model_ints, const double *model, const double *q, const double *qd,
+                  const double *qdd, double *tau) {
     const int links = model_ints[0], joints = model_ints[1];
     const int *parent = model_ints + 2, *dof = parent + links, *type = dof + links;
     const double *gravity = model + links * LINK_DOUBLES;
@@ -143,12 +144,6 @@ static void inverse_dynamics(const int *model_ints, const double *model, const d
     }
 }
 
-/* Exposed for the tests: tau[n] of one configuration. */
-void joint_forces(const int *model_ints, const double *model, const double *q, const double *qd, const double *qdd,
-                  double *tau) {
-    inverse_dynamics(model_ints, model, q, qd, qdd, tau);
-}
-
 /* One sub-step for each of envs: state (envs, 2, n) float32 holds the measured q and qd, controller (envs, 3, n)
  * is updated in place, tau (envs, n) float32 receives the joint forces. */
 void pi_substep(int envs, const int *model_ints, const double *model, const float *state, double *controller,
@@ -171,13 +166,13 @@ void pi_substep(int envs, const int *model_ints, const double *model, const floa
             err[j] = qd[j] - qd_d[j];
             acc[j] = step / dt - kd[j] * err[j] - ki[j] * integral[j];
         }
-        inverse_dynamics(model_ints, model, q, qd_d, acc, full);
+        joint_forces(model_ints, model, q, qd_d, acc, full);
         for (int j = 0; j < n; j++) over |= fabs(full[j]) > effort[j];
         double scale = 1.0;
         if (over) {
             /* scale the whole acceleration until every force fits (clipping joint by joint breaks the decoupling) */
             double zero[MAX_LINKS] = {0};
-            inverse_dynamics(model_ints, model, q, qd_d, zero, bias);
+            joint_forces(model_ints, model, q, qd_d, zero, bias);
             double smallest = INFINITY;
             int limited = 0;
             for (int j = 0; j < n; j++) {

@@ -85,8 +85,6 @@ def pointer(tensor: torch.Tensor) -> int:
     return tensor.data_ptr()
 
 
-
-
 def _f32(tensor: torch.Tensor) -> torch.Tensor:
     return tensor.to(torch.float32).contiguous()
 
