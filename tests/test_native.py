@@ -121,6 +121,33 @@ def test_native_farthest_point_sample_and_ball_query_equal_the_torch_ones(monkey
         assert torch.equal(group, pointnet2.ball_query(xyz, centres, radius, 32))
 
 
+@pytest.mark.parametrize("pool", [True, False])
+def test_native_shared_mlp_equals_the_torch_modules(monkeypatch, pool):
+    from baselines.affordance import pointnet2
+
+    torch.manual_seed(5)
+    mlp = pointnet2._mlp([67, 64, 64, 128])
+    with torch.no_grad():  # trained-looking LayerNorm parameters, not the initial ones and zeros
+        for layer in mlp[1::3]:
+            layer.weight.uniform_(0.5, 1.5), layer.bias.uniform_(-0.3, 0.3)
+    x = torch.randn(2, 50, 32, 67) * 3
+    with torch.inference_mode():
+        ours = pointnet2._shared_mlp(mlp, x, pool)
+        monkeypatch.setattr(native, "library", lambda: None)  # the torch modules
+        theirs = pointnet2._shared_mlp(mlp, x, pool)
+    assert ours.shape == theirs.shape == ((2, 50, 128) if pool else (2, 50, 32, 128))
+    assert torch.allclose(ours, theirs, atol=2e-5, rtol=1e-5)
+    assert torch.equal(theirs, mlp(x).amax(-2) if pool else mlp(x))
+
+
+def test_native_layer_norm_relu_refuses_what_it_cannot_overwrite():
+    lib = native.library()
+    with pytest.raises(ValueError, match="contiguous float32"):
+        native.layer_norm_relu(lib, torch.zeros(4, 3).t(), torch.zeros(4), torch.ones(4), torch.zeros(4), 1e-5)
+    with pytest.raises(ValueError, match="multiple of 3"):
+        native.layer_norm_relu(lib, torch.zeros(4, 3), torch.zeros(3), torch.ones(3), torch.zeros(3), 1e-5, group=3)
+
+
 @pytest.mark.parametrize("env_id", ["AgentAware/OpenOven-v0", "AgentAware/CloseTable-v0"])
 def test_fused_rollout_cost_equals_the_torch_rollout_and_cost(env_id):
     from baselines.registry import make_agent

@@ -80,8 +80,27 @@ def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
 def _mlp(channels: Sequence[int]) -> nn.Sequential:
     layers = []
     for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
-        layers += [nn.Linear(c_in, c_out), nn.LayerNorm(c_out), nn.ReLU()]
+        layers += [nn.Linear(c_in, c_out), nn.LayerNorm(c_out), nn.ReLU(inplace=True)]  # LayerNorm's backward keeps its input, not its output
     return nn.Sequential(*layers)
+
+
+def _shared_mlp(mlp: nn.Sequential, x: torch.Tensor, pool: bool) -> torch.Tensor:
+    """``mlp`` (an :func:`_mlp`) on ``x`` (..., C_in) -> (..., C'), or max-pooled over dim -2 when ``pool`` -> (..., C').
+
+    Without autograd on the CPU, each layer is one matrix product and one native pass (its bias, LayerNorm and ReLU,
+    and on the last layer the pooling): the modules' values without their full-size intermediate tensors.
+    """
+    lib = native.library() if x.device.type == "cpu" and not torch.is_grad_enabled() else None
+    if lib is None:
+        out = mlp(x)
+        return out.amax(dim=-2) if pool else out  # amax: the max without the argmax that .max(dim) also computes
+    rows, layers = x.reshape(-1, x.shape[-1]), list(mlp)
+    for start in range(0, len(layers), 3):
+        linear, norm = layers[start], layers[start + 1]
+        group = x.shape[-2] if pool and start + 3 == len(layers) else 1
+        rows = native.layer_norm_relu(lib, torch.mm(rows, linear.weight.t()), linear.bias, norm.weight, norm.bias,
+                                      norm.eps, group)
+    return rows.reshape(*x.shape[:-2 if pool else -1], -1)
 
 
 class SetAbstraction(nn.Module):
@@ -107,7 +126,7 @@ class SetAbstraction(nn.Module):
         centres = _gather(xyz, centroids)
         local = (_gather(xyz, group) - centres[:, :, None]) / self.radius
         grouped = local if features is None else torch.cat([local, _gather(features, group)], dim=-1)
-        return centres, self.mlp(grouped).max(dim=2).values
+        return centres, _shared_mlp(self.mlp, grouped, pool=True)
 
 
 class FeaturePropagation(nn.Module):
@@ -128,7 +147,7 @@ class FeaturePropagation(nn.Module):
         """Fine features (B, N, C_f) or None, coarse features (B, S, C), :meth:`structure` -> (B, N, C')."""
         carried = (_gather(coarse_features, nearest) * weight[..., None]).sum(2)
         stacked = carried if fine_features is None else torch.cat([fine_features, carried], dim=-1)
-        return self.mlp(stacked)
+        return _shared_mlp(self.mlp, stacked, pool=False)
 
 
 @dataclass

@@ -1,8 +1,8 @@
 """Native kernels of the kinematic rollout model and of the point-cloud encoder, from ``kernels.c``.
 
 The rollout model's are the input integration, the chain frames, the clearance and the
-finger push; the encoder's (``baselines.affordance.pointnet2``) farthest-point sampling
-and the ball query.
+finger push; the encoder's (``baselines.affordance.pointnet2``) farthest-point sampling,
+the ball query, and its shared MLPs' LayerNorm and ReLU (with the pooling) at inference.
 
 ``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
 ``cc``) into the suite's cache folder and loaded with ctypes (``agent_aware_envs.native``);
@@ -61,6 +61,8 @@ def library() -> ctypes.CDLL | None:
     lib.farthest_point_sample.restype = None
     lib.ball_query.argtypes = [integer, integer, pointer, integer, pointer, real, integer, pointer]
     lib.ball_query.restype = None
+    lib.layer_norm_relu.argtypes = [integer, integer, pointer, pointer, pointer, pointer, real, integer, pointer]
+    lib.layer_norm_relu.restype = None
     return lib
 
 
@@ -164,8 +166,8 @@ def farthest_point_sample(lib: ctypes.CDLL, xyz: torch.Tensor, count: int) -> to
     """``kernels.c: farthest_point_sample`` on a CPU tensor: indices (B, count) int64 of points of xyz (B, N, 3)."""
     xyz = _f32(xyz)
     batch, n, _ = xyz.shape
-    out, nearest = torch.empty(batch, count, dtype=torch.int64), torch.empty(n, dtype=torch.float32)
-    lib.farthest_point_sample(batch, n, pointer(xyz), count, pointer(nearest), pointer(out))
+    out, scratch = torch.empty(batch, count, dtype=torch.int64), torch.empty(4 * n, dtype=torch.float32)
+    lib.farthest_point_sample(batch, n, pointer(xyz), count, pointer(scratch), pointer(out))
     return out
 
 
@@ -175,6 +177,23 @@ def ball_query(lib: ctypes.CDLL, xyz: torch.Tensor, centres: torch.Tensor, radiu
     batch, n, _ = xyz.shape
     out = torch.empty(batch, centres.shape[1], count, dtype=torch.int64)
     lib.ball_query(batch, n, pointer(xyz), centres.shape[1], pointer(centres), float(radius), count, pointer(out))
+    return out
+
+
+def layer_norm_relu(lib: ctypes.CDLL, product: torch.Tensor, bias: torch.Tensor, gamma: torch.Tensor,
+                    beta: torch.Tensor, eps: float, group: int = 1) -> torch.Tensor:
+    """``kernels.c: layer_norm_relu``: ReLU(LayerNorm(product + bias)) of a linear layer's product (R, C), in place.
+
+    Returns ``product``, or with ``group`` > 1 its maxima over each run of ``group`` rows (R / group, C).
+    ``product`` must be a contiguous float32 CPU tensor the caller owns (it is overwritten).
+    """
+    rows, channels = product.shape
+    if not (product.dtype == torch.float32 and product.is_contiguous()) or rows % group:
+        raise ValueError(f"layer_norm_relu needs a contiguous float32 (R, C) product with R a multiple of {group}")
+    bias, gamma, beta = _f32(bias), _f32(gamma), _f32(beta)
+    out = product if group == 1 else torch.empty(rows // group, channels, dtype=torch.float32)
+    lib.layer_norm_relu(rows, channels, pointer(product), pointer(bias), pointer(gamma), pointer(beta), float(eps), group,
+                        pointer(out))
     return out
 
 

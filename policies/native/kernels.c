@@ -15,6 +15,8 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
+#include <string.h>
 
 #define PRIMITIVE_FLOATS 20
 
@@ -395,27 +397,36 @@ void integrate(int samples, int steps, int n, const float *q0, const float *inpu
  *
  * xyz (B, N, 3): clouds; out (B, count): indices, the first point 0, each next the farthest (squared distance,
  * summed x, y, z in that order, as the torch code does) from those before; ties go to the lowest index.
- * nearest (N): scratch.
+ * scratch (4N): the cloud's x, y and z as columns, and each point's nearest squared distance as its bits. Bits of
+ * non-negative floats order as the floats do, and integer minima and maxima vectorize without fast-math flags.
  */
-void farthest_point_sample(int batch, int n, const float *xyz, int count, float *nearest, long long *out) {
+void farthest_point_sample(int batch, int n, const float *xyz, int count, float *scratch, long long *out) {
+    float *x = scratch, *y = scratch + n, *z = scratch + 2 * (size_t)n;
+    uint32_t *nearest = (uint32_t *)(scratch + 3 * (size_t)n);
     for (int b = 0; b < batch; b++) {
         const float *cloud = xyz + (size_t)b * n * 3;
-        for (int i = 0; i < n; i++) nearest[i] = INFINITY;
+        for (int i = 0; i < n; i++) {
+            x[i] = cloud[3 * i];
+            y[i] = cloud[3 * i + 1];
+            z[i] = cloud[3 * i + 2];
+            nearest[i] = 0x7f800000u;  /* +infinity */
+        }
         int latest = 0;
         for (int s = 0; s < count; s++) {
             out[(size_t)b * count + s] = latest;
-            const float *p = cloud + 3 * (size_t)latest;
-            float best = -1.0f;
-            int next = 0;
+            float px = x[latest], py = y[latest], pz = z[latest];
+            uint32_t best = 0;
             for (int i = 0; i < n; i++) {
-                float dx = cloud[3 * i] - p[0], dy = cloud[3 * i + 1] - p[1], dz = cloud[3 * i + 2] - p[2];
+                float dx = x[i] - px, dy = y[i] - py, dz = z[i] - pz;
                 float d = dx * dx + dy * dy + dz * dz;
-                if (d < nearest[i]) nearest[i] = d;
-                if (nearest[i] > best) {
-                    best = nearest[i];
-                    next = i;
-                }
+                uint32_t bits;
+                memcpy(&bits, &d, sizeof bits);
+                uint32_t kept = bits < nearest[i] ? bits : nearest[i];
+                nearest[i] = kept;
+                best = kept > best ? kept : best;
             }
+            int next = 0;
+            while (nearest[next] != best) next++;
             latest = next;
         }
     }
@@ -792,5 +803,50 @@ void resolved_rate(int batch, int n, const float *q_all, const float *pose_all, 
         double ratio = 1.0;
         for (int j = 0; j < n; j++) ratio = fmax(ratio, fmax(velocity[j] / velocity_upper[j], velocity[j] / velocity_lower[j]));
         for (int j = 0; j < n; j++) result[j] = (float)(velocity[j] / ratio);
+    }
+}
+
+/* One shared-MLP layer's LayerNorm and ReLU (baselines/affordance/pointnet2.py: _mlp), after its product.
+ *
+ * x (rows, C): the linear layer's product without its bias, overwritten with
+ * max(0, gamma * (v - mean) / sqrt(var + eps) + beta), v = x + bias, mean and (biased) variance per row.
+ * group > 1: out (rows / group, C) also gets the maximum over each run of group rows (the set abstraction's pooling).
+ * Sums run over LANES partial sums, so they vectorize without reassociation flags.
+ */
+#define LANES 16
+
+static float lane_sum(const float *v, int n, float shift, int squares) {
+    float partial[LANES] = {0.0f};
+    int c = 0;
+    for (; c + LANES <= n; c += LANES)
+        for (int j = 0; j < LANES; j++) {
+            float d = v[c + j] - shift;
+            partial[j] += squares ? d * d : d;
+        }
+    for (int width = LANES / 2; width > 0; width /= 2)  /* a tree: a few vector adds, not LANES dependent ones */
+        for (int j = 0; j < width; j++) partial[j] += partial[j + width];
+    float total = partial[0];
+    for (; c < n; c++) {
+        float d = v[c] - shift;
+        total += squares ? d * d : d;
+    }
+    return total;
+}
+
+void layer_norm_relu(int rows, int channels, float *x, const float *bias, const float *gamma, const float *beta,
+                     float eps, int group, float *out) {
+    for (int r = 0; r < rows; r++) {
+        float *v = x + (size_t)r * channels;
+        for (int c = 0; c < channels; c++) v[c] += bias[c];
+        float mean = lane_sum(v, channels, 0.0f, 0) / channels;
+        float scale = 1.0f / sqrtf(lane_sum(v, channels, mean, 1) / channels + eps);
+        for (int c = 0; c < channels; c++) v[c] = greater((v[c] - mean) * scale * gamma[c] + beta[c], 0.0f);
+        if (group > 1) {
+            float *pooled = out + (size_t)(r / group) * channels;
+            if (r % group == 0)
+                for (int c = 0; c < channels; c++) pooled[c] = v[c];
+            else
+                for (int c = 0; c < channels; c++) pooled[c] = greater(pooled[c], v[c]);
+        }
     }
 }
