@@ -20,8 +20,11 @@ import tempfile
 import warnings
 from pathlib import Path
 
-FLAGS = ("-O3", "-fno-math-errno", "-shared", "-fPIC", "-fno-fast-math")
-"""Every build's flags; a caller may add its own (the controller's kernels: ``-march=native``)."""
+FLAGS = ("-O3", "-fno-fast-math", "-fno-math-errno", "-shared", "-fPIC")
+"""Every build's flags; a caller may add its own (the controller's kernels: ``-march=native``).
+
+``-fno-math-errno`` comes after ``-fno-fast-math``, which would turn errno back on: with it, sqrtf is one instruction
+that loops can vectorize, and the results are the same."""
 
 
 def cache_dir() -> Path:

@@ -43,9 +43,10 @@ static float primitive_distance(const float *p, const float *x) {
     return sqrtf(a * a + r * r) + lesser(greater(axial, radial), 0.0f);
 }
 
-/* Smallest distance of x to the set; primitives whose ball is farther than the best so far are skipped. */
-static float set_distance(const float *primitives, int count, const float *x) {
-    float best = INFINITY;
+/* Smallest distance of x to the set, or cap where none is nearer; primitives whose ball is farther than the best so
+ * far are skipped. */
+static float set_distance(const float *primitives, int count, const float *x, float cap) {
+    float best = cap;
     for (int m = 0; m < count; m++) {
         const float *p = primitives + m * PRIMITIVE_FLOATS;
         /* skip when |x - centre| - radius >= best, compared squared (no root) */
@@ -98,11 +99,17 @@ typedef struct {
 /* The clearance of one configuration: pose (A, 4, 4) its chain's link poses; closed_rotation (3, 3) and
  * closed_offset (3) world -> the movable part's closed placement. It returns at the first sphere found closer than
  * stop_below (a value below it, not the smallest): a caller that only asks whether the clearance is below a
- * threshold stops there. */
+ * threshold stops there. The spheres of the links not ruled out by their link's ball are placed and boxed in
+ * loops over the spheres (they vectorize), then scanned in order. */
 static float configuration_clearance(const Spheres *g, const float *link_poses, const float *cr, const float *co,
                                      float exact_within, float stop_below) {
     float best = INFINITY;
-    int s = 0;
+    int s = 0, n = 0;
+    /* the kept spheres: world centre, object-frame and closed-frame points (columns), radius, floor flag */
+    float wx[g->spheres], wy[g->spheres], wz[g->spheres], ox[g->spheres], oy[g->spheres], oz[g->spheres],
+        kx[g->spheres], ky[g->spheres], kz[g->spheres], radius[g->spheres], to_base[g->spheres],
+        to_movable[g->spheres];
+    int on_floor[g->spheres];
     for (int l = 0; l < g->links; l++) {
         const float *pose = link_poses + 16 * g->link_index[l];
         float rotation[9], position[3];
@@ -123,19 +130,43 @@ static float configuration_clearance(const Spheres *g, const float *link_poses, 
             continue;
         }
         for (int i = first; i < s; i++) {
-            float centre[3], object_point[3], closed_point[3], radius = g->sphere_radius[i];
-            transform(rotation, position, g->sphere_local + 3 * i, centre);
-            transform(g->object_rotation, g->object_offset, centre, object_point);
-            transform(cr, co, centre, closed_point);
-            float near = exact_within + radius;
-            float to_base = box_gap(g->boxes, object_point), to_movable = box_gap(g->boxes + 6, closed_point);
-            if (to_base < near) to_base = set_distance(g->base, g->base_count, object_point);
-            if (to_movable < near) to_movable = set_distance(g->movable, g->movable_count, closed_point);
-            float d = lesser(to_base, to_movable) - radius;
-            if (g->link_floor[l]) d = lesser(d, centre[2] - radius);
-            if (d < best) best = d;
-            if (best < stop_below) return best;
+            const float *x = g->sphere_local + 3 * i;
+            wx[n + i - first] = rotation[0] * x[0] + rotation[1] * x[1] + rotation[2] * x[2] + position[0];
+            wy[n + i - first] = rotation[3] * x[0] + rotation[4] * x[1] + rotation[5] * x[2] + position[1];
+            wz[n + i - first] = rotation[6] * x[0] + rotation[7] * x[1] + rotation[8] * x[2] + position[2];
+            radius[n + i - first] = g->sphere_radius[i];
+            on_floor[n + i - first] = g->link_floor[l];
         }
+        n += s - first;
+    }
+    const float *r = g->object_rotation, *o = g->object_offset, *b = g->boxes, *m = g->boxes + 6;
+    for (int i = 0; i < n; i++) {
+        ox[i] = r[0] * wx[i] + r[1] * wy[i] + r[2] * wz[i] + o[0];
+        oy[i] = r[3] * wx[i] + r[4] * wy[i] + r[5] * wz[i] + o[1];
+        oz[i] = r[6] * wx[i] + r[7] * wy[i] + r[8] * wz[i] + o[2];
+        kx[i] = cr[0] * wx[i] + cr[1] * wy[i] + cr[2] * wz[i] + co[0];
+        ky[i] = cr[3] * wx[i] + cr[4] * wy[i] + cr[5] * wz[i] + co[1];
+        kz[i] = cr[6] * wx[i] + cr[7] * wy[i] + cr[8] * wz[i] + co[2];
+        /* box_gap, per column */
+        to_base[i] = greater(greater(greater(-INFINITY, fabsf(ox[i] - b[0]) - b[3]), fabsf(oy[i] - b[1]) - b[4]),
+                             fabsf(oz[i] - b[2]) - b[5]);
+        to_movable[i] = greater(greater(greater(-INFINITY, fabsf(kx[i] - m[0]) - m[3]), fabsf(ky[i] - m[1]) - m[4]),
+                                fabsf(kz[i] - m[2]) - m[5]);
+    }
+    for (int i = 0; i < n; i++) {
+        float near = exact_within + radius[i], base_distance = to_base[i], movable_distance = to_movable[i];
+        if (base_distance < near) {
+            float point[3] = {ox[i], oy[i], oz[i]};
+            base_distance = set_distance(g->base, g->base_count, point, INFINITY);
+        }
+        if (movable_distance < near) {
+            float point[3] = {kx[i], ky[i], kz[i]};
+            movable_distance = set_distance(g->movable, g->movable_count, point, INFINITY);
+        }
+        float d = lesser(base_distance, movable_distance) - radius[i];
+        if (on_floor[i]) d = lesser(d, wz[i] - radius[i]);
+        if (d < best) best = d;
+        if (best < stop_below) return best;
     }
     return best;
 }
@@ -163,7 +194,6 @@ typedef struct {
     int movable_count;
 } Joint;
 
-/* Object-frame point x in the movable part's closed placement with the part at joint value v. */
 /* A door's transform from its placement at joint value v to its closed one: rotation (3, 3) row-major, offset (3). */
 static void closed_transform(const Joint *j, float v, float *rotation, float *offset) {
     float c = cosf(v), s = sinf(v);
@@ -172,23 +202,73 @@ static void closed_transform(const Joint *j, float v, float *rotation, float *of
         offset[i] = j->origin[i] - (rotation[3 * i] * j->origin[0] + rotation[3 * i + 1] * j->origin[1] + rotation[3 * i + 2] * j->origin[2]);
 }
 
-/* Deepest finger penetration over P points at joint value v; *contact gets its point. Points whose
- * gap to the part's box already rules out a deeper one are skipped. */
-static float depth_at(const Joint *j, const float *points, int count, float v, int *contact) {
-    float deepest = -INFINITY, rotation[9], offset[3];
-    if (j->revolute) closed_transform(j, v, rotation, offset);  /* once per value, not per point */
-    for (int p = 0; p < count; p++) {
-        float x[3];
-        if (j->revolute) {
-            transform(rotation, offset, points + 3 * p, x);
-        } else {  /* a slide: the subtraction alone, as the torch code does it */
-            for (int i = 0; i < 3; i++) x[i] = points[3 * p + i] - v * j->axis[i];
+/* Signed distances of LANES points (x, y, z: columns) to the nearest of count primitives (see primitive_distance,
+ * the same arithmetic): the loops run over the points, so they vectorize, and no primitive is culled. */
+#define LANES 8
+static void lane_set_distance(const float *primitives, int count, const float *x, const float *y, const float *z,
+                              float *out) {
+    for (int i = 0; i < LANES; i++) out[i] = INFINITY;
+    for (int m = 0; m < count; m++) {
+        const float *p = primitives + m * PRIMITIVE_FLOATS, *size = p + 12;
+        if (p[19] == 0.0f) {
+            for (int i = 0; i < LANES; i++) {
+                float l0 = p[0] * x[i] + p[1] * y[i] + p[2] * z[i] + p[9];
+                float l1 = p[3] * x[i] + p[4] * y[i] + p[5] * z[i] + p[10];
+                float l2 = p[6] * x[i] + p[7] * y[i] + p[8] * z[i] + p[11];
+                float q0 = fabsf(l0) - size[0], q1 = fabsf(l1) - size[1], q2 = fabsf(l2) - size[2];
+                float outside = 0.0f;
+                outside = q0 > 0.0f ? outside + q0 * q0 : outside;
+                outside = q1 > 0.0f ? outside + q1 * q1 : outside;
+                outside = q2 > 0.0f ? outside + q2 * q2 : outside;
+                float inside = greater(greater(greater(-INFINITY, q0), q1), q2);
+                float d = sqrtf(outside) + lesser(inside, 0.0f);
+                out[i] = lesser(out[i], d);
+            }
+        } else {
+            for (int i = 0; i < LANES; i++) {
+                float l0 = p[0] * x[i] + p[1] * y[i] + p[2] * z[i] + p[9];
+                float l1 = p[3] * x[i] + p[4] * y[i] + p[5] * z[i] + p[10];
+                float l2 = p[6] * x[i] + p[7] * y[i] + p[8] * z[i] + p[11];
+                float axial = fabsf(l0) - size[1];
+                float radial = sqrtf(l1 * l1 + l2 * l2) - size[0];
+                float a = greater(axial, 0.0f), r = greater(radial, 0.0f);
+                float d = sqrtf(a * a + r * r) + lesser(greater(axial, radial), 0.0f);
+                out[i] = lesser(out[i], d);
+            }
         }
-        if (j->finger_radius - box_gap(j->box, x) <= deepest) continue;
-        float depth = j->finger_radius - set_distance(j->movable, j->movable_count, x);
-        if (depth > deepest) {
-            deepest = depth;
-            if (contact) *contact = p;
+    }
+}
+
+/* Deepest finger penetration over P points at joint value v, or depth_floor where none is deeper; *contact gets its
+ * point (the first of the deepest). The points go LANES at a time through lane_set_distance; a batch whose gaps to
+ * the part's box already rule out a deeper one is skipped. A caller that asks only whether the finger penetrates
+ * passes depth_floor 0. */
+static float depth_at(const Joint *j, const float *points, int count, float v, int *contact, float depth_floor) {
+    float deepest = depth_floor, rotation[9], offset[3];
+    if (j->revolute) closed_transform(j, v, rotation, offset);  /* once per value, not per point */
+    for (int first = 0; first < count; first += LANES) {
+        float x[LANES], y[LANES], z[LANES], distance[LANES];
+        int lanes = count - first < LANES ? count - first : LANES;
+        float nearest_gap = INFINITY;
+        for (int i = 0; i < LANES; i++) {
+            const float *point = points + 3 * (first + (i < lanes ? i : 0));  /* spare lanes repeat the first */
+            float c[3];
+            if (j->revolute) {
+                transform(rotation, offset, point, c);
+            } else {  /* a slide: the subtraction alone, as the torch code does it */
+                for (int d = 0; d < 3; d++) c[d] = point[d] - v * j->axis[d];
+            }
+            x[i] = c[0], y[i] = c[1], z[i] = c[2];
+            nearest_gap = lesser(nearest_gap, box_gap(j->box, c));
+        }
+        if (j->finger_radius - nearest_gap <= deepest) continue;
+        lane_set_distance(j->movable, j->movable_count, x, y, z, distance);
+        for (int i = 0; i < lanes; i++) {
+            float depth = j->finger_radius - distance[i];
+            if (depth > deepest) {
+                deepest = depth;
+                if (contact) *contact = first + i;
+            }
         }
     }
     return deepest;
@@ -200,7 +280,7 @@ static float clamp(float v, float lower, float upper) { return lesser(greater(v,
 static float push_step(const Joint *j, const float *points, int count, const float *motion, float v, int iterations) {
     const float step = j->revolute ? 1e-2f : 3e-3f;
     int contact = 0;
-    float depth = depth_at(j, points, count, v, &contact);
+    float depth = depth_at(j, points, count, v, &contact, 0.0f);
     if (depth <= 0.0f) return v;
     const float *point = points + 3 * contact;
     float velocity[3];
@@ -218,9 +298,9 @@ static float push_step(const Joint *j, const float *points, int count, const flo
     float carry = lesser(fabsf(along) / speed, depth) / speed;
     v = clamp(v + direction * carry, j->lower, j->upper);
     for (int i = 0; i < iterations - 1; i++) {
-        depth = depth_at(j, points, count, v, 0);
+        depth = depth_at(j, points, count, v, 0, 0.0f);
         if (depth <= 0.0f) break;
-        float moved = depth_at(j, points, count, v + direction * step, 0);
+        float moved = depth_at(j, points, count, v + direction * step, 0, -INFINITY);  /* its value: the slope */
         float slope = greater(depth - moved, 1e-3f) / step;
         v = clamp(v + direction * lesser(depth / slope, 0.25f), j->lower, j->upper);
     }
@@ -605,7 +685,7 @@ void rollout_cost(int samples, int steps, int n, const float *q0, const float *v
                 if (depth > 0.0f) stage += cost[0] + cost[1] * depth;
             }
             for (int i = 0; i < n; i++) {
-                double above = fmax((double)q[i] - joint_upper[i], 0.0), below = fmax((double)joint_lower[i] - q[i], 0.0);
+                double above = (double)q[i] - joint_upper[i], below = (double)joint_lower[i] - q[i];
                 if (above > 0.0) stage += cost[3] + cost[4] * above * above;
                 if (below > 0.0) stage += cost[3] + cost[4] * below * below;
             }
@@ -811,19 +891,19 @@ void resolved_rate(int batch, int n, const float *q_all, const float *pose_all, 
  * x (rows, C): the linear layer's product without its bias, overwritten with
  * max(0, gamma * (v - mean) / sqrt(var + eps) + beta), v = x + bias, mean and (biased) variance per row.
  * group > 1: out (rows / group, C) also gets the maximum over each run of group rows (the set abstraction's pooling).
- * Sums run over LANES partial sums, so they vectorize without reassociation flags.
+ * Sums run over SUM_LANES partial sums, so they vectorize without reassociation flags.
  */
-#define LANES 16
+#define SUM_LANES 16
 
 static float lane_sum(const float *v, int n, float shift, int squares) {
-    float partial[LANES] = {0.0f};
+    float partial[SUM_LANES] = {0.0f};
     int c = 0;
-    for (; c + LANES <= n; c += LANES)
-        for (int j = 0; j < LANES; j++) {
+    for (; c + SUM_LANES <= n; c += SUM_LANES)
+        for (int j = 0; j < SUM_LANES; j++) {
             float d = v[c + j] - shift;
             partial[j] += squares ? d * d : d;
         }
-    for (int width = LANES / 2; width > 0; width /= 2)  /* a tree: a few vector adds, not LANES dependent ones */
+    for (int width = SUM_LANES / 2; width > 0; width /= 2)  /* a tree: a few vector adds, not SUM_LANES dependent ones */
         for (int j = 0; j < width; j++) partial[j] += partial[j + width];
     float total = partial[0];
     for (; c < n; c++) {
