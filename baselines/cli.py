@@ -306,7 +306,9 @@ def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sa
 
                     rollout_cost = mode_rollout_cost(dynamics, policy.costs[mode], state, step_s, mode == INTERACTING,
                                                      reference, policy.part)
-
+                    # each cell from a fresh optimizer: carried over, the sequences (and so where the samples go, and
+                    # what their clearance costs) would depend on how many iterations the cells before ran
+                    mppi.reset()
                     mppi.optimize(rollout_cost)
                     start, count = time.perf_counter(), 0
                     while time.perf_counter() - start < window_s:
