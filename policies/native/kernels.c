@@ -43,10 +43,9 @@ static float primitive_distance(const float *p, const float *x) {
     return sqrtf(a * a + r * r) + lesser(greater(axial, radial), 0.0f);
 }
 
-/* Smallest distance of x to the set, or cap where none is nearer; primitives whose ball is farther than the best so
- * far are skipped. */
-static float set_distance(const float *primitives, int count, const float *x, float cap) {
-    float best = cap;
+/* Smallest distance of x to the set; primitives whose ball is farther than the best so far are skipped. */
+static float set_distance(const float *primitives, int count, const float *x) {
+    float best = INFINITY;
     for (int m = 0; m < count; m++) {
         const float *p = primitives + m * PRIMITIVE_FLOATS;
         /* skip when |x - centre| - radius >= best, compared squared (no root) */
@@ -157,11 +156,11 @@ static float configuration_clearance(const Spheres *g, const float *link_poses, 
         float near = exact_within + radius[i], base_distance = to_base[i], movable_distance = to_movable[i];
         if (base_distance < near) {
             float point[3] = {ox[i], oy[i], oz[i]};
-            base_distance = set_distance(g->base, g->base_count, point, INFINITY);
+            base_distance = set_distance(g->base, g->base_count, point);
         }
         if (movable_distance < near) {
             float point[3] = {kx[i], ky[i], kz[i]};
-            movable_distance = set_distance(g->movable, g->movable_count, point, INFINITY);
+            movable_distance = set_distance(g->movable, g->movable_count, point);
         }
         float d = lesser(base_distance, movable_distance) - radius[i];
         if (on_floor[i]) d = lesser(d, wz[i] - radius[i]);
