@@ -161,7 +161,10 @@ PAPER_COLLECTION_RATE = 12000 / 15.0 / 4
 
 
 def bench_affordance(episodes: int) -> dict:
-    """Collection throughput per core for both robots, and one cloud's inference latency, side by side."""
+    """Collection throughput per core for both robots, and one cloud's inference latency, side by side.
+
+    Each robot's rate is timed after one untimed episode per category (the process's first env builds its files).
+    """
     import tempfile
 
     import gymnasium as gym
@@ -173,6 +176,11 @@ def bench_affordance(episodes: int) -> dict:
 
     result = {}
     for robot in ROBOT_UIDS:
+        # a collection's rate per hour is its steady state: the process's first env (the robot's files, the render
+        # device, the kernels' builds) takes seconds once, so one untimed episode per category comes first
+        warm_up = CollectConfig(robot=robot, episodes=len(CollectConfig.categories))
+        with tempfile.TemporaryDirectory() as scratch:
+            run_collection(warm_up, scratch, quiet=True)
         with tempfile.TemporaryDirectory() as scratch:
             done = run_collection(CollectConfig(robot=robot, episodes=episodes, shard_size=episodes), scratch, quiet=True)
         result[robot] = done["collected"] / done["seconds"] * 3600
