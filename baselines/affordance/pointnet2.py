@@ -80,12 +80,13 @@ def _gather(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
 def _mlp(channels: Sequence[int]) -> nn.Sequential:
     layers = []
     for c_in, c_out in zip(channels[:-1], channels[1:], strict=True):
-        layers += [nn.Linear(c_in, c_out), nn.LayerNorm(c_out), nn.ReLU(inplace=True)]  # LayerNorm's backward keeps its input, not its output
+        # the ReLU in place: LayerNorm's backward keeps its input, not its output
+        layers += [nn.Linear(c_in, c_out), nn.LayerNorm(c_out), nn.ReLU(inplace=True)]
     return nn.Sequential(*layers)
 
 
 def _shared_mlp(mlp: nn.Sequential, x: torch.Tensor, pool: bool) -> torch.Tensor:
-    """``mlp`` (an :func:`_mlp`) on ``x`` (..., C_in) -> (..., C'), or max-pooled over dim -2 when ``pool`` -> (..., C').
+    """``mlp`` (an :func:`_mlp`) on ``x`` (..., C_in) -> (..., C'), max-pooled over dim -2 when ``pool`` (..., C').
 
     Without autograd on the CPU, each layer is one matrix product and one native pass (its bias, LayerNorm and ReLU,
     and on the last layer the pooling): the modules' values without their full-size intermediate tensors.
