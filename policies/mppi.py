@@ -18,6 +18,12 @@ Shapes: K samples, T steps, n_u inputs. One ``optimize`` call
 
 ``advance(elapsed_s)`` shifts the nominal and cached sequences by the time that
 passed, so the next call starts warm.
+
+On the CPU in float32, steps 1-2 after the draw run as one native kernel
+(``policies.native``): at the paper's K = 12 their small tensor operations cost more
+than the arithmetic. The torch code here defines what it computes; white-noise
+samples are the same to the bit (``tests/test_mppi.py``). The weighting and the shift
+stay in torch, whose matrix products no plain loop matches to the bit.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
+
+from policies import native
 
 WEIGHT_SPREADS = ("range", "median")
 
@@ -81,10 +89,11 @@ class MPPI:
         config: the settings.
         lower, upper: (n_u,) input bounds.
         dtype: tensor dtype.
+        use_native: the native kernels where they apply (float32; a C compiler); False runs the torch code.
     """
 
     def __init__(self, config: MPPIConfig, lower: Sequence[float], upper: Sequence[float],
-                 dtype: torch.dtype = torch.float32):
+                 dtype: torch.dtype = torch.float32, use_native: bool = True):
         self.config = config
         self.lower = torch.as_tensor(lower, dtype=dtype)
         self.upper = torch.as_tensor(upper, dtype=dtype)
@@ -96,7 +105,7 @@ class MPPI:
         variance = torch.as_tensor(paper if config.noise_variance is None else config.noise_variance, dtype=dtype)
         if variance.numel() not in (1, self.n_u) or bool((variance < 0).any()):
             raise ValueError(f"noise_variance must be one value or {self.n_u} non-negative values, got {config.noise_variance}")
-        self.noise_std = variance.expand(self.n_u).sqrt()
+        self.noise_std = variance.expand(self.n_u).sqrt().contiguous()
         if config.weight_spread not in WEIGHT_SPREADS:
             raise ValueError(f"unknown weight_spread {config.weight_spread!r}; valid: {list(WEIGHT_SPREADS)}")
         if config.noise_interval_s <= 0:
@@ -122,6 +131,10 @@ class MPPI:
                                  torch.full((T, window), 1.0 / window, dtype=torch.float64), accumulate=True)
             self._smoothing = smoothing.to(dtype)
         self.generator = torch.Generator()
+        self._native = native.library() if use_native and dtype == torch.float32 else None
+        # the sampling kernel's per-element rows (T, n_u): its loops run over whole sequences
+        self._native_rows = [row.expand(self.config.num_steps, self.n_u).contiguous()
+                             for row in (self.noise_std, self.lower, self.upper)]
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -152,6 +165,8 @@ class MPPI:
         n_noisy = K - fixed
         if n_noisy < 1:
             raise ValueError(f"{extra} candidates leave no room for perturbed samples among K = {K}")
+        if self._native is not None:
+            return self._native_sample(cached, candidates, n_noisy)
         # filled in place: at K = 256 each pass over (K, T, n_u) costs as much as a tenth of the rollouts
         samples = torch.empty(K, T, self.n_u, dtype=self.dtype)
         samples[0] = self.nominal
@@ -168,6 +183,21 @@ class MPPI:
             torch.matmul(self._interpolation, noise, out=noisy)
         noisy += self.nominal
         return samples.clamp_(self.lower, self.upper)
+
+    def _native_sample(self, cached: torch.Tensor, candidates: torch.Tensor | None, n_noisy: int) -> torch.Tensor:
+        """:meth:`sample` by ``kernels.c: mppi_sample``, from the same draw of the generator."""
+        K, T = self.config.num_samples, self.config.num_steps
+        knots = 0 if self._interpolation is None else self._interpolation.shape[1]
+        noise = torch.randn(n_noisy, knots or T, self.n_u, generator=self.generator, dtype=self.dtype)
+        nominal, cached = native.as_f32(self.nominal), native.as_f32(cached)
+        candidates = None if candidates is None else native.as_f32(candidates)
+        samples = torch.empty(K, T, self.n_u, dtype=self.dtype)
+        self._native.mppi_sample(
+            K, T, self.n_u, nominal.data_ptr(), cached.shape[0], cached.data_ptr(),
+            0 if candidates is None else candidates.shape[0], None if candidates is None else candidates.data_ptr(),
+            noise.data_ptr(), knots, None if self._interpolation is None else self._interpolation.data_ptr(),
+            *(row.data_ptr() for row in self._native_rows), samples.data_ptr())
+        return samples
 
     def optimize(self, rollout_cost: Callable[[torch.Tensor], torch.Tensor],
                  candidates: torch.Tensor | None = None) -> torch.Tensor:

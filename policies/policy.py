@@ -227,7 +227,7 @@ class MPPIPolicy:
             self._tip_at = (q, self.robot.ee_pose(self.robot.chain.frames(q)).numpy().copy())
         tip = self._tip_at[1]
         return (float(np.linalg.norm(tip[:3, 3] - pose[:3, 3])),
-                math.acos(float(np.clip(tip[:3, 2] @ pose[:3, 2], -1.0, 1.0))))
+                math.acos(min(max(float(tip[:3, 2] @ pose[:3, 2]), -1.0), 1.0)))
 
     def _within(self, distance: float, angle: float) -> bool:
         """Whether tip errors (from :meth:`_errors`) are within the reach tolerances."""
@@ -337,7 +337,7 @@ class MPPIPolicy:
             pose = self._part_motion(state.object_q - self.pose_object_q) @ pose
         else:
             pose = self._reaching_reference(state.q)
-        pose = torch.tensor(pose, dtype=torch.float32)
+        pose = torch.from_numpy(pose.astype(np.float32))
         target = self.scheduler.target
         rollout_cost = mode_rollout_cost(self.dynamics, self.costs[INTERACTING if interacting else REACHING], state,
                                          self.mppi.config.step_s, interacting, Reference(target, pose), self.part)
@@ -345,7 +345,7 @@ class MPPIPolicy:
         if interacting:
             joint = self.base.object_spec.joint
             reach = self.config.interacting_guide_step_deg * per_degree(joint.type, joint.range)
-            towards = float(np.clip(target - state.object_q, -reach, reach))
+            towards = min(max(target - state.object_q, -reach), reach)
             guide_pose = torch.from_numpy((self._part_motion(towards) @ pose.numpy()).astype(np.float32))
         for _ in range(self.config.iterations_per_step):
             guided = None if self.guide is None else self.guide.sequence(state.q, guide_pose, self.mppi.config.num_steps)

@@ -9,6 +9,7 @@ An agent is a :class:`PoseProposer`: given the env's observation and a
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
@@ -41,7 +42,11 @@ class InteractionPose:
 
     @property
     def matrix(self) -> np.ndarray:
-        """The pose as a (4, 4) transform."""
+        """The pose as a (4, 4) transform (a new array each time)."""
+        return self._matrix.copy()
+
+    @functools.cached_property
+    def _matrix(self) -> np.ndarray:
         out = np.eye(4)
         out[:3, :3] = self.rotation
         out[:3, 3] = self.point

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from policies import native
 from policies.mppi import MPPI, MPPIConfig
 
 GOAL = torch.tensor([1.0, -0.5])
@@ -147,3 +148,34 @@ def test_median_spread_keeps_an_outlier_from_flattening_the_weights():
     assert float(weights["median"][2] / weights["median"][0]) < 1e-3
     with pytest.raises(ValueError, match="unknown weight_spread"):
         MPPI(MPPIConfig(weight_spread="mean", noise_variance=0.1), lower=[0.0], upper=[1.0])
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler builds the native kernels")
+@pytest.mark.parametrize("config", [
+    MPPIConfig(noise_variance=0.25),
+    MPPIConfig(noise_variance=0.25, noise_interval_s=0.1),
+    MPPIConfig(noise_variance=0.25, caching_factor=0.0),
+], ids=["paper", "knots", "uncached"])
+def test_native_sampling_draws_what_the_torch_code_does(config):
+    """The sampling kernel against the torch code from the same generator: white noise to the bit, knots to rounding."""
+    bounds = ([-1.0] * 3, [1.0] * 3)
+    fast, reference = MPPI(config, *bounds), MPPI(config, *bounds, use_native=False)
+    assert fast._native is not None and reference._native is None
+    goal = torch.tensor([0.9, -0.4, 0.2])
+    candidates = goal.expand(2, config.num_steps, 3)
+
+    def cost(samples):
+        return ((samples - goal) ** 2).sum((1, 2))
+
+    for step in range(8):
+        given = candidates if step % 2 else None
+        reference.generator.set_state(fast.generator.get_state())
+        ours, theirs = fast.sample(given), reference.sample(given)
+        if config.noise_interval_s == config.step_s:
+            assert torch.equal(ours, theirs)
+        else:
+            assert torch.allclose(ours, theirs, atol=1e-6)
+        assert torch.equal(fast.generator.get_state(), reference.generator.get_state())  # one draw each
+        fast.optimize(cost, given)
+        fast.advance(0.02)
+        reference.nominal, reference.cached = fast.nominal.clone(), fast.cached.clone()

@@ -7,6 +7,7 @@ primitive's local x axis.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -36,10 +37,20 @@ def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix (3, 3) of ``angle`` rad about the unit vector ``axis`` (Rodrigues)."""
-    axis = np.asarray(axis, dtype=np.float64)
+    identity, k, k_squared = _rodrigues_terms(np.asarray(axis, dtype=np.float64).tobytes())
+    return identity + np.sin(angle) * k + (1 - np.cos(angle)) * k_squared
+
+
+@functools.lru_cache(maxsize=256)
+def _rodrigues_terms(axis_bytes: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # per axis, kept: a controller step turns the same joint axis several times, and these cost more than the sum
+    axis = np.frombuffer(axis_bytes, dtype=np.float64)
     axis = axis / np.linalg.norm(axis)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+    terms = (np.eye(3), k, k @ k)
+    for term in terms:
+        term.setflags(write=False)
+    return terms
 
 
 def frame_with_x_axis(axis: np.ndarray) -> np.ndarray:

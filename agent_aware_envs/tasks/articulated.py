@@ -325,8 +325,9 @@ class ArticulatedObjectEnv(BaseEnv):
         self._per_degree = tensor([per_degree(s.joint.type, s.joint.range) for s in specs])
         slack = 0.1 * (self._joint_upper - self._joint_lower)
         self._joint_bounds = (self._joint_lower - slack, self._joint_upper + slack)
-        self._joint_bounds_np = tuple(bound.cpu().numpy() for bound in self._joint_bounds)
-        self._per_degree_np = self._per_degree.cpu().numpy()
+        # one CPU env's as NumPy float32 scalars: evaluate's arithmetic on them costs a tenth of that on arrays
+        self._joint_bounds_np = tuple(np.float32(float(bound[0])) for bound in self._joint_bounds)
+        self._per_degree_np = np.float32(float(self._per_degree[0]))
         self._damping = tensor([[s.physics.damping] for s in specs])
         self._negative_damping_np = [np.float32(-s.physics.damping) for s in specs]
         if self.num_envs == 1:
@@ -402,9 +403,9 @@ class ArticulatedObjectEnv(BaseEnv):
         if self.gpu_sim_enabled:
             self.object.set_qf(-self._damping * self.object.get_qvel())
             self.scene.px.gpu_apply_articulation_qf()
-        else:
-            for art, negative_damping in zip(self.object._objs, self._negative_damping_np, strict=True):
-                art.set_qf(negative_damping * art.qvel)
+        else:  # one CPU env (ManiSkill's CPU backend has one)
+            part = self.object._objs[0]
+            part.set_qf(self._negative_damping_np[0] * part.qvel)
 
     # ------------------------------------------------------------------ model and evaluation
 
@@ -435,11 +436,12 @@ class ArticulatedObjectEnv(BaseEnv):
             values = self._evaluation(qpos, qvel, robot_q, robot_qd, self._joint_bounds, self._per_degree,
                                       self.start_qpos, self.target_qpos)
             return {key: value.clone() if key in ("start_qpos", "target_qpos") else value for key, value in values.items()}
-        # one CPU env: the same formulas on the PhysX arrays in NumPy, where tiny torch calls would cost more
+        # one CPU env: the same formulas in NumPy, where tiny torch calls would cost more: the robot's on the PhysX
+        # arrays, the object's on float32 scalars; each value is made a (1,) array at the end
         robot, part = self.agent.robot._objs[0], self.object._objs[0]
-        values = self._evaluation(part.qpos[:1], part.qvel[:1], robot.qpos[None], robot.qvel[None], self._joint_bounds_np,
-                                  self._per_degree_np, self.start_qpos.numpy().copy(), self.target_qpos.numpy().copy())
-        return {key: torch.from_numpy(np.asarray(value)) for key, value in values.items()}
+        values = self._evaluation(part.qpos[0], part.qvel[0], robot.qpos[None], robot.qvel[None], self._joint_bounds_np,
+                                  self._per_degree_np, self.start_qpos.numpy()[0], self.target_qpos.numpy()[0])
+        return {key: torch.from_numpy(value.reshape(1)) for key, value in values.items()}
 
     def _evaluation(self, qpos, qvel, robot_q, robot_qd, bounds, unit, start, target) -> dict:
         """:meth:`evaluate`'s formulas on torch tensors or NumPy arrays alike (operators and ``all`` only)."""
@@ -636,6 +638,30 @@ class ArticulatedObjectEnv(BaseEnv):
         if action is not None and not isinstance(action, dict):
             action = self._validated_action(action)
         return super().step(action)
+
+    def _step_action(self, action):
+        """ManiSkill's, with one CPU env's array action set and its sub-steps run in a tight loop.
+
+        The same hooks run in the same order (the agent's, this env's, the physics step, the after-step hook), looked
+        up once per control step: on the CPU, ManiSkill's per-sub-step dispatch and its action's tensor round trip
+        cost as much Python time as a third of the physics.
+        """
+        if self.gpu_sim_enabled or not isinstance(action, np.ndarray) or self.agent is None:
+            return super()._step_action(action)
+        action = torch.from_numpy(action.copy())  # step validated it: float32, one env's shape or (1, *shape)
+        if action.shape == self._orig_single_action_space.shape:
+            action = action[None]
+        self.agent.set_action(action)
+        agent_sub_step, env_sub_step = self.agent.before_simulation_step, self._before_simulation_step
+        physics_step, after_sub_step = self.scene.px.step, self._after_simulation_step  # scene.step is px.step
+        self._before_control_step()
+        for _ in range(self._sim_steps_per_control):
+            agent_sub_step()
+            env_sub_step()
+            physics_step()
+            after_sub_step()
+        self._after_control_step()
+        return action
 
     def _validated_action(self, action) -> np.ndarray:
         """Reject malformed actions before anything is applied, so the state stays unchanged."""

@@ -58,13 +58,13 @@ def object_cloud(base, rng: np.random.Generator, max_points: int) -> dict[str, n
     The arrays are ``xyz`` (M, 3), ``normal`` (M, 3) and ``movable`` (M,) bool.
     """
     hits = base.sensor.camera.capture(base.sensor.camera_pose())
-    cloud = hits.points(np.flatnonzero(hits.valid))
-    on_object = np.isin(cloud["segmentation"], [SEGMENTATION_IDS["object_base"], SEGMENTATION_IDS["movable"]])
+    valid = np.flatnonzero(hits.valid)
+    on_object = np.isin(hits.segmentation[valid], [SEGMENTATION_IDS["object_base"], SEGMENTATION_IDS["movable"]])
     index = np.flatnonzero(on_object)
     if len(index) > max_points:
         index = np.sort(rng.choice(index, size=max_points, replace=False))
-    return dict(xyz=cloud["xyz"][index], normal=cloud["normal"][index],
-                movable=cloud["segmentation"][index] == SEGMENTATION_IDS["movable"])
+    cloud = hits.points(valid[index])  # a pixel's point and normal are its own: only the kept ones are computed
+    return dict(xyz=cloud["xyz"], normal=cloud["normal"], movable=cloud["segmentation"] == SEGMENTATION_IDS["movable"])
 
 
 class FixedPose:

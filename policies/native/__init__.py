@@ -1,8 +1,9 @@
-"""Native kernels of the kinematic rollout model and of the point-cloud encoder, from ``kernels.c``.
+"""Native kernels of the kinematic rollout model, of MPPI and of the point-cloud encoder, from ``kernels.c``.
 
 The rollout model's are the input integration, the chain frames, the clearance and the
-finger push; the encoder's (``baselines.affordance.pointnet2``) farthest-point sampling,
-the ball query, and its shared MLPs' LayerNorm and ReLU (with the pooling) at inference.
+finger push; MPPI's (``policies.mppi``) its sampling; the
+encoder's (``baselines.affordance.pointnet2``) farthest-point sampling, the ball query,
+and its shared MLPs' LayerNorm and ReLU (with the pooling) at inference.
 
 ``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
 ``cc``) into the suite's cache folder and loaded with ctypes (``agent_aware_envs.native``);
@@ -63,6 +64,8 @@ def library() -> ctypes.CDLL | None:
     lib.ball_query.restype = None
     lib.layer_norm_relu.argtypes = [integer, integer, pointer, pointer, pointer, pointer, real, integer, pointer]
     lib.layer_norm_relu.restype = None
+    lib.mppi_sample.argtypes = [i, i, i, p, i, p, i, p, p, i, p, p, p, p, p]
+    lib.mppi_sample.restype = None
     return lib
 
 
@@ -87,7 +90,8 @@ def pointer(tensor: torch.Tensor) -> int:
     return tensor.data_ptr()
 
 
-def _f32(tensor: torch.Tensor) -> torch.Tensor:
+def as_f32(tensor: torch.Tensor) -> torch.Tensor:
+    """``tensor`` as the kernels read it: float32, contiguous (itself where it is both)."""
     return tensor.to(torch.float32).contiguous()
 
 
@@ -99,8 +103,8 @@ def clearance(lib: ctypes.CDLL, link_poses, link_index, object_rotation, object_
     The inputs include the chain's link poses (N, A, 4, 4), the indices (L,) int32 of the links with spheres, and
     world -> closed-part transforms (N, 3, 3) and (N, 3).
     """
-    link_poses = _f32(link_poses)
-    closed_rotation, closed_offset = _f32(closed_rotation), _f32(closed_offset)
+    link_poses = as_f32(link_poses)
+    closed_rotation, closed_offset = as_f32(closed_rotation), as_f32(closed_offset)
     n, all_links = link_poses.shape[:2]
     out = torch.empty(n, dtype=torch.float32)
     lib.clearance(n, all_links, pointer(link_poses), len(link_index), pointer(link_index),
@@ -116,7 +120,7 @@ def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origi
 
     The inputs include finger points (K, T, P, 3), motions (K, T, 3) and start values (K,).
     """
-    finger, motion, value = _f32(finger), _f32(motion), _f32(value)
+    finger, motion, value = as_f32(finger), as_f32(motion), as_f32(value)
     samples, steps, count = finger.shape[:3]
     out = torch.empty(samples, steps, dtype=torch.float32)
     lib.push(samples, steps, count, pointer(finger), pointer(motion), pointer(value), int(revolute), pointer(axis), pointer(origin),
@@ -131,7 +135,7 @@ def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, origin_
     The chain is given as joint types (J,) int32 (0 fixed, 1 revolute, 2 prismatic), axes (J, 3) and origins (J, 12)
     float32 (rotation row-major, then translation), and whether each origin rotates (J,) int32.
     """
-    flat = _f32(q).reshape(-1, q.shape[-1])
+    flat = as_f32(q).reshape(-1, q.shape[-1])
     joints = len(joint_type)
     out = torch.empty(*q.shape[:-1], joints + 1, 4, 4, dtype=torch.float32)
     lib.chain_frames(flat.shape[0], joints, pointer(joint_type), pointer(joint_axis), pointer(joint_origin), pointer(origin_turns),
@@ -151,9 +155,9 @@ def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: 
     and the index of a base's first (x) input, its y and yaw following it, or None.
     """
     samples, steps, n = inputs.shape
-    q0, inputs = _f32(q0), _f32(inputs)
-    velocity0 = None if velocity0 is None else _f32(velocity0)
-    acceleration_limit = None if acceleration_limit is None else _f32(acceleration_limit)
+    q0, inputs = as_f32(q0), as_f32(inputs)
+    velocity0 = None if velocity0 is None else as_f32(velocity0)
+    acceleration_limit = None if acceleration_limit is None else as_f32(acceleration_limit)
     out = torch.empty(samples, steps, n, dtype=torch.float32)
     lib.integrate(samples, steps, n, pointer(q0), pointer(inputs), float(step_s),
                   None if velocity0 is None else pointer(velocity0),
@@ -164,7 +168,7 @@ def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: 
 
 def farthest_point_sample(lib: ctypes.CDLL, xyz: torch.Tensor, count: int) -> torch.Tensor:
     """``kernels.c: farthest_point_sample`` on a CPU tensor: indices (B, count) int64 of points of xyz (B, N, 3)."""
-    xyz = _f32(xyz)
+    xyz = as_f32(xyz)
     batch, n, _ = xyz.shape
     out, scratch = torch.empty(batch, count, dtype=torch.int64), torch.empty(4 * n, dtype=torch.float32)
     lib.farthest_point_sample(batch, n, pointer(xyz), count, pointer(scratch), pointer(out))
@@ -173,7 +177,7 @@ def farthest_point_sample(lib: ctypes.CDLL, xyz: torch.Tensor, count: int) -> to
 
 def ball_query(lib: ctypes.CDLL, xyz: torch.Tensor, centres: torch.Tensor, radius: float, count: int) -> torch.Tensor:
     """``kernels.c: ball_query`` on CPU tensors: indices (B, S, count) int64 into xyz (B, N, 3) per centre (B, S, 3)."""
-    xyz, centres = _f32(xyz), _f32(centres)
+    xyz, centres = as_f32(xyz), as_f32(centres)
     batch, n, _ = xyz.shape
     out = torch.empty(batch, centres.shape[1], count, dtype=torch.int64)
     lib.ball_query(batch, n, pointer(xyz), centres.shape[1], pointer(centres), float(radius), count, pointer(out))
@@ -190,7 +194,7 @@ def layer_norm_relu(lib: ctypes.CDLL, product: torch.Tensor, bias: torch.Tensor,
     rows, channels = product.shape
     if not (product.dtype == torch.float32 and product.is_contiguous()) or rows % group:
         raise ValueError(f"layer_norm_relu needs a contiguous float32 (R, C) product with R a multiple of {group}")
-    bias, gamma, beta = _f32(bias), _f32(gamma), _f32(beta)
+    bias, gamma, beta = as_f32(bias), as_f32(gamma), as_f32(beta)
     out = product if group == 1 else torch.empty(rows // group, channels, dtype=torch.float32)
     lib.layer_norm_relu(rows, channels, pointer(product), pointer(bias), pointer(gamma), pointer(beta), float(eps), group,
                         pointer(out))
@@ -209,9 +213,9 @@ def rollout_cost(lib: ctypes.CDLL, scene: tuple[list, list], q0: torch.Tensor, v
     ``reference`` the (4, 4) pose; ``cost`` the 17 cost parameters (``policies.costs.mode_cost_parameters``).
     """
     samples, steps, n = inputs.shape
-    q0, inputs, reference, cost = _f32(q0), _f32(inputs), _f32(reference), _f32(cost)
-    joint_lower, joint_upper = _f32(joint_lower), _f32(joint_upper)
-    velocity0 = None if velocity0 is None else _f32(velocity0)
+    q0, inputs, reference, cost = as_f32(q0), as_f32(inputs), as_f32(reference), as_f32(cost)
+    joint_lower, joint_upper = as_f32(joint_lower), as_f32(joint_upper)
+    velocity0 = None if velocity0 is None else as_f32(velocity0)
     index, weight = evaluated
     out = torch.empty(samples, dtype=torch.float32)
     before, after = scene
@@ -232,7 +236,7 @@ def resolved_rate(lib: ctypes.CDLL, q: torch.Tensor, pose: torch.Tensor, chain: 
     upper), each (n,); ``posture`` the rest posture times the posture mask and the mask, each (n,); ``config`` the 13
     settings of ``ResolvedRateConfig`` in the kernel's order.
     """
-    q, pose = _f32(q), _f32(pose)
+    q, pose = as_f32(q), as_f32(pose)
     batch, n = q.shape
     out = torch.empty(batch, n, dtype=torch.float32)
     lib.resolved_rate(batch, n, pointer(q), pointer(pose), len(chain[0]), *map(pointer, chain), ee_link,

@@ -929,3 +929,48 @@ void layer_norm_relu(int rows, int channels, float *x, const float *bias, const 
         }
     }
 }
+
+/* ------------------------------------------------------------------ MPPI (policies/mppi.py)
+ *
+ * The candidate sequences of one optimizer iteration. Sequences are (T, n) row-major;
+ * policies/mppi.py's torch code defines what this computes.
+ */
+
+/* out (K, T, n): the fixed rows (the nominal (T, n), cached (C, T, n), candidates (E, T, n)), then the perturbed rows
+ * nominal + std * noise; every row clamped to [lower, upper]. std, lower and upper are (T, n), the same row at every
+ * step, so the loops run over whole sequences. noise is white, (K - fixed, T, n), where knots == 0, else drawn at the
+ * knots, (K - fixed, knots, n), and interpolated over T by interpolation (T, knots).
+ * Products and sums are rounded one by one, as torch's elementwise operations are: white noise gives its samples to
+ * the bit. */
+__attribute__((optimize("fp-contract=off")))
+void mppi_sample(int samples, int steps, int n, const float *nominal, int cached_count, const float *cached,
+                 int candidate_count, const float *candidates, const float *noise, int knots,
+                 const float *interpolation, const float *std, const float *lower, const float *upper, float *out) {
+    size_t length = (size_t)steps * n;
+    int fixed = 1 + cached_count + candidate_count;
+    memcpy(out, nominal, length * sizeof(float));
+    if (cached_count) memcpy(out + length, cached, cached_count * length * sizeof(float));
+    if (candidate_count) memcpy(out + (1 + cached_count) * length, candidates, candidate_count * length * sizeof(float));
+    for (int k = fixed; k < samples; k++) {
+        float *row = out + k * length;
+        if (knots == 0) {
+            const float *z = noise + (k - fixed) * length;
+            for (size_t j = 0; j < length; j++) row[j] = z[j] * std[j];
+        } else {
+            const float *z = noise + (size_t)(k - fixed) * knots * n;
+            for (int t = 0; t < steps; t++) {
+                float *v = row + t * n;
+                for (int i = 0; i < n; i++) v[i] = 0.0f;
+                for (int m = 0; m < knots; m++) {
+                    float w = interpolation[t * knots + m];
+                    for (int i = 0; i < n; i++) v[i] += w * (z[m * n + i] * std[i]);
+                }
+            }
+        }
+        for (size_t j = 0; j < length; j++) row[j] += nominal[j];
+    }
+    for (int k = 0; k < samples; k++) {
+        float *row = out + k * length;
+        for (size_t j = 0; j < length; j++) row[j] = lesser(greater(row[j], lower[j]), upper[j]);
+    }
+}
