@@ -19,11 +19,11 @@ Shapes: K samples, T steps, n_u inputs. One ``optimize`` call
 ``advance(elapsed_s)`` shifts the nominal and cached sequences by the time that
 passed, so the next call starts warm.
 
-On the CPU in float32, steps 1-2 after the draw run as one native kernel
-(``policies.native``): at the paper's K = 12 their small tensor operations cost more
-than the arithmetic. The torch code here defines what it computes; white-noise
-samples are the same to the bit (``tests/test_mppi.py``). The weighting and the shift
-stay in torch, whose matrix products no plain loop matches to the bit.
+On the CPU in float32, steps 1-2 (after the draw), 3-4 and the shift run as native
+kernels (``policies.native``): at the paper's K = 12 the dozens of small tensor
+operations around the rollouts cost more than the arithmetic. The torch code here
+defines what they compute; white-noise samples are the same to the bit, the
+weighted mean and the shift to rounding (``tests/test_mppi.py``).
 """
 
 from __future__ import annotations
@@ -210,6 +210,8 @@ class MPPI:
         costs = rollout_cost(samples)
         if costs.shape != (samples.shape[0],):
             raise ValueError(f"rollout cost must have shape ({samples.shape[0]},), got {tuple(costs.shape)}")
+        if self._native is not None:
+            return self._native_update(samples, costs)
         costs = torch.nan_to_num(costs.to(self.dtype), nan=torch.finfo(self.dtype).max)
         top = costs.max() if self.config.weight_spread == "range" else costs.median()
         spread = max(float(top - costs.min()), 1e-9)
@@ -222,25 +224,55 @@ class MPPI:
         self.last_costs = costs
         return self.nominal
 
+    def _native_update(self, samples: torch.Tensor, costs: torch.Tensor) -> torch.Tensor:
+        """Steps 3-4 of :meth:`optimize` by ``kernels.c: mppi_update``."""
+        K, T = samples.shape[:2]
+        costs = native.as_f32(costs)
+        clean = torch.empty(K, dtype=self.dtype)
+        nominal = torch.empty(T, self.n_u, dtype=self.dtype)
+        cached = torch.empty(self.num_cached, T, self.n_u, dtype=self.dtype)
+        self._native.mppi_update(
+            K, T, self.n_u, samples.data_ptr(), costs.data_ptr(), self.config.temperature,
+            int(self.config.weight_spread == "median"), None if self._smoothing is None else self._smoothing.data_ptr(),
+            self.lower.data_ptr(), self.upper.data_ptr(), self.num_cached, clean.data_ptr(), nominal.data_ptr(),
+            cached.data_ptr())
+        self.nominal, self.cached, self.last_costs = nominal, cached, clean
+        return nominal
+
     def _smooth(self, sequence: torch.Tensor) -> torch.Tensor:
         """The centred moving average of ``sequence`` (T, n_u) along time, the ends padded with the end values."""
         return sequence if self._smoothing is None else self._smoothing @ sequence
 
     def advance(self, elapsed_s: float) -> None:
         """Shift the nominal and cached sequences forward by ``elapsed_s`` (linear interpolation, end held)."""
+        T = self.config.num_steps
         if self._shift is None or self._shift[0] != elapsed_s:  # kept: a policy advances by one control step each time
-            T, step = self.config.num_steps, self.config.step_s
+            step = self.config.step_s
             position = ((torch.arange(T, dtype=torch.float64) * step + elapsed_s) / step).clamp(0, T - 1)
             below = position.floor().long()
             frac = position - below
             # (T, T): row t interpolates the old sequence at t + elapsed_s / step_s
+            above = (below + 1).clamp(max=T - 1)
             shift = torch.zeros(T, T, dtype=torch.float64)
             shift[torch.arange(T), below] += 1 - frac
-            shift[torch.arange(T), (below + 1).clamp(max=T - 1)] += frac
-            self._shift = (elapsed_s, shift.to(self.dtype))
-        shift = self._shift[1]
-        self.nominal = shift @ self.nominal
-        self.cached = shift @ self.cached
+            shift[torch.arange(T), above] += frac
+            shift = shift.to(self.dtype)
+            # the kernel's two taps per row; where the end is held (above == below) the first carries the whole weight
+            taps = torch.stack([below, above], 1)
+            weights = shift.gather(1, taps) * torch.stack([torch.ones(T), (above != below).to(self.dtype)], 1)
+            self._shift = (elapsed_s, shift, taps.to(torch.int32).contiguous(), weights.contiguous())
+        _, shift, taps, weights = self._shift
+        if self._native is None:
+            self.nominal = shift @ self.nominal
+            self.cached = shift @ self.cached
+            return
+        for name in ("nominal", "cached"):
+            sequences = native.as_f32(getattr(self, name))
+            shifted = torch.empty_like(sequences)
+            rows = 1 if sequences.dim() == 2 else sequences.shape[0]
+            self._native.mppi_shift(rows, T, self.n_u, taps.data_ptr(), weights.data_ptr(), sequences.data_ptr(),
+                                    shifted.data_ptr())
+            setattr(self, name, shifted)
 
     @property
     def command(self) -> torch.Tensor:

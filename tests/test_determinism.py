@@ -42,3 +42,21 @@ def test_reset_without_seed_continues_the_seeded_stream():
     env_a.reset()
     env_b.reset()
     assert base_a.object_spec.params == base_b.object_spec.params
+
+
+@pytest.mark.parametrize("robot_uid", ["mobile_panda_finger", "floating_finger"])
+def test_the_cpu_sub_step_loop_leaves_the_simulator_where_maniskills_does(robot_uid):
+    """One CPU env's own sub-step loop against ManiSkill's ``_step_action``, from the same state: the same to the bit."""
+    from mani_skill.envs.sapien_env import BaseEnv
+
+    (env_a, ours), (env_b, theirs) = make(robot_uids=robot_uid), make(robot_uids=robot_uid)
+    env_a.reset(seed=5)
+    env_b.reset(seed=5)
+    rng = np.random.default_rng(1)
+    low, high = ours.single_action_space.low, ours.single_action_space.high
+    for action in rng.uniform(low, high, size=(30, *low.shape)).astype(np.float32):
+        applied = ours._step_action(action)
+        assert torch.equal(applied, BaseEnv._step_action(theirs, action))  # both return the batched tensor
+        for a, b in ((ours.agent.robot, theirs.agent.robot), (ours.object, theirs.object)):
+            assert torch.equal(a.get_qpos(), b.get_qpos()) and torch.equal(a.get_qvel(), b.get_qvel())
+    assert float(ours.object.get_qvel().abs().max()) + float(ours.agent.robot.get_qvel().abs().max()) > 0  # it moved

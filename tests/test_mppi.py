@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 
@@ -179,3 +181,45 @@ def test_native_sampling_draws_what_the_torch_code_does(config):
         fast.optimize(cost, given)
         fast.advance(0.02)
         reference.nominal, reference.cached = fast.nominal.clone(), fast.cached.clone()
+
+
+@pytest.mark.skipif(native.library() is None, reason="no C compiler builds the native kernels")
+@pytest.mark.parametrize("config", [
+    MPPIConfig(noise_variance=0.25),
+    MPPIConfig(num_samples=64, noise_variance=0.25, weight_spread="median", smoothing_window=1),
+    MPPIConfig(num_samples=7, noise_variance=0.25, weight_spread="median", caching_factor=0.0),
+], ids=["paper", "median-unsmoothed", "odd-uncached"])
+def test_native_weighting_and_shift_compute_what_the_torch_code_does(config):
+    """From the same samples and costs: the weighted mean, the cache, the cleaned costs and the time shift."""
+    bounds = ([-1.0] * 3, [1.0] * 3)
+    fast, reference = MPPI(config, *bounds), MPPI(config, *bounds, use_native=False)
+    generator = torch.Generator().manual_seed(2)
+    for step in range(6):
+        reference.nominal, reference.cached = fast.nominal.clone(), fast.cached.clone()
+        reference.generator.set_state(fast.generator.get_state())
+        costs = torch.rand(config.num_samples, generator=generator) * 10.0
+        if step == 2:  # a NaN and infinities: NaN and +inf cost the most, -inf the least
+            costs[2], costs[4], costs[5] = math.nan, math.inf, -math.inf
+        seen = {}
+
+        def rollout(samples, seen=seen, costs=costs):
+            seen[len(seen)] = samples
+            return costs
+
+        fast.optimize(rollout)
+        reference.optimize(rollout)
+        assert torch.equal(seen[0], seen[1])  # the sampling is the same to the bit
+        assert torch.equal(fast.last_costs, reference.last_costs)
+        assert torch.allclose(fast.nominal, reference.nominal, atol=1e-6)
+        assert fast.cached.shape == reference.cached.shape == (fast.num_cached, config.num_steps, 3)
+        if step != 2:  # torch's order among equal costs (two NaN-or-infinite ones) is its own
+            assert torch.equal(fast.cached, reference.cached)
+        else:  # the kernel's: the lower index first
+            cheapest = [int(k) for k in torch.argsort(fast.last_costs, stable=True)[: fast.num_cached]]
+            assert torch.equal(fast.cached, seen[0][cheapest])
+        reference.nominal, reference.cached = fast.nominal.clone(), fast.cached.clone()
+        elapsed = (0.02, 0.0175, 0.9)[step % 3]  # whole, fractional and past the horizon's end (held)
+        fast.advance(elapsed)
+        reference.advance(elapsed)
+        assert torch.allclose(fast.nominal, reference.nominal, atol=1e-6)
+        assert torch.allclose(fast.cached, reference.cached, atol=1e-6)

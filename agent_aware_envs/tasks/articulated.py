@@ -642,18 +642,18 @@ class ArticulatedObjectEnv(BaseEnv):
     def _step_action(self, action):
         """ManiSkill's, with one CPU env's array action set and its sub-steps run in a tight loop.
 
-        The same hooks run in the same order (the agent's, this env's, the physics step, the after-step hook), looked
-        up once per control step: on the CPU, ManiSkill's per-sub-step dispatch and its action's tensor round trip
-        cost as much Python time as a third of the physics.
+        The same hooks run in the same order (the agent's, this env's, the scene's step, the after-step hook), looked
+        up once per control step rather than dispatched anew at every sub-step; the array goes to the agent as a
+        tensor without ManiSkill's copy through ``torch.tensor``.
         """
         if self.gpu_sim_enabled or not isinstance(action, np.ndarray) or self.agent is None:
             return super()._step_action(action)
-        action = torch.from_numpy(action.copy())  # step validated it: float32, one env's shape or (1, *shape)
+        action = torch.from_numpy(np.array(action, dtype=np.float32))  # a copy, float32 as ManiSkill's tensor is
         if action.shape == self._orig_single_action_space.shape:
             action = action[None]
         self.agent.set_action(action)
         agent_sub_step, env_sub_step = self.agent.before_simulation_step, self._before_simulation_step
-        physics_step, after_sub_step = self.scene.px.step, self._after_simulation_step  # scene.step is px.step
+        physics_step, after_sub_step = self.scene.step, self._after_simulation_step
         self._before_control_step()
         for _ in range(self._sim_steps_per_control):
             agent_sub_step()

@@ -1,7 +1,7 @@
 """Native kernels of the kinematic rollout model, of MPPI and of the point-cloud encoder, from ``kernels.c``.
 
 The rollout model's are the input integration, the chain frames, the clearance and the
-finger push; MPPI's (``policies.mppi``) its sampling; the
+finger push; MPPI's (``policies.mppi``) its sampling, weighting and time shift; the
 encoder's (``baselines.affordance.pointnet2``) farthest-point sampling, the ball query,
 and its shared MLPs' LayerNorm and ReLU (with the pooling) at inference.
 
@@ -66,6 +66,10 @@ def library() -> ctypes.CDLL | None:
     lib.layer_norm_relu.restype = None
     lib.mppi_sample.argtypes = [i, i, i, p, i, p, i, p, p, i, p, p, p, p, p]
     lib.mppi_sample.restype = None
+    lib.mppi_update.argtypes = [i, i, i, p, p, ctypes.c_double, i, p, p, p, i, p, p, p]
+    lib.mppi_update.restype = None
+    lib.mppi_shift.argtypes = [i, i, i, p, p, p, p]
+    lib.mppi_shift.restype = None
     return lib
 
 

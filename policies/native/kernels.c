@@ -13,6 +13,7 @@
  * kind (0 box, 1 cylinder).
  */
 
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -932,8 +933,10 @@ void layer_norm_relu(int rows, int channels, float *x, const float *bias, const 
 
 /* ------------------------------------------------------------------ MPPI (policies/mppi.py)
  *
- * The candidate sequences of one optimizer iteration. Sequences are (T, n) row-major;
- * policies/mppi.py's torch code defines what this computes.
+ * One optimizer iteration in three calls around the rollout cost: mppi_sample writes the
+ * candidate sequences, mppi_update weighs them by their costs, mppi_shift moves sequences
+ * forward in time. Sequences are (T, n) row-major; policies/mppi.py's torch code defines
+ * what they compute.
  */
 
 /* out (K, T, n): the fixed rows (the nominal (T, n), cached (C, T, n), candidates (E, T, n)), then the perturbed rows
@@ -972,5 +975,87 @@ void mppi_sample(int samples, int steps, int n, const float *nominal, int cached
     for (int k = 0; k < samples; k++) {
         float *row = out + k * length;
         for (size_t j = 0; j < length; j++) row[j] = lesser(greater(row[j], lower[j]), upper[j]);
+    }
+}
+
+/* Weigh samples x (K, T, n) by their costs (K,): clean (K,) gets the costs with NaN and +inf as FLT_MAX and -inf as
+ * -FLT_MAX; the weights are softmax(-temperature J / spread), spread = max(top - J_min, 1e-9) with top the largest
+ * cost (median == 0) or the lower median (median == 1). nominal (T, n) gets their weighted mean, smoothed by
+ * smoothing (T, T) unless it is NULL, clamped to [lower, upper]; cached (C, T, n) the C cheapest samples, cheapest
+ * first (ties in index order). */
+void mppi_update(int samples, int steps, int n, const float *x, const float *costs, double temperature, int median,
+                 const float *smoothing, const float *lower, const float *upper, int cached_count, float *clean,
+                 float *nominal, float *cached) {
+    size_t length = (size_t)steps * n;
+    float low = INFINITY, high = -INFINITY;
+    for (int k = 0; k < samples; k++) {
+        float c = costs[k];
+        clean[k] = isnan(c) || c == INFINITY ? FLT_MAX : (c == -INFINITY ? -FLT_MAX : c);
+        low = lesser(low, clean[k]);
+        high = greater(high, clean[k]);
+    }
+    float top = high;
+    if (median) {  /* the ((K - 1) / 2)-th smallest: count, for each cost, those below and equal to it */
+        int rank = (samples - 1) / 2;
+        for (int k = 0; k < samples; k++) {
+            int below = 0, equal = 0;
+            for (int m = 0; m < samples; m++) {
+                below += clean[m] < clean[k];
+                equal += clean[m] == clean[k];
+            }
+            if (below <= rank && rank < below + equal) {
+                top = clean[k];
+                break;
+            }
+        }
+    }
+    double spread = (double)(top - low);
+    if (spread < 1e-9) spread = 1e-9;
+    float scale = (float)(-temperature / spread), most = -INFINITY, total = 0.0f;
+    float weight[samples];
+    for (int k = 0; k < samples; k++) {
+        weight[k] = clean[k] * scale;
+        most = greater(most, weight[k]);
+    }
+    for (int k = 0; k < samples; k++) total += weight[k] = expf(weight[k] - most);
+    for (int k = 0; k < samples; k++) weight[k] /= total;
+    float mean[length];
+    memset(mean, 0, sizeof(mean));
+    for (int k = 0; k < samples; k++)
+        for (size_t j = 0; j < length; j++) mean[j] += weight[k] * x[k * length + j];
+    for (int t = 0; t < steps; t++) {
+        float *v = nominal + t * n;
+        if (smoothing) {
+            for (int i = 0; i < n; i++) v[i] = 0.0f;
+            for (int s = 0; s < steps; s++) {
+                float w = smoothing[t * steps + s];
+                if (w != 0.0f)  /* a band: the window's few steps */
+                    for (int i = 0; i < n; i++) v[i] += w * mean[s * n + i];
+            }
+        } else {
+            for (int i = 0; i < n; i++) v[i] = mean[t * n + i];
+        }
+        for (int i = 0; i < n; i++) v[i] = lesser(greater(v[i], lower[i]), upper[i]);
+    }
+    unsigned char taken[samples];
+    memset(taken, 0, sizeof(taken));
+    for (int c = 0; c < cached_count; c++) {
+        int best = -1;
+        for (int k = 0; k < samples; k++)
+            if (!taken[k] && (best < 0 || clean[k] < clean[best])) best = k;
+        taken[best] = 1;
+        memcpy(cached + c * length, x + best * length, length * sizeof(float));
+    }
+}
+
+/* out (R, T, n) = x (R, T, n) moved forward in time: out[t] = weight[2t] x[index[2t]] + weight[2t+1] x[index[2t+1]]. */
+void mppi_shift(int rows, int steps, int n, const int *index, const float *weight, const float *x, float *out) {
+    for (int r = 0; r < rows; r++) {
+        const float *in = x + (size_t)r * steps * n;
+        float *to = out + (size_t)r * steps * n;
+        for (int t = 0; t < steps; t++) {
+            const float *a = in + index[2 * t] * n, *b = in + index[2 * t + 1] * n;
+            for (int i = 0; i < n; i++) to[t * n + i] = weight[2 * t] * a[i] + weight[2 * t + 1] * b[i];
+        }
     }
 }
