@@ -95,8 +95,8 @@ def pointer(tensor: torch.Tensor) -> int:
 
 
 def as_f32(tensor: torch.Tensor) -> torch.Tensor:
-    """``tensor`` as the kernels read it: float32, contiguous (itself where it is both)."""
-    return tensor.to(torch.float32).contiguous()
+    """``tensor`` as the kernels read it: float32, contiguous, in CPU memory (itself where it is all three)."""
+    return tensor.to(device="cpu", dtype=torch.float32).contiguous()
 
 
 def clearance(lib: ctypes.CDLL, link_poses, link_index, object_rotation, object_offset, closed_rotation, closed_offset,
