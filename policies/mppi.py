@@ -133,8 +133,8 @@ class MPPI:
         self.generator = torch.Generator()
         self._native = native.library() if use_native and dtype == torch.float32 else None
         # the sampling kernel's per-element rows (T, n_u): its loops run over whole sequences
-        self._native_rows = [row.expand(self.config.num_steps, self.n_u).contiguous()
-                             for row in (self.noise_std, self.lower, self.upper)]
+        self._native_rows = None if self._native is None else [
+            row.expand(self.config.num_steps, self.n_u).contiguous() for row in (self.noise_std, self.lower, self.upper)]
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -257,15 +257,18 @@ class MPPI:
             shift[torch.arange(T), below] += 1 - frac
             shift[torch.arange(T), above] += frac
             shift = shift.to(self.dtype)
-            # the kernel's two taps per row; where the end is held (above == below) the first carries the whole weight
-            taps = torch.stack([below, above], 1)
-            weights = shift.gather(1, taps) * torch.stack([torch.ones(T), (above != below).to(self.dtype)], 1)
-            self._shift = (elapsed_s, shift, taps.to(torch.int32).contiguous(), weights.contiguous())
-        _, shift, taps, weights = self._shift
+            if self._native is None:
+                self._shift = (elapsed_s, shift)
+            else:  # the kernel's two taps per row; where the end is held (above == below) the first has all the weight
+                taps = torch.stack([below, above], 1)
+                weights = shift.gather(1, taps) * torch.stack([torch.ones(T), (above != below).to(self.dtype)], 1)
+                self._shift = (elapsed_s, (taps.to(torch.int32).contiguous(), weights.contiguous()))
         if self._native is None:
+            shift = self._shift[1]
             self.nominal = shift @ self.nominal
             self.cached = shift @ self.cached
             return
+        taps, weights = self._shift[1]
         for name in ("nominal", "cached"):
             sequences = native.as_f32(getattr(self, name))
             shifted = torch.empty_like(sequences)
