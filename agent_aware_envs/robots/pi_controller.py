@@ -133,6 +133,7 @@ class PIJointVelController(BaseController):
         self._measured = np.zeros((num_envs, 2, n), dtype=np.float32)
         self._tau = np.zeros((num_envs, n), dtype=np.float32)
         self._kernel = self._native_substep()
+        self._cpu_substep = None if self.scene.gpu_sim_enabled else self._one_cpu_env_substep()
 
     def _native_substep(self):
         """The kernel's sub-step as a call without arguments, or None for the NumPy code."""
@@ -146,6 +147,25 @@ class PIJointVelController(BaseController):
         self._model = model  # kept alive: the kernel reads it through the pointers below
         pointers = [array.ctypes.data for array in (*model, self._measured, self._state, self._tau)]
         return functools.partial(lib.pi_substep, self.scene.num_envs, *pointers)
+
+    def _one_cpu_env_substep(self):
+        """:meth:`before_simulation_step` of ManiSkill's one CPU env as a call without arguments.
+
+        It reads and drives the PhysX articulation directly (the batched torch views cost more than the physics),
+        with what it touches looked up once: it runs ten times a control step.
+        """
+        physx_art = self.articulation._objs[0]
+        measured_q, measured_qd, tau = self._measured[0, 0], self._measured[0, 1], self._tau[0]
+        torques = self._kernel if self._kernel is not None else self._numpy_torques
+        set_qf = physx_art.set_qf
+
+        def substep():
+            measured_q[:] = physx_art.qpos
+            measured_qd[:] = physx_art.qvel
+            torques()
+            set_qf(tau)
+
+        return substep
 
     def reset(self):
         """Zero the integrated velocity error, the desired velocity and the reference, shape (num_envs, n) each."""
@@ -181,23 +201,17 @@ class PIJointVelController(BaseController):
 
     def before_simulation_step(self):
         """Ramp the desired velocity toward the reference and apply the compensated PI torques, clipped to effort."""
-        gpu = self.scene.gpu_sim_enabled
-        if gpu:
-            self._measured[:, 0] = self.articulation.get_qpos().cpu().numpy()
-            self._measured[:, 1] = self.articulation.get_qvel().cpu().numpy()
-        else:
-            # one CPU env: read the PhysX articulation directly, the batched torch views cost more than the physics
-            physx_art = self.articulation._objs[0]
-            self._measured[0, 0], self._measured[0, 1] = physx_art.qpos, physx_art.qvel
+        if self._cpu_substep is not None:
+            self._cpu_substep()
+            return
+        self._measured[:, 0] = self.articulation.get_qpos().cpu().numpy()
+        self._measured[:, 1] = self.articulation.get_qvel().cpu().numpy()
         if self._kernel is not None:
             self._kernel()
         else:
             self._numpy_torques()
-        if gpu:
-            self.articulation.set_qf(torch.from_numpy(self._tau).to(self.device))
-            self.scene.px.gpu_apply_articulation_qf()
-        else:
-            physx_art.set_qf(self._tau[0])
+        self.articulation.set_qf(torch.from_numpy(self._tau).to(self.device))
+        self.scene.px.gpu_apply_articulation_qf()
 
     def _numpy_torques(self):
         """The sub-step in NumPy with Pinocchio's inverse dynamics: updates the state, writes ``_tau``."""

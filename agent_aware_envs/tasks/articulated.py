@@ -15,6 +15,7 @@ import sapien
 import sapien.physx as physx
 import torch
 from gymnasium.utils import seeding
+from mani_skill.agents.base_agent import BaseAgent
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import common, sapien_utils
@@ -329,11 +330,13 @@ class ArticulatedObjectEnv(BaseEnv):
         self._joint_bounds_np = tuple(np.float32(float(bound[0])) for bound in self._joint_bounds)
         self._per_degree_np = np.float32(float(self._per_degree[0]))
         self._damping = tensor([[s.physics.damping] for s in specs])
-        self._negative_damping_np = [np.float32(-s.physics.damping) for s in specs]
+        self._negative_damping_np = np.float32(-specs[0].physics.damping)
         if self.num_envs == 1:
             self.object = objects[0]
         else:
             self.object = Articulation.merge(objects, name="object")
+        # one CPU env (ManiSkill's CPU backend has one): the sub-steps drive its PhysX articulation directly
+        self._cpu_part = None if self.scene.gpu_sim_enabled else objects[0]._objs[0]
 
     def _build_ground(self):
         builder = self.scene.create_actor_builder()
@@ -400,12 +403,12 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _before_simulation_step(self):
         # viscous joint damping (the Coulomb part is the object's velocity drive)
-        if self.gpu_sim_enabled:
-            self.object.set_qf(-self._damping * self.object.get_qvel())
-            self.scene.px.gpu_apply_articulation_qf()
-        else:  # one CPU env (ManiSkill's CPU backend has one)
-            part = self.object._objs[0]
-            part.set_qf(self._negative_damping_np[0] * part.qvel)
+        part = self._cpu_part
+        if part is not None:
+            part.set_qf(self._negative_damping_np * part.qvel)
+            return
+        self.object.set_qf(-self._damping * self.object.get_qvel())
+        self.scene.px.gpu_apply_articulation_qf()
 
     # ------------------------------------------------------------------ model and evaluation
 
@@ -652,7 +655,12 @@ class ArticulatedObjectEnv(BaseEnv):
         if action.shape == self._orig_single_action_space.shape:
             action = action[None]
         self.agent.set_action(action)
-        agent_sub_step, env_sub_step = self.agent.before_simulation_step, self._before_simulation_step
+        agent = self.agent
+        # ManiSkill's agent hook only calls its controller's: an agent that keeps it gets its controller's bound here
+        agent_sub_step = (agent.controller.before_simulation_step
+                          if type(agent).before_simulation_step is BaseAgent.before_simulation_step
+                          else agent.before_simulation_step)
+        env_sub_step = self._before_simulation_step
         physics_step, after_sub_step = self.scene.step, self._after_simulation_step
         self._before_control_step()
         for _ in range(self._sim_steps_per_control):
