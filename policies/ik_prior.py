@@ -108,6 +108,10 @@ class ResolvedRatePrior:
             [c.gain, c.max_tip_speed, c.damping, c.axis_weight, c.posture_gain, c.stance_gain, c.stance_reach,
              c.stance_min_distance, c.stance_max_distance, c.arm_reach, c.limit_zone, c.limit_margin, c.step],
             dtype=f32)
+        self._native_constants = native.resolved_rate_constants(
+            robot.chain._native_chain, robot.ee_index, robot.shoulder_index,
+            None if self._base is None else self._base.start, self._native_bounds, self._native_posture,
+            self._native_config)
 
     def velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """Inputs (..., n) that move the tip from joint values ``q`` (..., n) toward ``pose`` (..., 4, 4).
@@ -161,14 +165,12 @@ class ResolvedRatePrior:
 
     def _native_velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """:meth:`velocity` in one native call (``policies.native``, ``resolved_rate``)."""
+        if q.dim() == 1 and pose.dim() == 2:  # the controller's guide: one configuration, one pose
+            return native.resolved_rate(self._native, q[None], pose[None], self._native_constants)[0]
         batch = np.broadcast_shapes(q.shape[:-1], pose.shape[:-2])  # torch.broadcast_shapes imports sympy
         flat_q = q.expand(*batch, q.shape[-1]).reshape(-1, q.shape[-1])
         flat_pose = pose.expand(*batch, 4, 4).reshape(-1, 4, 4)
-        robot = self.robot
-        base = None if self._base is None else self._base.start
-        inputs = native.resolved_rate(self._native, flat_q, flat_pose, robot.chain._native_chain, robot.ee_index,
-                                      robot.shoulder_index, base, self._native_bounds, self._native_posture,
-                                      self._native_config)
+        inputs = native.resolved_rate(self._native, flat_q, flat_pose, self._native_constants)
         return inputs.reshape(*batch, q.shape[-1])
 
     def _stance_inputs(self, q: torch.Tensor, q_np: np.ndarray, point: np.ndarray, axis: np.ndarray):

@@ -208,7 +208,8 @@ def link_rotation_and_position(frames, link: int) -> tuple[torch.Tensor, torch.T
 def link_pose(frames, link: int) -> torch.Tensor:
     """The world poses (..., 4, 4) of link ``link`` from chain frames (a view of the native kernel's output)."""
     if isinstance(frames, NativeFrames):
-        return frames.poses[..., link, :, :]
+        poses = frames.poses
+        return poses[link] if poses.dim() == 3 else poses[..., link, :, :]  # one configuration: a plain index
     columns, position = frames[link]
     pose = torch.zeros(*position.shape[:-1], 4, 4, dtype=position.dtype)
     pose[..., :3, :3] = torch.stack(columns, dim=-1)

@@ -226,8 +226,9 @@ class MPPIPolicy:
         if self._tip_at is None or self._tip_at[0] is not q:  # a step asks twice (the pose, the approach) at one q
             self._tip_at = (q, self.robot.ee_pose(self.robot.chain.frames(q)).numpy().copy())
         tip = self._tip_at[1]
-        return (float(np.linalg.norm(tip[:3, 3] - pose[:3, 3])),
-                math.acos(min(max(float(tip[:3, 2] @ pose[:3, 2]), -1.0), 1.0)))
+        offset = tip[:3, 3] - pose[:3, 3]
+        # np.linalg.norm's own arithmetic on a vector, without its checks: sqrt of the dot product
+        return (float(np.sqrt(offset.dot(offset))), math.acos(min(max(float(tip[:3, 2] @ pose[:3, 2]), -1.0), 1.0)))
 
     def _within(self, distance: float, angle: float) -> bool:
         """Whether tip errors (from :meth:`_errors`) are within the reach tolerances."""

@@ -119,7 +119,6 @@ class PIJointVelController(BaseController):
         self._ki = np.broadcast_to(np.asarray(self.config.ki, dtype=np.float64), n).copy()
         self._effort = np.broadcast_to(np.asarray(self.config.effort_limit, dtype=np.float64), n).copy()
         self._accel = np.broadcast_to(np.asarray(self.config.acceleration_limit, dtype=np.float64), n).copy()
-        self._models = [art.create_pinocchio_model() for art in self.articulation._objs]
         self._indices = self.active_joint_indices.cpu().numpy()
         self._all_joints = np.array_equal(self._indices, np.arange(self.articulation.max_dof))
         self._accel_step = self._accel * self._dt
@@ -212,6 +211,11 @@ class PIJointVelController(BaseController):
             self._numpy_torques()
         self.articulation.set_qf(torch.from_numpy(self._tau).to(self.device))
         self.scene.px.gpu_apply_articulation_qf()
+
+    @functools.cached_property
+    def _models(self) -> list:
+        """SAPIEN's Pinocchio model of each env's articulation, made on first use (a few ms per reset otherwise)."""
+        return [art.create_pinocchio_model() for art in self.articulation._objs]
 
     def _numpy_torques(self):
         """The sub-step in NumPy with Pinocchio's inverse dynamics: updates the state, writes ``_tau``."""

@@ -9,6 +9,7 @@ their content, so every process loads the same file and nothing is downloaded.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -194,10 +195,9 @@ def floating_finger_urdf() -> list[ET.Element]:
     return elements
 
 
-def write_robot_files(
-    name: str, elements: list[ET.Element], ignore_pairs: list[tuple[str, str]], visual: bool
-) -> str:
-    """Write ``<name>-<hash>.urdf`` (+ ``.srdf``) into the cache and return the URDF path.
+def _robot_texts(name: str, elements: list[ET.Element], ignore_pairs: list[tuple[str, str]],
+                 visual: bool) -> tuple[str, str]:
+    """The URDF and SRDF texts of robot ``name`` (the SRDF lists the collision pairs to ignore).
 
     With ``visual=False`` every ``<visual>`` is dropped: SAPIEN raises on any visual
     shape or render material when there is no render device.
@@ -208,14 +208,16 @@ def write_robot_files(
         for link in robot.iter("link"):
             for element in link.findall("visual"):
                 link.remove(element)
-    urdf_text = ET.tostring(robot, encoding="unicode")
     srdf = ET.Element("robot", name=name)
     for a, b in ignore_pairs:
         ET.SubElement(srdf, "disable_collisions", link1=a, link2=b, reason="Adjacent")
-    srdf_text = ET.tostring(srdf, encoding="unicode")
+    return ET.tostring(robot, encoding="unicode"), ET.tostring(srdf, encoding="unicode")
+
+
+def _written(name: str, urdf_text: str, srdf_text: str) -> str:
+    """The cache's ``<name>-<hash>.urdf`` of these texts, its ``.srdf`` beside it, written where missing; its path."""
     digest = hashlib.sha1((urdf_text + srdf_text).encode()).hexdigest()[:12]
-    directory = _cache_dir()
-    urdf_path = directory / f"{name}-{digest}.urdf"
+    urdf_path = _cache_dir() / f"{name}-{digest}.urdf"
     if not urdf_path.exists():
         # write-then-rename so concurrent workers never read a half-written file
         for path, text in ((urdf_path.with_suffix(".srdf"), srdf_text), (urdf_path, urdf_text)):
@@ -225,14 +227,25 @@ def write_robot_files(
     return str(urdf_path)
 
 
-def mobile_panda_finger_path(visual: bool) -> str:
-    """Path of the mobile robot's generated URDF (with visual shapes when ``visual``), its SRDF beside it."""
+@functools.cache
+def _mobile_panda_finger_texts(visual: bool) -> tuple[str, str]:
+    # made once per process: an env builds its robot anew at every reset to a new object
     pairs = _panda_collision_pairs(set())
     pairs += [("base_link", "panda_link0"), ("base_link", "panda_link1"), ("base_link", "panda_link2"),
               ("finger", "panda_link7"), ("finger", "panda_link6"), ("finger", "panda_link5")]
-    return write_robot_files("mobile_panda_finger", mobile_panda_finger_urdf(), pairs, visual)
+    return _robot_texts("mobile_panda_finger", mobile_panda_finger_urdf(), pairs, visual)
+
+
+@functools.cache
+def _floating_finger_texts(visual: bool) -> tuple[str, str]:
+    return _robot_texts("floating_finger", floating_finger_urdf(), [], visual)
+
+
+def mobile_panda_finger_path(visual: bool) -> str:
+    """Path of the mobile robot's generated URDF (with visual shapes when ``visual``), its SRDF beside it."""
+    return _written("mobile_panda_finger", *_mobile_panda_finger_texts(visual))
 
 
 def floating_finger_path(visual: bool) -> str:
     """Path of the floating finger's generated URDF (with visual shapes when ``visual``), its SRDF beside it."""
-    return write_robot_files("floating_finger", floating_finger_urdf(), [], visual)
+    return _written("floating_finger", *_floating_finger_texts(visual))

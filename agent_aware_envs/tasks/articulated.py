@@ -441,8 +441,8 @@ class ArticulatedObjectEnv(BaseEnv):
             return {key: value.clone() if key in ("start_qpos", "target_qpos") else value for key, value in values.items()}
         # one CPU env: the same formulas in NumPy, where tiny torch calls would cost more: the robot's on the PhysX
         # arrays, the object's on float32 scalars; each value is made a (1,) array at the end
-        robot, part = self.agent.robot._objs[0], self.object._objs[0]
-        values = self._evaluation(part.qpos[0], part.qvel[0], robot.qpos[None], robot.qvel[None], self._joint_bounds_np,
+        robot, part = self.agent.robot._objs[0], self._cpu_part
+        values = self._evaluation(part.qpos[0], part.qvel[0], robot.qpos, robot.qvel, self._joint_bounds_np,
                                   self._per_degree_np, self.start_qpos.numpy()[0], self.target_qpos.numpy()[0])
         return {key: torch.from_numpy(value.reshape(1)) for key, value in values.items()}
 
@@ -474,15 +474,18 @@ class ArticulatedObjectEnv(BaseEnv):
         return dict(qpos=torch.from_numpy(robot.qpos[None]), qvel=torch.from_numpy(robot.qvel[None]))
 
     def _get_obs_extra(self, info: dict):
+        part = self._cpu_part
+        if part is not None:  # one CPU env: NumPy copies made tensors, where each torch call would cost more
+            return dict(
+                object_qpos=torch.from_numpy(part.qpos.reshape(1, 1)),
+                object_qvel=torch.from_numpy(part.qvel.reshape(1, 1)),
+                target_qpos=torch.from_numpy(self.target_qpos.numpy().reshape(1, 1).copy()),
+                task_direction=torch.from_numpy(np.full((1, 1), self.task_direction, dtype=np.float32)),
+            )
         n = self.num_envs
-        if self.gpu_sim_enabled:
-            qpos, qvel = self.object.get_qpos().reshape(n, 1).clone(), self.object.get_qvel().reshape(n, 1).clone()
-        else:
-            part = self.object._objs[0]
-            qpos, qvel = torch.from_numpy(part.qpos.reshape(1, 1)), torch.from_numpy(part.qvel.reshape(1, 1))
         return dict(
-            object_qpos=qpos,
-            object_qvel=qvel,
+            object_qpos=self.object.get_qpos().reshape(n, 1).clone(),
+            object_qvel=self.object.get_qvel().reshape(n, 1).clone(),
             target_qpos=self.target_qpos.reshape(n, 1).clone(),
             task_direction=torch.full((n, 1), self.task_direction, device=self.device),
         )

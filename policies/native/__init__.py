@@ -96,6 +96,8 @@ def pointer(tensor: torch.Tensor) -> int:
 
 def as_f32(tensor: torch.Tensor) -> torch.Tensor:
     """``tensor`` as the kernels read it: float32, contiguous, in CPU memory (itself where it is all three)."""
+    if tensor.dtype == torch.float32 and tensor.is_cpu and tensor.is_contiguous():
+        return tensor  # the common case, without two dispatched calls: a control step makes about twenty of these
     return tensor.to(device="cpu", dtype=torch.float32).contiguous()
 
 
@@ -231,19 +233,25 @@ def rollout_cost(lib: ctypes.CDLL, scene: tuple[list, list], q0: torch.Tensor, v
     return out
 
 
-def resolved_rate(lib: ctypes.CDLL, q: torch.Tensor, pose: torch.Tensor, chain: tuple, ee_link: int,
-                  shoulder_link: int | None, base: int | None, bounds: tuple, posture: tuple,
-                  config: torch.Tensor) -> torch.Tensor:
-    """``kernels.c: resolved_rate``: inputs (B, n) for joint values q (B, n) and poses (B, 4, 4).
+def resolved_rate_constants(chain: tuple, ee_link: int, shoulder_link: int | None, base: int | None, bounds: tuple,
+                            posture: tuple, config: torch.Tensor) -> tuple:
+    """The constant arguments of :func:`resolved_rate`, packed once (the caller keeps the tensors alive).
 
     ``chain`` is ``KinematicChain``'s packed chain; ``bounds`` the joint and velocity bounds (lower, upper, lower,
     upper), each (n,); ``posture`` the rest posture times the posture mask and the mask, each (n,); ``config`` the 13
-    settings of ``ResolvedRateConfig`` in the kernel's order.
+    settings of ``ResolvedRateConfig`` in the kernel's order; all float32 and contiguous but the chain's int32 parts.
+    """
+    return (len(chain[0]), *map(pointer, chain), ee_link, -1 if shoulder_link is None else shoulder_link,
+            -1 if base is None else base, *map(pointer, bounds), *map(pointer, posture), pointer(config))
+
+
+def resolved_rate(lib: ctypes.CDLL, q: torch.Tensor, pose: torch.Tensor, constants: tuple) -> torch.Tensor:
+    """``kernels.c: resolved_rate``: inputs (B, n) for joint values q (B, n) and poses (B, 4, 4).
+
+    ``constants`` are the robot's and the settings' (:func:`resolved_rate_constants`).
     """
     q, pose = as_f32(q), as_f32(pose)
     batch, n = q.shape
     out = torch.empty(batch, n, dtype=torch.float32)
-    lib.resolved_rate(batch, n, pointer(q), pointer(pose), len(chain[0]), *map(pointer, chain), ee_link,
-                      -1 if shoulder_link is None else shoulder_link, -1 if base is None else base,
-                      *map(pointer, bounds), *map(pointer, posture), pointer(config), pointer(out))
+    lib.resolved_rate(batch, n, pointer(q), pointer(pose), *constants, pointer(out))
     return out
