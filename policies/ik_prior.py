@@ -166,7 +166,7 @@ class ResolvedRatePrior:
     def _native_velocity(self, q: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
         """:meth:`velocity` in one native call (``policies.native``, ``resolved_rate``)."""
         if q.dim() == 1 and pose.dim() == 2:  # the controller's guide: one configuration, one pose
-            return native.resolved_rate(self._native, q[None], pose[None], self._native_constants)[0]
+            return native.resolved_rate(self._native, q, pose, self._native_constants)
         batch = np.broadcast_shapes(q.shape[:-1], pose.shape[:-2])  # torch.broadcast_shapes imports sympy
         flat_q = q.expand(*batch, q.shape[-1]).reshape(-1, q.shape[-1])
         flat_pose = pose.expand(*batch, 4, 4).reshape(-1, 4, 4)

@@ -206,6 +206,8 @@ class MPPIPolicy:
         It holds q, the object value, and the velocity in input coordinates.
         """
         def flat(x):
+            if isinstance(x, torch.Tensor):
+                x = x.numpy(force=True)  # one torch call; NumPy's conversion of a tensor takes a few
             return np.asarray(x, dtype=np.float32).reshape(-1)
 
         if isinstance(obs, dict) and "agent" in obs:

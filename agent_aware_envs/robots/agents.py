@@ -107,9 +107,11 @@ class _FingerAgent(BaseAgent):
 
     def set_action(self, action):
         """ManiSkill's: reject a NaN action on the CPU backend, then hand it to the controller."""
-        # ManiSkill runs the check through NumPy on the torch tensor: 10 us a step, against 5 us in torch
-        if not self.scene.gpu_sim_enabled and bool(torch.as_tensor(action).isnan().any()):
-            raise ValueError("Action cannot be NaN. Environment received:", action)
+        if not self.scene.gpu_sim_enabled:
+            # on a NumPy view of the CPU tensor: one torch call, where the check in torch takes four
+            values = action.numpy(force=True) if isinstance(action, torch.Tensor) else np.asarray(action)
+            if np.isnan(values).any():
+                raise ValueError("Action cannot be NaN. Environment received:", action)
         self.controller.set_action(action)
 
     def _after_init(self):

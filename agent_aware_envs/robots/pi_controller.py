@@ -189,7 +189,7 @@ class PIJointVelController(BaseController):
         """Take ``action`` as the velocity reference of the next control step, base-frame entries rotated to world."""
         action = self._preprocess_action(action)
         if isinstance(action, torch.Tensor):
-            action = action.detach().cpu().numpy()
+            action = action.numpy(force=True)  # detached, in CPU memory: one torch call
         action = np.asarray(action, dtype=np.float64)
         self._u_next[:] = self._to_joint_space(action)
 

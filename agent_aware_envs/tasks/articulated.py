@@ -573,11 +573,18 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         """Progress toward the target clamped to [0, 1], plus 1 on success (num_envs,)."""
-        return info["progress"].clamp(0.0, 1.0) + info["success"].float()
+        return self._dense_reward(info, 1.0)
 
     def compute_normalized_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         """The dense reward divided by its maximum, 2, so it lies in [0, 1] (num_envs,)."""
-        return self.compute_dense_reward(obs, action, info) / 2.0
+        return self._dense_reward(info, 2.0)
+
+    def _dense_reward(self, info: dict, divisor: float) -> torch.Tensor:
+        """(clamp(progress, 0, 1) + success) / divisor (num_envs,), float32 (the division by 1 is exact)."""
+        progress, success = info["progress"], info["success"]
+        if progress.is_cpu:  # the same float32 arithmetic in NumPy, where each small torch call would cost more
+            return torch.from_numpy((np.minimum(np.maximum(progress.numpy(), 0.0), 1.0) + success.numpy()) / divisor)
+        return (progress.clamp(0.0, 1.0) + success.float()) / divisor
 
     # ------------------------------------------------------------------ state
 

@@ -28,7 +28,9 @@ class ProtocolTimeLimit(gym.Wrapper, gym.utils.RecordConstructorArgs):
         obs, reward, terminated, truncated, info = self.env.step(action)
         base = self.env.unwrapped
         limit_hit = base.elapsed_steps >= base.max_episode_steps
-        truncated = torch.as_tensor(truncated, device=limit_hit.device) | limit_hit
+        if not isinstance(truncated, torch.Tensor):
+            truncated = torch.as_tensor(truncated, device=limit_hit.device)
+        truncated = truncated | limit_hit
         return obs, reward, terminated, truncated, info
 
 

@@ -141,11 +141,11 @@ def chain_frames(lib: ctypes.CDLL, joint_type, joint_axis, joint_origin, origin_
     The chain is given as joint types (J,) int32 (0 fixed, 1 revolute, 2 prismatic), axes (J, 3) and origins (J, 12)
     float32 (rotation row-major, then translation), and whether each origin rotates (J,) int32.
     """
-    flat = as_f32(q).reshape(-1, q.shape[-1])
+    q = as_f32(q)
     joints = len(joint_type)
     out = torch.empty(*q.shape[:-1], joints + 1, 4, 4, dtype=torch.float32)
-    lib.chain_frames(flat.shape[0], joints, pointer(joint_type), pointer(joint_axis), pointer(joint_origin), pointer(origin_turns),
-                     q.shape[-1], pointer(flat), pointer(out))
+    lib.chain_frames(q.numel() // q.shape[-1], joints, pointer(joint_type), pointer(joint_axis), pointer(joint_origin),
+                     pointer(origin_turns), q.shape[-1], pointer(q), pointer(out))
     return out
 
 
@@ -246,12 +246,12 @@ def resolved_rate_constants(chain: tuple, ee_link: int, shoulder_link: int | Non
 
 
 def resolved_rate(lib: ctypes.CDLL, q: torch.Tensor, pose: torch.Tensor, constants: tuple) -> torch.Tensor:
-    """``kernels.c: resolved_rate``: inputs (B, n) for joint values q (B, n) and poses (B, 4, 4).
+    """``kernels.c: resolved_rate``: inputs (..., n) for joint values q (..., n) and poses (..., 4, 4), one per q.
 
     ``constants`` are the robot's and the settings' (:func:`resolved_rate_constants`).
     """
     q, pose = as_f32(q), as_f32(pose)
-    batch, n = q.shape
-    out = torch.empty(batch, n, dtype=torch.float32)
-    lib.resolved_rate(batch, n, pointer(q), pointer(pose), *constants, pointer(out))
+    n = q.shape[-1]
+    out = torch.empty(q.shape, dtype=torch.float32)
+    lib.resolved_rate(q.numel() // n, n, pointer(q), pointer(pose), *constants, pointer(out))
     return out
