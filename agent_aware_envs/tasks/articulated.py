@@ -690,10 +690,9 @@ class ArticulatedObjectEnv(BaseEnv):
         except (TypeError, ValueError) as err:
             raise ValueError(f"action must be a numeric array, got {type(action).__name__}: {err}") from None
         shape = self.single_action_space.shape
-        valid_shapes = [shape, (self.num_envs, *shape)]
-        if array.shape not in valid_shapes:
-            raise ValueError(f"action has shape {array.shape}; valid shapes: {valid_shapes}")
-        bad = ~np.isfinite(array)
-        if bad.any():
-            raise ValueError(f"action has non-finite entries at {np.argwhere(bad).tolist()}: {array.tolist()}")
+        if array.shape != shape and array.shape != (self.num_envs, *shape):
+            raise ValueError(f"action has shape {array.shape}; valid shapes: {[shape, (self.num_envs, *shape)]}")
+        if not np.isfinite(array).all():
+            bad = np.argwhere(~np.isfinite(array)).tolist()
+            raise ValueError(f"action has non-finite entries at {bad}: {array.tolist()}")
         return array
