@@ -60,3 +60,19 @@ def test_the_cpu_sub_step_loop_leaves_the_simulator_where_maniskills_does(robot_
         for a, b in ((ours.agent.robot, theirs.agent.robot), (ours.object, theirs.object)):
             assert torch.equal(a.get_qpos(), b.get_qpos()) and torch.equal(a.get_qvel(), b.get_qvel())
     assert float(ours.object.get_qvel().abs().max()) + float(ours.agent.robot.get_qvel().abs().max()) > 0  # it moved
+
+
+def test_an_agent_hook_set_on_the_instance_runs_at_every_sub_step():
+    """The CPU sub-step loop binds the controller's hook only where the agent's is ManiSkill's own (a profiler's is not)."""
+    env, base = make()
+    env.reset(seed=0)
+    calls = []
+    original = base.agent.before_simulation_step
+
+    def counted():
+        calls.append(1)
+        original()
+
+    base.agent.before_simulation_step = counted
+    env.step(np.zeros(base.single_action_space.shape, dtype=np.float32))
+    assert len(calls) == base._sim_steps_per_control

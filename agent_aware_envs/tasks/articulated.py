@@ -665,11 +665,10 @@ class ArticulatedObjectEnv(BaseEnv):
         if action.shape == self._orig_single_action_space.shape:
             action = action[None]
         self.agent.set_action(action)
-        agent = self.agent
-        # ManiSkill's agent hook only calls its controller's: an agent that keeps it gets its controller's bound here
-        agent_sub_step = (agent.controller.before_simulation_step
-                          if type(agent).before_simulation_step is BaseAgent.before_simulation_step
-                          else agent.before_simulation_step)
+        agent_sub_step = self.agent.before_simulation_step
+        if getattr(agent_sub_step, "__func__", None) is BaseAgent.before_simulation_step:
+            # ManiSkill's own agent hook only calls the controller's: bound here, a call less at every sub-step
+            agent_sub_step = self.agent.controller.before_simulation_step
         env_sub_step = self._before_simulation_step
         physics_step, after_sub_step = self.scene.step, self._after_simulation_step
         self._before_control_step()
