@@ -162,6 +162,9 @@ class MPPIPolicy:
         self.scheduler = TaskScheduler(self.config.scheduler)
         self.control_dt = 1.0 / self.base.control_freq
         self.history: list[dict] = []
+        # the simulator's contact check, for agents that filter poses by it (one CPU env has one)
+        single_cpu = self.base.num_envs == 1 and not self.base.gpu_sim_enabled
+        self._contact_check = getattr(self.base, "robot_contacts_at", None) if single_cpu else None
 
     # ------------------------------------------------------------------ episode
 
@@ -257,7 +260,7 @@ class MPPIPolicy:
         if self.scheduler.needs_pose:
             context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
                                       robot_q=q.numpy(), tried=tuple(self.tried), robot=self.robot,
-                                      observe_cloud=self._cloud_observer())
+                                      observe_cloud=self._cloud_observer(), robot_contacts=self._contact_check)
             try:
                 poses, why = self.proposer.propose(obs, context), "the agent proposed no pose"
             except NoPoseError as error:

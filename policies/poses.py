@@ -94,6 +94,9 @@ class ProposalContext:
             observation without its batch dimension, drawn with ``rng``. The first call captures, later calls
             in the same proposal return the same cloud. It raises :class:`NoPoseError` where the camera returns
             no points.
+        robot_contacts: the simulator's contact check for a robot configuration: given joint values (n,), the
+            (robot link, other body, separation) pairs that touch with the robot there at rest, the finger left
+            out (``ArticulatedObjectEnv.robot_contacts_at``); or None where the context has no simulator.
     """
 
     object_model: ObjectModel
@@ -104,6 +107,7 @@ class ProposalContext:
     tried: tuple[InteractionPose, ...] = ()
     robot: RobotModel | None = None
     observe_cloud: Callable[[], dict[str, np.ndarray]] = no_camera
+    robot_contacts: Callable[[np.ndarray], list[tuple[str, str, float]]] | None = None
 
 
 @runtime_checkable

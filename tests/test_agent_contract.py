@@ -39,7 +39,7 @@ def _context(scene, seed: int = 0, observe_cloud=None) -> ProposalContext:
     _, base, obs, cloud, robot = scene
     return ProposalContext(base.object_model, float(base.target_qpos[0]), base.task_direction,
                            np.random.default_rng(seed), robot_q=obs[0, :robot.n].numpy(), robot=robot,
-                           observe_cloud=observe_cloud or (lambda: cloud))
+                           observe_cloud=observe_cloud or (lambda: cloud), robot_contacts=base.robot_contacts_at)
 
 
 def _proposal(agent, scene, context) -> list[InteractionPose] | None:
@@ -65,7 +65,8 @@ def _assert_valid(poses: list[InteractionPose], base) -> None:
 
 
 def test_the_contract_covers_the_in_repo_agents_and_the_entry_point_example():
-    assert {"random", "oracle", "agent_aware", "ee_aware", "centre_push"} <= set(AGENTS), \
+    assert {"random", "oracle", "agent_aware", "ee_aware", "ee_aware_ik", "ee_aware_ik_collision",
+            "centre_push"} <= set(AGENTS), \
         "scripts/setup.sh installs tests/example_agent"
 
 

@@ -586,6 +586,53 @@ class ArticulatedObjectEnv(BaseEnv):
             return torch.from_numpy((np.minimum(np.maximum(progress.numpy(), 0.0), 1.0) + success.numpy()) / divisor)
         return (progress.clamp(0.0, 1.0) + success.float()) / divisor
 
+    def robot_contacts_at(self, qpos, touching: float = 0.0,
+                          exempt: tuple[str, ...] = ("finger",)) -> list[tuple[str, str, float]]:
+        """Contacts of the robot set to ``qpos`` (n,) at rest, with the object as it is now; the state is kept.
+
+        The robot is put at ``qpos`` with zero velocity, the simulator steps once to find contacts, and the
+        state from before (:meth:`get_state_dict`) is restored. A contact counts where one of its points is
+        nearer than ``touching`` (m; PhysX also reports pairs within its contact offset, which do not touch).
+        Pairs with the ground, and those of a link in ``exempt`` (default: the finger and its mount, which must
+        touch), are left out.
+
+        Returns (robot link, other body, smallest separation (m)) for each robot-object and robot-robot pair,
+        nearest first. One CPU env only. The restored state equals the one before to within PhysX's float
+        rounding of the object's fixed root (1e-8 m).
+        """
+        if self.num_envs != 1 or self.gpu_sim_enabled:
+            raise ValueError("robot_contacts_at needs one CPU env (num_envs=1, sim_backend='physx_cpu')")
+        state = self.get_state_dict()
+        robot = self.agent.robot
+        # bodies by entity id: a loaded model's link names may repeat the robot's
+        robot_links = {link._objs[0].entity.per_scene_id: link.name for link in robot.links}
+        object_links = {link._objs[0].entity.per_scene_id: link.name for link in self.object.links}
+        robot.set_qpos(torch.as_tensor(np.asarray(qpos, dtype=np.float32)).reshape(1, -1))
+        robot.set_qvel(torch.zeros(1, robot.max_dof))
+        try:
+            self.scene.step()
+            nearest: dict[tuple[str, str], float] = {}
+            for contact in self.scene.get_contacts():
+                a, b = (body.entity.per_scene_id for body in contact.bodies)
+                if a not in robot_links:
+                    a, b = b, a
+                if a not in robot_links or not contact.points:
+                    continue
+                if b in object_links:
+                    pair = (robot_links[a], object_links[b])
+                elif b in robot_links:
+                    pair = tuple(sorted((robot_links[a], robot_links[b])))
+                else:  # the ground
+                    continue
+                if set(pair) & set(exempt):
+                    continue
+                separation = min(point.separation for point in contact.points)
+                if separation < touching:
+                    nearest[pair] = min(separation, nearest.get(pair, math.inf))
+        finally:
+            self.set_state_dict(state)
+        return sorted(((a, b, d) for (a, b), d in nearest.items()), key=lambda contact: contact[2])
+
     # ------------------------------------------------------------------ state
 
     def get_state_dict(self) -> dict:

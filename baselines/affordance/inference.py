@@ -92,17 +92,50 @@ class AffordanceModel:
         rng = np.random.default_rng(0) if rng is None else rng
         index, actionability, context = self.score(cloud, task, rng)
         best = np.argsort(-actionability)[:n]
-        noise = torch.as_tensor(rng.standard_normal((len(best), self.orientations, NOISE_SIZE)), dtype=torch.float32)
-        repeated = context[best][:, None].expand(-1, self.orientations, -1)
+        poses = self._oriented(cloud, index[best], context[best], rng, pick=None)
+        return sorted(poses, key=lambda pose: -pose.score)
+
+    @torch.inference_mode()
+    def sample_poses(self, cloud: dict, task: float, n: int, rng: np.random.Generator) -> list[InteractionPose]:
+        """``n`` poses in the order a feasibility filter tries them: :meth:`best_poses`' first, then sampled ones.
+
+        The first is the best pose (the same as ``best_poses(cloud, task, 1, rng)`` gives from the same generator
+        state). Each further one is a point drawn with probability proportional to its actionability, with an
+        orientation drawn among that point's ``orientations`` proposals with probability proportional to the
+        affordance head's score.
+        """
+        index, actionability, context = self.score(cloud, task, rng)
+        best = int(np.argsort(-actionability)[0])
+        poses = self._oriented(cloud, index[[best]], context[[best]], rng, pick=None)
+        if n > 1:
+            weights = np.clip(actionability.astype(float), 1e-6, None)
+            drawn = rng.choice(len(index), size=n - 1, p=weights / weights.sum())
+            poses += self._oriented(cloud, index[drawn], context[drawn], rng, pick="sampled")
+        return poses
+
+    def _oriented(self, cloud: dict, points: np.ndarray, context: torch.Tensor, rng: np.random.Generator,
+                  pick: str | None) -> list[InteractionPose]:
+        """A pose at each cloud point of ``points`` (P,) with its encoder context (P, C), in that order.
+
+        Each point's orientation is one of ``orientations`` proposals: the best-scored one (``pick=None``), or one
+        drawn with probability proportional to its score (``pick="sampled"``).
+        """
+        noise = torch.as_tensor(rng.standard_normal((len(points), self.orientations, NOISE_SIZE)), dtype=torch.float32)
+        repeated = context[:, None].expand(-1, self.orientations, -1)
         quaternions = self.network.propose_orientations(repeated, noise)
         scores = torch.sigmoid(self.network.affordance_logit(repeated, quaternions))
-        pick = scores.argmax(-1)
-        rotations = quaternion_to_rotation(quaternions[torch.arange(len(best)), pick]).numpy().astype(float)
+        if pick is None:
+            chosen = scores.argmax(-1)
+        else:
+            weights = scores.double().numpy() + 1e-12
+            chosen = torch.as_tensor([rng.choice(self.orientations, p=w / w.sum()) for w in weights])
+        rows = torch.arange(len(points))
+        rotations = quaternion_to_rotation(quaternions[rows, chosen]).numpy().astype(float)
         poses = []
-        for k, i in enumerate(best):
-            point, normal = np.asarray(cloud["xyz"][index[i]], float), np.asarray(cloud["normal"][index[i]], float)
-            poses.append(InteractionPose(point + normal * self.standoff, rotations[k], score=float(scores[k, pick[k]])))
-        return sorted(poses, key=lambda pose: -pose.score)
+        for k, i in enumerate(points):
+            point, normal = np.asarray(cloud["xyz"][i], float), np.asarray(cloud["normal"][i], float)
+            poses.append(InteractionPose(point + normal * self.standoff, rotations[k], score=float(scores[k, chosen[k]])))
+        return poses
 
 
 class AffordanceAgent:
