@@ -49,6 +49,22 @@ class FilterStatistics:
     refusals: dict = field(default_factory=dict)
 
 
+def pose_refusal(robot, pose: InteractionPose, q: np.ndarray, rng: np.random.Generator, ik: IKConfig | None = None,
+                 robot_contacts=None) -> tuple[str, IKResult]:
+    """Why the robot cannot take ``pose`` from joint values ``q`` (n,), or "" where it can; and the IK result.
+
+    The reasons: "ik" (no IK start converged), "footprint" (only with the finger tip over the base) and, where
+    ``robot_contacts`` (the context's contact check) is given, "contact" (the robot at the IK solution touches the
+    object or itself).
+    """
+    result = solve_pose_ik(robot, pose.matrix, q, rng, ik)
+    if not result.success:
+        return ("footprint" if "footprint" in result.reason else "ik"), result
+    if robot_contacts is not None and robot_contacts(result.q):
+        return "contact", result
+    return "", result
+
+
 class FilteredAffordanceAgent(AffordanceAgent):
     """EE-aware proposals kept only where the robot can take them (see the module docstring).
 
@@ -72,13 +88,9 @@ class FilteredAffordanceAgent(AffordanceAgent):
         self.statistics = FilterStatistics()
 
     def check(self, pose: InteractionPose, context: ProposalContext) -> tuple[str, IKResult]:
-        """Why ``pose`` is refused ("" where it passes), and the IK result it was judged by."""
-        result = solve_pose_ik(context.robot, pose.matrix, context.robot_q, context.rng, self.ik)
-        if not result.success:
-            return ("footprint" if "footprint" in result.reason else "ik"), result
-        if self.collision_check and context.robot_contacts(result.q):
-            return "contact", result
-        return "", result
+        """Why ``pose`` is refused ("" where it passes), and the IK result it was judged by (:func:`pose_refusal`)."""
+        contacts = context.robot_contacts if self.collision_check else None
+        return pose_refusal(context.robot, pose, context.robot_q, context.rng, self.ik, contacts)
 
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
         """The first of up to ``proposals`` EE-aware poses on the observed cloud that passes the check.

@@ -99,7 +99,8 @@ def test_collect_then_train_then_resume(tmp_path):
     assert result["epochs"] == 2
     state = torch.load(out / "last.pt", weights_only=True)
     assert state["epoch"] == 2 and state["samples"] == {"training": 4, "validation": 2}
-    assert list(state["provenance"]) == [str(data)] and len(state["provenance"][str(data)]) == 2
+    assert list(state["provenance"]) == [str(data)]
+    assert len(state["provenance"][str(data)]["shards"]) == 2 and state["provenance"][str(data)]["episodes"] == 6
     restored = network_from_config(state["network"])
     restored.load_state_dict(state["weights"])
     assert torch.load(out / "best.pt", weights_only=True)["epoch"] in (1, 2)

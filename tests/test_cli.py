@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -117,14 +118,31 @@ def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys
     assert "inference, one cloud (4096 points, 100 orientations), one core:" in out
 
 
-def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys):
-    main(["bench", "labels", "--robot", "floating_finger", "--episodes", "2", "--seed", "5"])
+def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_path):
+    main(["bench", "labels", "--robot", "floating_finger", "--episodes", "2", "--seed", "5",
+          "--out", str(tmp_path / "pairs.jsonl")])
     out = capsys.readouterr().out
     assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919)"
             in out)
-    assert "the two runs disagree on" in out and "ceiling on any predictor's ROC-AUC against one run" in out
-    assert re.search(r"the reach flag differs on \d+\.\d% of the poses; of the [0-2] reached in both runs, the rewards "
-                     r"differ on (\d+\.\d|nan)%", out)
+    assert "collection check none: 0.0% of the poses refused" in out and "the two runs disagree on" in out
+    assert "ceiling on any predictor's ROC-AUC against one run" in out and "collection check ik" not in out
+    assert re.search(r"the reach flag differs on \d+\.\d% of the poses; of the \d+\.\d% reached in both runs, the "
+                     r"rewards differ on (\d+\.\d|nan)%", out)
+    pairs = [json.loads(line) for line in (tmp_path / "pairs.jsonl").read_text().splitlines()]
+    assert [pair["seed"] for pair in pairs] == [5, 6] and all(len(pair["reward"]) == 2 for pair in pairs)
+
+
+def test_a_collection_check_labels_the_poses_it_refuses_failures_in_both_runs():
+    from baselines.affordance.cli import PRECHECK_REFUSALS, label_statistics
+
+    pairs = [dict(reward=[1, 0], reached=[True, False], precheck="contact"),
+             dict(reward=[1, 1], reached=[True, True], precheck=""),
+             dict(reward=[0, 1], reached=[True, True], precheck="ik"),
+             dict(reward=[0, 0], reached=[False, False], precheck="")]
+    none, ik, both = (label_statistics(pairs, PRECHECK_REFUSALS[check]) for check in ("none", "ik", "ik_collision"))
+    assert (none["split"], ik["split"], both["split"]) == (0.5, 0.25, 0.0)
+    assert (none["refused"], ik["refused"], both["refused"]) == (0.0, 0.25, 0.5)
+    assert both["rate"] == 0.25 and both["reach_split"] == 0.0 and none["reach_split"] == 0.25
 
 
 def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp_path, monkeypatch):
@@ -162,11 +180,14 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert state["data"] == {str(tmp_path / "data"): dict(episodes=8, successes=4)}
     assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
     card = (shipped / "agent_aware-open.md").read_text()
-    assert f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --out {tmp_path / 'data'}" in card
+    assert (f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --precheck ik "
+            f"--out {tmp_path / 'data'}") in card
+    assert f"aae dataset regenerate {tmp_path / 'data'}" in card
     assert card.count("aae train ") == 1
     assert (f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64  # ran 2 times, resuming from "
             "last.pt") in card
-    assert "episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%)" in card
+    assert ("episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%); refused by the feasibility check 0 (0.0%)"
+            in card)
     assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h per worker process)" in card
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
     assert "- differs from the paper's recipe in: points 64 (paper 4096)\n" in card

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -17,18 +18,17 @@ from baselines.affordance.config import CollectConfig
 
 
 def _episodes(directory) -> list[int]:
-    manifest = json.loads((directory / "manifest.json").read_text())
-    found = []
-    for name in sorted(manifest):
-        found += np.load(directory / name)["episode"].tolist()
-    return found
+    collection = Collection.open(directory)
+    return [line["episode"] for shard in collection.finished_shards() for line in collection.records(shard)]
 
 
 def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
     config = CollectConfig(task="close", robot="floating_finger", episodes=3, shard_size=2)
     result = collect(config, tmp_path, quiet=True)
     assert result["collected"] == 3 and result["total"] == 3 and _episodes(tmp_path) == [0, 1, 2]
-    shard = np.load(tmp_path / "shard-00000.npz")
+    collection = Collection.open(tmp_path)
+    assert collection.config == config
+    shard = collection.shard_arrays(0)
     offsets = shard["offsets"]
     assert len(offsets) == 3 and offsets[-1] == len(shard["xyz"]) == len(shard["movable"])
     for i in range(2):  # every pose is at a movable point of its own cloud, within 45 deg of the inward normal
@@ -41,15 +41,44 @@ def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
     assert shard["task"][0] < 0 and set(shard["reward"].tolist()) <= {0, 1}
     assert json.loads(str(shard["params"][0]))["category"] == "oven"
     manifest = json.loads((tmp_path / "manifest.json").read_text())
-    assert (shard["wall_s"] > 0).all() and manifest["shard-00000.npz"]["seconds"] == pytest.approx(shard["wall_s"].sum())
+    assert (shard["wall_s"] > 0).all()
+    assert manifest["shard-00000.jsonl"]["seconds"] == pytest.approx(float(shard["wall_s"].sum()), rel=1e-5)
+    # the floating finger starts at the pose: nothing refuses it
+    assert shard["precheck"].tolist() == ["", ""]
+    # what persists is small text; the clouds sit in a cache that stays out of version control
+    assert (tmp_path / ".gitignore").read_text().splitlines()[0] == "clouds/"
+    assert sum(path.stat().st_size for path in (tmp_path / "records").iterdir()) < 3 * 2000
     # a second run of the same settings has nothing left to do; other settings are refused
     assert collect(config, tmp_path, quiet=True)["collected"] == 0
     with pytest.raises(ValueError, match="another run's settings"):
         Collection.create(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=3, shard_size=2))
-    # a corrupted shard is caught by its checksum
-    (tmp_path / "shard-00001.npz").write_bytes(b"broken")
+    # a changed record is caught by its shard's checksum
+    records = tmp_path / "records" / "shard-00001.jsonl"
+    line = json.loads(records.read_text())
+    records.write_text(json.dumps({**line, "reward": 1 - line["reward"]}) + "\n")
     with pytest.raises(ValueError, match="checksum mismatch"):
         Collection(tmp_path, config).verify()
+
+
+def test_the_clouds_are_regenerated_from_the_records_and_checked(tmp_path):
+    from baselines.affordance.collect import regenerate_clouds
+
+    config = CollectConfig(task="open", robot="floating_finger", episodes=2, shard_size=2, seed=30)
+    collect(config, tmp_path, quiet=True)
+    collection = Collection.open(tmp_path)
+    kept = collection.shard_arrays(0)
+    # a new machine has the records only
+    shutil.rmtree(tmp_path / "clouds")
+    again = collection.shard_arrays(0)  # regenerates the missing clouds, each checked against its record
+    assert all(np.array_equal(kept[key], again[key]) for key in ("xyz", "normal", "movable", "offsets", "point"))
+    assert regenerate_clouds(collection, episodes=1, write=False) == 1
+    # a record whose cloud does not come back as recorded is an error naming the episode
+    records = tmp_path / "records" / "shard-00000.jsonl"
+    lines = [json.loads(text) for text in records.read_text().splitlines()]
+    lines[1]["cloud_sha256"] = "0" * 64
+    records.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    with pytest.raises(ValueError, match="episode 1 .env seed 31.: the regenerated cloud"):
+        regenerate_clouds(collection, [0], write=False)
 
 
 def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
@@ -57,25 +86,28 @@ def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
                "--episodes", "2", "--shard-size", "1", "--out", str(tmp_path)]
     run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     deadline = time.time() + 240
-    while time.time() < deadline and not list(tmp_path.glob("shard-00000*/ep-*.npz")) + list(tmp_path.glob("shard-*.npz")):
+    while time.time() < deadline and not list(tmp_path.glob("records/shard-*.jsonl")):
         time.sleep(0.05)
     os.killpg(run.pid, signal.SIGKILL)  # mid-way: at least one episode written, not all
     run.wait()
     assert "2/2 episodes" not in run.stdout.read().decode()
-    before = sum(len(list(tmp_path.glob(f"shard-{k:05d}/ep-*.npz"))) for k in range(2))
-    assert before >= 1 or (tmp_path / "manifest.json").exists()
+    # an append cut short by the kill leaves a partial line: it is dropped and its episode collected again
+    with open(tmp_path / "records" / "shard-00001.jsonl", "a") as handle:
+        handle.write('{"episode": 1, "rew')
     out = subprocess.run(command, capture_output=True, text=True, timeout=600).stdout
     assert f"{tmp_path}: 2/2 episodes" in out
     assert _episodes(tmp_path) == [0, 1]
     assert Collection(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=2, shard_size=1)).verify() == 2
-    assert not list(tmp_path.glob("shard-*/"))  # staging folders merged away
+    assert not list(tmp_path.glob("clouds/shard-*/"))  # staging folders merged away
+    assert all(text.startswith("{") and text.endswith("}") for text in
+               (tmp_path / "records" / "shard-00001.jsonl").read_text().splitlines())
 
 
 def test_parallel_workers_split_the_shards(tmp_path):
     config = CollectConfig(task="open", robot="floating_finger", episodes=4, shard_size=2, seed=10)
     result = collect(config, tmp_path, workers=2, quiet=True)
     assert result["collected"] == 4 and sorted(_episodes(tmp_path)) == [0, 1, 2, 3]
-    assert np.load(tmp_path / "shard-00001.npz")["seed"].tolist() == [12, 13]
+    assert [line["seed"] for line in Collection.open(tmp_path).records(1)] == [12, 13]
 
 
 def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
@@ -91,6 +123,22 @@ def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
     merging = [subprocess.Popen([sys.executable, "-c", merge, str(tmp_path), str(i)]) for i in range(4)]
     assert [run.wait(timeout=120) for run in merging] == [0, 0, 0, 0]
     assert sorted(_episodes(tmp_path)) == list(range(48)) and collection.verify() == 48
+
+
+def test_the_full_robot_precheck_labels_a_refused_pose_a_failure_without_the_controller(tmp_path):
+    from baselines.affordance.collect import run_collection_episode
+
+    config = CollectConfig(task="close", robot="mobile_panda_finger", episodes=40, precheck="ik_collision")
+    envs: dict = {}
+    # the first of these seeds whose drawn pose the check refuses (the robot at its IK solution touches the oven)
+    for episode in range(0, 40, 2):
+        record = run_collection_episode(config, episode, envs)
+        if str(record["precheck"]):
+            break
+    assert str(record["precheck"]) in ("ik", "footprint", "contact")
+    assert int(record["reward"]) == 0 and not bool(record["reached"]) and float(record["wall_s"]) < 3.0
+    for env in envs.values():
+        env.close()
 
 
 def test_label_repeatability_measures_how_far_rewards_are_the_poses():

@@ -4,6 +4,9 @@
         training data for the pose module: random poses on the observed movable part, tried by the full
         robot (mobile_panda_finger) or the bare finger (floating_finger); resumable (see
         baselines.affordance.collect).
+    aae dataset list|verify|regenerate [DIR ...] [--episodes N] [--workers W]
+        the datasets' counts; their records' checksums and the first N clouds rebuilt from the seeds
+        against theirs; every cloud rebuilt into DIR/clouds (training does this where clouds are missing).
     aae train --data DIR [DIR ...] --out DIR [--epochs N] [--points N] [--learning-rate X] [--batch-size N] ...
         train the pose module on collected data (resumes from DIR/last.pt; see baselines.affordance.train).
         The defaults are the paper's recipe; each TrainConfig setting has a flag (aae train --help), and a
@@ -14,9 +17,10 @@
     aae bench affordance [--episodes N]
         collection throughput (episodes per hour per core, both robots) beside the paper's, and the
         inference latency of one cloud.
-    aae bench labels [--task T] [--robot R] [--episodes N] [--seed S]
+    aae bench labels [--task T] [--robot R] [--episodes N] [--seed S] [--workers W] [--out FILE]
         N collection poses each run twice under other controller noise: how often the rewards
-        agree, and the ROC-AUC ceiling that sets for any pose module trained on such data.
+        agree, and the ROC-AUC ceiling that sets for any pose module trained on such data, for
+        each collection check (none, ik, ik_collision).
 
 Parsing imports no simulator and no torch; each command imports what it runs.
 """
@@ -31,7 +35,7 @@ import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.robots import ROBOT_UIDS
-from baselines.affordance.config import BALANCING, VALIDATION_LOSSES, CollectConfig, TrainConfig
+from baselines.affordance.config import BALANCING, PRECHECKS, VALIDATION_LOSSES, CollectConfig, TrainConfig
 
 
 def add_commands(commands: argparse._SubParsersAction) -> None:
@@ -44,9 +48,25 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_collect.add_argument("--workers", type=int, default=1)
     p_collect.add_argument("--seed", type=int, default=defaults.seed)
     p_collect.add_argument("--shard-size", type=int, default=defaults.shard_size)
+    p_collect.add_argument("--precheck", default=defaults.precheck, choices=sorted(PRECHECKS),
+                           help="the full robot's feasibility check of each drawn pose (a refused pose is a failure)")
     p_collect.add_argument("--out", required=True)
     p_collect.set_defaults(func=lambda args: collect(args.task, args.robot, args.episodes, args.workers, args.seed,
-                                                     args.shard_size, args.out))
+                                                     args.shard_size, args.out, args.precheck))
+    p_dataset = commands.add_parser("dataset", help="pose-module datasets: list, verify, regenerate their clouds")
+    datasets = p_dataset.add_subparsers(dest="dataset_command", required=True)
+    p_list = datasets.add_parser("list", help="each dataset's counts and whether its clouds are regenerated")
+    p_list.add_argument("dirs", nargs="*", help=f"default: every dataset in {DATASETS_HELP}")
+    p_list.set_defaults(func=lambda args: list_datasets(args.dirs))
+    p_verify = datasets.add_parser("verify", help="check the records' checksums and regenerate the first episodes' "
+                                                  "clouds against theirs")
+    p_verify.add_argument("dirs", nargs="*", help=f"default: every dataset in {DATASETS_HELP}")
+    p_verify.add_argument("--episodes", type=int, default=50, help="episodes per dataset whose clouds are rebuilt")
+    p_verify.set_defaults(func=lambda args: verify_datasets(args.dirs, args.episodes))
+    p_regenerate = datasets.add_parser("regenerate", help="rebuild every cloud of a dataset from its seeds, checked")
+    p_regenerate.add_argument("dir")
+    p_regenerate.add_argument("--workers", type=int, default=1)
+    p_regenerate.set_defaults(func=lambda args: regenerate_dataset(args.dir, args.workers))
     p_train = commands.add_parser("train", help="train the pose module on collected data (resumable)")
     p_train.add_argument("--data", nargs="+", required=True)
     p_train.add_argument("--out", required=True)
@@ -78,7 +98,10 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     p_labels.add_argument("--robot", default=CollectConfig.robot, choices=list(ROBOT_UIDS))
     p_labels.add_argument("--episodes", type=int, default=6, help="poses, each run twice")
     p_labels.add_argument("--seed", type=int, default=LABEL_BENCH_SEED)
-    p_labels.set_defaults(func=lambda args: bench_labels(args.task, args.robot, args.episodes, args.seed))
+    p_labels.add_argument("--workers", type=int, default=1)
+    p_labels.add_argument("--out", default=None, help="write each pose's two runs here (JSON lines)")
+    p_labels.set_defaults(func=lambda args: bench_labels(args.task, args.robot, args.episodes, args.seed, args.workers,
+                                                         args.out))
 
 
 def _train_command(args: argparse.Namespace) -> None:
@@ -89,16 +112,98 @@ def _train_command(args: argparse.Namespace) -> None:
         raise SystemExit(f"error: {error}") from error
 
 
-def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard_size: int, out: str) -> dict:
+def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard_size: int, out: str,
+            precheck: str = CollectConfig.precheck) -> dict:
     """Collect (or finish collecting) a pose-module dataset; prints progress and a summary."""
     from baselines.affordance.collect import collect as run_collection
 
-    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, shard_size=shard_size)
+    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, shard_size=shard_size,
+                           precheck=precheck)
     result = run_collection(config, out, workers=workers)
     rate = result["collected"] / result["seconds"] * 3600 if result["collected"] else 0.0
     print(f"{out}: {result['total']}/{episodes} episodes ({result['collected']} collected now, {rate:.0f}/h with "
           f"{workers} worker(s)); successes {result['successes']} = {result['successes'] / max(result['total'], 1):.1%}")
     return result
+
+
+DATASETS_HELP = "baselines/affordance/datasets"
+"""Where the shipped datasets live (the command line names it without importing the package's data module)."""
+
+
+def _dataset_dirs(dirs: list[str]) -> list[str]:
+    from baselines.affordance.collect import shipped_datasets
+
+    return dirs or [str(path) for path in shipped_datasets()]
+
+
+def list_datasets(dirs: list[str]) -> list[dict]:
+    """Print each dataset's settings, counts and cloud cache; returns the rows."""
+    from baselines.affordance.collect import Collection
+
+    rows = []
+    for directory in _dataset_dirs(dirs):
+        collection = Collection.open(directory)
+        config, shards = collection.config, collection.finished_shards()
+        lines = [line for shard in shards for line in collection.records(shard)]
+        cached = sum(collection.clouds_path(shard).exists() for shard in shards)
+        row = dict(dataset=directory, task=config.task, robot=config.robot, precheck=config.precheck,
+                   episodes=len(lines), planned=config.episodes, successes=sum(line["reward"] for line in lines),
+                   refused=sum(1 for line in lines if line.get("precheck")), shards=len(shards), clouds=cached)
+        rows.append(row)
+        print(f"{directory}: {config.task}, {config.robot}, check {config.precheck}; {row['episodes']}/{config.episodes} "
+              f"episodes in {len(shards)} finished shards, {row['successes']} successes, {row['refused']} refused; "
+              f"clouds regenerated for {cached}/{len(shards)} shards")
+    return rows
+
+
+def verify_datasets(dirs: list[str], episodes: int) -> int:
+    """Check each dataset's records and rebuild its first ``episodes`` clouds against their checksums.
+
+    Prints a line per dataset and returns the episodes checked (a mismatch is an error).
+    """
+    from baselines.affordance.collect import Collection, regenerate_clouds
+
+    checked = 0
+    for directory in _dataset_dirs(dirs):
+        collection = Collection.open(directory)
+        try:
+            total = collection.verify()
+        except ValueError as error:
+            raise SystemExit(f"error: {error}") from error
+        shards, todo, count = collection.finished_shards(), episodes, 0
+        for shard in shards:
+            if todo <= 0:
+                break
+            try:
+                done = regenerate_clouds(collection, [shard], episodes=min(todo, len(collection.shard_episodes(shard))),
+                                         write=False)
+            except ValueError as error:
+                raise SystemExit(f"error: {directory}: {error}") from error
+            count += done
+            todo -= done
+        checked += count
+        print(f"{directory}: records of {total} episodes match their checksums; the clouds of the first {count} "
+              f"regenerated from their seeds match theirs")
+    return checked
+
+
+def regenerate_dataset(directory: str, workers: int) -> int:
+    """Rebuild every finished shard's clouds of a dataset into its ``clouds/``, checked; returns the episodes."""
+    from baselines.affordance.collect import Collection, regenerate_clouds, regenerate_shard
+
+    collection = Collection.open(directory)
+    shards = collection.finished_shards()
+    started = time.perf_counter()
+    if workers > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            done = sum(pool.map(regenerate_shard, [(directory, shard) for shard in shards], chunksize=1))
+    else:
+        done = regenerate_clouds(collection, shards)
+    print(f"{directory}: the clouds of {done} episodes in {len(shards)} shards regenerated and checked "
+          f"({time.perf_counter() - started:.0f} s)")
+    return done
 
 
 RECIPE_FLAGS = {
@@ -116,6 +221,7 @@ RECIPE_FLAGS = {
     "validation_loss": "how the held-out episodes weigh in the validation loss the schedule and early stopping "
                        "follow: successes and failures half each (balanced), or each episode once (natural)",
     "seed": "the split's, the balancing's, the sampling's and the initial weights' seed",
+    "data_episodes": "train on the first this many episodes of each dataset (0: all)",
 }
 """TrainConfig fields with an ``aae train`` flag (``--learning-rate`` and so on); unset ones keep the paper's value."""
 
@@ -209,36 +315,77 @@ REPEAT_SEED_OFFSET = 7919
 """What ``aae bench labels`` adds to each episode's controller seed for its second run."""
 
 
-def bench_labels(task: str, robot: str, episodes: int, seed: int) -> dict:
-    """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise.
-
-    Both runs share object, start and pose. The result says how far a pose's reward is the pose's, and the ROC-AUC
-    ceiling that sets (:func:`~baselines.affordance.metrics.label_repeatability`), and where the runs part: how often
-    the reach flag differs (``reach_split``), the share of poses reached in both (``reached_both``) and how often
-    their rewards differ (``split_reached_both``).
-    """
+def _label_pair(arguments) -> dict:
+    """One pose of the label bench run twice: its env seed, both runs' rewards and reach flags, and the refusal."""
     from baselines.affordance.collect import run_collection_episode
-    from baselines.affordance.metrics import label_repeatability
 
-    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed)
+    config, episode = arguments
     envs: dict = {}
-    records = [[run_collection_episode(config, i, envs, offset) for offset in (0, REPEAT_SEED_OFFSET)]
-               for i in range(episodes)]
+    runs = [run_collection_episode(config, episode, envs, offset, run_refused=True) for offset in (0, REPEAT_SEED_OFFSET)]
     for env in envs.values():
         env.close()
-    rewards = np.array([[int(r["reward"]) for r in pair] for pair in records])
-    reached = np.array([[bool(r["reached"]) for r in pair] for pair in records])
+    return dict(episode=episode, seed=config.seed + episode, reward=[int(r["reward"]) for r in runs],
+                reached=[bool(r["reached"]) for r in runs], precheck=str(runs[0]["precheck"]),
+                wall_s=[round(float(r["wall_s"]), 2) for r in runs])
+
+
+def label_statistics(pairs: list[dict], refused: set[str]) -> dict:
+    """How far the bench's ``pairs`` agree, a pose whose refusal is in ``refused`` labelled a failure in both runs.
+
+    That is the labelling of a collection with that check. Returns
+    :func:`~baselines.affordance.metrics.label_repeatability`'s figures plus where the runs part (``reach_split``,
+    ``reached_both``, ``split_reached_both``) and the share refused (``refused``).
+    """
+    from baselines.affordance.metrics import label_repeatability
+
+    kept = np.array([pair["precheck"] not in refused for pair in pairs])
+    rewards = np.array([pair["reward"] for pair in pairs]) * kept[:, None]
+    reached = np.array([pair["reached"] for pair in pairs]) & kept[:, None]
     result = label_repeatability(rewards)
-    # where the noise enters: the reach (the full robot reaching the pose within its time) or the interaction
     both = reached.all(axis=1)
     result.update(reach_split=float((reached[:, 0] != reached[:, 1]).mean()), reached_both=float(both.mean()),
-                  split_reached_both=float((rewards[both, 0] != rewards[both, 1]).mean()) if both.any() else math.nan)
+                  split_reached_both=float((rewards[both, 0] != rewards[both, 1]).mean()) if both.any() else math.nan,
+                  refused=float(1 - kept.mean()))
+    return result
+
+
+PRECHECK_REFUSALS = {"none": set(), "ik": {"ik", "footprint"}, "ik_collision": {"ik", "footprint", "contact"}}
+"""The refusals (:func:`baselines.feasibility.pose_refusal`) under which each collection check labels a pose a failure."""
+
+
+def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int = 1, out: str | None = None) -> dict:
+    """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise.
+
+    Both runs share object, start and pose; the controller runs on every pose, and each pose's feasibility check
+    (``ik_collision``, which also gives the ``ik`` verdict) is recorded. The result, per collection check (a key of
+    :data:`PRECHECK_REFUSALS`: the rewards a collection with that check would have), says how far a pose's reward
+    is the pose's (:func:`label_statistics`). ``out``: a JSON-lines file with each pose's pair (written at the end).
+    """
+    import json
+
+    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, precheck="ik_collision")
+    jobs = [(config, i) for i in range(episodes)]
+    if workers > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            pairs = pool.map(_label_pair, jobs, chunksize=1)
+    else:
+        pairs = [_label_pair(job) for job in jobs]
+    if out is not None:
+        with open(out, "w") as file:
+            file.writelines(json.dumps(pair) + "\n" for pair in pairs)
     print(f"labels, {task}, {robot}: {episodes} poses run twice (env seeds {seed}..{seed + episodes - 1}, "
           f"controller seeds +0 and +{REPEAT_SEED_OFFSET})")
-    print(f"  successes {result['rate']:.1%}; the two runs disagree on {result['split']:.1%} of the poses; "
-          f"run 1's reward as a score for run 2's: ROC-AUC {result['run_as_score_auc']:.3f}")
-    print(f"  ceiling on any predictor's ROC-AUC against one run: {result['ceiling_auc']:.3f} "
-          f"(bootstrap 5-95%: {result['ceiling_low']:.3f} to {result['ceiling_high']:.3f})")
-    print(f"  the reach flag differs on {result['reach_split']:.1%} of the poses; of the {both.sum()} reached in both "
-          f"runs, the rewards differ on {result['split_reached_both']:.1%}")
-    return result
+    results = {}
+    checks = PRECHECK_REFUSALS if robot != "floating_finger" else {"none": set()}
+    for check, refused in checks.items():
+        result = results[check] = label_statistics(pairs, refused)
+        print(f"  collection check {check}: {result['refused']:.1%} of the poses refused; successes {result['rate']:.1%}; "
+              f"the two runs disagree on {result['split']:.1%} of the poses; run 1's reward as a score for run 2's: "
+              f"ROC-AUC {result['run_as_score_auc']:.3f}")
+        print(f"    ceiling on any predictor's ROC-AUC against one run: {result['ceiling_auc']:.3f} "
+              f"(bootstrap 5-95%: {result['ceiling_low']:.3f} to {result['ceiling_high']:.3f}); the reach flag differs "
+              f"on {result['reach_split']:.1%} of the poses; of the {result['reached_both']:.1%} reached in both runs, "
+              f"the rewards differ on {result['split_reached_both']:.1%}")
+    return results

@@ -3,18 +3,29 @@
 One episode: a task env (``sample`` protocol) is reset; the robot's depth camera
 observes the object; a random pose is drawn on the observed movable part (a cloud
 point, the finger within 45 deg of pointing straight into the surface there); the
-full robot reaches it (up to ``reach_s``) and interacts for ``interact_s`` through
-the MPPI controller, or the floating finger starts at the pose and interacts. The
-reward is 1 when the interaction moved the object more than 5 deg (prismatic: the
-same fraction of its range) toward the target.
+full robot's feasibility check (``precheck``) may refuse it, which labels it a
+failure; else the full robot reaches it (up to ``reach_s``) and interacts for
+``interact_s`` through the MPPI controller, or the floating finger starts at the pose
+and interacts. The reward is 1 when the interaction moved the object more than 5 deg
+(prismatic: the same fraction of its range) toward the target.
 
 Episode i of a run uses category ``categories[i % len]`` and env seed ``seed + i``;
-episodes are grouped into shards of ``shard_size``. Every finished episode is written
-at once (``shard-K/ep-I.npz``, atomically), so an interrupted run loses none; a
-complete shard is merged into ``shard-K.npz`` and its SHA-256 recorded in
-``manifest.json`` (under a lock on ``manifest.lock``: workers merge at once).
-Running again with the same settings collects exactly the episodes missing, none
-twice.
+episodes are grouped into shards of ``shard_size``. A run's folder is a dataset:
+
+- what persists, small enough to commit: ``config.json`` (the run's settings),
+  ``records/shard-K.jsonl`` (one JSON line per episode: seeds, task, pose, start, target,
+  reward, reach flag, the feasibility check's verdict, and the SHA-256 of its cloud) and
+  ``manifest.json`` (per finished shard, its records' SHA-256 and counts);
+- what is regenerated from the seeds: ``clouds/`` (each episode's camera cloud, which
+  :func:`regenerate_clouds` rebuilds from the env seed and checks against the record's
+  checksum, so a dataset moves to a new machine as its records).
+
+Every finished episode's record is appended and flushed to disk at once (its cloud
+written first, atomically), so an interrupted run loses none; a complete shard's
+records are sorted, its clouds merged into ``clouds/shard-K.npz`` and its checksum
+recorded in ``manifest.json`` (under a lock on ``manifest.lock``: workers merge at
+once). Running again with the same settings collects exactly the episodes missing,
+none twice, on this machine or on another holding the records.
 """
 
 from __future__ import annotations
@@ -38,17 +49,20 @@ from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
 from baselines.affordance.config import CollectConfig
+from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
 from policies.episode import run_policy
 from policies.policy import ControllerConfig, MPPIPolicy
 from policies.poses import InteractionPose, ProposalContext
+from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig
 
 RECORD_KEYS = ("xyz", "normal", "movable", "point", "rotation", "reward", "reached", "task", "start_object", "target",
-               "start_robot", "episode", "seed", "params", "wall_s")
-"""Per-episode record entries; a merged shard concatenates the clouds (``xyz``, ``normal``, ``movable``) with
-``offsets`` and stacks the rest. ``wall_s`` (the episode's wall time) is absent from records written before it
-was kept; a shard stacks it only when all of its records have it."""
+               "start_robot", "episode", "seed", "params", "wall_s", "precheck")
+"""Per-episode record entries (:func:`run_collection_episode`); the clouds (``xyz``, ``normal``, ``movable``) go to the
+regenerable cache, the rest to the record line (:func:`record_line`). ``wall_s`` (the episode's wall time) and
+``precheck`` (why the feasibility check refused the pose, "" where it passed or none ran) are absent from records
+written before they were kept."""
 CLOUD_KEYS = ("xyz", "normal", "movable")
 
 
@@ -87,20 +101,22 @@ def _place_floating_finger(base, pose: InteractionPose) -> None:
     base.agent.controller.reset()
 
 
-def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
-                           controller_seed_offset: int = 0) -> dict[str, np.ndarray]:
+def run_collection_episode(config: CollectConfig, episode: int, envs: dict, controller_seed_offset: int = 0,
+                           run_refused: bool = False) -> dict[str, np.ndarray]:
     """Collect episode ``episode`` of ``config`` (envs: a cache {env id: env} reused across calls); returns its record.
 
     The controller's sampling is seeded with the episode's env seed plus ``controller_seed_offset``: another
     offset repeats the episode's object, start and pose under other controller noise
-    (:func:`~baselines.affordance.metrics.label_repeatability`).
+    (:func:`~baselines.affordance.metrics.label_repeatability`). A pose the feasibility check
+    (``config.precheck``) refuses is a failure without a controller run, unless ``run_refused``: then the controller
+    runs anyway and the record keeps its reward beside the refusal (the label bench compares both).
     """
     torch.set_num_threads(1)
     started = time.perf_counter()
     category = config.categories[episode % len(config.categories)]
     name = env_id(config.task, category)
     if name not in envs:
-        envs[name] = gym.make(name, protocol="sample", robot_uids=config.robot)
+        envs[name] = gym.make(name, protocol="sample", robot_uids=config.robot, camera_backend=config.camera_backend)
     env = envs[name]
     base = env.unwrapped
     seed = config.seed + episode
@@ -112,6 +128,11 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
     point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
     start_robot = base.agent.robot.get_qpos()[0].numpy().copy()
     start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
+    refusal = ""
+    if config.robot != FLOATING_FINGER and config.precheck != "none":
+        contacts = base.robot_contacts_at if config.precheck == "ik_collision" else None
+        refusal, _ = pose_refusal(RobotModel.from_agent(base.agent), pose, start_robot, np.random.default_rng([seed, 4]),
+                                  robot_contacts=contacts)
     controller = ControllerConfig(scheduler=SchedulerConfig(reach_time_s=config.reach_s, closed_loop=False))
     policy = MPPIPolicy(FixedPose(pose), env, config=controller, seed=seed + controller_seed_offset)
     if config.robot == FLOATING_FINGER:
@@ -127,16 +148,20 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict,
         late = interacting_since is not None and time_s - interacting_since >= config.interact_s
         return "collection window" if late else None
 
-    result = run_policy(env, policy, obs, info, seed, "random", stop=window)
+    if refusal and not run_refused:
+        reward, reached = 0, False
+    else:
+        result = run_policy(env, policy, obs, info, seed, "random", stop=window)
+        reward, reached = int(result.motions >= 1), any(result.reached)
     spec = base.object_spec
     params = {**spec.params, "category": category, "per_degree": per_degree(spec.joint.type, spec.joint.range)}
     return dict(
         xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"],
-        point=np.int32(point), rotation=pose.rotation.astype(np.float32), reward=np.int8(result.motions >= 1),
-        reached=np.bool_(any(result.reached)), task=np.float32((target - start_object) / spec.joint.range),
+        point=np.int32(point), rotation=pose.rotation.astype(np.float32), reward=np.int8(reward),
+        reached=np.bool_(reached), task=np.float32((target - start_object) / spec.joint.range),
         start_object=np.float32(start_object), target=np.float32(target), start_robot=start_robot.astype(np.float32),
         episode=np.int64(episode), seed=np.int64(seed), params=np.array(json.dumps(params, default=float)),
-        wall_s=np.float32(time.perf_counter() - started),
+        wall_s=np.float32(time.perf_counter() - started), precheck=np.array(refusal),
     )
 
 
@@ -153,8 +178,47 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def cloud_checksum(cloud: dict) -> str:
+    """SHA-256 of a record's cloud as stored (``xyz``, ``normal`` float16, ``movable`` bool), in that order."""
+    digest = hashlib.sha256()
+    for key, dtype in (("xyz", np.float16), ("normal", np.float16), ("movable", np.bool_)):
+        digest.update(np.ascontiguousarray(np.asarray(cloud[key]).astype(dtype)).tobytes())
+    return digest.hexdigest()
+
+
+def record_line(record: dict) -> dict:
+    """A record of :func:`run_collection_episode` without its cloud, as JSON values, with the cloud's checksum.
+
+    Float32 values become the Python floats that convert back to them exactly.
+    """
+    line = {}
+    for key, value in record.items():
+        if key in CLOUD_KEYS:
+            continue
+        value = np.asarray(value)
+        if key == "params":
+            line[key] = json.loads(str(value))
+        elif value.dtype.kind in "US":
+            line[key] = str(value)
+        else:
+            line[key] = value.tolist()
+    line["cloud_points"], line["cloud_sha256"] = len(record["xyz"]), cloud_checksum(record)
+    return line
+
+
+def record_arrays(line: dict) -> dict:
+    """A record line's values as the arrays :func:`run_collection_episode` returns (its cloud left out)."""
+    types = dict(point=np.int32, rotation=np.float32, reward=np.int8, reached=np.bool_, task=np.float32,
+                 start_object=np.float32, target=np.float32, start_robot=np.float32, episode=np.int64, seed=np.int64,
+                 wall_s=np.float32)
+    out = {key: np.asarray(line[key], dtype=dtype) for key, dtype in types.items() if key in line}
+    out["params"] = np.array(json.dumps(line["params"], default=float))
+    out["precheck"] = np.array(line.get("precheck", ""))
+    return out
+
+
 class Collection:
-    """The files of one collection run in ``directory`` (see the module docstring)."""
+    """The files of one collection run, a dataset, in ``directory`` (see the module docstring)."""
 
     def __init__(self, directory: str | Path, config: CollectConfig):
         self.directory, self.config = Path(directory), config
@@ -172,8 +236,20 @@ class Collection:
                 raise ValueError(f"{settings} holds another run's settings {found}; resume with those or use another "
                                  f"directory for {wanted}")
         else:
-            settings.write_text(json.dumps(wanted, indent=2))
+            settings.write_text(json.dumps(wanted, indent=2) + "\n")
+            # the clouds are regenerated from the seeds: they stay out of version control
+            (directory / ".gitignore").write_text("clouds/\nmanifest.lock\n")
         return cls(directory, config)
+
+    @classmethod
+    def open(cls, directory: str | Path) -> Collection:
+        """The dataset in ``directory``, with the settings its ``config.json`` holds."""
+        directory = Path(directory)
+        settings = directory / "config.json"
+        if not settings.exists():
+            raise FileNotFoundError(f"{directory} holds no dataset ({settings} is missing; aae collect writes it)")
+        found = json.loads(settings.read_text())
+        return cls(directory, CollectConfig(**{**found, "categories": tuple(found["categories"])}))
 
     @property
     def shards(self) -> int:
@@ -185,63 +261,195 @@ class Collection:
         size = self.config.shard_size
         return range(shard * size, min((shard + 1) * size, self.config.episodes))
 
+    def records_path(self, shard: int) -> Path:
+        """The JSON-lines file of shard ``shard``'s records."""
+        return self.directory / "records" / f"shard-{shard:05d}.jsonl"
+
+    def clouds_path(self, shard: int) -> Path:
+        """The merged clouds of shard ``shard`` (regenerable)."""
+        return self.directory / "clouds" / f"shard-{shard:05d}.npz"
+
     def _manifest(self) -> dict:
         path = self.directory / "manifest.json"
         return json.loads(path.read_text()) if path.exists() else {}
 
+    def records(self, shard: int) -> list[dict]:
+        """The record lines written for shard ``shard``, by episode (a last line cut short by a crash is dropped)."""
+        path = self.records_path(shard)
+        if not path.exists():
+            return []
+        lines = []
+        for text in path.read_text().splitlines():
+            try:
+                lines.append(json.loads(text))
+            except json.JSONDecodeError:
+                continue  # only an append cut short leaves one; its episode is collected again
+        return sorted({line["episode"]: line for line in lines}.values(), key=lambda line: line["episode"])
+
     def shard_done(self, shard: int) -> bool:
-        """Whether shard ``shard`` is merged and recorded in the manifest with exactly its episodes."""
-        entry = self._manifest().get(f"shard-{shard:05d}.npz")
+        """Whether shard ``shard`` is finished and recorded in the manifest with exactly its episodes."""
+        entry = self._manifest().get(self.records_path(shard).name)
         return entry is not None and entry["episodes"] == list(self.shard_episodes(shard))
 
     def missing(self, shard: int) -> list[int]:
-        """Indices of the episodes of shard ``shard`` not yet written; none once the shard is done."""
+        """Indices of the episodes of shard ``shard`` not yet recorded; none once the shard is done."""
         if self.shard_done(shard):
             return []
-        staging = self.directory / f"shard-{shard:05d}"
-        return [i for i in self.shard_episodes(shard) if not (staging / f"ep-{i:07d}.npz").exists()]
+        have = {line["episode"] for line in self.records(shard)}
+        return [i for i in self.shard_episodes(shard) if i not in have]
 
     def save_episode(self, shard: int, episode: int, record: dict) -> None:
-        """Write ``record`` of episode ``episode`` atomically into shard ``shard``'s staging folder."""
-        staging = self.directory / f"shard-{shard:05d}"
-        staging.mkdir(exist_ok=True)
-        _atomic_save(staging / f"ep-{episode:07d}.npz", record)
+        """Write ``record`` of episode ``episode``: its cloud into the cache, then its line, flushed to disk."""
+        staging = self.directory / "clouds" / f"shard-{shard:05d}"
+        staging.mkdir(parents=True, exist_ok=True)
+        _atomic_save(staging / f"ep-{episode:07d}.npz", {key: record[key] for key in CLOUD_KEYS})
+        path = self.records_path(shard)
+        path.parent.mkdir(exist_ok=True)
+        text = json.dumps(record_line(record)) + "\n"
+        with open(path, "a") as handle:
+            if handle.tell() and not path.read_text().endswith("\n"):
+                text = "\n" + text  # after a line cut short, start a new one
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
 
     def finish_shard(self, shard: int) -> None:
-        """Merge a shard's episodes into one file (clouds concatenated, with offsets) and record its checksum."""
-        staging = self.directory / f"shard-{shard:05d}"
-        records = [dict(np.load(staging / f"ep-{i:07d}.npz")) for i in self.shard_episodes(shard)]
-        sizes = np.array([len(r["xyz"]) for r in records])
-        merged = {key: np.concatenate([r[key] for r in records]) for key in CLOUD_KEYS}
-        merged["offsets"] = np.concatenate([[0], np.cumsum(sizes)])
-        for key in RECORD_KEYS:
-            if key not in CLOUD_KEYS and all(key in r for r in records):
-                merged[key] = np.stack([r[key] for r in records])
-        path = self.directory / f"shard-{shard:05d}.npz"
-        _atomic_save(path, merged)
-        entry = dict(sha256=_sha256(path), episodes=list(self.shard_episodes(shard)), successes=int(merged["reward"].sum()))
-        if "wall_s" in merged:
-            entry["seconds"] = float(merged["wall_s"].sum())
+        """Sort a complete shard's records, merge its clouds (regenerating any missing) and record its checksum."""
+        lines = self.records(shard)
+        if [line["episode"] for line in lines] != list(self.shard_episodes(shard)):
+            raise ValueError(f"{self.records_path(shard)} does not hold exactly the episodes of shard {shard}")
+        path = self.records_path(shard)
+        scratch = path.with_name(path.name + ".tmp")
+        scratch.write_text("".join(json.dumps(line) + "\n" for line in lines))
+        os.replace(scratch, path)
+        staging = self.directory / "clouds" / f"shard-{shard:05d}"
+        if all((staging / f"ep-{i:07d}.npz").exists() for i in self.shard_episodes(shard)):
+            clouds = [dict(np.load(staging / f"ep-{i:07d}.npz")) for i in self.shard_episodes(shard)]
+            _atomic_save(self.clouds_path(shard), merge_clouds(clouds))
+        else:
+            regenerate_clouds(self, [shard])
+        entry = dict(sha256=_sha256(path), episodes=list(self.shard_episodes(shard)),
+                     successes=sum(int(line["reward"]) for line in lines))
+        if all("wall_s" in line for line in lines):
+            entry["seconds"] = float(sum(line["wall_s"] for line in lines))
         # workers merge shards at once: without the lock, one's read-modify-write would drop another's entry
         with open(self.directory / "manifest.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             manifest = self._manifest()
             manifest[path.name] = entry
-            scratch = self.directory / "manifest.json.tmp"
-            scratch.write_text(json.dumps(manifest, indent=1))
-            os.replace(scratch, self.directory / "manifest.json")
-        for file in staging.iterdir():
-            file.unlink()
-        staging.rmdir()
+            manifest_scratch = self.directory / "manifest.json.tmp"
+            manifest_scratch.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+            os.replace(manifest_scratch, self.directory / "manifest.json")
+        if staging.exists():
+            for file in staging.iterdir():
+                file.unlink()
+            staging.rmdir()
 
     def verify(self) -> int:
-        """Check every finished shard against its checksum; returns the episodes they hold."""
+        """Check every finished shard's records against their checksum; returns the episodes they hold."""
         total = 0
         for name, entry in self._manifest().items():
-            if _sha256(self.directory / name) != entry["sha256"]:
-                raise ValueError(f"{self.directory / name}: checksum mismatch")
+            if _sha256(self.directory / "records" / name) != entry["sha256"]:
+                raise ValueError(f"{self.directory / 'records' / name}: checksum mismatch")
             total += len(entry["episodes"])
         return total
+
+    def finished_shards(self) -> list[int]:
+        """The finished shards, in order."""
+        return sorted(int(name[len("shard-"):-len(".jsonl")]) for name in self._manifest())
+
+    def shard_arrays(self, shard: int) -> dict:
+        """A finished shard as arrays: its clouds and its records' entries stacked.
+
+        The clouds (``xyz``, ``normal``, ``movable`` with ``offsets``) are regenerated and checked where the cache
+        lacks them.
+        """
+        path = self.clouds_path(shard)
+        if not path.exists():
+            regenerate_clouds(self, [shard])
+        arrays = dict(np.load(path))
+        lines = self.records(shard)
+        for k, line in enumerate(lines):
+            points = arrays["offsets"][k + 1] - arrays["offsets"][k]
+            if points != line["cloud_points"]:
+                raise ValueError(f"{path}: episode {line['episode']} has {points} points, its record "
+                                 f"{line['cloud_points']}; delete {path} to regenerate it")
+        records = [record_arrays(line) for line in lines]
+        for key in records[0]:
+            arrays[key] = np.stack([record[key] for record in records])
+        return arrays
+
+
+def merge_clouds(clouds: list[dict]) -> dict:
+    """Episodes' clouds concatenated (``xyz``, ``normal``, ``movable``) with ``offsets`` (E + 1,)."""
+    sizes = np.array([len(cloud["xyz"]) for cloud in clouds])
+    merged = {key: np.concatenate([cloud[key] for cloud in clouds]) for key in CLOUD_KEYS}
+    merged["offsets"] = np.concatenate([[0], np.cumsum(sizes)])
+    return merged
+
+
+def regenerate_cloud(config: CollectConfig, line: dict, envs: dict) -> dict:
+    """The cloud of a record line, rebuilt from its env seed (envs: a cache {env id: env}), checked.
+
+    The env is reset with the record's seed and the robot's camera captures the cloud with the episode's generator,
+    as the collection did; the random pose drawn next must be the recorded one. Raises ``ValueError`` where the
+    cloud's checksum or the pose differs from the record's.
+    """
+    episode, seed = line["episode"], line["seed"]
+    name = env_id(config.task, config.categories[episode % len(config.categories)])
+    if name not in envs:
+        envs[name] = gym.make(name, protocol="sample", robot_uids=config.robot, camera_backend=config.camera_backend)
+    base = envs[name].unwrapped
+    envs[name].reset(seed=seed)
+    rng = np.random.default_rng([seed, 3])
+    cloud = object_cloud(base, rng, config.max_points)
+    stored = dict(xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"])
+    if cloud_checksum(stored) != line["cloud_sha256"]:
+        raise ValueError(f"episode {episode} (env seed {seed}): the regenerated cloud ({len(stored['xyz'])} points) "
+                         f"differs from the recorded one ({line['cloud_points']} points, SHA-256 "
+                         f"{line['cloud_sha256'][:12]}...)")
+    point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
+    if point != line["point"] or not np.array_equal(pose.rotation.astype(np.float32), np.float32(line["rotation"])):
+        raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one")
+    return stored
+
+
+def regenerate_clouds(collection: Collection, shards=None, episodes: int | None = None, write: bool = True) -> int:
+    """Rebuild and check the clouds of ``shards`` (default: every finished shard) from their records' seeds.
+
+    ``episodes``: only the first this many of each shard (then nothing is written). With ``write``, each complete
+    shard's clouds go to its :meth:`Collection.clouds_path`. Returns the episodes checked; raises ``ValueError`` at
+    the first that differs from its record.
+    """
+    envs: dict = {}
+    checked = 0
+    try:
+        for shard in collection.finished_shards() if shards is None else shards:
+            lines = collection.records(shard)[:episodes]
+            clouds = [regenerate_cloud(collection.config, line, envs) for line in lines]
+            checked += len(clouds)
+            if write and episodes is None:
+                collection.clouds_path(shard).parent.mkdir(exist_ok=True)
+                _atomic_save(collection.clouds_path(shard), merge_clouds(clouds))
+    finally:
+        for env in envs.values():
+            env.close()
+    return checked
+
+
+def regenerate_shard(arguments) -> int:
+    """:func:`regenerate_clouds` of one shard, for a worker process: (dataset directory, shard) -> episodes."""
+    directory, shard = arguments
+    return regenerate_clouds(Collection.open(directory), [shard])
+
+
+DATASET_DIR = Path(__file__).with_name("datasets")
+"""Where the shipped datasets live, one folder each (``{agent}-{task}``, as the checkpoints trained on them)."""
+
+
+def shipped_datasets() -> list[Path]:
+    """The dataset folders in :data:`DATASET_DIR`, sorted."""
+    return sorted(path.parent for path in DATASET_DIR.glob("*/config.json"))
 
 
 def _work(arguments) -> int:
@@ -253,9 +461,9 @@ def _work(arguments) -> int:
     for episode in collection.missing(shard):
         collection.save_episode(shard, episode, run_collection_episode(config, episode, envs))
         done += 1
-    collection.finish_shard(shard)
     for env in envs.values():
         env.close()
+    collection.finish_shard(shard)
     return done
 
 

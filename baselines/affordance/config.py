@@ -24,6 +24,11 @@ class CollectConfig:
         shard_size: episodes per shard file.
         reach_s, interact_s: the paper's limits on reaching and interacting (s).
         max_points: object points kept per cloud (uniformly drawn from the camera's returns on the object).
+        precheck: the full robot's feasibility check of a drawn pose before the controller runs (a key of
+            :data:`PRECHECKS`); a pose that fails it is labelled a failure without running the controller, as the
+            paper authors' collection does. The floating finger starts at the pose: nothing is checked.
+        camera_backend: the robot camera's backend (the env's ``camera_backend``). Ray casting (the default) needs
+            no render device, so the clouds can be regenerated from the seeds on any machine.
     """
 
     task: str = "open"
@@ -35,14 +40,27 @@ class CollectConfig:
     reach_s: float = 30.0
     interact_s: float = 5.0
     max_points: int = 6000
+    precheck: str = "ik"
+    camera_backend: str = "raycast"
 
     def __post_init__(self):
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
         if self.robot not in ROBOT_UIDS:
             raise ValueError(f"robot must be one of {ROBOT_UIDS}, got {self.robot!r}")
+        if self.precheck not in PRECHECKS:
+            raise ValueError(f"precheck must be one of {sorted(PRECHECKS)}, got {self.precheck!r}")
         if self.episodes < 1 or self.shard_size < 1:
             raise ValueError(f"episodes and shard_size must be positive, got {self.episodes}, {self.shard_size}")
+
+
+PRECHECKS = {
+    "none": "every drawn pose is tried by the controller",
+    "ik": "a pose the robot's whole-body IK does not reach (policies.ik.solve_pose_ik) is a failure",
+    "ik_collision": "as ik, and a pose whose IK solution puts the robot, at rest, in contact with the object or "
+                    "itself (the finger left out) is a failure",
+}
+"""The collection's feasibility checks (:attr:`CollectConfig.precheck`)."""
 
 
 BALANCING = {
@@ -71,6 +89,7 @@ class TrainConfig:
         validation_loss: how the held-out episodes weigh in the affordance term of the validation loss, which the
             schedule and early stopping follow (a key of :data:`VALIDATION_LOSSES`).
         seed: for the split, the balancing, the sampling and the initial weights.
+        data_episodes: train on the first this many episodes of each dataset; 0 takes every finished shard.
     """
 
     learning_rate: float = 1e-4
@@ -88,6 +107,7 @@ class TrainConfig:
     balance_by: str = "dropping"
     validation_loss: str = "balanced"
     seed: int = 0
+    data_episodes: int = 0
 
     def __post_init__(self):
         if self.balance_by not in BALANCING:

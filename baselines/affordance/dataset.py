@@ -1,4 +1,4 @@
-"""Collected episodes (:mod:`~baselines.affordance.collect` shards) as training samples for the pose module.
+"""Collected episodes (:mod:`~baselines.affordance.collect` datasets) as training samples for the pose module.
 
 Each sample is one interaction: its object cloud resampled to ``points`` points (the
 interaction point first; the same draw every time the sample is read), centred and
@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from baselines.affordance.collect import Collection
-from baselines.affordance.config import BALANCING, CollectConfig
+from baselines.affordance.config import BALANCING
 from baselines.affordance.network import Batch, normalize_cloud
 
 
@@ -58,32 +58,45 @@ class PoseDataset(torch.utils.data.Dataset):
     """Samples from collection directories.
 
     Args:
-        directories: ``aae collect`` output folders (their checksums are verified).
+        directories: ``aae collect`` datasets (their records' checksums are verified; clouds missing from the
+            cache are regenerated from the seeds and checked).
         points: cloud size per sample.
         objects: keep only the objects whose keys (:func:`object_key`) are in this set; None keeps all.
         balance: how successes and failures are made equal (a key of :data:`BALANCING`), or None to keep the
             episodes as collected.
         seed: for balancing and for the clouds' resampling (sample i draws with ``seed + i``, so a repeated
             episode is a new draw of its cloud).
+        episodes: read only the first this many episodes of each dataset (None: all of its finished shards).
+
+    Attributes:
+        provenance: per dataset, the records' SHA-256 of each shard read (``shards``) and the ``episodes`` read.
     """
 
     def __init__(self, directories, points: int = 4096, objects: set[str] | None = None,
-                 balance: str | None = "dropping", seed: int = 0):
+                 balance: str | None = "dropping", seed: int = 0, episodes: int | None = None):
         self.provenance = {}
         loaded = []
         for directory in map(Path, directories):
-            settings = json.loads((directory / "config.json").read_text())
-            Collection(directory, CollectConfig(**{**settings, "categories": tuple(settings["categories"])})).verify()
-            manifest = json.loads((directory / "manifest.json").read_text())
-            self.provenance[str(directory)] = {name: entry["sha256"] for name, entry in sorted(manifest.items())}
-            for name in sorted(manifest):
-                shard = dict(np.load(directory / name))
-                for i in range(len(shard["episode"])):
-                    start, end = shard["offsets"][i], shard["offsets"][i + 1]
-                    loaded.append(dict(xyz=shard["xyz"][start:end], point=int(shard["point"][i]),
-                                       quaternion=rotation_to_quaternion(shard["rotation"][i]),
-                                       task=float(shard["task"][i]), reward=float(shard["reward"][i]),
-                                       object=object_key(str(shard["params"][i]))))
+            collection = Collection.open(directory)
+            collection.verify()
+            manifest = collection._manifest()
+            taken = 0
+            shards = {}
+            for shard in collection.finished_shards():
+                if episodes is not None and taken >= episodes:
+                    break
+                arrays = collection.shard_arrays(shard)
+                shards[collection.records_path(shard).name] = manifest[collection.records_path(shard).name]["sha256"]
+                for i in range(len(arrays["episode"])):
+                    if episodes is not None and taken >= episodes:
+                        break
+                    start, end = arrays["offsets"][i], arrays["offsets"][i + 1]
+                    loaded.append(dict(xyz=arrays["xyz"][start:end], point=int(arrays["point"][i]),
+                                       quaternion=rotation_to_quaternion(arrays["rotation"][i]),
+                                       task=float(arrays["task"][i]), reward=float(arrays["reward"][i]),
+                                       object=object_key(str(arrays["params"][i]))))
+                    taken += 1
+            self.provenance[str(directory)] = dict(shards=shards, episodes=taken)
         self._loaded = loaded
         self._select(points, objects, balance, seed)
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from baselines.affordance.collect import Collection
 from baselines.affordance.config import TrainConfig
 from baselines.affordance.dataset import object_key, split_objects
 from baselines.affordance.inference import CHECKPOINT_DIR
@@ -36,24 +37,22 @@ def record_command(run: str | Path, argv: list[str] | None = None) -> None:
         handle.write(shlex.join(words) + "\n")
 
 
-def _collection_summary(directory: Path, shards: dict[str, str]) -> dict:
-    """Counts over the shards a checkpoint was trained on (checksums as recorded at training time)."""
-    settings = json.loads((directory / "config.json").read_text())
-    manifest = json.loads((directory / "manifest.json").read_text())
-    rewards, reached, objects, seconds, timed = [], [], [], 0.0, 0
-    for name, digest in shards.items():
+def _collection_summary(directory: Path, provenance: dict) -> dict:
+    """Counts over the episodes of a dataset a checkpoint was trained on (checksums as recorded at training time)."""
+    collection = Collection.open(directory)
+    manifest = collection._manifest()
+    lines = []
+    for name, digest in provenance["shards"].items():
         if manifest.get(name, {}).get("sha256") != digest:
-            raise ValueError(f"{directory / name} changed since training (checksum differs)")
-        with np.load(directory / name) as shard:
-            rewards.append(shard["reward"])
-            reached.append(shard["reached"])
-            objects += [object_key(str(params)) for params in shard["params"]]
-        if "seconds" in manifest[name]:
-            seconds += manifest[name]["seconds"]
-            timed += len(manifest[name]["episodes"])
-    rewards, reached = np.concatenate(rewards), np.concatenate(reached)
-    return dict(settings=settings, episodes=len(rewards), successes=int(rewards.sum()), reached=int(reached.sum()),
-                seconds=seconds, timed=timed, objects=objects, rewards=rewards)
+            raise ValueError(f"{directory / 'records' / name} changed since training (checksum differs)")
+        lines += collection.records(int(name[len("shard-"):-len(".jsonl")]))
+    lines = lines[:provenance["episodes"]]
+    timed = [line["wall_s"] for line in lines if "wall_s" in line]
+    rewards = np.array([line["reward"] for line in lines])
+    refused = sum(1 for line in lines if line.get("precheck"))
+    return dict(settings=dataclasses.asdict(collection.config), episodes=len(lines), successes=int(rewards.sum()),
+                reached=sum(bool(line["reached"]) for line in lines), refused=refused, seconds=float(sum(timed)),
+                timed=len(timed), objects=[object_key(json.dumps(line["params"])) for line in lines], rewards=rewards)
 
 
 def stop_reason(last: dict) -> str:
@@ -86,7 +85,7 @@ def _validation_successes(collections: dict[str, dict], training: dict) -> tuple
 def _collect_command(directory: Path, settings: dict) -> str:
     words = ["aae", "collect", "--task", settings["task"], "--robot", settings["robot"], "--episodes",
              str(settings["episodes"]), "--seed", str(settings["seed"]), "--shard-size", str(settings["shard_size"]),
-             "--out", str(directory)]
+             "--precheck", settings["precheck"], "--out", str(directory)]
     return shlex.join(words)
 
 
@@ -105,7 +104,7 @@ def release(run: str | Path, name: str, directory: str | Path | None = None) -> 
     last = torch.load(run / "last.pt", weights_only=True)
     shipped["run"] = dict(epochs=len(log), train_seconds=sum(float(row["seconds"]) for row in log),
                           stopped=stop_reason(last))
-    collections = {path: _collection_summary(Path(path), shards) for path, shards in best["provenance"].items()}
+    collections = {path: _collection_summary(Path(path), entry) for path, entry in best["provenance"].items()}
     shipped["data"] = {path: dict(episodes=c["episodes"], successes=c["successes"]) for path, c in collections.items()}
     checkpoint = directory / f"{name}.pt"
     torch.save(shipped, checkpoint)
@@ -132,6 +131,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     episodes = sum(c["episodes"] for c in collections.values())
     successes = sum(c["successes"] for c in collections.values())
     reached = sum(c["reached"] for c in collections.values())
+    refused = sum(c["refused"] for c in collections.values())
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
     balancing = f"balanced by {completed_settings(training)['balance_by']}" if training["balance"] else "unbalanced"
@@ -159,7 +159,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "## Data",
         "",
         f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}); poses reached {reached} "
-        f"({reached / episodes:.1%})",
+        f"({reached / episodes:.1%}); refused by the feasibility check {refused} ({refused / episodes:.1%})",
         f"- samples: {samples['training']} training ({balancing}), "
         f"{samples['validation']} validation (natural balance: {validation_successes} successes), validation objects held out "
         f"({training['validation']:.0%} of the objects, seed {training['seed']})",
@@ -167,7 +167,9 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     for path, c in collections.items():
         timing = (f"{c['seconds'] / 3600:.2f} h wall time for the {c['timed']} episodes timed "
                   f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h per worker process)" if c["timed"] else "not timed")
-        lines.append(f"- `{path}`: {c['episodes']} episodes, {c['successes']} successes; collection {timing}")
+        lines.append(f"- dataset `{path}` (collection check `{c['settings']['precheck']}`): {c['episodes']} episodes, "
+                     f"{c['successes']} successes; collection {timing}; its clouds are regenerated from its records "
+                     f"with `aae dataset regenerate {shlex.quote(path)}`")
     lines += [
         "",
         "## Training",
@@ -189,8 +191,8 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "## File",
         "",
         f"`{name}.pt`: weights and network config, loads with `torch.load(path, weights_only=True)`; it carries the "
-        f"training config, the data's episode counts and each shard's SHA-256 "
-        f"({sum(len(s) for s in shipped['provenance'].values())} shards).",
+        f"training config, the data's episode counts and each records shard's SHA-256 "
+        f"({sum(len(entry['shards']) for entry in shipped['provenance'].values())} shards).",
         "",
     ]
     return "\n".join(lines)

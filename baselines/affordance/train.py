@@ -147,7 +147,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     last = out / "last.pt"
     state = resumable_state(out, config)
     torch.manual_seed(config.seed)
-    everything = PoseDataset(data, config.points, balance=None, seed=config.seed)
+    everything = PoseDataset(data, config.points, balance=None, seed=config.seed, episodes=config.data_episodes or None)
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
     training = everything.subset(training_objects, config.balance_by if config.balance else None, config.seed)
     # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes

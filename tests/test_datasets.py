@@ -1,0 +1,89 @@
+"""Datasets that survive a new machine: records in the repository, clouds regenerated from the seeds and checked."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import torch
+
+from aae.cli import main
+from baselines.affordance.collect import Collection, collect, shipped_datasets
+from baselines.affordance.config import CollectConfig
+from baselines.affordance.inference import CHECKPOINT_DIR
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    directory = tmp_path_factory.mktemp("datasets") / "ee_aware-close"
+    collect(CollectConfig(task="close", robot="floating_finger", episodes=6, shard_size=3, seed=40), directory, quiet=True)
+    return directory
+
+
+def test_the_dataset_commands_list_verify_and_regenerate(dataset, capsys):
+    main(["dataset", "list", str(dataset)])
+    out = capsys.readouterr().out
+    assert f"{dataset}: close, floating_finger, check ik; 6/6 episodes in 2 finished shards" in out
+    assert "clouds regenerated for 2/2 shards" in out
+    main(["dataset", "verify", str(dataset), "--episodes", "4"])
+    assert (f"{dataset}: records of 6 episodes match their checksums; the clouds of the first 4 regenerated from their "
+            "seeds match theirs") in capsys.readouterr().out
+    shutil.rmtree(dataset / "clouds")
+    main(["dataset", "list", str(dataset)])
+    assert "clouds regenerated for 0/2 shards" in capsys.readouterr().out
+    main(["dataset", "regenerate", str(dataset)])
+    assert f"{dataset}: the clouds of 6 episodes in 2 shards regenerated and checked" in capsys.readouterr().out
+    assert Collection.open(dataset).shard_arrays(1)["seed"].tolist() == [43, 44, 45]
+
+
+def test_a_changed_record_fails_verification_with_its_episode(dataset, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(dataset, copy, ignore=shutil.ignore_patterns("clouds"))
+    records = copy / "records" / "shard-00000.jsonl"
+    lines = [json.loads(text) for text in records.read_text().splitlines()]
+    lines[0]["point"] += 1
+    records.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    with pytest.raises(SystemExit, match="checksum mismatch"):
+        main(["dataset", "verify", str(copy)])
+    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest["shard-00000.jsonl"]["sha256"] = __import__("hashlib").sha256(records.read_bytes()).hexdigest()
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(SystemExit, match="episode 0 .env seed 40.: the regenerated pose differs"):
+        main(["dataset", "verify", str(copy)])
+
+
+def test_training_reads_a_dataset_from_its_records_alone_and_names_it(dataset, tmp_path, capsys):
+    records_only = tmp_path / "records-only"
+    shutil.copytree(dataset, records_only, ignore=shutil.ignore_patterns("clouds"))
+    run = tmp_path / "run"
+    main(["train", "--data", str(records_only), "--out", str(run), "--epochs", "2", "--points", "64",
+          "--data-episodes", "4", "--validation", "0.25"])
+    assert f"{run}: 2 epochs" in capsys.readouterr().out
+    state = torch.load(run / "last.pt", weights_only=True)
+    assert state["provenance"] == {str(records_only): dict(
+        shards={name: entry["sha256"] for name, entry in json.loads((dataset / "manifest.json").read_text()).items()},
+        episodes=4)}
+    assert state["samples"]["training"] + state["samples"]["validation"] <= 4
+    assert (records_only / "clouds" / "shard-00000.npz").exists()  # regenerated on the way
+
+
+def test_every_shipped_dataset_regenerates_its_first_50_clouds(capsys):
+    """The fresh-clone check of the committed data: each dataset's records and the clouds of its first 50 episodes."""
+    datasets = shipped_datasets()
+    if datasets:
+        main(["dataset", "verify", "--episodes", "50"])
+        out = capsys.readouterr().out
+        assert out.count("regenerated from their seeds match theirs") == len(datasets)
+    total = sum(path.stat().st_size for directory in datasets for path in directory.rglob("*")
+                if path.is_file() and "clouds" not in path.parts)
+    assert total <= 50 * 2**20, f"the committed datasets hold {total / 2**20:.1f} MB, over 50 MB"
+
+
+def test_every_shipped_checkpoint_trained_on_a_committed_dataset_names_it():
+    names = {path.name for path in shipped_datasets()}
+    for checkpoint in sorted(CHECKPOINT_DIR.glob("*.pt")):
+        provenance = torch.load(checkpoint, weights_only=True)["provenance"]
+        named = [path for path, entry in provenance.items() if isinstance(entry, dict) and "shards" in entry]
+        for path in named:
+            assert path.startswith("baselines/affordance/datasets/") and path.split("/")[-1] in names, (checkpoint, path)
