@@ -122,7 +122,7 @@ def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_pa
     main(["bench", "labels", "--robot", "floating_finger", "--episodes", "2", "--seed", "5",
           "--out", str(tmp_path / "pairs.jsonl")])
     out = capsys.readouterr().out
-    assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919)"
+    assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919; 5 s of interaction; reward interaction)"
             in out)
     assert "collection check none: 0.0% of the poses refused" in out and "the two runs disagree on" in out
     assert "ceiling on any predictor's ROC-AUC against one run" in out and "collection check ik" not in out

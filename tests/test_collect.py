@@ -168,3 +168,16 @@ def test_label_repeatability_measures_how_far_rewards_are_the_poses():
     assert result["ceiling_auc"] > roc_auc(p, rewards[:, 0]) + 0.02
     with pytest.raises(ValueError, match=r"\(N, 2\)"):
         label_repeatability(np.zeros((4, 3)))
+
+
+def test_the_sample_success_reward_labels_by_the_envs_success_and_both_are_recorded(tmp_path):
+    config = CollectConfig(task="close", robot="floating_finger", episodes=3, shard_size=3, seed=50,
+                           reward="sample_success")
+    collect(config, tmp_path, quiet=True)
+    lines = Collection.open(tmp_path).records(0)
+    assert [line["reward"] for line in lines] == [int(line["sample_success"]) for line in lines]
+    assert all(line["moved_deg"] >= 5.0 for line in lines if line["sample_success"])
+    with pytest.raises(ValueError, match="reward must be one of"):
+        CollectConfig(reward="motion")
+    with pytest.raises(ValueError, match="precheck must be one of"):
+        CollectConfig(precheck="collision")

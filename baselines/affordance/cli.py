@@ -35,7 +35,7 @@ import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.robots import ROBOT_UIDS
-from baselines.affordance.config import BALANCING, PRECHECKS, VALIDATION_LOSSES, CollectConfig, TrainConfig
+from baselines.affordance.config import BALANCING, PRECHECKS, REWARDS, VALIDATION_LOSSES, CollectConfig, TrainConfig
 
 
 def add_commands(commands: argparse._SubParsersAction) -> None:
@@ -50,9 +50,14 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_collect.add_argument("--shard-size", type=int, default=defaults.shard_size)
     p_collect.add_argument("--precheck", default=defaults.precheck, choices=sorted(PRECHECKS),
                            help="the full robot's feasibility check of each drawn pose (a refused pose is a failure)")
+    p_collect.add_argument("--reward", default=defaults.reward, choices=sorted(REWARDS),
+                           help="what labels a pose a success: the interaction's 5 deg (the paper's) or the env's "
+                                "sample success over the episode")
+    p_collect.add_argument("--interact-s", type=float, default=defaults.interact_s, help="the interaction window (s)")
     p_collect.add_argument("--out", required=True)
     p_collect.set_defaults(func=lambda args: collect(args.task, args.robot, args.episodes, args.workers, args.seed,
-                                                     args.shard_size, args.out, args.precheck))
+                                                     args.shard_size, args.out, args.precheck, args.reward,
+                                                     args.interact_s))
     p_dataset = commands.add_parser("dataset", help="pose-module datasets: list, verify, regenerate their clouds")
     datasets = p_dataset.add_subparsers(dest="dataset_command", required=True)
     p_list = datasets.add_parser("list", help="each dataset's counts and whether its clouds are regenerated")
@@ -100,8 +105,12 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     p_labels.add_argument("--seed", type=int, default=LABEL_BENCH_SEED)
     p_labels.add_argument("--workers", type=int, default=1)
     p_labels.add_argument("--out", default=None, help="write each pose's two runs here (JSON lines)")
+    p_labels.add_argument("--interact-s", type=float, default=CollectConfig.interact_s,
+                          help="the collection's interaction window (s)")
+    p_labels.add_argument("--reward", default=CollectConfig.reward, choices=sorted(REWARDS),
+                          help="the label the figures are of")
     p_labels.set_defaults(func=lambda args: bench_labels(args.task, args.robot, args.episodes, args.seed, args.workers,
-                                                         args.out))
+                                                         args.out, args.interact_s, args.reward))
 
 
 def _train_command(args: argparse.Namespace) -> None:
@@ -113,12 +122,13 @@ def _train_command(args: argparse.Namespace) -> None:
 
 
 def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard_size: int, out: str,
-            precheck: str = CollectConfig.precheck) -> dict:
+            precheck: str = CollectConfig.precheck, reward: str = CollectConfig.reward,
+            interact_s: float = CollectConfig.interact_s) -> dict:
     """Collect (or finish collecting) a pose-module dataset; prints progress and a summary."""
     from baselines.affordance.collect import collect as run_collection
 
     config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, shard_size=shard_size,
-                           precheck=precheck)
+                           precheck=precheck, reward=reward, interact_s=interact_s)
     result = run_collection(config, out, workers=workers)
     rate = result["collected"] / result["seconds"] * 3600 if result["collected"] else 0.0
     print(f"{out}: {result['total']}/{episodes} episodes ({result['collected']} collected now, {rate:.0f}/h with "
@@ -326,20 +336,25 @@ def _label_pair(arguments) -> dict:
         env.close()
     return dict(episode=episode, seed=config.seed + episode, reward=[int(r["reward"]) for r in runs],
                 reached=[bool(r["reached"]) for r in runs], precheck=str(runs[0]["precheck"]),
+                moved_deg=[round(float(r["moved_deg"]), 2) for r in runs],
+                reach_moved_deg=[round(float(r["reach_moved_deg"]), 2) for r in runs],
+                sample_success=[bool(r["sample_success"]) for r in runs],
                 wall_s=[round(float(r["wall_s"]), 2) for r in runs])
 
 
-def label_statistics(pairs: list[dict], refused: set[str]) -> dict:
+def label_statistics(pairs: list[dict], refused: set[str], reward: str = "interaction") -> dict:
     """How far the bench's ``pairs`` agree, a pose whose refusal is in ``refused`` labelled a failure in both runs.
 
-    That is the labelling of a collection with that check. Returns
+    That is the labelling of a collection with that check and that ``reward`` (a key of
+    :data:`~baselines.affordance.config.REWARDS`). Returns
     :func:`~baselines.affordance.metrics.label_repeatability`'s figures plus where the runs part (``reach_split``,
     ``reached_both``, ``split_reached_both``) and the share refused (``refused``).
     """
     from baselines.affordance.metrics import label_repeatability
 
     kept = np.array([pair["precheck"] not in refused for pair in pairs])
-    rewards = np.array([pair["reward"] for pair in pairs]) * kept[:, None]
+    label = "reward" if reward == "interaction" else "sample_success"
+    rewards = np.array([pair[label] for pair in pairs], dtype=int) * kept[:, None]
     reached = np.array([pair["reached"] for pair in pairs]) & kept[:, None]
     result = label_repeatability(rewards)
     both = reached.all(axis=1)
@@ -353,17 +368,21 @@ PRECHECK_REFUSALS = {"none": set(), "ik": {"ik", "footprint"}, "ik_collision": {
 """The refusals (:func:`baselines.feasibility.pose_refusal`) under which each collection check labels a pose a failure."""
 
 
-def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int = 1, out: str | None = None) -> dict:
+def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int = 1, out: str | None = None,
+                 interact_s: float = CollectConfig.interact_s, reward: str = CollectConfig.reward) -> dict:
     """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise.
 
     Both runs share object, start and pose; the controller runs on every pose, and each pose's feasibility check
     (``ik_collision``, which also gives the ``ik`` verdict) is recorded. The result, per collection check (a key of
     :data:`PRECHECK_REFUSALS`: the rewards a collection with that check would have), says how far a pose's reward
     is the pose's (:func:`label_statistics`). ``out``: a JSON-lines file with each pose's pair (written at the end).
+    ``interact_s``: the collection's interaction window (s); ``reward``: the label the figures are of (both are
+    written to ``out``).
     """
     import json
 
-    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, precheck="ik_collision")
+    config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, precheck="ik_collision",
+                           interact_s=interact_s)
     jobs = [(config, i) for i in range(episodes)]
     if workers > 1:
         import multiprocessing
@@ -376,11 +395,11 @@ def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int =
         with open(out, "w") as file:
             file.writelines(json.dumps(pair) + "\n" for pair in pairs)
     print(f"labels, {task}, {robot}: {episodes} poses run twice (env seeds {seed}..{seed + episodes - 1}, "
-          f"controller seeds +0 and +{REPEAT_SEED_OFFSET})")
+          f"controller seeds +0 and +{REPEAT_SEED_OFFSET}; {interact_s:g} s of interaction; reward {reward})")
     results = {}
     checks = PRECHECK_REFUSALS if robot != "floating_finger" else {"none": set()}
     for check, refused in checks.items():
-        result = results[check] = label_statistics(pairs, refused)
+        result = results[check] = label_statistics(pairs, refused, reward)
         print(f"  collection check {check}: {result['refused']:.1%} of the poses refused; successes {result['rate']:.1%}; "
               f"the two runs disagree on {result['split']:.1%} of the poses; run 1's reward as a score for run 2's: "
               f"ROC-AUC {result['run_as_score_auc']:.3f}")

@@ -6,8 +6,9 @@ point, the finger within 45 deg of pointing straight into the surface there); th
 full robot's feasibility check (``precheck``) may refuse it, which labels it a
 failure; else the full robot reaches it (up to ``reach_s``) and interacts for
 ``interact_s`` through the MPPI controller, or the floating finger starts at the pose
-and interacts. The reward is 1 when the interaction moved the object more than 5 deg
-(prismatic: the same fraction of its range) toward the target.
+and interacts. The reward (``reward``) is 1 when the interaction moved the object more than 5 deg
+(prismatic: the same fraction of its range) toward the target, or, with ``reward="sample_success"``, when the env's
+``sample`` protocol counts the episode a success (5 deg toward the target over the episode, the reach included).
 
 Episode i of a run uses category ``categories[i % len]`` and env seed ``seed + i``;
 episodes are grouped into shards of ``shard_size``. A run's folder is a dataset:
@@ -58,11 +59,14 @@ from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig
 
 RECORD_KEYS = ("xyz", "normal", "movable", "point", "rotation", "reward", "reached", "task", "start_object", "target",
-               "start_robot", "episode", "seed", "params", "wall_s", "precheck")
+               "start_robot", "episode", "seed", "params", "wall_s", "precheck", "moved_deg", "reach_moved_deg",
+               "sample_success")
 """Per-episode record entries (:func:`run_collection_episode`); the clouds (``xyz``, ``normal``, ``movable``) go to the
 regenerable cache, the rest to the record line (:func:`record_line`). ``wall_s`` (the episode's wall time) and
-``precheck`` (why the feasibility check refused the pose, "" where it passed or none ran) are absent from records
-written before they were kept."""
+``precheck`` (why the feasibility check refused the pose, "" where it passed or none ran) and ``moved_deg`` (how far
+the object moved toward the target over the episode, in degrees or, prismatic, the same fraction of the range) and
+``reach_moved_deg`` (the same, over the reach alone) and ``sample_success`` (the env's sample-protocol success) are
+absent from records written before they were kept."""
 CLOUD_KEYS = ("xyz", "normal", "movable")
 
 
@@ -148,20 +152,27 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
         late = interacting_since is not None and time_s - interacting_since >= config.interact_s
         return "collection window" if late else None
 
+    spec = base.object_spec
+    unit = per_degree(spec.joint.type, spec.joint.range)
     if refusal and not run_refused:
-        reward, reached = 0, False
+        reward, success, reached, moved, reach_moved = 0, False, False, 0.0, 0.0
     else:
         result = run_policy(env, policy, obs, info, seed, "random", stop=window)
-        reward, reached = int(result.motions >= 1), any(result.reached)
-    spec = base.object_spec
-    params = {**spec.params, "category": category, "per_degree": per_degree(spec.joint.type, spec.joint.range)}
+        toward = math.copysign(1.0, target - start_object) / unit
+        moved = (result.final - start_object) * toward
+        interacting = [step["object_q"] for step in result.history if step["phase"] == Phase.INTERACTING.value]
+        reach_moved = ((interacting[0] if interacting else result.final) - start_object) * toward
+        reached, success = any(result.reached), result.success
+        reward = int(success if config.reward == "sample_success" else result.motions >= 1)
+    params = {**spec.params, "category": category, "per_degree": unit}
     return dict(
         xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"],
         point=np.int32(point), rotation=pose.rotation.astype(np.float32), reward=np.int8(reward),
         reached=np.bool_(reached), task=np.float32((target - start_object) / spec.joint.range),
         start_object=np.float32(start_object), target=np.float32(target), start_robot=start_robot.astype(np.float32),
         episode=np.int64(episode), seed=np.int64(seed), params=np.array(json.dumps(params, default=float)),
-        wall_s=np.float32(time.perf_counter() - started), precheck=np.array(refusal),
+        wall_s=np.float32(time.perf_counter() - started), precheck=np.array(refusal), moved_deg=np.float32(moved),
+        reach_moved_deg=np.float32(reach_moved), sample_success=np.bool_(success),
     )
 
 
@@ -210,7 +221,7 @@ def record_arrays(line: dict) -> dict:
     """A record line's values as the arrays :func:`run_collection_episode` returns (its cloud left out)."""
     types = dict(point=np.int32, rotation=np.float32, reward=np.int8, reached=np.bool_, task=np.float32,
                  start_object=np.float32, target=np.float32, start_robot=np.float32, episode=np.int64, seed=np.int64,
-                 wall_s=np.float32)
+                 wall_s=np.float32, moved_deg=np.float32, reach_moved_deg=np.float32, sample_success=np.bool_)
     out = {key: np.asarray(line[key], dtype=dtype) for key, dtype in types.items() if key in line}
     out["params"] = np.array(json.dumps(line["params"], default=float))
     out["precheck"] = np.array(line.get("precheck", ""))

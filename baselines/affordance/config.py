@@ -27,6 +27,7 @@ class CollectConfig:
         precheck: the full robot's feasibility check of a drawn pose before the controller runs (a key of
             :data:`PRECHECKS`); a pose that fails it is labelled a failure without running the controller, as the
             paper authors' collection does. The floating finger starts at the pose: nothing is checked.
+        reward: what labels a tried pose a success (a key of :data:`REWARDS`).
         camera_backend: the robot camera's backend (the env's ``camera_backend``). Ray casting (the default) needs
             no render device, so the clouds can be regenerated from the seeds on any machine.
     """
@@ -41,6 +42,7 @@ class CollectConfig:
     interact_s: float = 5.0
     max_points: int = 6000
     precheck: str = "ik"
+    reward: str = "interaction"
     camera_backend: str = "raycast"
 
     def __post_init__(self):
@@ -50,6 +52,8 @@ class CollectConfig:
             raise ValueError(f"robot must be one of {ROBOT_UIDS}, got {self.robot!r}")
         if self.precheck not in PRECHECKS:
             raise ValueError(f"precheck must be one of {sorted(PRECHECKS)}, got {self.precheck!r}")
+        if self.reward not in REWARDS:
+            raise ValueError(f"reward must be one of {sorted(REWARDS)}, got {self.reward!r}")
         if self.episodes < 1 or self.shard_size < 1:
             raise ValueError(f"episodes and shard_size must be positive, got {self.episodes}, {self.shard_size}")
 
@@ -61,6 +65,15 @@ PRECHECKS = {
                     "itself (the finger left out) is a failure",
 }
 """The collection's feasibility checks (:attr:`CollectConfig.precheck`)."""
+
+
+REWARDS = {
+    "interaction": "the interaction (from the moment the pose was reached) moved the part 5 deg toward the target "
+                   "(the paper's label)",
+    "sample_success": "the env's sample-protocol success: the part moved 5 deg toward the target over the episode, "
+                      "the reach included (what a sample success counts at test time)",
+}
+"""The collection's labels (:attr:`CollectConfig.reward`)."""
 
 
 BALANCING = {
