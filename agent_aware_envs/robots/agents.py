@@ -12,6 +12,7 @@ loader skips visuals then) and load visuals too when one does.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from copy import deepcopy
 
@@ -162,6 +163,17 @@ class FloatingFinger(_FingerAgent):
 
     velocity_lower = -np.array([0.5, 0.5, 0.5, 2.0, 2.0, 2.0])
     velocity_upper = np.array([0.5, 0.5, 0.5, 2.0, 2.0, 2.0])
+
+    @staticmethod
+    def qpos_at(tip: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """Joint values (6,) that put the finger tip at ``tip`` (3,), pointing along the unit ``direction`` (3,).
+
+        The finger is a rod: its roll is left at zero.
+        """
+        yaw, pitch = math.atan2(direction[1], direction[0]), -math.asin(max(-1.0, min(1.0, float(direction[2]))))
+        root = np.asarray(tip, dtype=float) - np.asarray(direction, dtype=float) * (
+            urdf.FINGER_MOUNT_THICKNESS + urdf.FINGER_LENGTH)
+        return np.array([*root, yaw, pitch, 0.0])
 
     @property
     def _controller_configs(self):

@@ -46,12 +46,13 @@ import torch
 
 from agent_aware_envs.protocols import per_degree
 from agent_aware_envs.robots import FLOATING_FINGER
-from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_THICKNESS
+from agent_aware_envs.robots.agents import FloatingFinger
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
 from baselines.affordance.config import CollectConfig
 from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
+from baselines.vatmart.trajectory import sample_offsets, waypoint_poses
 from policies.episode import run_policy
 from policies.policy import ControllerConfig, MPPIPolicy
 from policies.poses import InteractionPose, ProposalContext
@@ -98,11 +99,18 @@ class FixedPose:
 
 def _place_floating_finger(base, pose: InteractionPose) -> None:
     """Put the floating finger's tip at the pose's point, pointing along its finger axis."""
-    direction = pose.direction
-    yaw, pitch = math.atan2(direction[1], direction[0]), -math.asin(max(-1.0, min(1.0, direction[2])))
-    root = pose.point - direction * (FINGER_MOUNT_THICKNESS + FINGER_LENGTH)
-    base.agent.robot.set_qpos(np.array([[*root, yaw, pitch, 0.0]], dtype=np.float32))
+    base.agent.robot.set_qpos(FloatingFinger.qpos_at(pose.point, pose.direction)[None].astype(np.float32))
     base.agent.controller.reset()
+
+
+def collection_env(config: CollectConfig, name: str):
+    """The env a collection of ``config`` runs task ``name`` in.
+
+    Poses run under the sample protocol, trajectories under vatmart's (its start and target set the door the camera
+    sees, so regenerating a cloud needs the same).
+    """
+    protocol = "vatmart" if config.interaction == "trajectory" else "sample"
+    return gym.make(name, protocol=protocol, robot_uids=config.robot, camera_backend=config.camera_backend)
 
 
 def run_collection_episode(config: CollectConfig, episode: int, envs: dict, controller_seed_offset: int = 0,
@@ -120,7 +128,7 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
     category = config.categories[episode % len(config.categories)]
     name = env_id(config.task, category)
     if name not in envs:
-        envs[name] = gym.make(name, protocol="sample", robot_uids=config.robot, camera_backend=config.camera_backend)
+        envs[name] = collection_env(config, name)
     env = envs[name]
     base = env.unwrapped
     seed = config.seed + episode
@@ -132,6 +140,19 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
     point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
     start_robot = base.agent.robot.get_qpos()[0].numpy().copy()
     start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
+    spec = base.object_spec
+    unit = per_degree(spec.joint.type, spec.joint.range)
+    common = dict(
+        xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"],
+        point=np.int32(point), rotation=pose.rotation.astype(np.float32),
+        task=np.float32((target - start_object) / spec.joint.range), start_object=np.float32(start_object),
+        target=np.float32(target), start_robot=start_robot.astype(np.float32), episode=np.int64(episode),
+        seed=np.int64(seed),
+        params=np.array(json.dumps({**spec.params, "category": category, "per_degree": unit}, default=float)),
+    )
+    if config.interaction == "trajectory":
+        return {**common, **_trajectory_outcome(env, pose, target - start_object, rng), "wall_s": np.float32(
+            time.perf_counter() - started)}
     refusal = ""
     if config.robot != FLOATING_FINGER and config.precheck != "none":
         contacts = base.robot_contacts_at if config.precheck == "ik_collision" else None
@@ -152,8 +173,6 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
         late = interacting_since is not None and time_s - interacting_since >= config.interact_s
         return "collection window" if late else None
 
-    spec = base.object_spec
-    unit = per_degree(spec.joint.type, spec.joint.range)
     if refusal and not run_refused:
         reward, success, reached, moved, reach_moved = 0, False, False, 0.0, 0.0
     else:
@@ -164,16 +183,58 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
         reach_moved = ((interacting[0] if interacting else result.final) - start_object) * toward
         reached, success = any(result.reached), result.success
         reward = int(success if config.reward == "sample_success" else result.motions >= 1)
-    params = {**spec.params, "category": category, "per_degree": unit}
     return dict(
-        xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"],
-        point=np.int32(point), rotation=pose.rotation.astype(np.float32), reward=np.int8(reward),
-        reached=np.bool_(reached), task=np.float32((target - start_object) / spec.joint.range),
-        start_object=np.float32(start_object), target=np.float32(target), start_robot=start_robot.astype(np.float32),
-        episode=np.int64(episode), seed=np.int64(seed), params=np.array(json.dumps(params, default=float)),
-        wall_s=np.float32(time.perf_counter() - started), precheck=np.array(refusal), moved_deg=np.float32(moved),
-        reach_moved_deg=np.float32(reach_moved), sample_success=np.bool_(success),
+        **common, reward=np.int8(reward), reached=np.bool_(reached), wall_s=np.float32(time.perf_counter() - started),
+        precheck=np.array(refusal), moved_deg=np.float32(moved), reach_moved_deg=np.float32(reach_moved),
+        sample_success=np.bool_(success),
     )
+
+
+WAYPOINT_S = 1.5
+"""The floating finger moves on to a trajectory's next waypoint after this long (s), or once it is there."""
+SETTLE_S = 0.5
+"""After the last waypoint the finger holds still this long (s) before the motion is measured."""
+FINGER_GAIN = 5.0
+"""The floating finger's joint-space gain (1/s) toward a waypoint."""
+VATMART_TOLERANCE = 0.15
+"""VAT-Mart's success rule: the achieved motion within this share of the task."""
+
+
+def _trajectory_outcome(env, pose: InteractionPose, task: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Follow a sampled trajectory from ``pose`` with the floating finger, open loop; its record entries.
+
+    ``task`` is the episode's task (joint units, signed). The entries: ``offsets`` (K, 6), ``guided``, ``achieved``
+    (the part's motion, in the units of ``task`` over the joint's range), ``reward`` (VAT-Mart's success against the
+    episode's task) and ``reached`` (every waypoint reached within its time).
+    """
+    base = env.unwrapped
+    model = base.object_model
+    offsets, guided = sample_offsets(model, pose.point, task, rng)
+    _place_floating_finger(base, pose)
+    lower, upper = base.agent.velocity_lower, base.agent.velocity_upper
+    robot = base.agent.robot
+    start = float(base.object.get_qpos()[0, 0])
+    steps = round(WAYPOINT_S * base.control_freq)
+    reached_all = True
+    for waypoint in waypoint_poses(pose.point, pose.rotation, offsets):
+        goal = FloatingFinger.qpos_at(waypoint[:3, 3], waypoint[:3, 2])
+        for _ in range(steps):
+            q = robot.get_qpos()[0].numpy().astype(float)
+            error = goal - q
+            error[3:] = np.remainder(error[3:] + np.pi, 2 * np.pi) - np.pi  # angles the short way round
+            if np.abs(error[:3]).max() < 0.005 and np.abs(error[3:]).max() < math.radians(2.0):
+                break
+            env.step(np.clip(FINGER_GAIN * error, lower, upper).astype(np.float32))
+        else:
+            reached_all = False
+    for _ in range(round(SETTLE_S * base.control_freq)):
+        env.step(np.zeros(len(lower), dtype=np.float32))
+    joint = base.object_spec.joint
+    achieved = (float(base.object.get_qpos()[0, 0]) - start) / joint.range
+    wanted = task / joint.range
+    return dict(offsets=offsets.astype(np.float32), guided=np.bool_(guided), achieved=np.float32(achieved),
+                reward=np.int8(abs(achieved - wanted) <= VATMART_TOLERANCE * abs(wanted)),
+                reached=np.bool_(reached_all))
 
 
 # ---------------------------------------------------------------------------- files
@@ -221,7 +282,8 @@ def record_arrays(line: dict) -> dict:
     """A record line's values as the arrays :func:`run_collection_episode` returns (its cloud left out)."""
     types = dict(point=np.int32, rotation=np.float32, reward=np.int8, reached=np.bool_, task=np.float32,
                  start_object=np.float32, target=np.float32, start_robot=np.float32, episode=np.int64, seed=np.int64,
-                 wall_s=np.float32, moved_deg=np.float32, reach_moved_deg=np.float32, sample_success=np.bool_)
+                 wall_s=np.float32, moved_deg=np.float32, reach_moved_deg=np.float32, sample_success=np.bool_,
+                 offsets=np.float32, guided=np.bool_, achieved=np.float32)
     out = {key: np.asarray(line[key], dtype=dtype) for key, dtype in types.items() if key in line}
     out["params"] = np.array(json.dumps(line["params"], default=float))
     out["precheck"] = np.array(line.get("precheck", ""))
@@ -409,7 +471,7 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict) -> dict:
     episode, seed = line["episode"], line["seed"]
     name = env_id(config.task, config.categories[episode % len(config.categories)])
     if name not in envs:
-        envs[name] = gym.make(name, protocol="sample", robot_uids=config.robot, camera_backend=config.camera_backend)
+        envs[name] = collection_env(config, name)
     base = envs[name].unwrapped
     envs[name].reset(seed=seed)
     rng = np.random.default_rng([seed, 3])

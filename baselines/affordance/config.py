@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from agent_aware_envs.protocols import TASKS
-from agent_aware_envs.robots import MOBILE_PANDA_FINGER, ROBOT_UIDS
+from agent_aware_envs.robots import FLOATING_FINGER, MOBILE_PANDA_FINGER, ROBOT_UIDS
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,7 @@ class CollectConfig:
             :data:`PRECHECKS`); a pose that fails it is labelled a failure without running the controller, as the
             paper authors' collection does. The floating finger starts at the pose: nothing is checked.
         reward: what labels a tried pose a success (a key of :data:`REWARDS`).
+        interaction: what an episode tries at the drawn contact (a key of :data:`INTERACTIONS`).
         camera_backend: the robot camera's backend (the env's ``camera_backend``). Ray casting (the default) needs
             no render device, so the clouds can be regenerated from the seeds on any machine.
     """
@@ -43,6 +44,7 @@ class CollectConfig:
     max_points: int = 6000
     precheck: str = "ik"
     reward: str = "interaction"
+    interaction: str = "pose"
     camera_backend: str = "raycast"
 
     def __post_init__(self):
@@ -54,6 +56,11 @@ class CollectConfig:
             raise ValueError(f"precheck must be one of {sorted(PRECHECKS)}, got {self.precheck!r}")
         if self.reward not in REWARDS:
             raise ValueError(f"reward must be one of {sorted(REWARDS)}, got {self.reward!r}")
+        if self.interaction not in INTERACTIONS:
+            raise ValueError(f"interaction must be one of {sorted(INTERACTIONS)}, got {self.interaction!r}")
+        if self.interaction == "trajectory" and self.robot != FLOATING_FINGER:
+            raise ValueError("trajectory episodes move the floating finger (robot='floating_finger'), as VAT-Mart's "
+                             f"data moves a bare gripper; got robot={self.robot!r}")
         if self.episodes < 1 or self.shard_size < 1:
             raise ValueError(f"episodes and shard_size must be positive, got {self.episodes}, {self.shard_size}")
 
@@ -65,6 +72,14 @@ PRECHECKS = {
                     "itself (the finger left out) is a failure",
 }
 """The collection's feasibility checks (:attr:`CollectConfig.precheck`)."""
+
+
+INTERACTIONS = {
+    "pose": "the paper's: the robot reaches the drawn pose and interacts through the controller (sample protocol)",
+    "trajectory": "VAT-Mart's: the floating finger starts at the drawn pose and follows a sampled trajectory of "
+                  "waypoints open loop (vatmart protocol); the record keeps the trajectory and the motion it achieved",
+}
+"""What a collection episode tries (:attr:`CollectConfig.interaction`)."""
 
 
 REWARDS = {

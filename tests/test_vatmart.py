@@ -1,0 +1,78 @@
+"""The VAT-Mart-style agent's parts: trajectories, their collection, the networks and the agent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import make
+
+from baselines.affordance.collect import Collection, collect, regenerate_clouds
+from baselines.affordance.config import CollectConfig
+from baselines.vatmart.trajectory import WAYPOINTS, TrajectorySampling, guided_offsets, sample_offsets, waypoint_poses
+
+EXACT = TrajectorySampling(translation_noise=0.0, rotation_noise=0.0)
+
+
+@pytest.fixture(scope="module")
+def door():
+    env, base = make("AgentAware/CloseOven-v0", protocol="vatmart")
+    env.reset(seed=3)
+    model = base.object_model
+    env.close()
+    return model
+
+
+def test_a_guided_trajectory_carries_the_contact_point_along_the_doors_arc(door):
+    point = door.handle_point
+    offsets = guided_offsets(door, point, -0.4, np.random.default_rng(0), EXACT)
+    assert offsets.shape == (WAYPOINTS, 6)
+    radius = np.linalg.norm(np.cross(point - door.origin, door.axis))
+    for k, offset in enumerate(offsets, start=1):
+        moved = point + offset[:3]
+        assert np.linalg.norm(np.cross(moved - door.origin, door.axis)) == pytest.approx(radius, abs=1e-9)
+        assert np.allclose(offset[3:], door.axis * -0.4 * k / WAYPOINTS)  # the finger turns with the door
+    # the last waypoint is where the point goes when the door turns by the whole task
+    turned = door.movable_transform(door.qpos - 0.4) @ np.linalg.inv(door.movable_transform(door.qpos))
+    assert np.allclose(point + offsets[-1, :3], turned[:3, :3] @ point + turned[:3, 3], atol=1e-9)
+
+
+def test_sampled_trajectories_mix_guided_and_uniform_ones_within_their_bounds(door):
+    rng = np.random.default_rng(1)
+    drawn = [sample_offsets(door, door.handle_point, -0.4, rng) for _ in range(400)]
+    guided = np.array([g for _, g in drawn])
+    assert 0.6 < guided.mean() < 0.8  # TrajectorySampling.guided_share = 0.7
+    uniform = np.array([o for o, g in drawn if not g])
+    sampling = TrajectorySampling()
+    assert np.abs(uniform[..., :3]).max() <= sampling.uniform_translation
+    assert np.abs(uniform[..., 3:]).max() <= sampling.uniform_rotation
+
+
+def test_waypoint_poses_offset_the_start_pose():
+    rotation = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    offsets = np.zeros((WAYPOINTS, 6))
+    offsets[1, :3] = [0.1, 0.0, 0.0]
+    offsets[2, 3:] = [0.0, 0.0, np.pi / 2]
+    poses = waypoint_poses(np.array([1.0, 2.0, 3.0]), rotation, offsets)
+    assert np.allclose(poses[0, :3, 3], [1, 2, 3]) and np.allclose(poses[0, :3, :3], rotation)
+    assert np.allclose(poses[1, :3, 3], [1.1, 2, 3])
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    assert np.allclose(poses[2, :3, :3], quarter @ rotation)
+
+
+def test_a_trajectory_collection_records_the_trajectory_and_the_motion_it_achieved(tmp_path):
+    config = CollectConfig(task="close", robot="floating_finger", episodes=3, shard_size=3, seed=100,
+                           interaction="trajectory")
+    collect(config, tmp_path, quiet=True)
+    collection = Collection.open(tmp_path)
+    lines = collection.records(0)
+    assert [len(line["offsets"]) for line in lines] == [WAYPOINTS] * 3
+    assert all(len(offset) == 6 for line in lines for offset in line["offsets"])
+    assert all(isinstance(line["guided"], bool) for line in lines)
+    # VAT-Mart's rule: a success achieved the episode's task within 15%
+    for line in lines:
+        assert line["reward"] == int(abs(line["achieved"] - line["task"]) <= 0.15 * abs(line["task"]))
+    assert any(abs(line["achieved"]) > 0.05 for line in lines)  # the finger moved the door
+    # the clouds come back from the seeds under the vatmart protocol's start
+    assert regenerate_clouds(collection, [0], write=False) == 3
+    with pytest.raises(ValueError, match="floating finger"):
+        CollectConfig(interaction="trajectory")
