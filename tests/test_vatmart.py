@@ -76,3 +76,50 @@ def test_a_trajectory_collection_records_the_trajectory_and_the_motion_it_achiev
     assert regenerate_clouds(collection, [0], write=False) == 3
     with pytest.raises(ValueError, match="floating finger"):
         CollectConfig(interaction="trajectory")
+
+
+def _tiny_network(**kwargs):
+    import torch
+    from test_affordance_network import TINY
+
+    from baselines.vatmart.network import VatMartConfig, VatMartNetwork
+
+    torch.manual_seed(0)
+    return VatMartNetwork(VatMartConfig(encoder=TINY, hidden=16, latent=4, proposals=12, top=3, **kwargs))
+
+
+def test_the_networks_shapes_and_the_actionability_target_is_the_mean_of_the_top_scores():
+    import torch
+
+    from baselines.vatmart.network import TRAJECTORY_SIZE
+
+    network = _tiny_network()
+    xyz = torch.rand(2, 128, 3) * 2 - 1
+    context = network.context(xyz, torch.tensor([[0, 5], [3, 7]]), torch.tensor([0.3, -0.5]))
+    assert context.shape == (2, 2, network.encoder.feature_size + 4)
+    proposals = network.propose(context, 12, torch.Generator().manual_seed(1))
+    assert proposals.shape == (2, 2, 12, TRAJECTORY_SIZE)
+    target = network.actionability_target(context, torch.Generator().manual_seed(1))
+    repeated = context[..., None, :].expand(2, 2, 12, -1)
+    scores = torch.sigmoid(network.score_logit(repeated, proposals))
+    assert torch.allclose(target, scores.sort(-1, descending=True).values[..., :3].mean(-1))
+    assert ((network.actionability_score(context) >= 0) & (network.actionability_score(context) <= 1)).all()
+
+
+def test_the_losses_train_every_head_and_a_start_orientation_comes_back_orthonormal():
+    import torch
+
+    from baselines.vatmart.network import TRAJECTORY_SIZE, TrajectoryBatch, losses, orientation_from_columns
+
+    network = _tiny_network()
+    batch = TrajectoryBatch(xyz=torch.rand(4, 128, 3) * 2 - 1, trajectory=torch.randn(4, TRAJECTORY_SIZE),
+                            task=torch.tensor([0.2, -0.4, 0.6, -0.1]), label=torch.tensor([1.0, 0.0, 1.0, 0.0]))
+    terms, logit = losses(network, batch, torch.Generator().manual_seed(0))
+    assert set(terms) == {"scorer", "reconstruction", "kl", "actionability", "total"} and logit.shape == (4,)
+    terms["total"].backward()
+    for head in (network.proposal_encoder, network.proposal_decoder, network.scorer, network.actionability,
+                 network.encoder):
+        assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in head.parameters())
+    rotation = orientation_from_columns(torch.randn(5, 6))
+    assert torch.allclose(rotation.transpose(-1, -2) @ rotation, torch.eye(3).expand(5, 3, 3), atol=1e-5)
+    assert torch.allclose(torch.linalg.det(rotation), torch.ones(5), atol=1e-5)

@@ -35,7 +35,15 @@ import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.robots import ROBOT_UIDS
-from baselines.affordance.config import BALANCING, PRECHECKS, REWARDS, VALIDATION_LOSSES, CollectConfig, TrainConfig
+from baselines.affordance.config import (
+    BALANCING,
+    INTERACTIONS,
+    PRECHECKS,
+    REWARDS,
+    VALIDATION_LOSSES,
+    CollectConfig,
+    TrainConfig,
+)
 
 
 def add_commands(commands: argparse._SubParsersAction) -> None:
@@ -54,10 +62,13 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
                            help="what labels a pose a success: the interaction's 5 deg (the paper's) or the env's "
                                 "sample success over the episode")
     p_collect.add_argument("--interact-s", type=float, default=defaults.interact_s, help="the interaction window (s)")
+    p_collect.add_argument("--interaction", default=defaults.interaction, choices=sorted(INTERACTIONS),
+                           help="what an episode tries: a pose (the paper's) or a VAT-Mart trajectory (floating "
+                                "finger)")
     p_collect.add_argument("--out", required=True)
     p_collect.set_defaults(func=lambda args: collect(args.task, args.robot, args.episodes, args.workers, args.seed,
                                                      args.shard_size, args.out, args.precheck, args.reward,
-                                                     args.interact_s))
+                                                     args.interact_s, args.interaction))
     p_dataset = commands.add_parser("dataset", help="pose-module datasets: list, verify, regenerate their clouds")
     datasets = p_dataset.add_subparsers(dest="dataset_command", required=True)
     p_list = datasets.add_parser("list", help="each dataset's counts and whether its clouds are regenerated")
@@ -123,12 +134,12 @@ def _train_command(args: argparse.Namespace) -> None:
 
 def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard_size: int, out: str,
             precheck: str = CollectConfig.precheck, reward: str = CollectConfig.reward,
-            interact_s: float = CollectConfig.interact_s) -> dict:
+            interact_s: float = CollectConfig.interact_s, interaction: str = CollectConfig.interaction) -> dict:
     """Collect (or finish collecting) a pose-module dataset; prints progress and a summary."""
     from baselines.affordance.collect import collect as run_collection
 
     config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, shard_size=shard_size,
-                           precheck=precheck, reward=reward, interact_s=interact_s)
+                           precheck=precheck, reward=reward, interact_s=interact_s, interaction=interaction)
     result = run_collection(config, out, workers=workers)
     rate = result["collected"] / result["seconds"] * 3600 if result["collected"] else 0.0
     print(f"{out}: {result['total']}/{episodes} episodes ({result['collected']} collected now, {rate:.0f}/h with "

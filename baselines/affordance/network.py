@@ -39,7 +39,8 @@ def normalize_cloud(xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torc
     return (xyz - centre[:, None]) / scale[:, None, None], centre, scale
 
 
-def _head(sizes) -> nn.Sequential:
+def mlp_head(sizes) -> nn.Sequential:
+    """An MLP through the layer ``sizes`` (input, hidden..., output), LeakyReLU between its layers."""
     layers = []
     for c_in, c_out in zip(sizes[:-2], sizes[1:-1], strict=True):
         layers += [nn.Linear(c_in, c_out), nn.LeakyReLU(0.01)]
@@ -70,9 +71,9 @@ class AffordanceNetwork(nn.Module):
         self.encoder = PointNet2(config.encoder)
         f, h = self.encoder.feature_size, config.hidden
         # inputs: feature, point (3), task (1) [, noise (10)] [, quaternion (4)]
-        self.actionability = _head([f + 4, h, h, 1])
-        self.orientation = _head([f + 4 + NOISE_SIZE, h, h, 4])
-        self.affordance = _head([f + 4 + 4, h, h, 1])
+        self.actionability = mlp_head([f + 4, h, h, 1])
+        self.orientation = mlp_head([f + 4 + NOISE_SIZE, h, h, 4])
+        self.affordance = mlp_head([f + 4 + 4, h, h, 1])
 
     def features(self, xyz: torch.Tensor, structure: dict[str, torch.Tensor] | None = None,
                  at: torch.Tensor | None = None) -> torch.Tensor:
