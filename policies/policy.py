@@ -47,6 +47,9 @@ from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
 
 DYNAMICS = ("kinematic", "physx")
 
+TRACKING = "tracking"
+"""The policy's cost while it tracks a proposal's waypoints (a reaching cost without the collision term)."""
+
 
 def make_dynamics(name: str, robot: RobotModel, object_model, num_samples: int):
     """The rollout model ``name`` (one of ``DYNAMICS``) for ``num_samples`` samples."""
@@ -100,6 +103,8 @@ class ControllerConfig:
         back_off_distance: retreat along the finger axis (m) after a stall.
         reobserve_gain: after a proposal gave no pose the robot moves in joint space toward where its camera
             sees the object (``_observation_configuration``) at this rate (1/s), within the velocity limits.
+        waypoint_time_s: a proposal's waypoint (``InteractionPose.waypoints``) not reached within this long (s) is
+            passed, and the next one tracked.
         approach_distance: reaching first aims at the pose moved this far (m) back along the
             finger axis, then slides in along the axis (a pre-grasp: the tip does not cut
             through the handle on its way behind it); 0 aims at the pose directly.
@@ -120,6 +125,7 @@ class ControllerConfig:
     reach_angle_tolerance: float = math.radians(20.0)
     back_off_distance: float = 0.25
     reobserve_gain: float = 1.5
+    waypoint_time_s: float = 3.0
     approach_distance: float = 0.08
     guide: ResolvedRateConfig | None = field(default_factory=ResolvedRateConfig)
     iterations_per_step: int = 1
@@ -188,6 +194,7 @@ class MPPIPolicy:
         self.retreat: np.ndarray | None = None
         self.observation_q: torch.Tensor | None = None  # where the robot goes to observe again
         self.approached = False
+        self.waypoint, self.waypoint_since = 0, None  # the pose's waypoint being tracked, since when (s)
         self._tip_at: tuple | None = None  # (q, finger-tip pose (4, 4)) of the last error query
         self.history = []
         weights = self.config
@@ -197,6 +204,9 @@ class MPPIPolicy:
                       reach=ArmReachCost())
         self.costs = {
             REACHING: mode_cost(REACHING, pose=PoseReachCost(weights.pose_weights), **pieces),
+            # a proposal's waypoints are tracked as poses to reach, the part in the way pushed, not avoided
+            TRACKING: mode_cost(REACHING, pose=PoseReachCost(weights.pose_weights),
+                                **{**pieces, "collision": CollisionCost(0.0, tolerance=weights.collision_tolerance)}),
             INTERACTING: mode_cost(INTERACTING, pose=PoseReachCost(
                 tuple(w * weights.interacting_pose_scale for w in weights.pose_weights)), **pieces),
         }
@@ -272,10 +282,13 @@ class MPPIPolicy:
                 self.scheduler.pose_received(time_s)
                 self.pose_object_q = object_q  # the pose is attached to the part as it is now
                 self.approached = False
+                self.waypoint, self.waypoint_since = 0, None
             else:
                 self.observation_q = self._observation_configuration(q)
                 self.scheduler.pose_missing(time_s, why)
             phase = self.scheduler.phase
+        if phase is Phase.INTERACTING and self.pose.waypoints:
+            phase = self._advance_waypoint(q, time_s, object_q)
         cost = float("nan")  # no rollout this step
         if phase is Phase.DONE:
             command = torch.zeros(self.robot.n)
@@ -286,6 +299,20 @@ class MPPIPolicy:
             cost = float(self.mppi.last_costs.min())
         self.history.append(dict(time=time_s, object_q=object_q, phase=phase.value, cost=cost))
         return command.numpy().astype(np.float32)
+
+    def _advance_waypoint(self, q: torch.Tensor, time_s: float, object_q: float) -> Phase:
+        """Move on to the pose's next waypoint once this one is reached or its time is up; returns the phase.
+
+        After the last waypoint the scheduler closes the interaction (:meth:`TaskScheduler.trajectory_done`).
+        """
+        if self.waypoint_since is None:
+            self.waypoint_since = time_s
+        waypoint = self.pose.waypoints[self.waypoint]
+        if self._within(*self._errors(q, waypoint)) or time_s - self.waypoint_since >= self.config.waypoint_time_s:
+            self.waypoint, self.waypoint_since = self.waypoint + 1, time_s
+            if self.waypoint == len(self.pose.waypoints):
+                return self.scheduler.trajectory_done(time_s, object_q)
+        return self.scheduler.phase
 
     def _cloud_observer(self) -> Callable[[], dict[str, np.ndarray]]:
         """One proposal's ``observe_cloud``: the env camera's cloud.
@@ -338,6 +365,8 @@ class MPPIPolicy:
                 tip[:3, 3] -= tip[:3, 2] * self.config.back_off_distance
                 self.retreat = tip
             pose = self.retreat
+        elif interacting and self.pose.waypoints:
+            pose = self.pose.waypoints[self.waypoint]
         elif interacting:
             pose = self.pose.matrix
             pose = self._part_motion(state.object_q - self.pose_object_q) @ pose
@@ -345,8 +374,11 @@ class MPPIPolicy:
             pose = self._reaching_reference(state.q)
         pose = torch.from_numpy(pose.astype(np.float32))
         target = self.scheduler.target
-        rollout_cost = mode_rollout_cost(self.dynamics, self.costs[INTERACTING if interacting else REACHING], state,
-                                         self.mppi.config.step_s, interacting, Reference(target, pose), self.part)
+        tracking = interacting and bool(self.pose.waypoints)
+        mode = TRACKING if tracking else INTERACTING if interacting else REACHING
+        interacting = interacting and not tracking  # a trajectory's waypoints are world poses, not riding on the part
+        rollout_cost = mode_rollout_cost(self.dynamics, self.costs[mode], state, self.mppi.config.step_s, interacting,
+                                         Reference(target, pose), self.part)
         guide_pose = pose
         if interacting:
             joint = self.base.object_spec.joint

@@ -34,11 +34,16 @@ class NoPoseError(Exception):
 
 @dataclass(frozen=True)
 class InteractionPose:
-    """One proposal: finger-tip point (3,), rotation (3, 3) with the finger axis as z, and a score."""
+    """One proposal: finger-tip point (3,), rotation (3, 3) with the finger axis as z, and a score.
+
+    ``waypoints``: finger poses (4, 4), world frame, that the finger tracks in turn once the pose is reached, open
+    loop (a trajectory, as VAT-Mart proposes); empty, the controller interacts toward the task's target instead.
+    """
 
     point: np.ndarray
     rotation: np.ndarray
     score: float = 0.0
+    waypoints: tuple[np.ndarray, ...] = ()
 
     @property
     def matrix(self) -> np.ndarray:

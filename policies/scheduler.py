@@ -151,6 +151,23 @@ class TaskScheduler:
             self.needs_pose = True
         return self.phase
 
+    def trajectory_done(self, time_s: float, object_q: float) -> Phase:
+        """The interaction's trajectory has been tracked to its end: close the interaction.
+
+        Open loop, that ends the task ("trajectory done"); closed loop, the robot backs off and asks for a new pose,
+        as after a stall.
+        """
+        if self.phase is not Phase.INTERACTING:
+            return self.phase
+        self.report.time_s = time_s
+        self._close_interaction(object_q)
+        if not self.config.closed_loop:
+            return self._finish(abs(object_q - self.target) <= self.tolerance, "trajectory done")
+        if self.report.interactions >= self.config.max_interactions:
+            return self._finish(False, "interactions used up")
+        self.phase, self.phase_start, self._back_off_s = Phase.BACKING_OFF, time_s, self.config.back_off_s
+        return self.phase
+
     def finish(self, time_s: float, object_q: float, reason: str) -> None:
         """End the task from outside (the episode's time ran out)."""
         if self.phase is not Phase.DONE:

@@ -134,3 +134,22 @@ def test_a_pose_received_resets_the_count_of_missing_poses():
     assert scheduler.needs_pose
     scheduler.pose_missing(50.0, "empty cloud")
     assert scheduler.phase is Phase.BACKING_OFF
+
+
+def test_a_tracked_trajectory_closes_the_interaction_and_ends_an_open_loop_task():
+    scheduler = _new(closed_loop=False)
+    _run(scheduler, [0.0, 0.0])
+    assert scheduler.phase is Phase.INTERACTING
+    assert scheduler.trajectory_done(0.5, math.radians(20)) is Phase.DONE
+    assert scheduler.report.reason == "trajectory done" and scheduler.report.motions == 1
+    assert not scheduler.report.success
+
+
+def test_closed_loop_a_tracked_trajectory_backs_off_and_asks_for_another_pose():
+    scheduler = _new(closed_loop=True, back_off_s=1.0)
+    _run(scheduler, [0.0, 0.0])
+    assert scheduler.trajectory_done(0.5, math.radians(2)) is Phase.BACKING_OFF
+    assert scheduler.report.motions == 0 and scheduler.update(1.6, math.radians(2), False) is Phase.REACHING
+    assert scheduler.needs_pose
+    # outside an interaction there is no trajectory to finish
+    assert scheduler.trajectory_done(1.7, math.radians(2)) is Phase.REACHING

@@ -123,3 +123,34 @@ def test_the_losses_train_every_head_and_a_start_orientation_comes_back_orthonor
     rotation = orientation_from_columns(torch.randn(5, 6))
     assert torch.allclose(rotation.transpose(-1, -2) @ rotation, torch.eye(3).expand(5, 3, 3), atol=1e-5)
     assert torch.allclose(torch.linalg.det(rotation), torch.ones(5), atol=1e-5)
+
+
+def test_the_policy_tracks_a_proposals_waypoints_open_loop_and_ends_the_task_after_the_last():
+    import baselines
+    from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
+    from policies.poses import InteractionPose
+
+    class PushAlongTheArc:
+        """The oracle's first push pose, with waypoints that carry it along the door's closing arc."""
+
+        def __init__(self):
+            self.oracle = baselines.make_agent("oracle")
+
+        def propose(self, observation, context):
+            pose = self.oracle.propose(observation, context)[0]
+            task = context.target - context.object_model.qpos
+            offsets = guided_offsets(context.object_model, pose.point, task, np.random.default_rng(0), EXACT)
+            return [InteractionPose(pose.point, pose.rotation, pose.score,
+                                    tuple(waypoint_poses(pose.point, pose.rotation, offsets)))]
+
+    env, base = make("AgentAware/CloseOven-v0", protocol="vatmart", robot_uids="floating_finger")
+    policy = MPPIPolicy(PushAlongTheArc(), env, closed_loop=False, seed=0)
+    result = run_episode(env, policy, seed=4)
+    assert result.reason in ("trajectory done", "target reached"), result.reason
+    assert result.reached == [True] and result.interactions == 1
+    phases = [step["phase"] for step in result.history]
+    assert phases[0] == "reaching" and "interacting" in phases and "backing_off" not in phases
+    assert policy.waypoint == WAYPOINTS or result.reason == "target reached"
+    assert abs(result.final - result.target) < abs(result.start - result.target)  # the door closed some way
+    env.close()
