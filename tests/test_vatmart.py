@@ -65,8 +65,9 @@ def test_a_trajectory_collection_records_the_trajectory_and_the_motion_it_achiev
     collect(config, tmp_path, quiet=True)
     collection = Collection.open(tmp_path)
     lines = collection.records(0)
-    assert [len(line["offsets"]) for line in lines] == [WAYPOINTS] * 3
-    assert all(len(offset) == 6 for line in lines for offset in line["offsets"])
+    assert [len(line["waypoints"]) for line in lines] == [WAYPOINTS] * 3
+    assert all(len(offset) == 6 for line in lines for offset in line["waypoints"])
+    assert collection.shard_arrays(0)["waypoints"].shape == (3, WAYPOINTS, 6)
     assert all(isinstance(line["guided"], bool) for line in lines)
     # VAT-Mart's rule: a success achieved the episode's task within 15%
     for line in lines:
@@ -154,3 +155,34 @@ def test_the_policy_tracks_a_proposals_waypoints_open_loop_and_ends_the_task_aft
     assert policy.waypoint == WAYPOINTS or result.reason == "target reached"
     assert abs(result.final - result.target) < abs(result.start - result.target)  # the door closed some way
     env.close()
+
+
+def test_trajectory_pairs_are_labelled_in_hindsight_and_aae_train_trains_the_networks_on_them(tmp_path, capsys):
+    import torch
+
+    from aae.cli import main
+    from baselines.vatmart.dataset import MIN_MOTION, TrajectoryDataset, shifted_task
+    from baselines.vatmart.network import TRAJECTORY_SIZE
+
+    data = tmp_path / "vat_mart-close"
+    collect(CollectConfig(task="close", robot="floating_finger", episodes=8, shard_size=8, seed=200,
+                          interaction="trajectory"), data, quiet=True)
+    lines = Collection.open(data).records(0)
+    pairs = TrajectoryDataset([data], points=64, balance=None)
+    moved = [line for line in lines if abs(line["achieved"]) >= MIN_MOTION]
+    assert moved and len(pairs) == len(lines) + len(moved)  # a moving trajectory gives a positive and a negative
+    positives = [r for r in pairs.records if r["reward"] == 1.0]
+    assert sorted(r["task"] for r in positives) == pytest.approx(sorted(line["achieved"] for line in moved))
+    sample = pairs[0]
+    assert sample["xyz"].shape == (64, 3) and sample["trajectory"].shape == (TRAJECTORY_SIZE,)
+    rng = np.random.default_rng(0)
+    for achieved in (-0.5, 0.05, 0.9):
+        task = shifted_task(achieved, rng)
+        assert MIN_MOTION <= abs(task) <= 1.0 and abs(achieved - task) > 0.15 * abs(task)
+    run = tmp_path / "run"
+    main(["train", "--model", "vatmart", "--data", str(data), "--out", str(run), "--epochs", "2", "--points", "64",
+          "--validation", "0.25", "--balance-by", "repeating"])
+    assert f"{run}: 2 epochs" in capsys.readouterr().out
+    state = torch.load(run / "last.pt", weights_only=True)
+    assert state["kind"] == "vatmart" and "val_scorer_auc" in state["metrics"]
+    assert "--model vatmart" in (run / "commands.txt").read_text()

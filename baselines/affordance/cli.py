@@ -96,6 +96,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
         shown = default if isinstance(default, str) else f"{default:g}"
         p_train.add_argument(_recipe_flag(key), type=type(default), default=None, help=f"{text} (default {shown})",
                              choices=choices.get(key))
+    p_train.add_argument("--model", default="pose_module", choices=list(MODELS),
+                         help="what to train: the paper's pose module, or the VAT-Mart networks on trajectory datasets")
     p_train.set_defaults(func=_train_command)
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
@@ -127,7 +129,7 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
 def _train_command(args: argparse.Namespace) -> None:
     recipe = {key: getattr(args, key) for key in RECIPE_FLAGS if getattr(args, key) is not None}
     try:
-        train_pose_module(args.data, args.out, args.epochs, args.points, recipe)
+        train_pose_module(args.data, args.out, args.epochs, args.points, recipe, args.model)
     except ValueError as error:
         raise SystemExit(f"error: {error}") from error
 
@@ -252,11 +254,14 @@ def _recipe_flag(key: str) -> str:
     return f"--{key.replace('_', '-')}"
 
 
-def train_pose_module(data: list[str], out: str, epochs: int, points: int, recipe: dict | None = None) -> dict:
-    """Train (or resume training) the pose module; prints one line per epoch.
+def train_pose_module(data: list[str], out: str, epochs: int, points: int, recipe: dict | None = None,
+                      model: str = "pose_module") -> dict:
+    """Train (or resume training) the pose module, or another of :data:`MODELS`; prints one line per epoch.
 
     ``recipe`` overrides :class:`~baselines.affordance.train.TrainConfig` fields named in :data:`RECIPE_FLAGS`.
     """
+    import importlib
+
     from baselines.affordance.release import record_command
     from baselines.affordance.train import resumable_state, train
 
@@ -264,14 +269,22 @@ def train_pose_module(data: list[str], out: str, epochs: int, points: int, recip
     unknown = set(recipe) - set(RECIPE_FLAGS)
     if unknown:
         raise ValueError(f"no training setting {sorted(unknown)}; the settings are {sorted(RECIPE_FLAGS)}")
+    module, name = MODELS[model].split(":")
+    kind = getattr(importlib.import_module(module), name)
     config = TrainConfig(max_epochs=epochs, points=points, **recipe)
     resumable_state(out, config)  # a run resumed with other settings fails here, before its command is recorded
     flags = [word for key, value in recipe.items() for word in (_recipe_flag(key), str(value))]
+    if model != "pose_module":
+        flags += ["--model", model]
     record_command(out, ["train", "--data", *data, "--out", out, "--epochs", str(epochs), "--points", str(points),
                          *flags])
-    result = train(data, out, config)
+    result = train(data, out, config, kind=kind)
     print(f"{out}: {result['epochs']} epochs, best validation loss {result['best']:.4f}")
     return result
+
+
+MODELS = {"pose_module": "baselines.affordance.train:POSE_MODULE", "vatmart": "baselines.vatmart.train:VATMART"}
+"""What ``aae train --model`` trains: the module and name of each training kind (imported when it runs)."""
 
 
 def release_checkpoint(run: str, name: str, directory: str | None) -> tuple:

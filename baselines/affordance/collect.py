@@ -203,9 +203,10 @@ VATMART_TOLERANCE = 0.15
 def _trajectory_outcome(env, pose: InteractionPose, task: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """Follow a sampled trajectory from ``pose`` with the floating finger, open loop; its record entries.
 
-    ``task`` is the episode's task (joint units, signed). The entries: ``offsets`` (K, 6), ``guided``, ``achieved``
+    ``task`` is the episode's task (joint units, signed). The entries: ``waypoints`` (K, 6), ``guided``, ``achieved``
     (the part's motion, in the units of ``task`` over the joint's range), ``reward`` (VAT-Mart's success against the
     episode's task) and ``reached`` (every waypoint reached within its time).
+    The trajectory's offsets are the record's ``waypoints`` (K, 6).
     """
     base = env.unwrapped
     model = base.object_model
@@ -232,7 +233,7 @@ def _trajectory_outcome(env, pose: InteractionPose, task: float, rng: np.random.
     joint = base.object_spec.joint
     achieved = (float(base.object.get_qpos()[0, 0]) - start) / joint.range
     wanted = task / joint.range
-    return dict(offsets=offsets.astype(np.float32), guided=np.bool_(guided), achieved=np.float32(achieved),
+    return dict(waypoints=offsets.astype(np.float32), guided=np.bool_(guided), achieved=np.float32(achieved),
                 reward=np.int8(abs(achieved - wanted) <= VATMART_TOLERANCE * abs(wanted)),
                 reached=np.bool_(reached_all))
 
@@ -263,6 +264,8 @@ def record_line(record: dict) -> dict:
 
     Float32 values become the Python floats that convert back to them exactly.
     """
+    if "offsets" in record:
+        raise ValueError("a record may not hold 'offsets': a shard's merged clouds keep their boundaries under it")
     line = {}
     for key, value in record.items():
         if key in CLOUD_KEYS:
@@ -283,7 +286,7 @@ def record_arrays(line: dict) -> dict:
     types = dict(point=np.int32, rotation=np.float32, reward=np.int8, reached=np.bool_, task=np.float32,
                  start_object=np.float32, target=np.float32, start_robot=np.float32, episode=np.int64, seed=np.int64,
                  wall_s=np.float32, moved_deg=np.float32, reach_moved_deg=np.float32, sample_success=np.bool_,
-                 offsets=np.float32, guided=np.bool_, achieved=np.float32)
+                 waypoints=np.float32, guided=np.bool_, achieved=np.float32)
     out = {key: np.asarray(line[key], dtype=dtype) for key, dtype in types.items() if key in line}
     out["params"] = np.array(json.dumps(line["params"], default=float))
     out["precheck"] = np.array(line.get("precheck", ""))

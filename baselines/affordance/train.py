@@ -21,6 +21,7 @@ import csv
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from torch.nn import functional
 from baselines.affordance.config import TrainConfig
 from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.metrics import roc_auc
-from baselines.affordance.network import AffordanceConfig, AffordanceNetwork, losses, network_from_config
+from baselines.affordance.network import AffordanceNetwork, losses, network_from_config
 
 # what runs from before a setting did, where that is not its default
 BEFORE_SETTING = {"validation_loss": "natural"}
@@ -67,36 +68,66 @@ class EarlyStopping:
         return self.stale >= self.patience
 
 
-def _epoch(network, loader, optimizer, generator, balanced: bool = False) -> dict[str, float]:
+@dataclass(frozen=True)
+class ModelKind:
+    """What a training run trains: its network, its samples and its losses.
+
+    Attributes:
+        name: as checkpoints record it.
+        network: builds the network from its config (None: the defaults).
+        from_config: builds it from a checkpoint's ``network`` entry.
+        dataset: the sample set, built as ``dataset(data, points, balance=..., seed=..., episodes=...)``.
+        to_batch: a collated batch of samples as the losses' batch.
+        losses: ``losses(network, batch, generator)`` -> (terms, logits of the labelled samples).
+        scored: the loss term (a binary cross-entropy) whose logits the validation ROC-AUC scores; ``balanced``
+            validation weighs its successes and failures half each.
+    """
+
+    name: str
+    network: Callable
+    from_config: Callable
+    dataset: Callable
+    to_batch: Callable
+    losses: Callable
+    scored: str
+
+
+POSE_MODULE = ModelKind("pose_module", AffordanceNetwork, network_from_config, PoseDataset, to_batch, losses,
+                        "affordance")
+"""The paper's pose module: labels are the recorded rewards."""
+
+
+def _epoch(kind: ModelKind, network, loader, optimizer, generator, balanced: bool = False) -> dict[str, float]:
     """One pass over ``loader``: the mean losses, stepping ``optimizer`` unless None.
 
-    A pass without one (validation) also gives ``affordance_auc``, the affordance head's ROC-AUC of each recorded
-    pose against its reward, and with ``balanced`` its affordance term (and the total) weighs successes and failures
-    half each.
+    A pass without one (validation) also gives ``{scored}_auc``, the ROC-AUC of the scored head's logits of the
+    samples against their labels (for the pose module, each recorded pose against its reward), and with
+    ``balanced`` that term (and the total) weighs successes and failures half each.
     """
     totals, count, scores, labels = {}, 0, [], []
     for samples in loader:
-        batch = to_batch(samples)
-        terms, logit = losses(network, batch, generator)
+        batch = kind.to_batch(samples)
+        terms, logit = kind.losses(network, batch, generator)
+        label = samples["reward"] > 0.5
         if optimizer is not None:
             optimizer.zero_grad()
             terms["total"].backward()
             optimizer.step()
         else:
             scores.append(logit)
-            labels.append(batch.reward > 0.5)
+            labels.append(label)
         for key, value in terms.items():
-            totals[key] = totals.get(key, 0.0) + float(value.detach()) * len(batch.reward)
-        count += len(batch.reward)
+            totals[key] = totals.get(key, 0.0) + float(value.detach()) * len(label)
+        count += len(label)
     means = {key: value / max(count, 1) for key, value in totals.items()}
     if optimizer is None:
         scores, labels = torch.cat(scores), torch.cat(labels)
-        means["affordance_auc"] = roc_auc(scores, labels)
+        means[f"{kind.scored}_auc"] = roc_auc(scores, labels)
         if balanced and 0 < int(labels.sum()) < len(labels):  # with one class there is nothing to weigh
             each = functional.binary_cross_entropy_with_logits(scores, labels.float(), reduction="none")
-            affordance = 0.5 * float(each[labels].mean() + each[~labels].mean())
-            means["total"] += affordance - means["affordance"]
-            means["affordance"] = affordance
+            weighed = 0.5 * float(each[labels].mean() + each[~labels].mean())
+            means["total"] += weighed - means[kind.scored]
+            means[kind.scored] = weighed
     return means
 
 
@@ -138,16 +169,19 @@ def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
     return state
 
 
-def train(data, out: str | Path, config: TrainConfig | None = None, network_config: AffordanceConfig | None = None,
-          quiet: bool = False) -> dict:
-    """Train on the collections ``data`` (folders) into ``out``; returns the last epoch's row and the best."""
+def train(data, out: str | Path, config: TrainConfig | None = None, network_config=None, quiet: bool = False,
+          kind: ModelKind = POSE_MODULE) -> dict:
+    """Train a ``kind`` network on the datasets ``data`` (folders) into ``out``; returns the last epoch's row and the best.
+
+    ``network_config``: the network's sizes (its kind's config; None: the defaults).
+    """
     config = TrainConfig() if config is None else config
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     last = out / "last.pt"
     state = resumable_state(out, config)
     torch.manual_seed(config.seed)
-    everything = PoseDataset(data, config.points, balance=None, seed=config.seed, episodes=config.data_episodes or None)
+    everything = kind.dataset(data, config.points, balance=None, seed=config.seed, episodes=config.data_episodes or None)
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
     training = everything.subset(training_objects, config.balance_by if config.balance else None, config.seed)
     # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes
@@ -155,7 +189,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     if len(training) == 0 or len(validation) == 0:
         raise ValueError(f"{data}: {len(training)} training and {len(validation)} validation samples after balancing "
                          "(training needs both classes; validation at least one object)")
-    network = network_from_config(state["network"]) if state else AffordanceNetwork(network_config)
+    network = kind.from_config(state["network"]) if state else kind.network(network_config)
     optimizer = torch.optim.Adam(network.parameters(), lr=config.learning_rate)
     schedule = torch.optim.lr_scheduler.ReduceLROnPlateau(
         optimizer, factor=config.plateau_factor, patience=config.plateau_patience, threshold=config.plateau_threshold,
@@ -182,10 +216,10 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     while epoch < config.max_epochs and not stopping.done:
         start = time.perf_counter()
         network.train()
-        trained = _epoch(network, loader, optimizer, generator)
+        trained = _epoch(kind, network, loader, optimizer, generator)
         network.eval()
         with torch.no_grad():
-            checked = _epoch(network, checking, None, torch.Generator().manual_seed(config.seed),
+            checked = _epoch(kind, network, checking, None, torch.Generator().manual_seed(config.seed),
                              balanced=config.validation_loss == "balanced")
         epoch += 1
         schedule.step(checked["total"])
@@ -196,7 +230,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         checkpoint = dict(weights=network.state_dict(), optimizer=optimizer.state_dict(), schedule=schedule.state_dict(),
                           epoch=epoch, best=min(best, checked["total"]),
                           reference=stopping.reference, stale=stopping.stale,
-                          network=dataclasses.asdict(network.config), training=dataclasses.asdict(config),
+                          network=dataclasses.asdict(network.config), training=dataclasses.asdict(config), kind=kind.name,
                           provenance=everything.provenance, samples=dict(training=len(training), validation=len(validation)),
                           metrics=row)
         if checked["total"] < best:

@@ -152,3 +152,9 @@ def losses(network: VatMartNetwork, batch: TrajectoryBatch,
     actionability = (network.actionability_score(context) - target).abs().mean()
     total = scorer + reconstruction + network.config.kl_weight * kl + actionability
     return dict(scorer=scorer, reconstruction=reconstruction, kl=kl, actionability=actionability, total=total), logit
+
+
+def network_from_config(values: dict) -> VatMartNetwork:
+    """The network a checkpoint's ``network`` entry describes."""
+    encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
+    return VatMartNetwork(VatMartConfig(**{**values, "encoder": PointNet2Config(**encoder)}))
