@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import make
 
+import baselines
 from baselines.affordance.collect import Collection, collect, regenerate_clouds
 from baselines.affordance.config import CollectConfig
 from baselines.vatmart.trajectory import WAYPOINTS, TrajectorySampling, guided_offsets, sample_offsets, waypoint_poses
@@ -186,3 +189,26 @@ def test_trajectory_pairs_are_labelled_in_hindsight_and_aae_train_trains_the_net
     state = torch.load(run / "last.pt", weights_only=True)
     assert state["kind"] == "vatmart" and "val_scorer_auc" in state["metrics"]
     assert "--model vatmart" in (run / "commands.txt").read_text()
+    # the agent: the most actionable point's best-scored trajectory, as a pose with its waypoints
+    from baselines.vatmart.agent import VatMartModel, VatMartProposer
+    from policies.policy import MPPIPolicy
+    from policies.poses import ProposalContext
+
+    agent = VatMartProposer(run / "last.pt", proposals=20)
+    env, base = make("AgentAware/CloseOven-v0", protocol="vatmart")
+    obs, _ = env.reset(seed=5)
+    cloud = base.sensor.observe(np.random.default_rng(1))
+    context = ProposalContext(base.object_model, float(base.target_qpos[0]), base.task_direction,
+                              np.random.default_rng(0), observe_cloud=lambda: cloud)
+    (pose,) = agent.propose(obs, context)
+    again = agent.propose(obs, ProposalContext(base.object_model, float(base.target_qpos[0]), base.task_direction,
+                                               np.random.default_rng(0), observe_cloud=lambda: cloud))[0]
+    assert np.array_equal(pose.matrix, again.matrix) and len(pose.waypoints) == WAYPOINTS
+    assert np.allclose(pose.rotation.T @ pose.rotation, np.eye(3), atol=1e-6) and 0.0 <= pose.score <= 1.0
+    assert cloud["movable_mask"][np.argmin(np.linalg.norm(cloud["xyz"] - pose.point, axis=1))]
+    policy = MPPIPolicy(agent, env, closed_loop=False, seed=0)
+    policy.reset(obs, None)
+    assert np.all(np.isfinite(policy.act(obs))) and policy.pose.waypoints
+    with pytest.raises(ValueError, match="not VAT-Mart networks"):
+        VatMartModel.load(next(iter(sorted((Path(baselines.__file__).parent / "affordance" / "checkpoints").glob("*.pt")))))
+    env.close()
