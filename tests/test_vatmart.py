@@ -130,7 +130,6 @@ def test_the_losses_train_every_head_and_a_start_orientation_comes_back_orthonor
 
 
 def test_the_policy_tracks_a_proposals_waypoints_open_loop_and_ends_the_task_after_the_last():
-    import baselines
     from policies.episode import run_episode
     from policies.policy import MPPIPolicy
     from policies.poses import InteractionPose
