@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from baselines.affordance.inference import AffordanceAgent
+from baselines.affordance.inference import AffordanceAgent, observed_task
 from baselines.registry import register_agent
 from policies.ik import IKConfig, IKResult, solve_pose_ik
-from policies.poses import InteractionPose, NoPoseError, ProposalContext
+from policies.poses import InteractionPose, ProposalContext
 
 
 @dataclass
@@ -103,11 +103,7 @@ class FilteredAffordanceAgent(AffordanceAgent):
         if self.collision_check and context.robot_contacts is None:
             raise ValueError(f"{type(self).__name__} needs a context with robot_contacts (one CPU env's "
                              "MPPIPolicy gives it)")
-        cloud = context.observe_cloud()
-        if not np.any(cloud["movable_mask"]):
-            raise NoPoseError("the cloud shows none of the movable part")
-        model = context.object_model
-        task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
+        cloud, task = observed_task(context)
         poses = self.model_for(task).sample_poses(cloud, task, self.proposals, context.rng)
         stats = self.statistics
         stats.proposals += 1

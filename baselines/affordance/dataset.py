@@ -78,6 +78,7 @@ class PoseDataset(torch.utils.data.Dataset):
         loaded = []
         for directory in map(Path, directories):
             collection = Collection.open(directory)
+            self._check(directory, collection)
             collection.verify()
             manifest = collection._manifest()
             taken = 0
@@ -91,14 +92,24 @@ class PoseDataset(torch.utils.data.Dataset):
                     if episodes is not None and taken >= episodes:
                         break
                     start, end = arrays["offsets"][i], arrays["offsets"][i + 1]
-                    loaded.append(dict(xyz=arrays["xyz"][start:end], point=int(arrays["point"][i]),
-                                       quaternion=rotation_to_quaternion(arrays["rotation"][i]),
-                                       task=float(arrays["task"][i]), reward=float(arrays["reward"][i]),
-                                       object=object_key(str(arrays["params"][i]))))
+                    episode = dict(xyz=arrays["xyz"][start:end], point=int(arrays["point"][i]),
+                                   object=object_key(str(arrays["params"][i])))
+                    loaded += self._samples(episode, {key: value[i] for key, value in arrays.items()
+                                                      if key not in ("xyz", "normal", "movable", "offsets")})
                     taken += 1
             self.provenance[str(directory)] = dict(shards=shards, episodes=taken)
         self._loaded = loaded
         self._select(points, objects, balance, seed)
+
+    def _check(self, directory: Path, collection: Collection) -> None:
+        """Refuse a dataset these samples cannot come from."""
+        if collection.config.interaction != "pose":
+            raise ValueError(f"{directory} holds {collection.config.interaction} episodes, not poses")
+
+    def _samples(self, episode: dict, record: dict) -> list[dict]:
+        """The samples of one episode: its cloud, point and object (``episode``) with its record's entries."""
+        return [dict(episode, quaternion=rotation_to_quaternion(record["rotation"]), task=float(record["task"]),
+                     reward=float(record["reward"]))]
 
     def subset(self, objects: set[str] | None, balance: str | None, seed: int) -> PoseDataset:
         """The same loaded episodes, selected anew (no file is read again)."""
@@ -129,14 +140,23 @@ class PoseDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.records)
 
-    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+    def resampled_cloud(self, index: int) -> tuple[torch.Tensor, float]:
+        """Sample ``index``'s cloud (points, 3), its point first, normalized, and the normalizing scale.
+
+        The other points are drawn with ``seed + index``, so a sample reads the same at every epoch.
+        """
         record = self.records[index]
         xyz = record["xyz"].astype(np.float32)
         rng = np.random.default_rng(self.seed + index)
         others = np.delete(np.arange(len(xyz)), record["point"])
         chosen = rng.choice(others, size=self.points - 1, replace=len(others) < self.points - 1)
-        cloud, _, _ = normalize_cloud(torch.from_numpy(xyz[np.concatenate([[record["point"]], chosen])])[None])
-        return dict(xyz=cloud[0], quaternion=torch.tensor(record["quaternion"], dtype=torch.float32),
+        cloud, _, scale = normalize_cloud(torch.from_numpy(xyz[np.concatenate([[record["point"]], chosen])])[None])
+        return cloud[0], float(scale[0])
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        record = self.records[index]
+        cloud, _ = self.resampled_cloud(index)
+        return dict(xyz=cloud, quaternion=torch.tensor(record["quaternion"], dtype=torch.float32),
                     task=torch.tensor(record["task"], dtype=torch.float32),
                     reward=torch.tensor(record["reward"], dtype=torch.float32))
 

@@ -138,6 +138,18 @@ class AffordanceModel:
         return poses
 
 
+def observed_task(context: ProposalContext) -> tuple[dict, float]:
+    """The cloud the robot's camera sees now and the signed task distance (o* - o) / joint range (positive opens).
+
+    Raises :class:`~policies.poses.NoPoseError` where the cloud shows none of the movable part.
+    """
+    cloud = context.observe_cloud()
+    if not np.any(cloud["movable_mask"]):
+        raise NoPoseError("the cloud shows none of the movable part")
+    model = context.object_model
+    return cloud, (context.target - model.qpos) / (model.limits[1] - model.limits[0])
+
+
 class AffordanceAgent:
     """Poses from an :class:`AffordanceModel` on the cloud the robot's camera observes when asked.
 
@@ -174,11 +186,7 @@ class AffordanceAgent:
 
         Raises :class:`~policies.poses.NoPoseError` where that cloud shows none of the movable part.
         """
-        cloud = context.observe_cloud()
-        if not np.any(cloud["movable_mask"]):
-            raise NoPoseError("the cloud shows none of the movable part")
-        model = context.object_model
-        task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
+        cloud, task = observed_task(context)
         return self.model_for(task).best_poses(cloud, task, n=1, rng=context.rng)
 
 

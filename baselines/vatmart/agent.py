@@ -11,10 +11,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from baselines.affordance.inference import observed_task
 from baselines.affordance.network import normalize_cloud
 from baselines.vatmart.network import VatMartNetwork, network_from_config, orientation_from_columns
 from baselines.vatmart.trajectory import WAYPOINTS, waypoint_poses
-from policies.poses import InteractionPose, NoPoseError, ProposalContext
+from policies.poses import InteractionPose, ProposalContext
 
 
 class VatMartModel:
@@ -87,9 +88,5 @@ class VatMartProposer:
 
         Raises :class:`~policies.poses.NoPoseError` where that cloud shows none of the movable part.
         """
-        cloud = context.observe_cloud()
-        if not np.any(cloud["movable_mask"]):
-            raise NoPoseError("the cloud shows none of the movable part")
-        model = context.object_model
-        task = (context.target - model.qpos) / (model.limits[1] - model.limits[0])
+        cloud, task = observed_task(context)
         return [self.model.best_trajectory(cloud, task, context.rng)]

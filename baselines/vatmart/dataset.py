@@ -21,8 +21,7 @@ import numpy as np
 import torch
 
 from baselines.affordance.collect import VATMART_TOLERANCE, Collection
-from baselines.affordance.dataset import PoseDataset, object_key
-from baselines.affordance.network import normalize_cloud
+from baselines.affordance.dataset import PoseDataset
 from baselines.vatmart.network import TrajectoryBatch
 
 MIN_MOTION = 10.0 / 90.0
@@ -41,54 +40,32 @@ def shifted_task(achieved: float, rng: np.random.Generator) -> float:
 class TrajectoryDataset(PoseDataset):
     """Hindsight-labelled pairs from trajectory collections (see the module docstring).
 
-    Args:
-        directories: trajectory datasets (their records' checksums are verified; missing clouds are regenerated).
-        points, objects, balance, seed, episodes: as :class:`~baselines.affordance.dataset.PoseDataset`; a pair's
-            label stands in for the reward when balancing.
+    Its arguments are :class:`~baselines.affordance.dataset.PoseDataset`'s, with trajectory datasets; a pair's label
+    stands in for the reward when balancing.
     """
 
-    def __init__(self, directories, points: int = 4096, objects: set[str] | None = None,
-                 balance: str | None = "dropping", seed: int = 0, episodes: int | None = None):
-        self.provenance = {}
-        loaded = []
-        for directory in map(Path, directories):
-            collection = Collection.open(directory)
-            if collection.config.interaction != "trajectory":
-                raise ValueError(f"{directory} holds {collection.config.interaction} episodes, not trajectories "
-                                 "(aae collect --interaction trajectory)")
-            collection.verify()
-            manifest = collection._manifest()
-            taken, shards = 0, {}
-            for shard in collection.finished_shards():
-                if episodes is not None and taken >= episodes:
-                    break
-                arrays = collection.shard_arrays(shard)
-                shards[collection.records_path(shard).name] = manifest[collection.records_path(shard).name]["sha256"]
-                for i in range(len(arrays["episode"])):
-                    if episodes is not None and taken >= episodes:
-                        break
-                    start, end = arrays["offsets"][i], arrays["offsets"][i + 1]
-                    episode = dict(xyz=arrays["xyz"][start:end], point=int(arrays["point"][i]),
-                                   rotation=arrays["rotation"][i], waypoints=arrays["waypoints"][i],
-                                   object=object_key(str(arrays["params"][i])))
-                    loaded += _pairs(episode, float(arrays["achieved"][i]), float(arrays["task"][i]),
-                                     np.random.default_rng([int(arrays["seed"][i]), 5]))
-                    taken += 1
-            self.provenance[str(directory)] = dict(shards=shards, episodes=taken)
-        self._loaded = loaded
-        self._select(points, objects, balance, seed)
+    def _check(self, directory: Path, collection: Collection) -> None:
+        if collection.config.interaction != "trajectory":
+            raise ValueError(f"{directory} holds {collection.config.interaction} episodes, not trajectories "
+                             "(aae collect --interaction trajectory)")
+
+    def _samples(self, episode: dict, record: dict) -> list[dict]:
+        """An episode's labelled (trajectory, task) pairs (see the module docstring)."""
+        episode = dict(episode, rotation=record["rotation"], waypoints=record["waypoints"])
+        achieved = float(record["achieved"])
+        if abs(achieved) >= MIN_MOTION:
+            rng = np.random.default_rng([int(record["seed"]), 5])
+            return [dict(episode, task=achieved, reward=1.0),
+                    dict(episode, task=shifted_task(achieved, rng), reward=0.0)]
+        return [dict(episode, task=float(record["task"]), reward=0.0)]
 
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         record = self.records[index]
-        xyz = record["xyz"].astype(np.float32)
-        rng = np.random.default_rng(self.seed + index)
-        others = np.delete(np.arange(len(xyz)), record["point"])
-        chosen = rng.choice(others, size=self.points - 1, replace=len(others) < self.points - 1)
-        cloud, _, scale = normalize_cloud(torch.from_numpy(xyz[np.concatenate([[record["point"]], chosen])])[None])
-        return dict(xyz=cloud[0], trajectory=torch.from_numpy(trajectory_vector(
-            record["rotation"], record["waypoints"], float(scale[0]))),
-            task=torch.tensor(record["task"], dtype=torch.float32),
-            reward=torch.tensor(record["reward"], dtype=torch.float32))
+        cloud, scale = self.resampled_cloud(index)
+        return dict(xyz=cloud, trajectory=torch.from_numpy(trajectory_vector(record["rotation"], record["waypoints"],
+                                                                             scale)),
+                    task=torch.tensor(record["task"], dtype=torch.float32),
+                    reward=torch.tensor(record["reward"], dtype=torch.float32))
 
 
 def trajectory_vector(rotation: np.ndarray, offsets: np.ndarray, scale: float) -> np.ndarray:
@@ -100,13 +77,6 @@ def trajectory_vector(rotation: np.ndarray, offsets: np.ndarray, scale: float) -
     offsets = np.asarray(offsets, dtype=np.float64).copy()
     offsets[:, :3] /= scale
     return np.concatenate([rotation[:, 0], rotation[:, 1], offsets.reshape(-1)]).astype(np.float32)
-
-
-def _pairs(episode: dict, achieved: float, task: float, rng: np.random.Generator) -> list[dict]:
-    """An episode's labelled (trajectory, task) pairs (see the module docstring)."""
-    if abs(achieved) >= MIN_MOTION:
-        return [dict(episode, task=achieved, reward=1.0), dict(episode, task=shifted_task(achieved, rng), reward=0.0)]
-    return [dict(episode, task=task, reward=0.0)]
 
 
 def to_trajectory_batch(samples: dict) -> TrajectoryBatch:
