@@ -181,3 +181,25 @@ def test_the_sample_success_reward_labels_by_the_envs_success_and_both_are_recor
         CollectConfig(reward="motion")
     with pytest.raises(ValueError, match="precheck must be one of"):
         CollectConfig(precheck="collision")
+
+
+def test_the_sign_test_of_the_shipping_gate():
+    from baselines.affordance.gate import sign_test
+
+    assert sign_test(10, 0) == pytest.approx(2.0**-10)
+    assert sign_test(0, 0) == 1.0 and sign_test(3, 3) == pytest.approx(0.65625)
+    # the earlier close run's figures: 89 of 200 against 57 of 200 is significant only with enough discordant pairs
+    assert sign_test(45, 13) < 0.01 < sign_test(20, 8)
+
+
+def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys, tmp_path):
+    from aae.cli import main
+    from baselines.affordance.inference import CHECKPOINT_DIR
+
+    main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-close.pt"), "--task", "close", "--robot",
+          "floating_finger", "--objects", "2", "--out", str(tmp_path / "gate.jsonl")])
+    out = capsys.readouterr().out
+    assert "close, floating_finger: 2 unseen objects (env seeds 1000000...1000001); top proposal" in out
+    assert "sign test p = " in out and "(p < 0.01)" in out
+    rows = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
+    assert [row["seed"] for row in rows] == [1000000, 1000001] and all({"model", "random"} <= set(row) for row in rows)

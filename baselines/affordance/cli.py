@@ -11,6 +11,9 @@
         train the pose module on collected data (resumes from DIR/last.pt; see baselines.affordance.train).
         The defaults are the paper's recipe; each TrainConfig setting has a flag (aae train --help), and a
         model card lists where its run differed from the recipe.
+    aae gate --checkpoint PATH --task T [--robot R] [--objects N] [--workers W] [--out FILE]
+        the shipping gate: on N unseen objects, the checkpoint's top proposal against the random pose,
+        each tried once by the robot; counts and the paired sign test's p-value.
     aae release --run DIR --name AGENT-TASK [--dir DIR]
         ship a run's best epoch without optimizer state, with a model card built from the run and
         its data (default into baselines/affordance/checkpoints, where the agents look).
@@ -99,6 +102,15 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_train.add_argument("--model", default="pose_module", choices=list(MODELS),
                          help="what to train: the paper's pose module, or the VAT-Mart networks on trajectory datasets")
     p_train.set_defaults(func=_train_command)
+    p_gate = commands.add_parser("gate", help="a checkpoint's top proposal against the random pose on unseen objects")
+    p_gate.add_argument("--checkpoint", required=True)
+    p_gate.add_argument("--task", required=True, choices=list(TASKS))
+    p_gate.add_argument("--robot", default=defaults.robot, choices=list(ROBOT_UIDS))
+    p_gate.add_argument("--objects", type=int, default=200)
+    p_gate.add_argument("--workers", type=int, default=1)
+    p_gate.add_argument("--out", default=None, help="write each object's outcomes here (JSON lines)")
+    p_gate.set_defaults(func=lambda args: gate(args.checkpoint, args.task, args.robot, args.objects, args.workers,
+                                               args.out))
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
@@ -227,6 +239,24 @@ def regenerate_dataset(directory: str, workers: int) -> int:
     print(f"{directory}: the clouds of {done} episodes in {len(shards)} shards regenerated and checked "
           f"({time.perf_counter() - started:.0f} s)")
     return done
+
+
+def gate(checkpoint: str, task: str, robot: str, objects: int, workers: int, out: str | None) -> dict:
+    """Run the shipping gate (:func:`baselines.affordance.gate.task_gate`) and print its counts and p-value."""
+    import json
+
+    from baselines.affordance.gate import GATE_P, gate_config, task_gate
+
+    config = gate_config(task, robot)
+    result = task_gate(checkpoint, config, objects, workers)
+    if out is not None:
+        with open(out, "w") as file:
+            file.writelines(json.dumps(row) + "\n" for row in result["rows"])
+    print(f"gate, {checkpoint}, {task}, {robot}: {objects} unseen objects (env seeds {config.seed}..."
+          f"{config.seed + objects - 1}); top proposal {result['model']}/{objects}, random pose "
+          f"{result['random']}/{objects}; alone {result['wins']} against {result['losses']}, sign test p = "
+          f"{result['p']:.2g}: {'passes' if result['passes'] else 'does not pass'} (p < {GATE_P})")
+    return result
 
 
 RECIPE_FLAGS = {

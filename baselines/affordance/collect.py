@@ -158,8 +158,28 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
         contacts = base.robot_contacts_at if config.precheck == "ik_collision" else None
         refusal, _ = pose_refusal(RobotModel.from_agent(base.agent), pose, start_robot, np.random.default_rng([seed, 4]),
                                   robot_contacts=contacts)
+    if refusal and not run_refused:
+        outcome = dict(reward=np.int8(0), reached=np.bool_(False), moved_deg=np.float32(0.0),
+                       reach_moved_deg=np.float32(0.0), sample_success=np.bool_(False))
+    else:
+        outcome = try_pose(config, env, pose, obs, info, seed, seed + controller_seed_offset)
+    return dict(**common, **outcome, wall_s=np.float32(time.perf_counter() - started), precheck=np.array(refusal))
+
+
+def try_pose(config: CollectConfig, env, pose: InteractionPose, obs, info, seed: int,
+             controller_seed: int) -> dict[str, np.ndarray]:
+    """The robot of ``env`` (just reset with ``seed`` to ``obs``, ``info``) tries ``pose`` as a collection does.
+
+    The full robot reaches it (up to ``config.reach_s``) and interacts for ``config.interact_s``, one interaction,
+    never re-planned; the floating finger starts at it. Returns the record's outcome entries: ``reward`` (by
+    ``config.reward``), ``reached``, ``moved_deg`` and ``reach_moved_deg`` (the part's motion toward the target over
+    the episode and over the reach, in degrees or the same share of a prismatic range) and ``sample_success``.
+    """
+    base = env.unwrapped
+    start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
+    spec = base.object_spec
     controller = ControllerConfig(scheduler=SchedulerConfig(reach_time_s=config.reach_s, closed_loop=False))
-    policy = MPPIPolicy(FixedPose(pose), env, config=controller, seed=seed + controller_seed_offset)
+    policy = MPPIPolicy(FixedPose(pose), env, config=controller, seed=controller_seed)
     if config.robot == FLOATING_FINGER:
         _place_floating_finger(base, pose)
         obs = base.get_obs()
@@ -173,21 +193,14 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
         late = interacting_since is not None and time_s - interacting_since >= config.interact_s
         return "collection window" if late else None
 
-    if refusal and not run_refused:
-        reward, success, reached, moved, reach_moved = 0, False, False, 0.0, 0.0
-    else:
-        result = run_policy(env, policy, obs, info, seed, "random", stop=window)
-        toward = math.copysign(1.0, target - start_object) / unit
-        moved = (result.final - start_object) * toward
-        interacting = [step["object_q"] for step in result.history if step["phase"] == Phase.INTERACTING.value]
-        reach_moved = ((interacting[0] if interacting else result.final) - start_object) * toward
-        reached, success = any(result.reached), result.success
-        reward = int(success if config.reward == "sample_success" else result.motions >= 1)
-    return dict(
-        **common, reward=np.int8(reward), reached=np.bool_(reached), wall_s=np.float32(time.perf_counter() - started),
-        precheck=np.array(refusal), moved_deg=np.float32(moved), reach_moved_deg=np.float32(reach_moved),
-        sample_success=np.bool_(success),
-    )
+    result = run_policy(env, policy, obs, info, seed, "random", stop=window)
+    toward = math.copysign(1.0, target - start_object) / per_degree(spec.joint.type, spec.joint.range)
+    interacting = [step["object_q"] for step in result.history if step["phase"] == Phase.INTERACTING.value]
+    reach_moved = ((interacting[0] if interacting else result.final) - start_object) * toward
+    reward = result.success if config.reward == "sample_success" else result.motions >= 1
+    return dict(reward=np.int8(reward), reached=np.bool_(any(result.reached)),
+                moved_deg=np.float32((result.final - start_object) * toward), reach_moved_deg=np.float32(reach_moved),
+                sample_success=np.bool_(result.success))
 
 
 WAYPOINT_S = 1.5
