@@ -48,7 +48,12 @@ def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
     # what persists is small text; the clouds sit in a cache that stays out of version control
     assert (tmp_path / ".gitignore").read_text().splitlines()[0] == "clouds/"
     assert sum(path.stat().st_size for path in (tmp_path / "records").iterdir()) < 3 * 2000
-    # a second run of the same settings has nothing left to do; other settings are refused
+    # a second run of the same settings has nothing left to do, also where the run's settings predate a setting
+    # (it is at its default there); other settings are refused
+    assert collect(config, tmp_path, quiet=True)["collected"] == 0
+    settings = json.loads((tmp_path / "config.json").read_text())
+    del settings["interaction"]
+    (tmp_path / "config.json").write_text(json.dumps(settings))
     assert collect(config, tmp_path, quiet=True)["collected"] == 0
     with pytest.raises(ValueError, match="another run's settings"):
         Collection.create(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=3, shard_size=2))

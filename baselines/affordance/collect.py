@@ -320,7 +320,8 @@ class Collection:
         settings = directory / "config.json"
         wanted = json.loads(json.dumps(dataclasses.asdict(config)))
         if settings.exists():
-            found = json.loads(settings.read_text())
+            # a setting added since the run began is at its default there: the default keeps what runs did before it
+            found = {**json.loads(json.dumps(dataclasses.asdict(CollectConfig()))), **json.loads(settings.read_text())}
             if found != wanted:
                 raise ValueError(f"{settings} holds another run's settings {found}; resume with those or use another "
                                  f"directory for {wanted}")
