@@ -154,8 +154,12 @@ def losses(network: AffordanceNetwork, batch: Batch,
                 total=affordance + orientation + actionability), logit
 
 
+def encoder_from_config(values: dict) -> PointNet2Config:
+    """The encoder sizes a checkpoint's ``network["encoder"]`` entry describes (its lists back to tuples)."""
+    return PointNet2Config(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values.items()})
+
+
 def network_from_config(values: dict) -> AffordanceNetwork:
     """The network a checkpoint's ``network`` entry describes."""
-    encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
-    return AffordanceNetwork(AffordanceConfig(encoder=PointNet2Config(**encoder), hidden=values["hidden"],
+    return AffordanceNetwork(AffordanceConfig(encoder=encoder_from_config(values["encoder"]), hidden=values["hidden"],
                                               proposals=values["proposals"]))

@@ -25,7 +25,7 @@ import torch
 from torch import nn
 from torch.nn import functional
 
-from baselines.affordance.network import mlp_head
+from baselines.affordance.network import encoder_from_config, mlp_head
 from baselines.affordance.pointnet2 import PointNet2, PointNet2Config
 from baselines.vatmart.trajectory import WAYPOINTS
 
@@ -156,5 +156,4 @@ def losses(network: VatMartNetwork, batch: TrajectoryBatch,
 
 def network_from_config(values: dict) -> VatMartNetwork:
     """The network a checkpoint's ``network`` entry describes."""
-    encoder = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v) for k, v in values["encoder"].items()}
-    return VatMartNetwork(VatMartConfig(**{**values, "encoder": PointNet2Config(**encoder)}))
+    return VatMartNetwork(VatMartConfig(**{**values, "encoder": encoder_from_config(values["encoder"])}))
