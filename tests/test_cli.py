@@ -133,7 +133,7 @@ def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_pa
 
 
 def test_a_collection_check_labels_the_poses_it_refuses_failures_in_both_runs():
-    from baselines.affordance.cli import PRECHECK_REFUSALS, label_statistics
+    from baselines.affordance.metrics import PRECHECK_REFUSALS, label_statistics
 
     pairs = [dict(reward=[1, 0], reached=[True, False], precheck="contact"),
              dict(reward=[1, 1], reached=[True, True], precheck=""),
@@ -181,7 +181,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
     card = (shipped / "agent_aware-open.md").read_text()
     assert (f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --precheck ik "
-            f"--out {tmp_path / 'data'}") in card
+            f"--reward interaction --interact-s 5 --interaction pose --out {tmp_path / 'data'}") in card
+    assert card.startswith("# Pose-module checkpoint `agent_aware-open`\n\nTrained here") and "## Shipping gate" not in card
     assert f"aae dataset regenerate {tmp_path / 'data'}" in card
     assert card.count("aae train ") == 1
     assert (f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64  # ran 2 times, resuming from "
@@ -192,6 +193,31 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
     assert "- differs from the paper's recipe in: points 64 (paper 4096)\n" in card
     assert release.recipe_deviations(dataclasses.asdict(TrainConfig(max_epochs=3))) == "the paper's recipe"
+    # the gate's and the labels' files add their sections; a gate file of another checkpoint is refused
+    from baselines.affordance.collect import file_sha256
+
+    digest = file_sha256(run / "best.pt")
+    gate = tmp_path / "gate.jsonl"
+    gate.write_text("".join(json.dumps(dict(index=i, seed=1_000_000 + i, model=i < 6, random=i in (0, 7),
+                                            checkpoint_sha256=digest)) + "\n" for i in range(10)))
+    pairs = [dict(reward=[1, 0], sample_success=[True, True], reached=[True, True], precheck=""),
+             dict(reward=[0, 0], sample_success=[False, True], reached=[True, True], precheck="contact"),
+             dict(reward=[1, 1], sample_success=[True, True], reached=[True, True], precheck="ik")]
+    labels = tmp_path / "pairs.jsonl"
+    labels.write_text("".join(json.dumps(pair) + "\n" for pair in pairs))
+    main(["release", "--run", str(run), "--name", "agent_aware-open", "--dir", str(tmp_path / "gated"), "--gate",
+          str(gate), "--labels", str(labels), "--labels-before", str(labels)])
+    gated = (tmp_path / "gated" / "agent_aware-open.md").read_text()
+    # only the top proposal succeeds on objects 1-5, only the random pose on 7: P(X >= 5), X ~ B(6, 1/2) = 7/64
+    assert "| 6/10 (60.0%) | 2/10 (20.0%) | 5 | 1 | p = 0.11 | does not pass (p < 0.01) |" in gated
+    assert "env seeds 1000000..1000009" in gated and f"Per-object outcomes: `{gate}`." in gated
+    # before: check ik refuses the third, reward interaction: 1 of 3 differs; this data's (ik, interaction): the same
+    assert "| before: the paper's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated
+    assert "| this data's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated
+    gate.write_text(gate.read_text().replace(digest, "0" * 64))
+    with pytest.raises(ValueError, match="is not a gate run of"):
+        main(["release", "--run", str(run), "--name", "agent_aware-open", "--dir", str(tmp_path / "gated"), "--gate",
+              str(gate)])
     # the recipe's flags: the run keeps them, its card names each change, and a resume under others fails
     # before its command is recorded
     tuned = tmp_path / "tuned"

@@ -199,6 +199,7 @@ def test_the_sign_test_of_the_shipping_gate():
 
 def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys, tmp_path):
     from aae.cli import main
+    from baselines.affordance.collect import file_sha256
     from baselines.affordance.inference import CHECKPOINT_DIR
 
     main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-close.pt"), "--task", "close", "--robot",
@@ -208,3 +209,5 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     assert "sign test p = " in out and "(p < 0.01)" in out
     rows = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
     assert [row["seed"] for row in rows] == [1000000, 1000001] and all({"model", "random"} <= set(row) for row in rows)
+    # each row names the checkpoint file it ran, so a model card is built from this checkpoint's gate alone
+    assert {row["checkpoint_sha256"] for row in rows} == {file_sha256(CHECKPOINT_DIR / "ee_aware-close.pt")}

@@ -188,12 +188,22 @@ def test_trajectory_pairs_are_labelled_in_hindsight_and_aae_train_trains_the_net
     state = torch.load(run / "last.pt", weights_only=True)
     assert state["kind"] == "vatmart" and "val_scorer_auc" in state["metrics"]
     assert "--model vatmart" in (run / "commands.txt").read_text()
+    # released like a pose module, it keeps its kind, and its card says what the networks are
+    from baselines.affordance.inference import AffordanceModel
+
+    main(["release", "--run", str(run), "--name", "vat_mart", "--dir", str(tmp_path / "shipped")])
+    assert torch.load(tmp_path / "shipped" / "vat_mart.pt", weights_only=True)["kind"] == "vatmart"
+    card = (tmp_path / "shipped" / "vat_mart.md").read_text()
+    assert card.startswith("# VAT-Mart-style networks `vat_mart`") and "| scorer_auc |" in card
+    assert "Where it departs from VAT-Mart" in card and "--interaction trajectory" in card
+    with pytest.raises(ValueError, match="holds vatmart networks, not a pose module"):
+        AffordanceModel.load(tmp_path / "shipped" / "vat_mart.pt")
     # the agent: the most actionable point's best-scored trajectory, as a pose with its waypoints
     from baselines.vatmart.agent import VatMartModel, VatMartProposer
     from policies.policy import MPPIPolicy
     from policies.poses import ProposalContext
 
-    agent = VatMartProposer(run / "last.pt", proposals=20)
+    agent = VatMartProposer(tmp_path / "shipped" / "vat_mart.pt", proposals=20)
     env, base = make("AgentAware/CloseOven-v0", protocol="vatmart")
     obs, _ = env.reset(seed=5)
     cloud = base.sensor.observe(np.random.default_rng(1))

@@ -14,9 +14,10 @@
     aae gate --checkpoint PATH --task T [--robot R] [--objects N] [--workers W] [--out FILE]
         the shipping gate: on N unseen objects, the checkpoint's top proposal against the random pose,
         each tried once by the robot; counts and the paired sign test's p-value.
-    aae release --run DIR --name AGENT-TASK [--dir DIR]
+    aae release --run DIR --name AGENT-TASK [--dir DIR] [--gate FILE] [--labels FILE ...] [--labels-before FILE ...]
         ship a run's best epoch without optimizer state, with a model card built from the run and
-        its data (default into baselines/affordance/checkpoints, where the agents look).
+        its data (default into baselines/affordance/checkpoints, where the agents look); the card adds
+        the gate's outcome and the labels' flip rate from those commands' --out files.
     aae bench affordance [--episodes N]
         collection throughput (episodes per hour per core, both robots) beside the paper's, and the
         inference latency of one cloud.
@@ -31,16 +32,14 @@ Parsing imports no simulator and no torch; each command imports what it runs.
 from __future__ import annotations
 
 import argparse
-import math
 import time
-
-import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.robots import ROBOT_UIDS
 from baselines.affordance.config import (
     BALANCING,
     INTERACTIONS,
+    MODEL_KINDS,
     PRECHECKS,
     REWARDS,
     VALIDATION_LOSSES,
@@ -99,7 +98,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
         shown = default if isinstance(default, str) else f"{default:g}"
         p_train.add_argument(_recipe_flag(key), type=type(default), default=None, help=f"{text} (default {shown})",
                              choices=choices.get(key))
-    p_train.add_argument("--model", default="pose_module", choices=list(MODELS),
+    p_train.add_argument("--model", default="pose_module", choices=list(MODEL_KINDS),
                          help="what to train: the paper's pose module, or the VAT-Mart networks on trajectory datasets")
     p_train.set_defaults(func=_train_command)
     p_gate = commands.add_parser("gate", help="a checkpoint's top proposal against the random pose on unseen objects")
@@ -115,7 +114,14 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
     p_release.add_argument("--dir", default=None, help="default: baselines/affordance/checkpoints")
-    p_release.set_defaults(func=lambda args: release_checkpoint(args.run, args.name, args.dir))
+    p_release.add_argument("--gate", default=None, help="an aae gate --out file of the run's best.pt, for the card")
+    p_release.add_argument("--labels", nargs="+", default=(),
+                           help="aae bench labels --out files run as the data was collected, for the card's flip rate")
+    p_release.add_argument("--labels-before", nargs="+", default=(),
+                           help="aae bench labels --out files read with the paper's labelling, for the flip rate "
+                                "before the data's")
+    p_release.set_defaults(func=lambda args: release_checkpoint(args.run, args.name, args.dir, args.gate, args.labels,
+                                                                args.labels_before))
 
 
 def add_benches(benches: argparse._SubParsersAction) -> None:
@@ -286,21 +292,18 @@ def _recipe_flag(key: str) -> str:
 
 def train_pose_module(data: list[str], out: str, epochs: int, points: int, recipe: dict | None = None,
                       model: str = "pose_module") -> dict:
-    """Train (or resume training) the pose module, or another of :data:`MODELS`; prints one line per epoch.
+    """Train (or resume training) the pose module, or another of :data:`MODEL_KINDS`; prints one line per epoch.
 
     ``recipe`` overrides :class:`~baselines.affordance.train.TrainConfig` fields named in :data:`RECIPE_FLAGS`.
     """
-    import importlib
-
     from baselines.affordance.release import record_command
-    from baselines.affordance.train import resumable_state, train
+    from baselines.affordance.train import model_kind, resumable_state, train
 
     recipe = recipe or {}
     unknown = set(recipe) - set(RECIPE_FLAGS)
     if unknown:
         raise ValueError(f"no training setting {sorted(unknown)}; the settings are {sorted(RECIPE_FLAGS)}")
-    module, name = MODELS[model].split(":")
-    kind = getattr(importlib.import_module(module), name)
+    kind = model_kind(model)
     config = TrainConfig(max_epochs=epochs, points=points, **recipe)
     resumable_state(out, config)  # a run resumed with other settings fails here, before its command is recorded
     flags = [word for key, value in recipe.items() for word in (_recipe_flag(key), str(value))]
@@ -313,15 +316,12 @@ def train_pose_module(data: list[str], out: str, epochs: int, points: int, recip
     return result
 
 
-MODELS = {"pose_module": "baselines.affordance.train:POSE_MODULE", "vatmart": "baselines.vatmart.train:VATMART"}
-"""What ``aae train --model`` trains: the module and name of each training kind (imported when it runs)."""
-
-
-def release_checkpoint(run: str, name: str, directory: str | None) -> tuple:
+def release_checkpoint(run: str, name: str, directory: str | None, gate: str | None = None, labels=(),
+                       labels_before=()) -> tuple:
     """Ship a training run's best epoch as NAME.pt with its model card NAME.md; prints both paths."""
     from baselines.affordance.release import release
 
-    checkpoint, card = release(run, name, directory)
+    checkpoint, card = release(run, name, directory, gate, tuple(labels), tuple(labels_before))
     print(f"{checkpoint} ({checkpoint.stat().st_size / 1e6:.1f} MB), model card {card}")
     return checkpoint, card
 
@@ -396,44 +396,20 @@ def _label_pair(arguments) -> dict:
                 wall_s=[round(float(r["wall_s"]), 2) for r in runs])
 
 
-def label_statistics(pairs: list[dict], refused: set[str], reward: str = "interaction") -> dict:
-    """How far the bench's ``pairs`` agree, a pose whose refusal is in ``refused`` labelled a failure in both runs.
-
-    That is the labelling of a collection with that check and that ``reward`` (a key of
-    :data:`~baselines.affordance.config.REWARDS`). Returns
-    :func:`~baselines.affordance.metrics.label_repeatability`'s figures plus where the runs part (``reach_split``,
-    ``reached_both``, ``split_reached_both``) and the share refused (``refused``).
-    """
-    from baselines.affordance.metrics import label_repeatability
-
-    kept = np.array([pair["precheck"] not in refused for pair in pairs])
-    label = "reward" if reward == "interaction" else "sample_success"
-    rewards = np.array([pair[label] for pair in pairs], dtype=int) * kept[:, None]
-    reached = np.array([pair["reached"] for pair in pairs]) & kept[:, None]
-    result = label_repeatability(rewards)
-    both = reached.all(axis=1)
-    result.update(reach_split=float((reached[:, 0] != reached[:, 1]).mean()), reached_both=float(both.mean()),
-                  split_reached_both=float((rewards[both, 0] != rewards[both, 1]).mean()) if both.any() else math.nan,
-                  refused=float(1 - kept.mean()))
-    return result
-
-
-PRECHECK_REFUSALS = {"none": set(), "ik": {"ik", "footprint"}, "ik_collision": {"ik", "footprint", "contact"}}
-"""The refusals (:func:`baselines.feasibility.pose_refusal`) under which each collection check labels a pose a failure."""
-
-
 def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int = 1, out: str | None = None,
                  interact_s: float = CollectConfig.interact_s, reward: str = CollectConfig.reward) -> dict:
     """Collection episodes ``seed``, ``seed + 1``, ... run twice each, the second under other controller noise.
 
     Both runs share object, start and pose; the controller runs on every pose, and each pose's feasibility check
     (``ik_collision``, which also gives the ``ik`` verdict) is recorded. The result, per collection check (a key of
-    :data:`PRECHECK_REFUSALS`: the rewards a collection with that check would have), says how far a pose's reward
-    is the pose's (:func:`label_statistics`). ``out``: a JSON-lines file with each pose's pair (written at the end).
+    :data:`~baselines.affordance.metrics.PRECHECK_REFUSALS`: the rewards a collection with that check would have), says how far a pose's reward
+    is the pose's (:func:`~baselines.affordance.metrics.label_statistics`). ``out``: a JSON-lines file with each pose's pair (written at the end).
     ``interact_s``: the collection's interaction window (s); ``reward``: the label the figures are of (both are
     written to ``out``).
     """
     import json
+
+    from baselines.affordance.metrics import PRECHECK_REFUSALS, label_statistics
 
     config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, precheck="ik_collision",
                            interact_s=interact_s)

@@ -260,8 +260,9 @@ def _atomic_save(path: Path, arrays: dict) -> None:
     os.replace(scratch, path)
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def cloud_checksum(cloud: dict) -> str:
@@ -418,7 +419,7 @@ class Collection:
             _atomic_save(self.clouds_path(shard), merge_clouds(clouds))
         else:
             regenerate_clouds(self, [shard])
-        entry = dict(sha256=_sha256(path), episodes=list(self.shard_episodes(shard)),
+        entry = dict(sha256=file_sha256(path), episodes=list(self.shard_episodes(shard)),
                      successes=sum(int(line["reward"]) for line in lines))
         if all("wall_s" in line for line in lines):
             entry["seconds"] = float(sum(line["wall_s"] for line in lines))
@@ -439,7 +440,7 @@ class Collection:
         """Check every finished shard's records against their checksum; returns the episodes they hold."""
         total = 0
         for name, entry in self._manifest().items():
-            if _sha256(self.directory / "records" / name) != entry["sha256"]:
+            if file_sha256(self.directory / "records" / name) != entry["sha256"]:
                 raise ValueError(f"{self.directory / 'records' / name}: checksum mismatch")
             total += len(entry["episodes"])
         return total

@@ -152,3 +152,8 @@ VALIDATION_LOSSES = {
     "natural": "each held-out episode counts once, as runs did before this setting",
 }
 """The weightings of :attr:`TrainConfig.validation_loss`; the ROC-AUC is the same under either."""
+
+
+MODEL_KINDS = {"pose_module": "baselines.affordance.train:POSE_MODULE", "vatmart": "baselines.vatmart.train:VATMART"}
+"""Every training kind (``aae train --model``) by name, as ``module:attribute``; imported when asked for
+(:func:`baselines.affordance.train.model_kind`), since each kind builds on the training module."""

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from agent_aware_envs.tasks.registration import env_id
-from baselines.affordance.collect import collection_env, try_pose
+from baselines.affordance.collect import collection_env, file_sha256, try_pose
 from baselines.affordance.config import CollectConfig
 from baselines.affordance.inference import AffordanceModel
 from baselines.proposers import RandomProposer
@@ -26,6 +26,8 @@ GATE_SEED = 1_000_000
 """First env seed of the gate: the evaluations' range, clear of every collection (from 0)."""
 GATE_P = 0.01
 """A checkpoint ships below this p-value."""
+GATE_INTERACT_S = 10.0
+"""The gate's interaction window (s)."""
 
 
 def sign_test(wins: int, losses: int) -> float:
@@ -61,9 +63,10 @@ def gate_object(arguments) -> dict:
 def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: int = 1) -> dict:
     """The gate of ``checkpoint`` on ``objects`` unseen objects, each tried as ``config`` says (its seed is the first).
 
-    Returns the per-object ``rows`` and the counts: ``model`` and ``random`` successes, ``wins`` (the model's pose
+    Returns the per-object ``rows`` (each names the checkpoint file's SHA-256) and the counts: ``model`` and ``random`` successes, ``wins`` (the model's pose
     alone succeeded), ``losses`` (the random pose alone), the sign test's ``p`` and whether it ``passes``.
     """
+    digest = file_sha256(checkpoint)
     jobs = [(str(checkpoint), config, index) for index in range(objects)]
     if workers > 1:
         import multiprocessing
@@ -72,15 +75,20 @@ def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: in
             rows = pool.map(gate_object, jobs, chunksize=1)
     else:
         rows = [gate_object(job) for job in jobs]
+    rows = [dict(row, checkpoint_sha256=digest) for row in rows]
+    return dict(rows=rows, **gate_counts(rows))
+
+
+def gate_counts(rows: list[dict]) -> dict:
+    """The gate's counts over its per-object ``rows``, each with ``model`` and ``random`` outcomes (see :func:`task_gate`)."""
     wins = sum(row["model"] and not row["random"] for row in rows)
     losses = sum(row["random"] and not row["model"] for row in rows)
     p = sign_test(wins, losses)
-    return dict(rows=rows, objects=objects, model=sum(row["model"] for row in rows),
-                random=sum(row["random"] for row in rows), wins=wins, losses=losses, p=p,
-                passes=p < GATE_P and wins > losses)
+    return dict(objects=len(rows), model=sum(row["model"] for row in rows), random=sum(row["random"] for row in rows),
+                wins=wins, losses=losses, p=p, passes=p < GATE_P and wins > losses)
 
 
 def gate_config(task: str, robot: str, objects_seed: int = GATE_SEED) -> CollectConfig:
     """The gate's trial settings: a collection's reach and window, no feasibility check, the sample success."""
     return CollectConfig(task=task, robot=robot, seed=objects_seed, precheck="none", reward="sample_success",
-                         interact_s=10.0)
+                         interact_s=GATE_INTERACT_S)

@@ -62,6 +62,8 @@ class AffordanceModel:
     def load(cls, path, **kwargs) -> AffordanceModel:
         """From a training checkpoint (``torch.load(weights_only=True)``)."""
         state = torch.load(path, weights_only=True)
+        if state.get("kind", "pose_module") != "pose_module":
+            raise ValueError(f"{path} holds {state['kind']} networks, not a pose module (aae train --model pose_module)")
         network = network_from_config(state["network"])
         network.load_state_dict(state["weights"])
         return cls(network, points=state["training"]["points"], **kwargs)

@@ -62,3 +62,27 @@ def _ceiling_auc(rewards: np.ndarray) -> float:
     if mean in (0.0, 1.0) or variance <= 0:
         return 0.5  # no pose-to-pose difference in p is visible: nothing ranks better than chance
     return float(min(1.0, 0.5 + np.sqrt(variance / 12) / (mean * (1 - mean))))
+
+
+def label_statistics(pairs: list[dict], refused: set[str], reward: str = "interaction") -> dict:
+    """How far the bench's ``pairs`` agree, a pose whose refusal is in ``refused`` labelled a failure in both runs.
+
+    That is the labelling of a collection with that check and that ``reward`` (a key of
+    :data:`~baselines.affordance.config.REWARDS`). Returns
+    :func:`label_repeatability`'s figures plus where the runs part (``reach_split``,
+    ``reached_both``, ``split_reached_both``) and the share refused (``refused``).
+    """
+    kept = np.array([pair["precheck"] not in refused for pair in pairs])
+    label = "reward" if reward == "interaction" else "sample_success"
+    rewards = np.array([pair[label] for pair in pairs], dtype=int) * kept[:, None]
+    reached = np.array([pair["reached"] for pair in pairs]) & kept[:, None]
+    result = label_repeatability(rewards)
+    both = reached.all(axis=1)
+    result.update(reach_split=float((reached[:, 0] != reached[:, 1]).mean()), reached_both=float(both.mean()),
+                  split_reached_both=float((rewards[both, 0] != rewards[both, 1]).mean()) if both.any() else math.nan,
+                  refused=float(1 - kept.mean()))
+    return result
+
+
+PRECHECK_REFUSALS = {"none": set(), "ik": {"ik", "footprint"}, "ik_collision": {"ik", "footprint", "contact"}}
+"""The refusals (:func:`baselines.feasibility.pose_refusal`) under which each collection check labels a pose a failure."""

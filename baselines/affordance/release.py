@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from baselines.affordance.collect import Collection
-from baselines.affordance.config import TrainConfig
-from baselines.affordance.dataset import object_key, split_objects
+from baselines.affordance.collect import Collection, file_sha256
+from baselines.affordance.config import CollectConfig, TrainConfig
+from baselines.affordance.gate import GATE_INTERACT_S, GATE_P, gate_counts
 from baselines.affordance.inference import CHECKPOINT_DIR
-from baselines.affordance.train import EarlyStopping, changed_settings, completed_settings
+from baselines.affordance.metrics import PRECHECK_REFUSALS, label_statistics
+from baselines.affordance.train import EarlyStopping, changed_settings, completed_settings, model_kind
 
 
 def record_command(run: str | Path, argv: list[str] | None = None) -> None:
@@ -52,7 +53,7 @@ def _collection_summary(directory: Path, provenance: dict) -> dict:
     refused = sum(1 for line in lines if line.get("precheck"))
     return dict(settings=dataclasses.asdict(collection.config), episodes=len(lines), successes=int(rewards.sum()),
                 reached=sum(bool(line["reached"]) for line in lines), refused=refused, seconds=float(sum(timed)),
-                timed=len(timed), objects=[object_key(json.dumps(line["params"])) for line in lines], rewards=rewards)
+                timed=len(timed))
 
 
 def stop_reason(last: dict) -> str:
@@ -69,36 +70,35 @@ def stop_reason(last: dict) -> str:
             f"of the {training['stop_patience']} that stop it")
 
 
-def _validation_successes(collections: dict[str, dict], training: dict) -> tuple[int, int]:
-    """(episodes, successes) of the objects the run held out.
-
-    The run's split is redone from the episodes' objects: the checkpoint keeps the counts of samples, not of the
-    successes among them, which an AUC is read against.
-    """
-    objects = [key for c in collections.values() for key in c["objects"]]
-    rewards = np.concatenate([c["rewards"] for c in collections.values()])
-    _, held = split_objects(sorted(set(objects)), training["validation"], training["seed"])
-    mask = np.array([key in held for key in objects])
-    return int(mask.sum()), int(rewards[mask].sum())
-
-
 def _collect_command(directory: Path, settings: dict) -> str:
+    """The ``aae collect`` command that makes a dataset with these settings (each one that has a flag)."""
+    settings = {**dataclasses.asdict(CollectConfig()), **settings}
     words = ["aae", "collect", "--task", settings["task"], "--robot", settings["robot"], "--episodes",
              str(settings["episodes"]), "--seed", str(settings["seed"]), "--shard-size", str(settings["shard_size"]),
-             "--precheck", settings["precheck"], "--out", str(directory)]
+             "--precheck", settings["precheck"], "--reward", settings["reward"], "--interact-s",
+             f"{settings['interact_s']:g}", "--interaction", settings["interaction"], "--out", str(directory)]
     return shlex.join(words)
 
 
-def release(run: str | Path, name: str, directory: str | Path | None = None) -> tuple[Path, Path]:
+def release(run: str | Path, name: str, directory: str | Path | None = None, gate: str | Path | None = None,
+            labels: tuple = (), labels_before: tuple = ()) -> tuple[Path, Path]:
     """Ship the best epoch of training run ``run`` as ``NAME.pt`` with its model card ``NAME.md``; returns both paths.
 
-    Both go into ``directory`` (default :data:`CHECKPOINT_DIR`).
+    Both go into ``directory`` (default :data:`CHECKPOINT_DIR`). The card adds, where given:
+
+    - ``gate``: an ``aae gate --out`` file of the run's ``best.pt`` (its rows name the file's SHA-256, checked here):
+      the shipping gate's counts and p-value;
+    - ``labels``: ``aae bench labels --out`` files whose poses were run as the data's collection ran: how often a
+      pose's two runs disagree under the data's collection check and reward;
+    - ``labels_before``: such files read with the paper's labelling (the collection defaults: the IK check and the
+      interaction's reward), for the flip rate before the data's labelling.
     """
     run = Path(run)
     directory = Path(CHECKPOINT_DIR if directory is None else directory)
     directory.mkdir(parents=True, exist_ok=True)
     best = torch.load(run / "best.pt", weights_only=True)
     shipped = {key: best[key] for key in ("weights", "network", "training", "provenance", "samples", "metrics", "epoch")}
+    shipped["kind"] = best.get("kind", "pose_module")
     with open(run / "log.csv") as handle:
         log = list(csv.DictReader(handle))
     last = torch.load(run / "last.pt", weights_only=True)
@@ -109,12 +109,76 @@ def release(run: str | Path, name: str, directory: str | Path | None = None) -> 
     checkpoint = directory / f"{name}.pt"
     torch.save(shipped, checkpoint)
     card = directory / f"{name}.md"
-    held_out = _validation_successes(collections, shipped["training"])
-    if held_out[0] != shipped["samples"]["validation"]:
-        raise ValueError(f"{run}: the data's held-out objects hold {held_out[0]} episodes, the run validated on "
-                         f"{shipped['samples']['validation']}")
-    card.write_text(model_card(name, shipped, collections, log, run, held_out[1]))
+    text = model_card(name, shipped, collections, log, run)
+    if gate is not None:
+        text += gate_section(Path(gate), run / "best.pt")
+    if labels or labels_before:
+        text += labels_section(collections, [Path(f) for f in labels], [Path(f) for f in labels_before])
+    card.write_text(text)
     return checkpoint, card
+
+
+def gate_section(gate: Path, checkpoint: Path) -> str:
+    """The card's shipping-gate section from an ``aae gate --out`` file of ``checkpoint``."""
+    rows = [json.loads(line) for line in gate.read_text().splitlines() if line.strip()]
+    digest = file_sha256(checkpoint)
+    others = {row.get("checkpoint_sha256") for row in rows} - {digest}
+    if not rows or others:
+        raise ValueError(f"{gate} is not a gate run of {checkpoint} (SHA-256 {digest[:12]}...; the file names "
+                         f"{sorted(str(o)[:12] for o in others) or 'no rows'})")
+    counts = gate_counts(rows)
+    seeds = [row["seed"] for row in rows]
+    return "\n".join([
+        "## Shipping gate",
+        "",
+        f"On {counts['objects']} unseen objects (env seeds {min(seeds)}..{max(seeds)}), the top proposal and the random "
+        "pose, drawn from one observed cloud and each tried once from the same start (`aae gate`: no feasibility check, "
+        f"the env's sample success over a {GATE_INTERACT_S:g} s interaction):",
+        "",
+        "| top proposal | random pose | only the top proposal | only the random pose | one-sided sign test | gate |",
+        "|---|---|---|---|---|---|",
+        f"| {counts['model']}/{counts['objects']} ({counts['model'] / counts['objects']:.1%}) | {counts['random']}/"
+        f"{counts['objects']} ({counts['random'] / counts['objects']:.1%}) | {counts['wins']} | {counts['losses']} | "
+        f"p = {counts['p']:.2g} | {'passes' if counts['passes'] else 'does not pass'} (p < {GATE_P}) |",
+        "",
+        f"Per-object outcomes: `{gate}`.",
+        "",
+        "",
+    ])
+
+
+def labels_section(collections: dict[str, dict], labels: list[Path], labels_before: list[Path]) -> str:
+    """The card's label-repeatability section: each pose run twice under other controller noise (``aae bench labels``).
+
+    ``labels`` are read with the data's collection check and reward, ``labels_before`` with the paper's labelling.
+    """
+    settings = {(c["settings"]["precheck"], c["settings"]["reward"]) for c in collections.values()}
+    if len(settings) != 1:
+        raise ValueError(f"the datasets were labelled in {len(settings)} ways ({sorted(settings)}): no one flip rate")
+    paper = CollectConfig()
+    rows = []
+    for files, (check, reward), what in ((labels_before, (paper.precheck, paper.reward), "before: the paper's"),
+                                         (labels, next(iter(settings)), "this data's")):
+        if not files:
+            continue
+        pairs = [json.loads(line) for f in files for line in f.read_text().splitlines() if line.strip()]
+        result = label_statistics(pairs, PRECHECK_REFUSALS[check], reward)
+        rows.append(f"| {what} (check `{check}`, reward `{reward}`) | {len(pairs)} | {result['split']:.1%} | "
+                    f"{result['ceiling_auc']:.3f} ({result['ceiling_low']:.3f} to {result['ceiling_high']:.3f}) | "
+                    f"{', '.join(f'`{f}`' for f in files)} |")
+    return "\n".join([
+        "## Label repeatability",
+        "",
+        "Each pose run twice from the same object, start and pose under other controller noise (`aae bench labels`): "
+        "the share of poses whose two labels differ, and the highest held-out ROC-AUC any predictor can reach "
+        "against one run's labels (bootstrap 5-95%).",
+        "",
+        "| labelling | poses | labels differ | ROC-AUC ceiling | pairs |",
+        "|---|---|---|---|---|",
+        *rows,
+        "",
+        "",
+    ])
 
 
 def recipe_deviations(training: dict) -> str:
@@ -124,8 +188,7 @@ def recipe_deviations(training: dict) -> str:
     return "differs from the paper's recipe in: " + ", ".join(changed) if changed else "the paper's recipe"
 
 
-def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path,
-               validation_successes: int) -> str:
+def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path) -> str:
     """The card's Markdown text (see :func:`release`)."""
     metrics, training, samples = shipped["metrics"], shipped["training"], shipped["samples"]
     episodes = sum(c["episodes"] for c in collections.values())
@@ -142,9 +205,11 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     for command, runs in itertools.groupby(recorded):
         times = len(list(runs))
         trained.append(command if times == 1 else f"{command}  # ran {times} times, resuming from last.pt")
+    kind = model_kind(shipped["kind"])
     lines = [
-        f"# Pose-module checkpoint `{name}`",
+        f"# {kind.title} `{name}`",
         "",
+        *(line for note in kind.card_notes for line in (note, "")),
         f"Trained here on procedural {', '.join(sorted({k for c in collections.values() for k in c['settings']['categories']}))} "
         f"from data collected here: task {'/'.join(tasks)}, robot {'/'.join(robots)}.",
         "",
@@ -161,7 +226,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}); poses reached {reached} "
         f"({reached / episodes:.1%}); refused by the feasibility check {refused} ({refused / episodes:.1%})",
         f"- samples: {samples['training']} training ({balancing}), "
-        f"{samples['validation']} validation (natural balance: {validation_successes} successes), validation objects held out "
+        f"{samples['validation']} validation (natural balance: {samples['validation_successes']} successes), validation objects held out "
         f"({training['validation']:.0%} of the objects, seed {training['seed']})",
     ]
     for path, c in collections.items():

@@ -28,7 +28,7 @@ from pathlib import Path
 import torch
 from torch.nn import functional
 
-from baselines.affordance.config import TrainConfig
+from baselines.affordance.config import MODEL_KINDS, TrainConfig
 from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.metrics import roc_auc
 from baselines.affordance.network import AffordanceNetwork, losses, network_from_config
@@ -81,6 +81,8 @@ class ModelKind:
         losses: ``losses(network, batch, generator)`` -> (terms, logits of the labelled samples).
         scored: the loss term (a binary cross-entropy) whose logits the validation ROC-AUC scores; ``balanced``
             validation weighs its successes and failures half each.
+        title: what its model card calls the shipped networks.
+        card_notes: paragraphs its model card adds after the title (how the networks are used, departures).
     """
 
     name: str
@@ -90,11 +92,22 @@ class ModelKind:
     to_batch: Callable
     losses: Callable
     scored: str
+    title: str = "Pose-module checkpoint"
+    card_notes: tuple[str, ...] = ()
 
 
 POSE_MODULE = ModelKind("pose_module", AffordanceNetwork, network_from_config, PoseDataset, to_batch, losses,
                         "affordance")
 """The paper's pose module: labels are the recorded rewards."""
+
+def model_kind(name: str) -> ModelKind:
+    """The training kind ``name`` (a key of :data:`~baselines.affordance.config.MODEL_KINDS`)."""
+    import importlib
+
+    if name not in MODEL_KINDS:
+        raise ValueError(f"no model kind {name!r}; the kinds are {sorted(MODEL_KINDS)}")
+    module, attribute = MODEL_KINDS[name].split(":")
+    return getattr(importlib.import_module(module), attribute)
 
 
 def _epoch(kind: ModelKind, network, loader, optimizer, generator, balanced: bool = False) -> dict[str, float]:
@@ -203,6 +216,8 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         epoch, best = state["epoch"], state["best"]
         stopping.reference, stopping.stale = state["reference"], state["stale"]
     generator = torch.Generator().manual_seed(config.seed + epoch)
+    samples = dict(training=len(training), validation=len(validation),
+                   validation_successes=sum(r["reward"] > 0.5 for r in validation.records))
     # the samples' clouds are fixed, so their sampling and grouping are computed once, not every epoch
     training, validation = WithStructure(training, network.encoder), WithStructure(validation, network.encoder)
     loader = torch.utils.data.DataLoader(training, batch_size=config.batch_size, shuffle=True,
@@ -231,7 +246,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
                           epoch=epoch, best=min(best, checked["total"]),
                           reference=stopping.reference, stale=stopping.stale,
                           network=dataclasses.asdict(network.config), training=dataclasses.asdict(config), kind=kind.name,
-                          provenance=everything.provenance, samples=dict(training=len(training), validation=len(validation)),
+                          provenance=everything.provenance, samples=samples,
                           metrics=row)
         if checked["total"] < best:
             best = checked["total"]
