@@ -211,3 +211,11 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     assert [row["seed"] for row in rows] == [1000000, 1000001] and all({"model", "random"} <= set(row) for row in rows)
     # each row names the checkpoint file it ran, so a model card is built from this checkpoint's gate alone
     assert {row["checkpoint_sha256"] for row in rows} == {file_sha256(CHECKPOINT_DIR / "ee_aware-close.pt")}
+    # run again on one more object with the same file: only that object is tried, the first two are kept as they were
+    main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-close.pt"), "--task", "close", "--robot",
+          "floating_finger", "--objects", "3", "--out", str(tmp_path / "gate.jsonl")])
+    again = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
+    assert again[:2] == rows and [row["seed"] for row in again] == [1000000, 1000001, 1000002]
+    with pytest.raises(ValueError, match="holds another gate run"):
+        main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "close", "--robot",
+              "floating_finger", "--objects", "3", "--out", str(tmp_path / "gate.jsonl")])

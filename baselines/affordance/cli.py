@@ -107,7 +107,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_gate.add_argument("--robot", default=defaults.robot, choices=list(ROBOT_UIDS))
     p_gate.add_argument("--objects", type=int, default=200)
     p_gate.add_argument("--workers", type=int, default=1)
-    p_gate.add_argument("--out", default=None, help="write each object's outcomes here (JSON lines)")
+    p_gate.add_argument("--out", default=None, help="append each object's outcomes here as it ends (JSON lines); "
+                                                      "the same file resumes the run")
     p_gate.set_defaults(func=lambda args: gate(args.checkpoint, args.task, args.robot, args.objects, args.workers,
                                                args.out))
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
@@ -249,15 +250,10 @@ def regenerate_dataset(directory: str, workers: int) -> int:
 
 def gate(checkpoint: str, task: str, robot: str, objects: int, workers: int, out: str | None) -> dict:
     """Run the shipping gate (:func:`baselines.affordance.gate.task_gate`) and print its counts and p-value."""
-    import json
-
     from baselines.affordance.gate import GATE_P, gate_config, task_gate
 
     config = gate_config(task, robot)
-    result = task_gate(checkpoint, config, objects, workers)
-    if out is not None:
-        with open(out, "w") as file:
-            file.writelines(json.dumps(row) + "\n" for row in result["rows"])
+    result = task_gate(checkpoint, config, objects, workers, out)
     print(f"gate, {checkpoint}, {task}, {robot}: {objects} unseen objects (env seeds {config.seed}..."
           f"{config.seed + objects - 1}); top proposal {result['model']}/{objects}, random pose "
           f"{result['random']}/{objects}; alone {result['wins']} against {result['losses']}, sign test p = "

@@ -260,6 +260,36 @@ def _atomic_save(path: Path, arrays: dict) -> None:
     os.replace(scratch, path)
 
 
+def append_json_line(path: Path, line: dict) -> None:
+    """Append ``line`` to the JSON-lines file ``path`` (made with its folder if missing), flushed and fsynced."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(line) + "\n"
+    with open(path, "a") as handle:
+        if handle.tell() and not path.read_text().endswith("\n"):
+            text = "\n" + text  # after a line cut short, start a new one
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def read_json_lines(path: Path) -> list[dict]:
+    """The lines of a JSON-lines file written by :func:`append_json_line`, none if it is missing.
+
+    A line cut short by a kill is dropped.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    lines = []
+    for text in path.read_text().splitlines():
+        try:
+            lines.append(json.loads(text))
+        except json.JSONDecodeError:
+            continue  # only an append cut short leaves one
+    return lines
+
+
 def file_sha256(path) -> str:
     """The SHA-256 of a file's bytes (hex)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
@@ -366,15 +396,7 @@ class Collection:
 
     def records(self, shard: int) -> list[dict]:
         """The record lines written for shard ``shard``, by episode (a last line cut short by a crash is dropped)."""
-        path = self.records_path(shard)
-        if not path.exists():
-            return []
-        lines = []
-        for text in path.read_text().splitlines():
-            try:
-                lines.append(json.loads(text))
-            except json.JSONDecodeError:
-                continue  # only an append cut short leaves one; its episode is collected again
+        lines = read_json_lines(self.records_path(shard))  # a line cut short: its episode is collected again
         return sorted({line["episode"]: line for line in lines}.values(), key=lambda line: line["episode"])
 
     def shard_done(self, shard: int) -> bool:
@@ -394,15 +416,7 @@ class Collection:
         staging = self.directory / "clouds" / f"shard-{shard:05d}"
         staging.mkdir(parents=True, exist_ok=True)
         _atomic_save(staging / f"ep-{episode:07d}.npz", {key: record[key] for key in CLOUD_KEYS})
-        path = self.records_path(shard)
-        path.parent.mkdir(exist_ok=True)
-        text = json.dumps(record_line(record)) + "\n"
-        with open(path, "a") as handle:
-            if handle.tell() and not path.read_text().endswith("\n"):
-                text = "\n" + text  # after a line cut short, start a new one
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
+        append_json_line(self.records_path(shard), record_line(record))
 
     def finish_shard(self, shard: int) -> None:
         """Sort a complete shard's records, merge its clouds (regenerating any missing) and record its checksum."""

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from agent_aware_envs.tasks.registration import env_id
-from baselines.affordance.collect import collection_env, file_sha256, try_pose
+from baselines.affordance.collect import append_json_line, collection_env, file_sha256, read_json_lines, try_pose
 from baselines.affordance.config import CollectConfig
 from baselines.affordance.inference import AffordanceModel
 from baselines.proposers import RandomProposer
@@ -60,22 +60,38 @@ def gate_object(arguments) -> dict:
     return dict(index=index, seed=seed, **outcome)
 
 
-def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: int = 1) -> dict:
+def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: int = 1, out=None) -> dict:
     """The gate of ``checkpoint`` on ``objects`` unseen objects, each tried as ``config`` says (its seed is the first).
 
-    Returns the per-object ``rows`` (each names the checkpoint file's SHA-256) and the counts: ``model`` and ``random`` successes, ``wins`` (the model's pose
-    alone succeeded), ``losses`` (the random pose alone), the sign test's ``p`` and whether it ``passes``.
+    ``out``: a JSON-lines file each object's row is appended to (fsynced) as it ends; a gate run again with the same
+    file resumes, trying only the objects it lacks.
+
+    Returns the per-object ``rows`` by object (each names the checkpoint file's SHA-256) and the counts:
+    ``model`` and ``random`` successes, ``wins`` (the model's pose alone succeeded), ``losses`` (the random pose
+    alone), the sign test's ``p`` and whether it ``passes``.
     """
     digest = file_sha256(checkpoint)
-    jobs = [(str(checkpoint), config, index) for index in range(objects)]
-    if workers > 1:
+    done = {}
+    for row in read_json_lines(out) if out is not None else []:
+        if row.get("checkpoint_sha256") != digest or row["seed"] != config.seed + row["index"]:
+            raise ValueError(f"{out} holds another gate run (another checkpoint or other seeds): give a new --out")
+        done[row["index"]] = row
+    jobs = [(str(checkpoint), config, index) for index in range(objects) if index not in done]
+    pool = None
+    if workers > 1 and len(jobs) > 1:
         import multiprocessing
 
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            rows = pool.map(gate_object, jobs, chunksize=1)
-    else:
-        rows = [gate_object(job) for job in jobs]
-    rows = [dict(row, checkpoint_sha256=digest) for row in rows]
+        pool = multiprocessing.get_context("spawn").Pool(workers)
+    try:
+        for row in pool.imap_unordered(gate_object, jobs) if pool else map(gate_object, jobs):
+            done[row["index"]] = row = dict(row, checkpoint_sha256=digest)
+            if out is not None:
+                append_json_line(out, row)
+    finally:
+        if pool:
+            pool.close()
+            pool.join()
+    rows = [done[index] for index in range(objects)]
     return dict(rows=rows, **gate_counts(rows))
 
 
