@@ -20,7 +20,9 @@ from leaderboard.results import COMMITTED_DIR, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
 from leaderboard.suites import load_suite
 
-PAPER_NAMES = {"random": "Random", "ee_aware": "EE-aware", "agent_aware": "Agent-aware"}
+PAPER_NAMES = {"random": "Random", "ee_aware": "EE-aware", "ee_aware_ik": "EE-aware + IK check",
+               "ee_aware_ik_collision": "EE-aware + IK + collision check", "agent_aware": "Agent-aware",
+               "vat_mart": "VAT-Mart"}
 """Our agent names -> the paper's row names."""
 
 PAPER_TABLE1 = {  # task -> paper row -> (sample success rate, sample reach rate), %
@@ -197,8 +199,9 @@ def _by_mode(title: str, sets: list[ResultSet], columns: list[tuple[str, dict]],
     for closed in (True, False):
         for s in sets:
             name = PAPER_NAMES.get(s.agent)
-            reported = paper.get((name, closed))
-            shown.add((name, closed))
+            key = (name, closed) if (name, closed) in paper else (name, None)  # None: the paper ran one mode
+            reported = paper.get(key)
+            shown.add(key)
             cells = []
             for i, (label, where) in enumerate(columns):
                 counts = _successes(s.select(closed_loop=closed, **where))

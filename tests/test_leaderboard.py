@@ -130,8 +130,8 @@ def test_a_crashed_worker_fails_its_episode_and_the_run_goes_on():
     assert all(by_id[f"smoke/{i:05d}"]["success"] for i in (0, 2, 3))
 
 
-def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite_hash=None) -> Path:
-    header = dict(format=1, agent="random", agent_version="1", agent_kwargs={}, suite=suite,
+def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite_hash=None, agent="random") -> Path:
+    header = dict(format=1, agent=agent, agent_version="1", agent_kwargs={}, suite=suite,
                   suite_hash=suite_hash or load_suite(suite).hash, limit=limit)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(json.dumps(x) for x in [dict(header=header)] + [dict(episode=e) for e in episodes]) + "\n")
@@ -193,6 +193,18 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
         main(["leaderboard", "table", "--suite", "paper-table3", "--results", str(tmp_path)])
     four = tables.suite_table("paper-table4", [("mine", tmp_path)])
     assert ["OPEN", "(paper) Agent-aware, sim", "100%", "50 ± 52", "2.0 ± 1.6", "1.0 ± 0.2", "-"] in four.rows
+    # each agent with a paper row stands beside it; VAT-Mart's one row (the paper ran it in one mode) beside both modes
+    three = load_suite("paper-table3")
+    _result_file(tmp_path / "vat" / "paper-table3" / "vat_mart.jsonl", "paper-table3",
+                 [dict(_episode(i, False), id=three.episodes[i].id) for i in range(8)], limit=8, agent="vat_mart")
+    rows = {tuple(r[:2]): r for r in tables.suite_table("paper-table3", [("mine", tmp_path / "vat")]).rows}
+    assert all(rows[(mode, "vat_mart v1 (mine, first 8)")][3:10:2] == ["36.5%", "14.3%", "38.3%", "31.1%"]
+               for mode in ("closed loop", "fixed pose"))
+    assert not any("(paper) VAT-Mart" in name for _, name in rows)
+    _result_file(tmp_path / "ik" / "paper-table1" / "ee_aware_ik.jsonl", "paper-table1",
+                 [dict(_episode(i, False), id=f"paper-table1/{i:05d}") for i in range(2)], limit=2, agent="ee_aware_ik")
+    one = {tuple(r[:2]): r for r in tables.suite_table("paper-table1", [("mine", tmp_path / "ik")]).rows}
+    assert one[("CLOSE", "ee_aware_ik v1 (mine, first 2)")][5:] == ["51.7%", "65.0%"]
 
 
 def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
