@@ -7,6 +7,9 @@
         directories DIR/<category>_<seed> (load them with asset_source="partnet").
     aae assets list
         the model directories found under $AAE_ASSET_DIR and $MS_ASSET_DIR, and their categories.
+    aae assets check PATH [--category C] [--joint J] [--front F] [--threshold T] [--seconds S]
+        load a model directory or URDF and print what was understood (joint, front, scale, handle,
+        convex pieces and the decomposition's time, joint physics) and whether it stands still.
     aae bench env [--env ID] [--steps N] [--seed S]
         raw SAPIEN scene.step() rate beside env.step() rate for the same scene.
     aae bench joints
@@ -48,6 +51,16 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_export.set_defaults(func=lambda args: assets_export(args.category, args.n, args.seed, args.out))
     p_list = assets.add_parser("list", help="the model directories found, and their categories")
     p_list.set_defaults(func=lambda args: assets_list())
+    p_check = assets.add_parser("check", help="load a model and print what was understood, and whether it stands still")
+    p_check.add_argument("path", help="a model directory or a URDF file")
+    p_check.add_argument("--category", default=None, choices=list(CATEGORIES),
+                         help="default: the directory's meta.json (required for a bare URDF)")
+    p_check.add_argument("--joint", default=None, help="the joint to move (default: the category's door or drawer)")
+    p_check.add_argument("--front", default=None, help="the side facing the robot: +x, -x, +y or -y (default: found)")
+    p_check.add_argument("--threshold", type=float, default=None, help="CoACD's concavity threshold")
+    p_check.add_argument("--seconds", type=float, default=10.0, help="how long the untouched part is watched")
+    p_check.set_defaults(func=lambda args: assets_check(args.path, args.category, args.joint, args.front,
+                                                        args.threshold, args.seconds))
 
 
 def add_benches(benches: argparse._SubParsersAction) -> None:
@@ -132,6 +145,68 @@ def assets_list() -> list:
     print(text_table(["asset id", "category", "directory"], [[asset_id, category, str(path)] for asset_id, category, path in models])
           if models else "no model directories found")
     return models
+
+
+STILL_DEG = 0.5
+"""An untouched part that moves less than this (deg, or the same share of a drawer's range) stands still."""
+
+
+def assets_check(path: str, category: str | None, joint: str | None, front: str | None, threshold: float | None,
+                 seconds: float = 10.0) -> dict:
+    """Load a model, print what the loader understood, and watch the untouched part from closed and from open.
+
+    Returns the spec's ``params["asset"]`` plus ``still``: {"closed": motion, "open": motion} (rad or m).
+    """
+    import gymnasium as gym
+
+    from agent_aware_envs.objects.convex import COACD_THRESHOLD, THIN_PANEL
+    from agent_aware_envs.objects.partnet import load_object, read_category
+    from agent_aware_envs.protocols import per_degree
+    from agent_aware_envs.tasks.registration import env_id
+
+    threshold = COACD_THRESHOLD if threshold is None else threshold
+    category = category or read_category(path)
+    spec = load_object(path, category, joint=joint, front=front, threshold=threshold)
+    asset, joint_spec = dict(spec.params["asset"]), spec.joint
+    lo, hi = joint_spec.limits
+    print(f"{path}: {category}, scaled x{spec.params['scale']:.3f} to {' x '.join(f'{v:.2f}' for v in spec.size)} m")
+    print(f"  joint: {asset['joint']}, {joint_spec.type}, {joint_text(lo, joint_spec.type)} to "
+          f"{joint_text(hi, joint_spec.type)} ({asset['joint_choice']}); frozen: {', '.join(asset['frozen']) or 'none'}")
+    print(f"  front: {asset['front']} ({'given' if asset['front_given'] else 'the side the part opens toward'}), "
+          "turned to face the robot (+x)")
+    hook = ", ".join(f"{v:.2f}" for v in spec.hook_direction)
+    print(f"  handle: {asset['handle']}" + (f"; the hook point {asset['handle_gap'] * 100:.1f} cm deep behind it, "
+                                            f"entered along ({hook})" if asset["handle"] != "none" else
+                                            "; the oracle pushes the part's front"))
+    cut = (f"{asset['convex_decomposed']} cut by CoACD (threshold {threshold:g}) in {asset['convex_seconds']:.1f} s"
+           + (" when first cut, cached since" if asset["convex_cached"] else "") if asset["convex_decomposed"]
+           else "none needed cutting")
+    print(f"  collision: {asset['convex_meshes']} shapes, {asset['convex_components']} connected pieces; {cut}; "
+          f"{asset['convex_flat']} flat made {THIN_PANEL * 1000:g} mm boxes")
+    pieces = asset["pieces"]
+    print(f"  convex pieces: {pieces['base']} fixed, {pieces['movable']} moving, {pieces['handle']} handle")
+    unit = ("N m", "N m s/rad") if joint_spec.type == "revolute" else ("N", "N s/m")
+    print(f"  joint physics ({asset['physics']}): friction {spec.physics.friction:g} {unit[0]}, damping "
+          f"{spec.physics.damping:g} {unit[1]}")
+    env = gym.make(env_id("open", category), asset_path=str(path), asset_joint=joint, asset_front=front,
+                   asset_convex_threshold=threshold)
+    base = env.unwrapped
+    still = {}
+    try:
+        for name, value in (("closed", lo), ("open", hi)):
+            env.reset(seed=0)
+            base.object.set_qpos(np.array([[value]], dtype=np.float32))
+            action = np.zeros(base.single_action_space.shape, dtype=np.float32)
+            for _ in range(int(round(seconds * base.control_freq))):
+                env.step(action)
+            still[name] = abs(float(base.object.get_qpos()[0, 0]) - value)
+    finally:
+        env.close()
+    limit = STILL_DEG * per_degree(joint_spec.type, joint_spec.range)
+    moved = ", ".join(f"from {name} {joint_text(value, joint_spec.type)}" for name, value in still.items())
+    verdict = "stands still" if max(still.values()) < limit else "MOVES on its own"
+    print(f"  untouched for {seconds:g} s: {moved}: {verdict} (limit {joint_text(limit, joint_spec.type)})")
+    return dict(asset, still=still)
 
 
 def bench_perception(env_id: str, steps: int, seed: int) -> dict:

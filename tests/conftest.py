@@ -14,6 +14,22 @@ needs_render_device = pytest.mark.skipif(not render_device_available(),
 """For tests of what SAPIEN renders; the render-device-free path is tested everywhere (``render_backend="none"``)."""
 
 
+@pytest.fixture(scope="session", autouse=True)
+def convex_cache(tmp_path_factory):
+    """The convex-piece cache in a folder of the run's own (workers inherit it), not the user's."""
+    import os
+
+    from agent_aware_envs.objects.convex import CACHE_ENV
+
+    before = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = str(tmp_path_factory.mktemp("cache"))
+    yield os.environ[CACHE_ENV]
+    if before is None:
+        os.environ.pop(CACHE_ENV)
+    else:
+        os.environ[CACHE_ENV] = before
+
+
 def make(env_id: str = "AgentAware/OpenOven-v0", **kwargs):
     """``gym.make`` returning (wrapped env, unwrapped task)."""
     env = gym.make(env_id, **kwargs)

@@ -221,7 +221,7 @@ PARTNET_URDF = """<?xml version="1.0"?>
     <collision><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-5.obj"/></geometry></collision>
   </link>
   <joint name="joint_0" type="revolute">
-    <origin xyz="0 -0.6 -0.8"/><axis xyz="1 0 0"/>
+    <origin xyz="0 -0.6 -0.8"/><axis xyz="-1 0 0"/>
     <child link="link_0"/><parent link="link_2"/>
     <limit lower="0" upper="1.5707963"/>
   </joint>

@@ -28,7 +28,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from agent_aware_envs.objects.convex import COACD_THRESHOLD, convex_pieces
 from agent_aware_envs.objects.geometry import (
+    CYLINDER_SECTIONS,
     Box,
     Cylinder,
     MeshFile,
@@ -36,6 +38,7 @@ from agent_aware_envs.objects.geometry import (
     bounds,
     frame_with_x_axis,
     primitive_mesh,
+    rotation_about,
     rpy_matrix,
     transform,
 )
@@ -56,6 +59,8 @@ CATEGORY_NAMES = {"oven": "Oven", "dishwasher": "Dishwasher", "safe": "Safe", "t
 """Our categories by their PartNet-Mobility ``model_cat``."""
 MOVABLE_LABELS = {"revolute": ("door", "rotation_door", "lid"), "prismatic": ("drawer", "translation_door")}
 """Part labels (``semantics.txt``) that a task may move, per joint type."""
+DOOR_OR_DRAWER = ("revolute", "prismatic")
+"""The joints a table's task may move; every other category moves a door (revolute)."""
 CENTER_Z = {"oven": (0.75, 0.95), "dishwasher": (0.75, 0.95)}
 """Placement of the object's centre (m) where not standing on the floor (paper appendix)."""
 PAPER_SCALE_JITTER = {"oven": (0.9, 1.1), "dishwasher": (0.9, 1.1)}
@@ -240,11 +245,57 @@ def _mesh_file(path: Path, link, element) -> tuple[Path, np.ndarray, np.ndarray]
     return file, _origin(element), np.array([float(v) for v in mesh.get("scale", "1 1 1").split()])
 
 
-def _read_urdf(path: Path):
-    """The collision meshes, visual meshes and joints of a URDF, as (links, visuals, joints).
+def _floats(path: Path, link, shape, name: str, count: int) -> list[float]:
+    try:
+        values = [float(v) for v in shape.get(name, "").split()]
+    except ValueError:
+        values = []
+    if len(values) != count or min(values) <= 0:
+        raise AssetError(f"{path}: link {link.get('name')!r}: <{shape.tag} {name}={shape.get(name)!r}> needs "
+                         f"{count} positive number{'s' if count > 1 else ''}")
+    return values
 
-    ``links`` is {name: [(mesh path, (4, 4) pose in the link, scale (3,), element name)]} of collision meshes,
-    ``visuals`` is {name: [(mesh path, pose, scale)]} of visual meshes, and ``joints`` is [dict].
+
+def _geometry_mesh(path: Path, link, element) -> tuple[trimesh.Trimesh, np.ndarray, str]:
+    """A collision element's geometry as a triangle mesh in its own frame (its scale applied).
+
+    Returns the mesh, the element's (4, 4) pose in the link and the mesh file's name ("" for a box, cylinder or
+    sphere).
+    """
+    geometry = element.find("geometry")
+    shape = None if geometry is None or len(geometry) == 0 else geometry[0]
+    kind = None if shape is None else shape.tag
+    if kind == "mesh":
+        file, pose, scale = _mesh_file(path, link, element)
+        try:
+            mesh = trimesh.load(file, force="mesh")
+        except Exception as error:  # trimesh raises many kinds on a bad file
+            raise AssetError(f"{file}: unreadable mesh ({error})") from None
+        if len(mesh.vertices) < 3 or len(mesh.faces) == 0:
+            raise AssetError(f"{file}: a mesh with {len(mesh.vertices)} vertices and {len(mesh.faces)} faces has no "
+                             "surface")
+        mesh.apply_transform(np.diag([*scale, 1.0]))
+        return mesh, pose, file.name
+    if kind == "box":
+        return trimesh.creation.box(extents=_floats(path, link, shape, "size", 3)), _origin(element), ""
+    if kind == "cylinder":
+        (radius,), (length,) = _floats(path, link, shape, "radius", 1), _floats(path, link, shape, "length", 1)
+        # URDF cylinders stand along z, as trimesh builds them
+        return trimesh.creation.cylinder(radius=radius, height=length, sections=CYLINDER_SECTIONS), _origin(element), ""
+    if kind == "sphere":
+        (radius,) = _floats(path, link, shape, "radius", 1)
+        return trimesh.creation.icosphere(subdivisions=2, radius=radius), _origin(element), ""
+    raise AssetError(f"{path}: link {link.get('name')!r} has a <{kind}> {element.tag}; URDF geometry is a <box>, "
+                     "<cylinder>, <sphere> or <mesh>")
+
+
+def _read_urdf(path: Path):
+    """The collision geometry, visual meshes and joints of a URDF, as (links, visuals, joints).
+
+    ``links`` is {name: [(mesh in the element's frame, (4, 4) pose in the link, element name, mesh file name)]}
+    of collision geometry (boxes, cylinders and spheres as meshes), ``visuals`` is {name: [(mesh path, pose,
+    scale)]} of visual meshes, and ``joints`` is [dict], with ``dynamics`` (damping, friction) where the joint
+    has a ``<dynamics>``.
     """
     try:
         root = ET.parse(path).getroot()
@@ -256,20 +307,16 @@ def _read_urdf(path: Path):
     for link in root.iter("link"):
         visuals[link.get("name")] = [_mesh_file(path, link, v) for v in link.findall("visual")
                                      if v.find("geometry/mesh") is not None]
-        meshes = []
         # PartNet-Mobility names its visuals ("handle-12"), not always the collisions that share their meshes
         visual_names = {v.find("geometry/mesh").get("filename"): v.get("name") for v in link.findall("visual")
                         if v.find("geometry/mesh") is not None and v.get("name")}
+        geometry = []
         for collision in link.findall("collision"):
-            mesh = collision.find("geometry/mesh")
-            if mesh is None:
-                shape = collision.find("geometry")
-                found = None if shape is None or len(shape) == 0 else shape[0].tag
-                raise AssetError(f"{path}: link {link.get('name')!r} has a <{found}> collision; only <mesh> collisions are read")
-            file, origin, scale = _mesh_file(path, link, collision)
-            name = collision.get("name") or visual_names.get(mesh.get("filename"), "")
-            meshes.append((file, origin, scale, name))
-        links[link.get("name")] = meshes
+            mesh, pose, file_name = _geometry_mesh(path, link, collision)
+            source = collision.find("geometry/mesh")
+            name = collision.get("name") or (visual_names.get(source.get("filename"), "") if source is not None else "")
+            geometry.append((mesh, pose, name, file_name))
+        links[link.get("name")] = geometry
     joints = []
     for joint in root.iter("joint"):
         parent, child = joint.find("parent"), joint.find("child")
@@ -277,10 +324,12 @@ def _read_urdf(path: Path):
             raise AssetError(f"{path}: joint {joint.get('name')!r} lacks a <parent> or <child>")
         axis = joint.find("axis")
         limit = joint.find("limit")
+        dynamics = joint.find("dynamics")
         joints.append(dict(
             name=joint.get("name"), type=joint.get("type"), parent=parent.get("link"), child=child.get("link"),
             origin=_origin(joint), axis=np.array([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]),
             limits=None if limit is None or limit.get("lower") is None else (float(limit.get("lower")), float(limit.get("upper"))),
+            dynamics=None if dynamics is None else (float(dynamics.get("damping", 0.0)), float(dynamics.get("friction", 0.0))),
         ))
     return links, visuals, joints
 
@@ -326,39 +375,63 @@ def read_category(directory: str | Path) -> str:
     return ours[name]
 
 
-def _pick_joint(path: Path, joints, labels, joint_type: str | None, joint_name: str | None) -> dict:
-    movable = [j for j in joints if j["type"] in ("revolute", "continuous", "prismatic")]
+def _kind(joint: dict) -> str:
+    return "prismatic" if joint["type"] == "prismatic" else "revolute"
+
+
+def _pick_joint(path: Path, movable: list[dict], labels, category: str, joint_name: str | None,
+                sizes: dict[str, float]) -> tuple[dict, str]:
+    """The joint the task moves, and why it was chosen.
+
+    ``sizes``: each movable joint's moving geometry (the volume of its bounds). Where several joints may move, the
+    category decides (a door for every category but tables, which move a door or a drawer), then the part labels,
+    then the largest moving part.
+    """
     if joint_name is not None:
         chosen = [j for j in movable if j["name"] == joint_name]
         if not chosen:
             raise AssetError(f"{path}: no movable joint {joint_name!r}; movable joints: {[j['name'] for j in movable]}")
-        return chosen[0]
+        return chosen[0], "named by asset_joint="
     if not movable:
         raise AssetError(f"{path}: no movable (revolute, continuous or prismatic) joint")
-
-    def kind(j):
-        return "prismatic" if j["type"] == "prismatic" else "revolute"
-
-    candidates = [j for j in movable if joint_type is None or kind(j) == joint_type]
-    if labels:
-        labelled = [j for j in candidates if labels.get(j["child"], ("", ""))[1] in MOVABLE_LABELS[kind(j)]]
-        candidates = labelled or candidates
+    wanted = DOOR_OR_DRAWER if category == "table" else ("revolute",)
+    candidates = [j for j in movable if _kind(j) in wanted]
     if not candidates:
-        raise AssetError(f"{path}: no {joint_type} joint; movable joints: {[(j['name'], j['type']) for j in movable]}")
-    if len(candidates) > 1:
-        raise AssetError(f"{path}: {len(candidates)} joints could move ({[j['name'] for j in candidates]}); choose one with joint= (asset_joint= on an env)")
-    return candidates[0]
+        raise AssetError(f"{path}: a {category} moves a door (a revolute joint); movable joints: "
+                         f"{[(j['name'], j['type']) for j in movable]}; name another with asset_joint=")
+    labelled = [j for j in candidates if labels.get(j["child"], ("", ""))[1] in MOVABLE_LABELS[_kind(j)]]
+    candidates = labelled or candidates
+    if len(candidates) == 1:
+        return candidates[0], "the only candidate" if len(movable) == 1 else f"the only {'/'.join(wanted)} joint"
+    ranked = sorted(candidates, key=lambda j: -sizes[j["name"]])
+    if math.isclose(sizes[ranked[0]["name"]], sizes[ranked[1]["name"]], rel_tol=0.01):
+        raise AssetError(f"{path}: joints {[j['name'] for j in ranked[:2]]} move parts of the same size; choose one "
+                         "with asset_joint=")
+    return ranked[0], f"the largest moving part of {len(candidates)} {'/'.join(wanted)} joints"
 
 
-def _sphere_radius(pieces) -> float:
-    """Radius of the sphere about the middle of the bounds that holds every piece's vertices (V, 3)."""
-    everything = np.concatenate([vertices for vertices, _, _ in pieces])
-    centre = (everything.min(0) + everything.max(0)) / 2
-    return float(np.linalg.norm(everything - centre, axis=1).max())
+def _sphere_radius(points: np.ndarray) -> float:
+    """Radius of the sphere about the middle of the bounds of ``points`` (N, 3) that holds them all."""
+    centre = (points.min(0) + points.max(0)) / 2
+    return float(np.linalg.norm(points - centre, axis=1).max())
+
+
+def _aligned(rotation: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A box's axes (columns) and half extents reordered so its x axis is the one nearest the object's +x, then y."""
+    order = [int(np.argmax(np.abs(rotation[0])))]
+    rest = [k for k in range(3) if k != order[0]]
+    order.append(max(rest, key=lambda k: abs(rotation[1, k])))
+    order.append(next(k for k in range(3) if k not in order))
+    axes = rotation[:, order] * np.sign(rotation[[0, 1, 2], order] + 1e-12)
+    axes[:, 2] = np.cross(axes[:, 0], axes[:, 1])
+    return axes, half[order]
 
 
 def _fit(vertices: np.ndarray, name: str) -> Primitive:
-    """A box (oriented bounding box), or a cylinder where the mesh looks like one, around mesh vertices (V, 3)."""
+    """A box (oriented bounding box), or a cylinder where the mesh looks like one, around a convex piece's vertices.
+
+    A box's x axis is the one nearest the object's +x (the front: a panel's outer face is its +x face).
+    """
     mesh = trimesh.Trimesh(vertices, process=False).convex_hull
     box = mesh.bounding_box_oriented
     extents, pose = np.asarray(box.primitive.extents), np.asarray(box.primitive.transform)
@@ -373,21 +446,88 @@ def _fit(vertices: np.ndarray, name: str) -> Primitive:
             # the generators' roll about the axis (frame_with_x_axis), so bounds come out the same
             rotation = frame_with_x_axis(direction)
             return Cylinder(float(extents[others].mean() / 2), float(extents[axis] / 2), transform(pose[:3, 3], rotation), name)
-    return Box(tuple(float(e / 2) for e in extents), pose, name)
+    axes, half = _aligned(pose[:3, :3], extents / 2)
+    return Box(tuple(float(h) for h in half), transform(pose[:3, 3], axes), name)
+
+
+FRONTS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
+"""The ``asset_front=`` values: the model's side (in its own frame) that faces the robot once placed."""
+
+
+def _opening(kind: str, origin: np.ndarray, axis: np.ndarray, moving: np.ndarray) -> np.ndarray:
+    """Where the moving part goes as the joint opens: a drawer along its axis, a door's middle about the hinge."""
+    if kind == "prismatic":
+        return axis
+    centre = (moving.min(0) + moving.max(0)) / 2
+    return np.cross(axis, centre - origin)
+
+
+def _front(path: Path, joint_name: str, opening: np.ndarray, front: str | None) -> tuple[str, float]:
+    """The model's front (a key of :data:`FRONTS`) and the turn about z (rad) that brings it to +x.
+
+    Found from ``opening`` (where the part moves as it opens), or ``front`` where given.
+    """
+    if front is None:
+        horizontal = np.linalg.norm(opening[:2])
+        if horizontal < 0.5 * np.linalg.norm(opening):
+            raise AssetError(f"{path}: cannot tell the front: joint {joint_name!r} moves its part toward "
+                             f"{np.round(opening / np.linalg.norm(opening), 2).tolist()} as it opens, mostly "
+                             f"{'up' if opening[2] > 0 else 'down'}; name the side that faces the robot with "
+                             f"asset_front= (one of {list(FRONTS)})")
+        front = ("+x" if opening[0] > 0 else "-x") if abs(opening[0]) >= abs(opening[1]) else \
+            ("+y" if opening[1] > 0 else "-y")
+    elif front not in FRONTS:
+        raise AssetError(f"{path}: unknown front {front!r}; valid fronts: {list(FRONTS)}")
+    x, y = FRONTS[front]
+    return front, -math.atan2(y, x)
+
+
+def _handle(parts: dict[str, list[Primitive]], named: bool) -> dict:
+    """The handle's front point and normal, and the hook point and entry direction behind it (front at +x, closed).
+
+    The handle is the named one or, where none is named, what stands off the movable part's face; without one, the
+    front of the movable part's middle. Moves stand-off parts from ``parts["movable"]`` to ``parts["handle"]``.
+    """
+    movable = parts["movable"]
+    panel = max(movable or parts["handle"], key=lambda p: np.prod(np.ptp(p.corners(), axis=0)))
+    face = float(panel.corners()[:, 0].max())
+    if not named:
+        standing = [p for p in movable if p is not panel and p.corners()[:, 0].min() >= face - 1e-3]
+        parts["handle"] += standing
+        parts["movable"] = [p for p in movable if not any(p is s for s in standing)]
+    if not parts["handle"]:
+        low, high = bounds(parts["movable"])
+        point = np.array([high[0], (low[1] + high[1]) / 2, (low[2] + high[2]) / 2])
+        return dict(found="none", point=point, normal=(1.0, 0.0, 0.0), hook=point, entry=(0.0, 0.0, -1.0), gap=0.0)
+    bar = max(parts["handle"], key=lambda p: p.corners()[:, 0].max())
+    low, high = bar.corners().min(0), bar.corners().max(0)
+    middle = (low + high) / 2
+    gap = float(low[0] - face)
+    # the gap between face and bar opens across the bar: from above for a horizontal bar, from the side otherwise
+    entry = (0.0, 0.0, -1.0) if high[1] - low[1] >= high[2] - low[2] else (0.0, -1.0, 0.0)
+    hook = np.array([face + gap / 2, middle[1], middle[2]]) if gap > 0 else np.array([high[0], middle[1], middle[2]])
+    return dict(found="by name" if named else "standing off the face", point=np.array([high[0], middle[1], middle[2]]),
+                normal=(1.0, 0.0, 0.0), hook=hook, entry=entry, gap=gap)
 
 
 def load_object(source: str | Path, category: str | None = None, *, joint: str | None = None,
-                scale: float | None = None) -> ObjectSpec:
+                scale: float | None = None, front: str | None = None, threshold: float = COACD_THRESHOLD) -> ObjectSpec:
     """An :class:`ObjectSpec` from a model directory (PartNet-Mobility layout) or a single URDF file.
 
     Args:
-        source: the directory, or a URDF with one movable joint (a user's own model).
+        source: the directory, or a URDF (a user's own model).
         category: our category; default: the directory's ``meta.json`` (required for a bare URDF).
-        joint: the name of the joint to move where several match the category's part labels.
+        joint: the name of the joint to move where the default pick (:func:`_pick_joint`) is not the one wanted.
         scale: length factor applied to the model. Default: the exporter's (``aae.json``, 1: its objects
             are life-size); for another model directory the paper's (:data:`PAPER_SCALE` of the model
             normalized to a unit bounding sphere; ``params["scale_jitter"]`` then holds the range an env
             draws a further factor from per episode); for a bare URDF 1 (a CAD model is life-size).
+        front: the model's side that faces the robot (a key of :data:`FRONTS`); default: the side the chosen
+            part opens toward.
+        threshold: CoACD's concavity threshold for non-convex collision meshes (:mod:`~agent_aware_envs.objects.convex`).
+
+    ``params["asset"]`` says what was understood: the joint and why, the frozen joints, the front, the handle,
+    the convex pieces and the time their decomposition took, and where the joint physics came from.
     """
     source = Path(source)
     if source.is_dir():
@@ -405,67 +545,94 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     extra = json.loads(extra_path.read_text()) if source.is_dir() and extra_path.is_file() else {}
     links, visuals, joints = _read_urdf(urdf)
     labels = _semantics(directory) if source.is_dir() else {}
-    # tables have drawers or doors; the other categories' parts turn
-    wanted = None if category == "table" or joint is not None else "revolute"
-    chosen = _pick_joint(urdf, joints, labels, wanted, joint)
     # link poses with every joint at zero (all frozen there but the chosen one, whose zero is "closed")
     by_child = {j["child"]: j for j in joints}
     roots = [name for name in links if name not in by_child]
     if len(roots) != 1:
         raise AssetError(f"{urdf}: expected one root link, found {roots}")
-    poses, moving = {roots[0]: np.eye(4)}, {roots[0]: False}
+    poses, parents = {roots[0]: np.eye(4)}, {}
     pending = list(joints)
     while pending:
         ready = [j for j in pending if j["parent"] in poses]
         if not ready:
             raise AssetError(f"{urdf}: joints {[j['name'] for j in pending]} hang off no link of the tree")
         for j in ready:
-            poses[j["child"]] = poses[j["parent"]] @ j["origin"]
-            moving[j["child"]] = moving[j["parent"]] or j is chosen
+            poses[j["child"]], parents[j["child"]] = poses[j["parent"]] @ j["origin"], j
             pending.remove(j)
+
+    def below(link: str, j: dict) -> bool:
+        """Whether ``link`` moves with joint ``j``."""
+        while link in parents:
+            if parents[link] is j:
+                return True
+            link = parents[link]["parent"]
+        return False
+
     handle_files = set(extra.get("handle_objs", ()))
-    pieces = []  # (vertices in the root frame, name, role), one per connected piece of a collision mesh
-    files = []  # (path, pose in the root frame, per-axis scale, role)
-    for link, meshes in links.items():
-        for file, pose, mesh_scale, name in meshes:
-            try:
-                mesh = trimesh.load(file, force="mesh")
-            except Exception as error:  # trimesh raises many kinds on a bad file
-                raise AssetError(f"{file}: unreadable mesh ({error})") from None
-            if len(mesh.vertices) < 4:
-                raise AssetError(f"{file}: a mesh with {len(mesh.vertices)} vertices encloses nothing")
+    pieces = []  # (vertices in the root frame, name, link, role), one per convex piece
+    files = []  # (convex piece file, pose in the root frame, link, role)
+    made = dict(components=0, decomposed=0, flat=0, seconds=0.0, cached=0, meshes=0)
+    for link, geometry in links.items():
+        for mesh, pose, name, file_name in geometry:
             world = poses[link] @ pose
-            # PartNet-Mobility names a handle's meshes "handle-<id>"; the exporter lists its own
-            handle = file.name in handle_files or name.split("-")[0] == "handle"
-            role = "handle" if handle else "movable" if moving[link] else "base"
-            files.append((file, world, mesh_scale, role))
-            # one convex shape per connected piece, as the simulator builds them (a decomposed mesh holds many)
-            for piece in mesh.split(only_watertight=False) or [mesh]:
-                vertices = (np.asarray(piece.vertices) * mesh_scale) @ world[:3, :3].T + world[:3, 3]
-                pieces.append((vertices, name, role))
+            convex = convex_pieces(mesh, threshold)
+            made["meshes"] += 1
+            made["cached"] += convex.cached
+            for key in ("components", "decomposed", "flat", "seconds"):
+                made[key] += getattr(convex, key)
+            # PartNet-Mobility names a handle's meshes "handle-<id>"; the exporter lists its own; others name the link
+            handle = file_name in handle_files or "handle" in name.lower() or "handle" in link.lower()
+            for file, vertices in zip(convex.files, convex.vertices, strict=True):
+                pieces.append((vertices @ world[:3, :3].T + world[:3, 3], name, link, handle))
+                files.append((file, world, link, handle))
+    movable = [j for j in joints if j["type"] in ("revolute", "continuous", "prismatic")]
+    sizes = {}
+    for j in movable:
+        points = [v for v, _, link, _ in pieces if below(link, j)]
+        sizes[j["name"]] = float(np.prod(np.ptp(np.concatenate(points), axis=0))) if points else 0.0
+    chosen, why = _pick_joint(urdf, movable, labels, category, joint, sizes)
+    kind = _kind(chosen)
+    roles = {link: "movable" if below(link, chosen) else "base" for link in links}
+    if not any(roles[link] == "movable" for _, _, link, _ in pieces):
+        raise AssetError(f"{urdf}: the moving joint {chosen['name']!r} carries no collision geometry")
+    if not any(roles[link] == "base" for _, _, link, _ in pieces):
+        raise AssetError(f"{urdf}: nothing stays fixed (no collision geometry off the moving joint {chosen['name']!r})")
+    frame = poses[chosen["parent"]] @ chosen["origin"]
+    axis = frame[:3, :3] @ (chosen["axis"] / np.linalg.norm(chosen["axis"]))
+    if chosen["limits"] is None and kind == "prismatic":
+        raise AssetError(f"{urdf}: prismatic joint {chosen['name']!r} has no <limit lower= upper=>: its travel is unknown")
+    lower, upper = chosen["limits"] if chosen["limits"] is not None else (0.0, REVOLUTE_RANGE)
+    if abs(lower) > abs(upper):  # the part opens toward negative values: turn the axis so opening is positive
+        axis, lower, upper = -axis, -upper, -lower
+    everything = np.concatenate([v for v, *_ in pieces])
+    moving = np.concatenate([v for v, _, link, _ in pieces if roles[link] == "movable"])
+    facing, yaw = _front(urdf, chosen["name"], _opening(kind, frame[:3, 3], axis, moving), front)
+    # turned so the front faces +x, as the generators' objects do
+    turn = transform(rotation=rotation_about(np.array([0.0, 0.0, 1.0]), yaw))
     jitter = None
     if scale is None:
         if "scale" in extra or not source.is_dir():
             scale = float(extra.get("scale", 1.0))
         else:
-            scale, jitter = PAPER_SCALE[category] / _sphere_radius(pieces), PAPER_SCALE_JITTER.get(category)
-    parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
-    for vertices, name, role in pieces:
-        parts[role].append(_fit(vertices * scale, name or role))
+            scale, jitter = PAPER_SCALE[category] / _sphere_radius(everything), PAPER_SCALE_JITTER.get(category)
     scaling = np.diag([scale, scale, scale, 1.0])
-    def scaled(file, world, mesh_scale, part):
-        return MeshFile(str(file), scaling @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale), part)
+    placed = scaling @ turn
+    parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
+    for vertices, name, link, handle in pieces:
+        role = "handle" if handle and roles[link] == "movable" else roles[link]
+        parts[role].append(_fit(vertices @ placed[:3, :3].T, name or role))
+    named_handle = bool(parts["handle"])
+    handle = _handle(parts, named_handle)
 
-    collision = [scaled(file, world, mesh_scale, "base" if role == "base" else "movable")
-                 for file, world, mesh_scale, role in files]
-    visual = [scaled(file, poses[link] @ pose, mesh_scale, "movable" if moving[link] else "base")
+    def scaled(file, world, mesh_scale, part):
+        return MeshFile(str(file), placed @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale),
+                        part)
+
+    collision = [scaled(file, world, np.ones(3), roles[link]) for file, world, link, _ in files]
+    visual = [scaled(file, poses[link] @ pose, mesh_scale, roles[link])
               for link, meshes in visuals.items() for file, pose, mesh_scale in meshes]
-    if not parts["movable"] and not parts["handle"]:
-        raise AssetError(f"{urdf}: the moving joint {chosen['name']!r} carries no collision mesh")
-    if not parts["base"]:
-        raise AssetError(f"{urdf}: nothing stays fixed (no collision mesh off the moving joint {chosen['name']!r})")
-    frame = poses[chosen["parent"]] @ chosen["origin"]
-    frame[:3, 3] *= scale
+    frame = placed @ frame
+    axis = turn[:3, :3] @ axis
     if not extra:
         # a model of unknown origin: the object frame goes to the middle of its bounds, as the generators' is
         centre = np.mean(bounds(parts["base"] + parts["movable"] + parts["handle"]), axis=0)
@@ -474,30 +641,35 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         collision = [mesh.moved(shift) for mesh in collision]
         visual = [mesh.moved(shift) for mesh in visual]
         frame = shift @ frame
-    axis = frame[:3, :3] @ (chosen["axis"] / np.linalg.norm(chosen["axis"]))
-    kind = "prismatic" if chosen["type"] == "prismatic" else "revolute"
-    lower, upper = chosen["limits"] if chosen["limits"] is not None else (0.0, REVOLUTE_RANGE)
+        for key in ("point", "hook"):
+            handle[key] = handle[key] - centre
     if kind == "revolute" and upper - lower > REVOLUTE_RANGE - 1e-3:
         upper = lower + REVOLUTE_RANGE  # the paper's 90 deg range (a URDF's "1.5708" counts as 90 deg)
-    else:
+    elif kind == "prismatic":
         lower, upper = lower * scale, upper * scale
     joint_spec = JointSpec(kind, frame[:3, 3], axis, (float(lower), float(upper)))
-    everything = parts["base"] + parts["movable"] + parts["handle"]
-    low, high = bounds(everything)
-    handle = parts["handle"] or parts["movable"]
-    h_low, h_high = bounds(handle)
-    default_point = np.array([h_high[0], (h_low[1] + h_high[1]) / 2, (h_low[2] + h_high[2]) / 2])
+    # the oracle pushes a door's largest piece, a drawer's front-most one
+    parts["movable"].sort(key=lambda p: -np.prod(np.ptp(p.corners(), axis=0)))
+    if kind == "prismatic":
+        parts["movable"].sort(key=lambda p: p.corners()[:, 0].max())
+    low, high = bounds(parts["base"] + parts["movable"] + parts["handle"])
     floor = (high[2] - low[2]) / 2
+    physics, physics_from = _physics(kind, chosen, extra)
+    frozen = [j["name"] for j in movable if j is not chosen]
+    asset = dict(joint=chosen["name"], joint_type=kind, joint_choice=why, frozen=frozen, front=facing,
+                 front_given=front is not None, handle=handle["found"], handle_gap=handle["gap"],
+                 pieces={role: len(items) for role, items in parts.items()}, physics=physics_from,
+                 **{f"convex_{key}": value for key, value in made.items()}, convex_threshold=threshold)
     spec = ObjectSpec(
-        category=category, params=dict(extra.get("params", {}), source=str(source), scale=scale, scale_jitter=jitter),
+        category=category, params=dict(extra.get("params", {}), source=str(source), scale=scale, scale_jitter=jitter,
+                                       asset=asset),
         base_parts=tuple(parts["base"]), movable_parts=tuple(parts["movable"]), handle_parts=tuple(parts["handle"]),
-        handle_point=np.asarray(extra.get("handle_point", default_point), dtype=float),
-        handle_normal=np.asarray(extra.get("handle_normal", (1.0, 0.0, 0.0)), dtype=float),
-        hook_point=np.asarray(extra.get("hook_point", default_point), dtype=float),
-        hook_direction=np.asarray(extra.get("hook_direction", (0.0, 0.0, -1.0)), dtype=float),
+        handle_point=np.asarray(extra.get("handle_point", handle["point"]), dtype=float),
+        handle_normal=np.asarray(extra.get("handle_normal", handle["normal"]), dtype=float),
+        hook_point=np.asarray(extra.get("hook_point", handle["hook"]), dtype=float),
+        hook_direction=np.asarray(extra.get("hook_direction", handle["entry"]), dtype=float),
         joint=joint_spec,
-        physics=JointPhysics(**extra["physics"]) if "physics" in extra else (
-            REVOLUTE_PHYSICS if kind == "revolute" else PRISMATIC_PHYSICS),
+        physics=physics,
         center_z_range=tuple(extra.get("center_z_range", CENTER_Z.get(category, (floor, floor)))),
         collision_meshes=tuple(collision),
         visual_meshes=tuple(visual),
@@ -509,10 +681,28 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     return spec
 
 
+def _physics(kind: str, joint: dict, extra: dict) -> tuple[JointPhysics, str]:
+    """The joint's resistance, and where it came from: the exporter's, the URDF's ``<dynamics>``, or the defaults.
+
+    A URDF's ``damping`` (N m s/rad, or N s/m for a slider) and ``friction`` (N m, or N) are this suite's viscous
+    damping and Coulomb friction as they are; the friction's stiction slope is the calibrated default's.
+    """
+    default = REVOLUTE_PHYSICS if kind == "revolute" else PRISMATIC_PHYSICS
+    if "physics" in extra:
+        return JointPhysics(**extra["physics"]), "aae.json"
+    if joint["dynamics"] is None:
+        return default, "calibrated defaults"
+    damping, friction = joint["dynamics"]
+    if damping < 0 or friction < 0:
+        raise AssetError(f"joint {joint['name']!r}: <dynamics damping={damping} friction={friction}> must not be negative")
+    return JointPhysics(friction=friction, damping=damping, stiction_damping=default.stiction_damping), "URDF <dynamics>"
+
+
 @functools.cache
-def cached_object(source: str, category: str | None, joint: str | None) -> ObjectSpec:
-    """:func:`load_object`, once per (source, category, joint) in a process: an env reloads its models every reset."""
-    return load_object(source, category, joint=joint)
+def cached_object(source: str, category: str | None, joint: str | None, front: str | None = None,
+                  threshold: float = COACD_THRESHOLD) -> ObjectSpec:
+    """:func:`load_object`, once per set of arguments in a process: an env reloads its models every reset."""
+    return load_object(source, category, joint=joint, front=front, threshold=threshold)
 
 
 def scaled_object(spec: ObjectSpec, factor: float) -> ObjectSpec:

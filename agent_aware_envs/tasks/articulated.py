@@ -24,6 +24,7 @@ from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_object
+from agent_aware_envs.objects.convex import COACD_THRESHOLD
 from agent_aware_envs.objects.model import ObjectModel
 from agent_aware_envs.objects.partnet import (
     ASSET_SOURCES,
@@ -169,6 +170,8 @@ class ArticulatedObjectEnv(BaseEnv):
         asset_ids=None,
         asset_path=None,
         asset_joint: str | None = None,
+        asset_front: str | None = None,
+        asset_convex_threshold: float = COACD_THRESHOLD,
         camera: DepthCameraConfig | None = None,
         camera_backend: str = "auto",
         robot_uids: str = "mobile_panda_finger",
@@ -190,8 +193,8 @@ class ArticulatedObjectEnv(BaseEnv):
             raise ValueError(f"unknown control mode {control_mode!r} for {robot_uids}; valid control modes: {modes}")
         if obs_mode is not None and obs_mode not in self.SUPPORTED_OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {self.SUPPORTED_OBS_MODES}")
-        self._models = self._asset_models(asset_source, asset_ids, asset_path, asset_joint)
-        self._asset_joint = asset_joint
+        self._asset_options = (asset_joint, asset_front, asset_convex_threshold)
+        self._models = self._asset_models(asset_source, asset_ids, asset_path)
         if obs_mode == "pointcloud" and num_envs > 1:
             raise ValueError("obs_mode='pointcloud' ray-casts one scene; use num_envs=1 and worker processes for more")
         self.camera_config = DepthCameraConfig() if camera is None else camera
@@ -227,7 +230,7 @@ class ArticulatedObjectEnv(BaseEnv):
             reconfiguration_freq=reconfiguration_freq, **kwargs,
         )
 
-    def _asset_models(self, source: str, ids, path, joint: str | None) -> list[str]:
+    def _asset_models(self, source: str, ids, path) -> list[str]:
         """The model sources of a ``partnet`` env (directories or URDFs); empty for procedural objects.
 
         Each is loaded once here so a bad one fails at ``gym.make``.
@@ -253,7 +256,7 @@ class ArticulatedObjectEnv(BaseEnv):
         for model in models:
             if Path(model).is_dir() and read_category(model) != self.CATEGORY:
                 raise AssetError(f"{model}: a {read_category(model)} model; this task needs a {self.CATEGORY}")
-            cached_object(model, self.CATEGORY, joint)
+            cached_object(model, self.CATEGORY, *self._asset_options)
         return models
 
     # ------------------------------------------------------------------ config
@@ -310,7 +313,7 @@ class ArticulatedObjectEnv(BaseEnv):
             if self._models:
                 rng = np.random.default_rng([int(self._episode_seed[env]), 0])
                 model = self._models[int(rng.integers(len(self._models)))]
-                spec = cached_object(model, self.CATEGORY, self._asset_joint)
+                spec = cached_object(model, self.CATEGORY, *self._asset_options)
                 jitter = spec.params.get("scale_jitter")
                 specs.append(spec if jitter is None else scaled_object(spec, float(rng.uniform(*jitter))))
             else:
