@@ -169,14 +169,15 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
     spec = load_object(path, category, joint=joint, front=front, threshold=threshold)
     asset, joint_spec = dict(spec.params["asset"]), spec.joint
     lo, hi = joint_spec.limits
-    print(f"{path}: {category}, scaled x{spec.params['scale']:.3f} to {' x '.join(f'{v:.2f}' for v in spec.size)} m")
+    print(f"{path}: {category}, scaled x{spec.params['scale']:.3f} ({asset['scale_from']}), "
+          f"{' x '.join(f'{v:.2f}' for v in spec.size)} m")
     print(f"  joint: {asset['joint']}, {joint_spec.type}, {joint_text(lo, joint_spec.type)} to "
           f"{joint_text(hi, joint_spec.type)} ({asset['joint_choice']}); frozen: {', '.join(asset['frozen']) or 'none'}")
     print(f"  front: {asset['front']} ({'given' if asset['front_given'] else 'the side the part opens toward'}), "
           "turned to face the robot (+x)")
-    hook = ", ".join(f"{v:.2f}" for v in spec.hook_direction)
-    print(f"  handle: {asset['handle']}" + (f"; the hook point {asset['handle_gap'] * 100:.1f} cm deep behind it, "
-                                            f"entered along ({hook})" if asset["handle"] != "none" else
+    hook = ", ".join(f"{v:g}" for v in spec.hook_direction)
+    print(f"  handle: {asset['handle']}" + (f"; {asset['handle_gap'] * 100:.1f} cm of room behind its bar, the hook "
+                                            f"point entered along ({hook})" if asset["handle"] != "none" else
                                             "; the oracle pushes the part's front"))
     cut = (f"{asset['convex_decomposed']} cut by CoACD (threshold {threshold:g}) in {asset['convex_seconds']:.1f} s"
            + (" when first cut, cached since" if asset["convex_cached"] else "") if asset["convex_decomposed"]
@@ -203,10 +204,14 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
     finally:
         env.close()
     limit = STILL_DEG * per_degree(joint_spec.type, joint_spec.range)
-    moved = ", ".join(f"from {name} {joint_text(value, joint_spec.type)}" for name, value in still.items())
+    moved = ", ".join(f"from {name} {_motion(value, joint_spec.type)}" for name, value in still.items())
     verdict = "stands still" if max(still.values()) < limit else "MOVES on its own"
-    print(f"  untouched for {seconds:g} s: {moved}: {verdict} (limit {joint_text(limit, joint_spec.type)})")
+    print(f"  untouched for {seconds:g} s, it moved {moved}: {verdict} (limit {_motion(limit, joint_spec.type)})")
     return dict(asset, still=still)
+
+
+def _motion(value: float, joint_type: str) -> str:
+    return f"{math.degrees(value):.2f} deg" if joint_type == "revolute" else f"{value * 1000:.1f} mm"
 
 
 def bench_perception(env_id: str, steps: int, seed: int) -> dict:

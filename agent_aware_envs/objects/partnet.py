@@ -609,12 +609,14 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     facing, yaw = _front(urdf, chosen["name"], _opening(kind, frame[:3, 3], axis, moving), front)
     # turned so the front faces +x, as the generators' objects do
     turn = transform(rotation=rotation_about(np.array([0.0, 0.0, 1.0]), yaw))
-    jitter = None
+    jitter, scale_from = None, "given"
     if scale is None:
         if "scale" in extra or not source.is_dir():
             scale = float(extra.get("scale", 1.0))
+            scale_from = "aae.json" if "scale" in extra else "life-size, as a bare URDF is taken"
         else:
             scale, jitter = PAPER_SCALE[category] / _sphere_radius(everything), PAPER_SCALE_JITTER.get(category)
+            scale_from = f"the paper's: a {PAPER_SCALE[category]:g} m bounding sphere"
     scaling = np.diag([scale, scale, scale, 1.0])
     placed = scaling @ turn
     parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
@@ -656,7 +658,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     floor = (high[2] - low[2]) / 2
     physics, physics_from = _physics(kind, chosen, extra)
     frozen = [j["name"] for j in movable if j is not chosen]
-    asset = dict(joint=chosen["name"], joint_type=kind, joint_choice=why, frozen=frozen, front=facing,
+    asset = dict(scale_from=scale_from, joint=chosen["name"], joint_type=kind, joint_choice=why, frozen=frozen, front=facing,
                  front_given=front is not None, handle=handle["found"], handle_gap=handle["gap"],
                  pieces={role: len(items) for role, items in parts.items()}, physics=physics_from,
                  **{f"convex_{key}": value for key, value in made.items()}, convex_threshold=threshold)
