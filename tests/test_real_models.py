@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+import trimesh
 from asset_models import CATEGORY, MODELS, cell_mesh, write_models
 from conftest import agent_options, make, run_substeps_with
 from gymnasium.utils.env_checker import check_env as gym_check_env
@@ -85,11 +86,13 @@ def test_a_cavity_mesh_is_cut_once_and_read_back_from_the_cache(convex_cache):
     again = convex_pieces(body, threshold=0.1)
     assert again.cached and again.files == cut.files and again.seconds == cut.seconds
     assert all(np.array_equal(a, b) for a, b in zip(again.vertices, cut.vertices, strict=True))
+    # an open triangle soup whose vertices all lie on its hull (an exported box missing a face) is its hull, uncut
+    box = trimesh.creation.box(extents=(0.3, 0.2, 0.1))
+    soup = convex_pieces(trimesh.Trimesh(box.vertices, box.faces[:-2], process=False))
+    assert (soup.decomposed, len(soup.files)) == (0, 1) and trimesh_hull(soup.vertices[0]).volume == pytest.approx(0.006)
 
 
 def trimesh_hull(vertices):
-    import trimesh
-
     return trimesh.Trimesh(vertices).convex_hull
 
 

@@ -7,9 +7,8 @@ convex pieces:
 1. the mesh is split into its connected components;
 2. a component that is flat (thinner than :data:`FLAT_BELOW`, a panel) becomes a box
    :data:`THIN_PANEL` thick, so it still blocks;
-3. a closed component within :data:`CONVEX_TOLERANCE` of its convex hull's volume is
-   convex as it is;
-4. any other component (a body with a cavity, an open shell) is cut into convex pieces
+3. a component that is convex as it is (:func:`_convex`) becomes its hull;
+4. any other component (a body with a cavity) is cut into convex pieces
    by CoACD (``pip install coacd``, ManiSkill's choice for PartNet-Mobility), at a
    concavity ``threshold``.
 
@@ -33,14 +32,15 @@ import trimesh
 COACD_THRESHOLD = 0.05
 """CoACD's concavity threshold (its default): lower cuts finer, into more pieces, and takes longer."""
 CONVEX_TOLERANCE = 0.02
-"""A closed component whose convex hull exceeds its volume by at most this share is taken as convex."""
+"""A closed component whose convex hull exceeds its volume by at most this share is convex; an open one whose
+vertices lie no deeper inside its hull than this share of the hull's size."""
 FLAT_BELOW = 0.001
 """A component thinner than this (m) along its thinnest direction is a flat panel."""
 THIN_PANEL = 0.004
 """Thickness (m) of the box a flat panel becomes."""
 CACHE_ENV = "AAE_CACHE_DIR"
 """Names the cache folder; default ``~/.cache/agent-aware-envs``."""
-_LAYOUT = "1"
+_LAYOUT = "2"
 """Part of every cache key: a change to how pieces are made makes new entries."""
 
 
@@ -105,6 +105,20 @@ def _solid(vertices: np.ndarray) -> tuple[trimesh.Trimesh, bool]:
     return trimesh.Trimesh(vertices).convex_hull, False
 
 
+def _convex(component: trimesh.Trimesh, hull: trimesh.Trimesh) -> bool:
+    """Whether a component is convex as it is.
+
+    A closed one is when its hull's volume exceeds its own by at most :data:`CONVEX_TOLERANCE`; an open one (a
+    triangle soup, as scanned or exported meshes often are) when none of its vertices lies inside its hull by more
+    than :data:`CONVEX_TOLERANCE` of the hull's size (a cavity's inner walls do).
+    """
+    if component.is_watertight:
+        return hull.volume - abs(component.volume) <= CONVEX_TOLERANCE * hull.volume
+    normals, offsets = np.asarray(hull.face_normals), np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
+    depth = -(np.asarray(component.vertices) @ normals.T - offsets).max(axis=1)  # how far inside each vertex lies
+    return float(depth.max()) <= CONVEX_TOLERANCE * float(np.linalg.norm(hull.extents))
+
+
 def _key(mesh: trimesh.Trimesh, threshold: float) -> str:
     digest = hashlib.sha256()
     digest.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
@@ -139,7 +153,7 @@ def convex_pieces(mesh: trimesh.Trimesh, threshold: float = COACD_THRESHOLD) -> 
             flat += 1
             continue
         hull = component.convex_hull
-        if component.is_watertight and hull.volume - abs(component.volume) <= CONVEX_TOLERANCE * hull.volume:
+        if _convex(component, hull):
             solids.append(hull)
             continue
         start = time.perf_counter()
