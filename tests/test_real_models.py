@@ -187,3 +187,26 @@ def test_an_upward_opening_lid_needs_its_front_named(models, tmp_path):
         load_object(models["primitive_oven"] / "lid.urdf", "oven")
     spec = load_object(models["primitive_oven"] / "lid.urdf", "oven", front="+x")
     assert spec.params["asset"]["front"] == "+x" and spec.params["asset"]["front_given"]
+
+
+def test_unreadable_geometry_a_missing_door_and_a_tie_name_what_to_fix(models, tmp_path):
+    source = (models["basket_dishwasher"] / "mobility.urdf").read_text()
+    cases = {
+        "capsule.urdf": (source.replace('<box size="0.4 0.02 0.02"', '<capsule radius="0.01" length="0.4"', 2), "dishwasher",
+                         r"link 'door' has a <capsule> collision; URDF geometry is a <box>, <cylinder>, <sphere> or <mesh>"),
+        "flat_box.urdf": (source.replace('<box size="0.4 0.02 0.02"', '<box size="0.4 0.02"', 2), "dishwasher",
+                          r"link 'door': <box size='0.4 0.02'> needs 3 positive numbers"),
+        # the door welded shut: a dishwasher has no door left, and a table's two equal baskets tie
+        "no_door.urdf": (source.replace('type="revolute"', 'type="fixed"'), "dishwasher",
+                         r"a dishwasher moves a door \(a revolute joint\); movable joints: \[\('basket_0_slide', "
+                         r"'prismatic'\), \('basket_1_slide', 'prismatic'\)\]; name another with asset_joint="),
+        "tie.urdf": (source.replace('type="revolute"', 'type="fixed"'), "table",
+                     r"joints \['basket_0_slide', 'basket_1_slide'\] move parts of the same size; choose one with "
+                     r"asset_joint="),
+    }
+    for name, (text, category, message) in cases.items():
+        (models["basket_dishwasher"] / name).write_text(text)
+        with pytest.raises(AssetError, match=message):
+            load_object(models["basket_dishwasher"] / name, category)
+    spec = load_object(models["basket_dishwasher"] / "tie.urdf", "table", joint="basket_1_slide")
+    assert spec.joint.type == "prismatic" and spec.params["asset"]["frozen"] == ["basket_0_slide"]
