@@ -98,7 +98,9 @@ def test_collect_then_train_then_resume(tmp_path):
     result = train([data], out, settings, network, quiet=True)
     assert result["epochs"] == 2
     state = torch.load(out / "last.pt", weights_only=True)
-    assert state["epoch"] == 2 and state["samples"] == {"training": 4, "validation": 2}
+    held_out_successes = sum(r["reward"] > 0.5 for r in dataset.records if r["object"] in held_out)
+    assert state["epoch"] == 2 and state["samples"] == {"training": 4, "validation": 2,
+                                                        "validation_successes": held_out_successes}
     assert list(state["provenance"]) == [str(data)]
     assert len(state["provenance"][str(data)]["shards"]) == 2 and state["provenance"][str(data)]["episodes"] == 6
     restored = network_from_config(state["network"])
