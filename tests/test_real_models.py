@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -169,7 +170,8 @@ def test_aae_assets_check_says_what_was_understood(models, capsys):
     assert "front: -y (the side the part opens toward)" in out and "handle: standing off the face" in out
     assert "1 cut by CoACD (threshold 0.05) in " in out and "1 flat made 4 mm boxes" in out
     assert "joint physics (URDF <dynamics>): friction 0.8 N m, damping 1.5 N m s/rad" in out
-    assert "untouched for 2 s: from closed" in out and "stands still" in out
+    assert re.search(r"untouched for 2 s, it moved from closed \d+\.\d\d deg, from open \d+\.\d\d deg: stands still "
+                     r"\(limit 0\.50 deg\)", out)
     main(["assets", "check", str(models["basket_dishwasher"] / "mobility.urdf"), "--category", "dishwasher",
           "--joint", "basket_0_slide", "--seconds", "1"])
     out = capsys.readouterr().out
