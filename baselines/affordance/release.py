@@ -66,8 +66,8 @@ def stop_reason(last: dict) -> str:
         return "stopped by early stopping"
     if last["epoch"] >= training["max_epochs"]:
         return f"stopped by the {training['max_epochs']}-epoch cap"
-    return (f"not finished: released after {stale} epochs without a {training['stop_threshold']:.0%} improvement, "
-            f"of the {training['stop_patience']} that stop it")
+    return (f"not finished: released after {stale} epoch{'' if stale == 1 else 's'} without a "
+            f"{training['stop_threshold']:.0%} improvement, of the {training['stop_patience']} that stop it")
 
 
 def _collect_command(directory: Path, settings: dict) -> str:
@@ -232,7 +232,9 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     for path, c in collections.items():
         timing = (f"{c['seconds'] / 3600:.2f} h wall time for the {c['timed']} episodes timed "
                   f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h per worker process)" if c["timed"] else "not timed")
-        lines.append(f"- dataset `{path}` (collection check `{c['settings']['precheck']}`): {c['episodes']} episodes, "
+        check = ("the floating finger starts at the pose: no check" if c["settings"]["robot"] == "floating_finger"
+                 else f"collection check `{c['settings']['precheck']}`")
+        lines.append(f"- dataset `{path}` ({check}): {c['episodes']} episodes, "
                      f"{c['successes']} successes; collection {timing}; its clouds are regenerated from its records "
                      f"with `aae dataset regenerate {shlex.quote(path)}`")
     lines += [
