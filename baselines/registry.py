@@ -21,7 +21,8 @@ from policies.poses import PoseProposer
 
 ENTRY_POINT_GROUP = "agent_aware_envs.agents"
 """The entry-point group other packages name their agent factories in."""
-BUILTIN_MODULES = ("baselines.proposers", "baselines.affordance.inference", "baselines.feasibility")
+BUILTIN_MODULES = ("baselines.proposers", "baselines.affordance.inference", "baselines.feasibility",
+                   "baselines.vatmart.agent")
 """The modules whose import registers this repo's agents (imported on the registry's first use)."""
 
 _AGENTS: dict[str, Callable[..., PoseProposer]] = {}

@@ -111,7 +111,7 @@ def test_collect_then_train_then_resume(tmp_path):
     assert release.stop_reason(state) == "stopped by the 2-epoch cap"
     assert release.stop_reason({**state, "stale": 12}) == "stopped by early stopping"
     assert release.stop_reason({**state, "stale": 3, "training": {**state["training"], "max_epochs": 5}}) == (
-        "not finished: released after 3 epochs without a 5% improvement, of the 12 that stop it")
+        "not finished: released with 3 of the 12 epochs without a 5% improvement that stop it")
     # a later run continues from the last epoch
     train([data], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
     with open(out / "log.csv") as log:
@@ -196,13 +196,28 @@ def test_a_shipped_checkpoint_loads_safely_has_its_card_and_proposes(path):
     assert path.stat().st_size <= 20 * 2**20 and path.with_suffix(".md").is_file()
     state = torch.load(path, weights_only=True)
     assert "optimizer" not in state and sum(data["episodes"] for data in state["data"].values()) >= 3000
-    agent, task = path.stem.rsplit("-", 1)
-    assert agent in ("agent_aware", "ee_aware") and task in ("open", "close")
-    env = gym.make(f"AgentAware/{task.capitalize()}Oven-v0", obs_mode="pointcloud")
-    obs, _ = env.reset(seed=1)
-    cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
-    poses = AffordanceModel.load(path, orientations=8).best_poses(cloud, task=0.5 if task == "open" else -0.5, n=2)
-    assert len(poses) == 2 and poses[0].score >= poses[1].score
+    if state.get("kind") == "vatmart":  # VAT-Mart's networks: one checkpoint, conditioned on the task
+        from baselines.vatmart.agent import SHIPPED_NAME, VatMartModel
+        from baselines.vatmart.trajectory import WAYPOINTS
+
+        assert path.stem == SHIPPED_NAME
+        model, tasks = VatMartModel.load(path, proposals=10), ("open", "close")
+    else:
+        agent, task = path.stem.rsplit("-", 1)
+        assert agent in ("agent_aware", "ee_aware") and task in ("open", "close")
+        model, tasks = AffordanceModel.load(path, orientations=8), (task,)
+    for task in tasks:
+        env = gym.make(f"AgentAware/{task.capitalize()}Oven-v0", obs_mode="pointcloud")
+        obs, _ = env.reset(seed=1)
+        cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
+        signed = 0.5 if task == "open" else -0.5
+        if state.get("kind") == "vatmart":
+            pose = model.best_trajectory(cloud, signed, np.random.default_rng(0))
+            assert len(pose.waypoints) == WAYPOINTS and 0.0 <= pose.score <= 1.0
+        else:
+            poses = model.best_poses(cloud, task=signed, n=2)
+            assert len(poses) == 2 and poses[0].score >= poses[1].score
+        env.close()
 
 
 SHIPPED_PAIRS = [name for name in ("agent_aware", "ee_aware")

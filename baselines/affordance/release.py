@@ -66,8 +66,8 @@ def stop_reason(last: dict) -> str:
         return "stopped by early stopping"
     if last["epoch"] >= training["max_epochs"]:
         return f"stopped by the {training['max_epochs']}-epoch cap"
-    return (f"not finished: released after {stale} epoch{'' if stale == 1 else 's'} without a "
-            f"{training['stop_threshold']:.0%} improvement, of the {training['stop_patience']} that stop it")
+    return (f"not finished: released with {stale} of the {training['stop_patience']} epochs without a "
+            f"{training['stop_threshold']:.0%} improvement that stop it")
 
 
 def _collect_command(directory: Path, settings: dict) -> str:

@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from baselines.affordance.inference import observed_task
+from baselines.affordance.inference import CHECKPOINT_DIR, observed_task
 from baselines.affordance.network import normalize_cloud
+from baselines.registry import register_agent
 from baselines.vatmart.network import VatMartNetwork, network_from_config, orientation_from_columns
 from baselines.vatmart.trajectory import WAYPOINTS, waypoint_poses
 from policies.poses import InteractionPose, ProposalContext
@@ -72,15 +73,26 @@ class VatMartModel:
                                waypoints=tuple(waypoint_poses(point, rotation, offsets)))
 
 
+SHIPPED_NAME = "vat_mart"
+"""The shipped networks' stem in :data:`~baselines.affordance.inference.CHECKPOINT_DIR` (one for both tasks)."""
+
+
+@register_agent("vat_mart")
 class VatMartProposer:
     """The VAT-Mart-style agent: one trajectory from trained VAT-Mart networks (see the module docstring).
 
     Args:
-        checkpoint: an ``aae train --model vatmart`` checkpoint.
+        checkpoint: an ``aae train --model vatmart`` checkpoint, or None for the shipped ``vat_mart.pt`` in
+            :data:`~baselines.affordance.inference.CHECKPOINT_DIR` (conditioned on the task: it opens and closes).
         proposals: trajectories decoded at the chosen point.
     """
 
-    def __init__(self, checkpoint, proposals: int = 100):
+    def __init__(self, checkpoint=None, proposals: int = 100):
+        if checkpoint is None:
+            checkpoint = CHECKPOINT_DIR / f"{SHIPPED_NAME}.pt"
+            if not checkpoint.is_file():
+                raise ValueError(f"agent 'vat_mart' needs checkpoint=PATH (aae train --model vatmart) or the shipped "
+                                 f"{checkpoint}")
         self.model = VatMartModel.load(checkpoint, proposals=proposals)
 
     def propose(self, observation, context: ProposalContext) -> list[InteractionPose]:
