@@ -569,8 +569,8 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         return False
 
     handle_files = set(extra.get("handle_objs", ()))
-    pieces = []  # (vertices in the root frame, name, link, role), one per convex piece
-    files = []  # (convex piece file, pose in the root frame, link, role)
+    pieces = []  # (vertices in the root frame, name, link, whether it is named a handle), one per convex piece
+    files = []  # (convex piece file, pose in the root frame, link)
     made = dict(components=0, decomposed=0, flat=0, seconds=0.0, cached=0, meshes=0)
     for link, geometry in links.items():
         for mesh, pose, name, file_name in geometry:
@@ -581,10 +581,10 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
             for key in ("components", "decomposed", "flat", "seconds"):
                 made[key] += getattr(convex, key)
             # PartNet-Mobility names a handle's meshes "handle-<id>"; the exporter lists its own; others name the link
-            handle = file_name in handle_files or "handle" in name.lower() or "handle" in link.lower()
+            named_handle = file_name in handle_files or "handle" in name.lower() or "handle" in link.lower()
             for file, vertices in zip(convex.files, convex.vertices, strict=True):
-                pieces.append((vertices @ world[:3, :3].T + world[:3, 3], name, link, handle))
-                files.append((file, world, link, handle))
+                pieces.append((vertices @ world[:3, :3].T + world[:3, 3], name, link, named_handle))
+                files.append((file, world, link))
     movable = [j for j in joints if j["type"] in ("revolute", "continuous", "prismatic")]
     sizes = {}
     for j in movable:
@@ -620,17 +620,16 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     scaling = np.diag([scale, scale, scale, 1.0])
     placed = scaling @ turn
     parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
-    for vertices, name, link, handle in pieces:
-        role = "handle" if handle and roles[link] == "movable" else roles[link]
+    for vertices, name, link, named_handle in pieces:
+        role = "handle" if named_handle and roles[link] == "movable" else roles[link]
         parts[role].append(_fit(vertices @ placed[:3, :3].T, name or role))
-    named_handle = bool(parts["handle"])
-    handle = _handle(parts, named_handle)
+    handle = _handle(parts, named=bool(parts["handle"]))
 
     def scaled(file, world, mesh_scale, part):
         return MeshFile(str(file), placed @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale),
                         part)
 
-    collision = [scaled(file, world, np.ones(3), roles[link]) for file, world, link, _ in files]
+    collision = [scaled(file, world, np.ones(3), roles[link]) for file, world, link in files]
     visual = [scaled(file, poses[link] @ pose, mesh_scale, roles[link])
               for link, meshes in visuals.items() for file, pose, mesh_scale in meshes]
     frame = placed @ frame
