@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import warnings
@@ -145,8 +146,8 @@ def test_agent_aware_proposes_a_pose_on_each_model_and_each_passes_check_env(mod
 
     agent = baselines.make_agent("agent_aware", **agent_options("agent_aware"))
     for name in MODELS:
-        for obs_mode in ("state", "pointcloud"):
-            env = make_numpy_env(env_id("open", CATEGORY[name]), obs_mode=obs_mode, asset_path=str(models[name]))
+        for task, obs_mode in itertools.product(("open", "close"), ("state", "pointcloud")):
+            env = make_numpy_env(env_id(task, CATEGORY[name]), obs_mode=obs_mode, asset_path=str(models[name]))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 gym_check_env(env, skip_render_check=True)
