@@ -77,7 +77,7 @@ SHIPPED_NAME = "vat_mart"
 """The shipped networks' stem in :data:`~baselines.affordance.inference.CHECKPOINT_DIR` (one for both tasks)."""
 
 
-@register_agent("vat_mart")
+@register_agent("vat_mart", version="2")
 class VatMartProposer:
     """The VAT-Mart-style agent: one trajectory from trained VAT-Mart networks (see the module docstring).
 
