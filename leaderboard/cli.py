@@ -7,8 +7,9 @@
         the paper's table for the suite: measured rates with 95% Wilson intervals, the paper's beside.
     aae leaderboard html --out DIR [--results DIR ...]
         a static page of every table with bar plots.
-    aae leaderboard validate FILE
-        check a result file: suite hash, episode set, no duplicates or missing episodes.
+    aae leaderboard validate FILE [--under-way]
+        check a result file: suite hash, episode set, no duplicates or missing episodes (--under-way: missing
+        episodes allowed, for a run still going).
     aae leaderboard readme [--readme PATH]
         regenerate the leaderboard tables of PATH (default README.md in the current directory) from the
         committed results (leaderboard/results).
@@ -37,7 +38,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_table = board.add_parser("table", help="a suite's table: measured numbers beside the paper's")
     p_table.add_argument("--suite", required=True)
     p_table.add_argument("--results", nargs="+", default=None,
-                         help="result folders (default: leaderboard/results and results/leaderboard)")
+                         help="result folders (default: leaderboard/results, leaderboard/under_way and "
+                              "results/leaderboard)")
     p_table.set_defaults(func=table)
     p_html = board.add_parser("html", help="a static page with every table and bar plots")
     p_html.add_argument("--out", required=True)
@@ -45,6 +47,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_html.set_defaults(func=html)
     p_validate = board.add_parser("validate", help="check a result file against its suite")
     p_validate.add_argument("file")
+    p_validate.add_argument("--under-way", action="store_true",
+                            help="a run still going: its episodes so far must be valid, the rest may be missing")
     p_validate.set_defaults(func=validate)
     p_readme = board.add_parser("readme", help="regenerate a README's leaderboard tables from leaderboard/results")
     p_readme.add_argument("--readme", default="README.md", help="the file to update (default: README.md here)")
@@ -90,12 +94,16 @@ def validate(args: argparse.Namespace) -> None:
     from leaderboard.results import validate as validate_file
 
     try:
-        header, episodes = validate_file(args.file)
+        header, episodes = validate_file(args.file, complete=not args.under_way)
     except ValueError as error:
         raise SystemExit(f"invalid: {error}") from error
+    from leaderboard.suites import load_suite
+
     limit = f"first {header['limit']} episodes" if header["limit"] else "all episodes"
+    wanted = len(load_suite(header["suite"]).limited(header["limit"]))
+    done = f" of {wanted} so far" if len(episodes) < wanted else ""
     print(f"{args.file}: valid ({header['agent']} {header['agent_version']} on {header['suite']}, {limit}: "
-          f"{len(episodes)})")
+          f"{len(episodes)}{done})")
 
 
 def readme(args: argparse.Namespace) -> None:

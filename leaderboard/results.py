@@ -14,7 +14,10 @@ from leaderboard.runner import RESULT_FORMAT, read_result_file
 from leaderboard.suites import load_suite
 
 COMMITTED_DIR = Path(__file__).with_name("results")
-"""The committed results: ``leaderboard/results/SUITE/AGENT.jsonl``."""
+"""The committed results: ``leaderboard/results/SUITE/AGENT.jsonl``, whole runs."""
+UNDER_WAY_DIR = Path(__file__).with_name("under_way")
+"""Committed runs still going (``aae leaderboard run --out leaderboard/under_way``): committed as they grow, so that
+a run ended on one machine resumes on another; a finished file moves to :data:`COMMITTED_DIR`."""
 
 EPISODE_KEYS = ("id", "success", "wall_s", "error")
 

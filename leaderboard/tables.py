@@ -16,7 +16,7 @@ import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.reports import text_table
-from leaderboard.results import COMMITTED_DIR, validate, wilson_interval
+from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
 from leaderboard.suites import load_suite
 
@@ -251,11 +251,12 @@ def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = N
                  complete: bool = False) -> list[ResultSet]:
     """Every result file of ``suite_name`` under ``directories``, as result sets.
 
-    ``directories`` are (label, folder) pairs; default: the committed results, then this checkout's runs. A run
-    under way is labelled with its progress (refused with ``complete``), an invalid file raises.
+    ``directories`` are (label, folder) pairs; default: the committed results, the committed runs under way, then
+    this checkout's runs. A run under way is labelled with its progress (refused with ``complete``), an invalid file
+    raises.
     """
     if directories is None:
-        directories = [("committed", COMMITTED_DIR), ("yours", RUN_DIR)]
+        directories = [("committed", COMMITTED_DIR), ("under way", UNDER_WAY_DIR), ("yours", RUN_DIR)]
     suite = load_suite(suite_name)
     specs = {e.id: e for e in suite.episodes}
     sets = []

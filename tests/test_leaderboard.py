@@ -16,7 +16,7 @@ import pytest
 import baselines
 from aae.cli import main
 from leaderboard import tables
-from leaderboard.results import validate, wilson_interval
+from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, validate, wilson_interval
 from leaderboard.runner import _run_local, outcomes, read_result_file
 from leaderboard.suites import GENERATORS, SUITE_DIR, load_suite, write_suites
 
@@ -143,7 +143,7 @@ def _episode(i: int, success: bool) -> dict:
                 interactions=1, motions=1)
 
 
-def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episodes(tmp_path):
+def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episodes(tmp_path, capsys):
     good = _result_file(tmp_path / "a.jsonl", "paper-table2", [_episode(i, True) for i in range(3)], limit=3)
     assert len(validate(good)[1]) == 3
     cases = {
@@ -156,8 +156,15 @@ def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episod
         path = _result_file(tmp_path / "b.jsonl", "paper-table2", case["episodes"], 3, case.get("suite_hash"))
         with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
             validate(path)
+    under_way = _result_file(tmp_path / "c.jsonl", "paper-table2", [_episode(0, True)], 3)
     with pytest.raises(SystemExit, match="invalid: .*missing episodes"):
-        main(["leaderboard", "validate", str(_result_file(tmp_path / "c.jsonl", "paper-table2", [_episode(0, True)], 3))])
+        main(["leaderboard", "validate", str(under_way)])
+    # a run still going: its episodes so far are checked, the rest may be missing
+    main(["leaderboard", "validate", str(under_way), "--under-way"])
+    assert capsys.readouterr().out.endswith("first 3 episodes: 1 of 3 so far)\n")
+    with pytest.raises(SystemExit, match="invalid: .*1 duplicate episodes"):
+        main(["leaderboard", "validate", "--under-way", str(_result_file(
+            tmp_path / "d.jsonl", "paper-table2", [_episode(0, True), _episode(0, True)], 3))])
 
 
 def test_wilson_intervals():
@@ -244,3 +251,10 @@ def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch
         tables.update_readme(page)
     committed = sorted(tables.COMMITTED_DIR.glob("*/*.jsonl"))
     assert committed and all(validate(path) for path in committed)  # whole runs only
+
+
+@pytest.mark.parametrize("path", sorted(UNDER_WAY_DIR.glob("*/*.jsonl")), ids=lambda path: path.parent.name + "/" + path.stem)
+def test_a_committed_run_under_way_is_valid_so_far_and_unfinished(path):
+    header, episodes = validate(path, complete=False)
+    assert 0 < len(episodes) < len(load_suite(header["suite"]).limited(header["limit"]))  # finished: in results/
+    assert not (COMMITTED_DIR / path.parent.name / path.name).exists()
