@@ -92,13 +92,12 @@ def html(args: argparse.Namespace) -> None:
 def validate(args: argparse.Namespace) -> None:
     """``aae leaderboard validate``: check the file; exits with the reason where it is invalid."""
     from leaderboard.results import validate as validate_file
+    from leaderboard.suites import load_suite
 
     try:
         header, episodes = validate_file(args.file, complete=not args.under_way)
     except ValueError as error:
         raise SystemExit(f"invalid: {error}") from error
-    from leaderboard.suites import load_suite
-
     limit = f"first {header['limit']} episodes" if header["limit"] else "all episodes"
     wanted = len(load_suite(header["suite"]).limited(header["limit"]))
     done = f" of {wanted} so far" if len(episodes) < wanted else ""

@@ -256,5 +256,10 @@ def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch
 @pytest.mark.parametrize("path", sorted(UNDER_WAY_DIR.glob("*/*.jsonl")), ids=lambda path: path.parent.name + "/" + path.stem)
 def test_a_committed_run_under_way_is_valid_so_far_and_unfinished(path):
     header, episodes = validate(path, complete=False)
-    assert 0 < len(episodes) < len(load_suite(header["suite"]).limited(header["limit"]))  # finished: in results/
+    wanted = len(load_suite(header["suite"]).limited(header["limit"]))
+    assert 0 < len(episodes) < wanted  # a finished run belongs in results/
     assert not (COMMITTED_DIR / path.parent.name / path.name).exists()
+    # the tables read it by default, labelled with its progress
+    labels = [result.label for result in tables.load_results(header["suite"])]
+    assert any(label.startswith(f"{header['agent']} v{header['agent_version']} (under way")
+               and label.endswith(f" of {wanted} done)") for label in labels)
