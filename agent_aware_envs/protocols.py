@@ -92,6 +92,16 @@ class Protocol:
             return error <= MOVED_THRESHOLD_DEG * unit
         return error <= 0.15 * abs(target - start)
 
+    def target_tolerance(self, start: float, target: float, unit: float) -> float:
+        """The error |o - o*| (joint units) within which the task is done: where a controller may stop.
+
+        ``full``: 5 degrees; ``vatmart``: 15% of the task distance, as :meth:`success` judges it.
+        ``sample``: 5 degrees too, though its success (5 degrees moved) comes on the way there.
+        """
+        if self.name == "vatmart":
+            return 0.15 * abs(target - start)
+        return MOVED_THRESHOLD_DEG * unit
+
 
 def moved_toward_target(start, target, current, unit) -> torch.Tensor:
     """True where the object came at least 5 degrees (or the prismatic equivalent) closer to the target.

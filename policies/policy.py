@@ -183,10 +183,12 @@ class MPPIPolicy:
         self.dynamics = make_dynamics(self.dynamics_name, self.robot, model, self.mppi.config.num_samples)
         self.rng = np.random.default_rng(self.seed)
         self.mppi.reset(self.seed)
-        target = float(self.base.target_qpos[0])
+        start, target = float(self.base.start_qpos[0]), float(self.base.target_qpos[0])
         joint = self.base.object_spec.joint
-        five_degrees = MOVED_THRESHOLD_DEG * per_degree(joint.type, joint.range)
-        self.scheduler.reset(target, five_degrees, 0.0, motion_threshold=five_degrees)
+        unit = per_degree(joint.type, joint.range)
+        # the scheduler stops where the env's protocol counts the task done, not earlier (vatmart: 15% of the task)
+        self.scheduler.reset(target, self.base.protocol.target_tolerance(start, target, unit), 0.0,
+                             motion_threshold=MOVED_THRESHOLD_DEG * unit)
         self.pose: InteractionPose | None = None
         self.pose_object_q = 0.0
         self.tried: list[InteractionPose] = []

@@ -104,3 +104,21 @@ def test_heads_take_contexts_of_any_batch_shape():
     assert torch.allclose(quaternion.norm(dim=-1), torch.ones(2, 3), atol=1e-6)
     assert network.affordance_logit(context, quaternion).shape == (2, 3)
     assert bool(((network.actionability_score(context) >= 0) & (network.actionability_score(context) <= 1)).all())
+
+
+def test_the_fed_points_are_a_uniform_draw_that_always_holds_the_movable_part():
+    import numpy as np
+
+    from baselines.affordance.inference import fed_points
+
+    mask = np.zeros(50_000, dtype=bool)
+    mask[::10] = True  # a part the draw sees anyway: the plain uniform draw, unchanged
+    assert np.array_equal(fed_points(mask, 4096, np.random.default_rng(3)),
+                          np.random.default_rng(3).choice(50_000, size=4096, replace=False))
+    sliver = np.zeros(50_000, dtype=bool)
+    sliver[[7, 49_999]] = True  # two points that 4096 draws of 50 000 miss (for this seed)
+    assert not sliver[np.random.default_rng(3).choice(50_000, size=4096, replace=False)].any()
+    fed = fed_points(sliver, 4096, np.random.default_rng(3))
+    assert len(fed) == 4096 and set(np.flatnonzero(sliver)) <= set(fed.tolist())
+    small = np.ones(100, dtype=bool)  # fewer points than fed: drawn with replacement
+    assert len(fed_points(small, 4096, np.random.default_rng(0))) == 4096

@@ -211,12 +211,23 @@ def test_a_shipped_checkpoint_loads_safely_has_its_card_and_proposes(path):
         obs, _ = env.reset(seed=1)
         cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
         signed = 0.5 if task == "open" else -0.5
-        if state.get("kind") == "vatmart":
-            pose = model.best_trajectory(cloud, signed, np.random.default_rng(0))
-            assert len(pose.waypoints) == WAYPOINTS and 0.0 <= pose.score <= 1.0
-        else:
-            poses = model.best_poses(cloud, task=signed, n=2)
-            assert len(poses) == 2 and poses[0].score >= poses[1].score
+        # the whole view, then a sliver of the part: one point that the uniform draw of fed points (each model's first
+        # draw from its generator, seeded 0 here) misses
+        size = len(cloud["xyz"])
+        drawn = set(np.random.default_rng(0).choice(size, size=model.points, replace=size < model.points).tolist())
+        missed = [i for i in np.flatnonzero(cloud["movable_mask"]) if i not in drawn]
+        sliver = dict(cloud, movable_mask=np.zeros_like(cloud["movable_mask"]))
+        sliver["movable_mask"][missed[0]] = True
+        for seen, n in ((cloud, 2), (sliver, 1)):
+            if state.get("kind") == "vatmart":
+                pose = model.best_trajectory(seen, signed, np.random.default_rng(0))
+                assert len(pose.waypoints) == WAYPOINTS and 0.0 <= pose.score <= 1.0
+            else:
+                poses = model.best_poses(seen, task=signed, n=n)
+                assert len(poses) == n and poses[0].score >= poses[-1].score
+                pose = poses[0]
+        # on the sliver, the pose is at its point (the standoff off the surface aside)
+        assert np.linalg.norm(pose.point - cloud["xyz"][sliver["movable_mask"]][0]) < 0.02
         env.close()
 
 

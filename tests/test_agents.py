@@ -117,6 +117,18 @@ def test_mppi_policy_contract_and_determinism():
     assert np.array_equal(actions[0], actions[1])
 
 
+def test_the_scheduler_stops_where_the_protocol_counts_success():
+    for protocol, rule in (("vatmart", lambda start, target: 0.15 * abs(target - start)),
+                           ("full", lambda start, target: math.radians(5.0))):
+        env, _ = make("AgentAware/CloseOven-v0", protocol=protocol)
+        obs, info = env.reset(seed=2)
+        policy = MPPIPolicy(baselines.make_agent("oracle"), env, seed=0)
+        policy.reset(obs, info)
+        # not the 5 degrees of "full" under vatmart: the task would stop short of its 15%-of-task success
+        assert policy.scheduler.tolerance == pytest.approx(rule(float(info["start_qpos"][0]), float(info["target_qpos"][0])))
+        env.close()
+
+
 class _Blind:
     """A proposer that sees no pose ``blind_for`` times, then delegates to the oracle."""
 

@@ -69,6 +69,19 @@ def test_success_rules():
     assert not vatmart.success(start, target, at(50.9), unit) and vatmart.success(start, target, at(51.1), unit)
 
 
+@pytest.mark.parametrize("name", sorted(PROTOCOLS))
+@pytest.mark.parametrize("task_deg", [10.0, 30.0, 60.0])
+def test_the_target_tolerance_is_where_the_protocol_counts_success(name, task_deg):
+    unit = math.radians(1.0)
+    start, target = 0.0, math.radians(task_deg)
+    protocol = get_protocol(name)
+    tolerance = protocol.target_tolerance(start, target, unit)
+    judged = lambda error: bool(protocol.success(start, target, target - error, unit))  # noqa: E731
+    assert judged(0.99 * tolerance)  # a controller that stops within the tolerance has succeeded
+    if name != "sample":  # sample's success (5 degrees moved) comes earlier, far from the target
+        assert not judged(1.01 * tolerance)
+
+
 def test_protocol_time_budgets():
     assert PROTOCOLS["sample"].time_limit_s == 70.0
     assert PROTOCOLS["full"].time_limit_s == 340.0

@@ -34,6 +34,22 @@ def shipped_checkpoint(agent: str, task: str, directory: str | Path | None = Non
     return path if path.is_file() else None
 
 
+def fed_points(movable_mask: np.ndarray, points: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices (``points``,) of the cloud points a network is fed: a uniform draw that holds a movable point.
+
+    A movable part that fills only a sliver of the view can be missed by the draw; its points then take the draw's
+    first places (all of them, up to ``points``), so the networks always have points to score.
+    ``movable_mask`` (N,) must hold at least one True.
+    """
+    size = len(movable_mask)
+    fed = rng.choice(size, size=points, replace=size < points)
+    if not movable_mask[fed].any():
+        movable = np.flatnonzero(movable_mask)
+        taken = rng.permutation(movable)[:points]
+        fed[: len(taken)] = taken
+    return fed
+
+
 def quaternion_to_rotation(quaternion: torch.Tensor) -> torch.Tensor:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) (w, x, y, z)."""
     w, x, y, z = quaternion.unbind(-1)
@@ -78,7 +94,7 @@ class AffordanceModel:
         movable = np.flatnonzero(cloud["movable_mask"])
         if len(movable) == 0:
             raise ValueError("the cloud shows none of the movable part: no pose to propose")
-        fed = rng.choice(len(cloud["xyz"]), size=self.points, replace=len(cloud["xyz"]) < self.points)
+        fed = fed_points(np.asarray(cloud["movable_mask"]), self.points, rng)
         xyz, _, _ = normalize_cloud(torch.as_tensor(np.asarray(cloud["xyz"])[fed], dtype=torch.float32)[None])
         on_part = np.flatnonzero(np.asarray(cloud["movable_mask"])[fed])
         context = point_context(self.network, xyz, torch.as_tensor(on_part)[None], torch.tensor([float(task)]))[0]

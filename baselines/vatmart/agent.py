@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from baselines.affordance.inference import CHECKPOINT_DIR, observed_task
+from baselines.affordance.inference import CHECKPOINT_DIR, fed_points, observed_task
 from baselines.affordance.network import normalize_cloud
 from baselines.registry import register_agent
 from baselines.vatmart.network import VatMartNetwork, network_from_config, orientation_from_columns
@@ -55,7 +55,7 @@ class VatMartModel:
         if not movable.any():
             raise ValueError("the cloud shows none of the movable part: no trajectory to propose")
         xyz_all = np.asarray(cloud["xyz"])
-        fed = rng.choice(len(xyz_all), size=self.points, replace=len(xyz_all) < self.points)
+        fed = fed_points(movable, self.points, rng)
         xyz, _, scale = normalize_cloud(torch.as_tensor(xyz_all[fed], dtype=torch.float32)[None])
         on_part = np.flatnonzero(movable[fed])
         context = self.network.context(xyz, torch.as_tensor(on_part)[None], torch.tensor([float(task)]))[0]
