@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import math
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -301,7 +302,7 @@ def _plot(table: Table, path: Path) -> Path:
     axes.set_xticks(range(len(groups)), groups, rotation=15)
     axes.set_ylim(0, 1.05)
     axes.set_ylabel("success rate (95% Wilson interval); black: paper")
-    axes.set_title(table.title, fontsize=9)
+    axes.set_title(textwrap.fill(table.title, 110), fontsize=9)  # a long title is wrapped, not cut at the edges
     handles, labels = axes.get_legend_handles_labels()
     if handles:
         axes.legend(fontsize=7)

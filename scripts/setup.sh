@@ -8,10 +8,12 @@ need_apt=()
 for pkg in libusb-1.0-0 libgomp1 gcc libc6-dev; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need_apt+=("$pkg")
 done
+# a headless Chromium shows the leaderboard page as a browser does (tests/test_leaderboard_page.py drives it)
+dpkg -s chromium-headless-shell >/dev/null 2>&1 || need_apt+=(chromium-headless-shell)
 if [ ${#need_apt[@]} -gt 0 ]; then
     SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}"
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
 fi
 
 # A render device for SAPIEN (cameras, shaded images): Mesa's lavapipe Vulkan driver, 24.3 or newer (SAPIEN
