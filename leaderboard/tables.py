@@ -37,8 +37,8 @@ PAPER_TABLE2 = {  # (paper row, closed loop) -> (open, close) task success rate,
 }
 TABLE3_COLUMNS = (("close", "revolute", "close door"), ("open", "revolute", "open door"),
                   ("close", "prismatic", "close drawer"), ("open", "prismatic", "open drawer"))
-PAPER_TABLE3 = {  # (paper row, closed loop or None) -> the four columns, %
-    ("VAT-Mart", None): (36.5, 14.3, 38.3, 31.1),
+PAPER_TABLE3 = {  # (paper row, closed loop) -> the four columns, %
+    ("VAT-Mart", False): (36.5, 14.3, 38.3, 31.1),  # one trajectory, never re-planned: this suite's fixed pose
     ("Agent-aware", False): (44.0, 49.0, 68.0, 46.5),
     ("Agent-aware", True): (65.8, 66.7, 80.5, 59.1),
 }
@@ -185,14 +185,14 @@ def _table1(sets: list[ResultSet]) -> Table:
                  rows, bars)
 
 
-def _mode(closed: bool | None) -> str:
-    return "-" if closed is None else "closed loop" if closed else "fixed pose"
+def _mode(closed: bool) -> str:
+    return "closed loop" if closed else "fixed pose"
 
 
 def _by_mode(title: str, sets: list[ResultSet], columns: list[tuple[str, dict]], paper: dict) -> Table:
     """Task success per (mode, agent) row, one column per cell (label, spec fields it selects).
 
-    The paper's ``paper[(row name, closed loop or None)]`` stands beside each; the paper's rows that no result
+    The paper's ``paper[(row name, closed loop)]`` stands beside each; the paper's rows that no result
     matches come at the end.
     """
     header = ["mode", "agent"] + [h for label, _ in columns for h in (label, f"paper {label}")]
@@ -200,7 +200,7 @@ def _by_mode(title: str, sets: list[ResultSet], columns: list[tuple[str, dict]],
     for closed in (True, False):
         for s in sets:
             name = PAPER_NAMES.get(s.agent)
-            key = (name, closed) if (name, closed) in paper else (name, None)  # None: the paper ran one mode
+            key = (name, closed)
             reported = paper.get(key)
             shown.add(key)
             cells = []

@@ -200,13 +200,13 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
         main(["leaderboard", "table", "--suite", "paper-table3", "--results", str(tmp_path)])
     four = tables.suite_table("paper-table4", [("mine", tmp_path)])
     assert ["OPEN", "(paper) Agent-aware, sim", "100%", "50 ± 52", "2.0 ± 1.6", "1.0 ± 0.2", "-"] in four.rows
-    # each agent with a paper row stands beside it; VAT-Mart's one row (the paper ran it in one mode) beside both modes
+    # each agent with a paper row stands beside it; VAT-Mart's (one trajectory, never re-planned) beside fixed pose
     three = load_suite("paper-table3")
     _result_file(tmp_path / "vat" / "paper-table3" / "vat_mart.jsonl", "paper-table3",
                  [dict(_episode(i, False), id=three.episodes[i].id) for i in range(8)], limit=8, agent="vat_mart")
     rows = {tuple(r[:2]): r for r in tables.suite_table("paper-table3", [("mine", tmp_path / "vat")]).rows}
-    assert all(rows[(mode, "vat_mart v1 (mine, first 8)")][3:10:2] == ["36.5%", "14.3%", "38.3%", "31.1%"]
-               for mode in ("closed loop", "fixed pose"))
+    assert rows[("fixed pose", "vat_mart v1 (mine, first 8)")][3:10:2] == ["36.5%", "14.3%", "38.3%", "31.1%"]
+    assert rows[("closed loop", "vat_mart v1 (mine, first 8)")][3:10:2] == ["-"] * 4
     assert not any("(paper) VAT-Mart" in name for _, name in rows)
     _result_file(tmp_path / "ik" / "paper-table1" / "ee_aware_ik.jsonl", "paper-table1",
                  [dict(_episode(i, False), id=f"paper-table1/{i:05d}") for i in range(2)], limit=2, agent="ee_aware_ik")
