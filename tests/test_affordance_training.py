@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -85,7 +86,10 @@ def test_a_run_from_before_validation_loss_weighed_each_held_out_episode_once():
 
 def test_collect_then_train_then_resume(tmp_path):
     data = tmp_path / "data"
-    collect(CollectConfig(task="open", robot="floating_finger", episodes=6, shard_size=3), data, quiet=True)
+    collect(CollectConfig(task="open", robot="floating_finger", episodes=9, shard_size=3), data, quiet=True)
+    # the collection as it stood after its first two shards: the run starts on those 6 episodes
+    whole = (data / "manifest.json").read_text()
+    (data / "manifest.json").write_text(json.dumps({k: v for k, v in json.loads(whole).items() if k != "shard-00002.jsonl"}))
     dataset = PoseDataset([data], points=128, balance=None)
     assert len(dataset) == 6 and len(dataset.objects) == 6  # every episode a new procedural object
     sample = dataset[0]
@@ -112,11 +116,16 @@ def test_collect_then_train_then_resume(tmp_path):
     assert release.stop_reason({**state, "stale": 12}) == "stopped by early stopping"
     assert release.stop_reason({**state, "stale": 3, "training": {**state["training"], "max_epochs": 5}}) == (
         "not finished: released with 3 of the 12 epochs without a 5% improvement that stop it")
-    # a later run continues from the last epoch
-    train([data], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
+    # a later run continues from the last epoch, on the episodes it started with though the collection has grown
+    (data / "manifest.json").write_text(whole)
+    train([data.resolve()], out, TrainConfig(**{**settings.__dict__, "max_epochs": 3}), network, quiet=True)
     with open(out / "log.csv") as log:
         rows = list(csv.DictReader(log))
     assert [int(row["epoch"]) for row in rows] == [1, 2, 3] and "val_affordance_auc" in rows[0]
+    resumed = torch.load(out / "last.pt", weights_only=True)
+    assert resumed["samples"] == state["samples"] and resumed["provenance"][str(data.resolve())]["episodes"] == 6
+    with pytest.raises(ValueError, match="resume it with its own --data"):
+        train([data, tmp_path / "other"], out, TrainConfig(**{**settings.__dict__, "max_epochs": 4}), network, quiet=True)
 
 
 @pytest.mark.parametrize("validation_loss", sorted(VALIDATION_LOSSES))

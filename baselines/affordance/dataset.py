@@ -66,17 +66,20 @@ class PoseDataset(torch.utils.data.Dataset):
             episodes as collected.
         seed: for balancing and for the clouds' resampling (sample i draws with ``seed + i``, so a repeated
             episode is a new draw of its cloud).
-        episodes: read only the first this many episodes of each dataset (None: all of its finished shards).
+        episodes: read only the first this many episodes of each dataset (None: all of its finished shards), or a
+            dict of that number per dataset (keyed by the directory as given).
 
     Attributes:
         provenance: per dataset, the records' SHA-256 of each shard read (``shards``) and the ``episodes`` read.
     """
 
     def __init__(self, directories, points: int = 4096, objects: set[str] | None = None,
-                 balance: str | None = "dropping", seed: int = 0, episodes: int | None = None):
+                 balance: str | None = "dropping", seed: int = 0, episodes: int | dict[str, int] | None = None):
         self.provenance = {}
         loaded = []
+        limits = episodes
         for directory in map(Path, directories):
+            episodes = limits.get(str(directory)) if isinstance(limits, dict) else limits
             collection = Collection.open(directory)
             self._check(directory, collection)
             collection.verify()

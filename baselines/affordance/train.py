@@ -12,7 +12,7 @@ epoch appends a row to ``log.csv``, writes the same scalars as TensorBoard event
 ``torch.load(path, weights_only=True)`` reads them, with the network's config and
 the data's provenance (each collection's shard checksums). Training resumes from
 ``last.pt`` when one is there, with the settings it was started with (only ``max_epochs`` may
-change).
+change) and on the episodes it was started with, though a collection still under way has added more since.
 """
 
 from __future__ import annotations
@@ -182,6 +182,24 @@ def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
     return state
 
 
+def resumed_episodes(data, state: dict) -> dict[str, int]:
+    """Per dataset of ``data``, the episodes that the run of checkpoint ``state`` was started on.
+
+    A collection may have grown since; a resumed run keeps its training and validation sets. Raises ValueError
+    where ``data`` names other datasets than the run's.
+    """
+    read = {directory: taken["episodes"] for directory, taken in _by_path(state["provenance"]).items()}
+    if set(read) != {Path(directory).resolve() for directory in data}:
+        raise ValueError(f"the run was trained on {sorted(state['provenance'])}, not {sorted(map(str, data))}: "
+                         "resume it with its own --data, or train into a new folder")
+    return {str(Path(directory)): read[Path(directory).resolve()] for directory in data}
+
+
+def _by_path(provenance: dict) -> dict:
+    """``provenance`` keyed by each dataset's resolved path (a run may name its data relative or absolute)."""
+    return {Path(directory).resolve(): taken for directory, taken in provenance.items()}
+
+
 def train(data, out: str | Path, config: TrainConfig | None = None, network_config=None, quiet: bool = False,
           kind: ModelKind = POSE_MODULE) -> dict:
     """Train a ``kind`` network on the datasets ``data`` (folders) into ``out``; returns the last epoch's row and the best.
@@ -194,7 +212,11 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     last = out / "last.pt"
     state = resumable_state(out, config)
     torch.manual_seed(config.seed)
-    everything = kind.dataset(data, config.points, balance=None, seed=config.seed, episodes=config.data_episodes or None)
+    episodes = resumed_episodes(data, state) if state else config.data_episodes or None
+    everything = kind.dataset(data, config.points, balance=None, seed=config.seed, episodes=episodes)
+    if state and _by_path(everything.provenance) != _by_path(state["provenance"]):
+        raise ValueError(f"{last} was trained on other records than {data} now holds in its first episodes "
+                         "(a shard's checksum differs): train into a new folder")
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
     training = everything.subset(training_objects, config.balance_by if config.balance else None, config.seed)
     # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes
