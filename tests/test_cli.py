@@ -198,8 +198,10 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
 
     digest = file_sha256(run / "best.pt")
     gate = tmp_path / "gate.jsonl"
-    gate.write_text("".join(json.dumps(dict(index=i, seed=1_000_000 + i, model=i < 6, random=i in (0, 7),
-                                            checkpoint_sha256=digest)) + "\n" for i in range(10)))
+    # the random pose of object 7 moved the part on its way but was not reached: no success by Table I's count
+    gate.write_text("".join(json.dumps(dict(index=i, seed=1_000_000 + i, model=i < 6, model_reached=True,
+                                            random=i in (0, 7), random_reached=i != 7, checkpoint_sha256=digest)) + "\n"
+                            for i in range(10)))
     pairs = [dict(reward=[1, 0], sample_success=[True, True], reached=[True, True], precheck=""),
              dict(reward=[0, 0], sample_success=[False, True], reached=[True, True], precheck="contact"),
              dict(reward=[1, 1], sample_success=[True, True], reached=[True, True], precheck="ik")]
@@ -209,7 +211,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
           str(gate), "--labels", str(labels), "--labels-before", str(labels)])
     gated = (tmp_path / "gated" / "agent_aware-open.md").read_text()
     # only the top proposal succeeds on objects 1-5, only the random pose on 7: P(X >= 5), X ~ B(6, 1/2) = 7/64
-    assert "| 6/10 (60.0%) | 2/10 (20.0%) | 5 | 1 | p = 0.11 | does not pass (p < 0.01) |" in gated
+    assert "| 6/10 (60.0%) | 1/10 (10.0%) | 5 | 0 | p = 0.031 | does not pass (p < 0.01) |" in gated
+    assert "push during the reach included): top proposal 6/10, random pose 2/10." in gated
     assert "env seeds 1000000..1000009" in gated and f"Per-object outcomes: `{gate}`." in gated
     # before: check ik refuses the third, reward interaction: 1 of 3 differs; this data's (ik, interaction): the same
     assert "| before: the paper's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated

@@ -200,15 +200,16 @@ def test_the_sign_test_of_the_shipping_gate():
 def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys, tmp_path):
     from aae.cli import main
     from baselines.affordance.collect import file_sha256
+    from baselines.affordance.gate import ROW_KEYS
     from baselines.affordance.inference import CHECKPOINT_DIR
 
     main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-close.pt"), "--task", "close", "--robot",
           "floating_finger", "--objects", "2", "--out", str(tmp_path / "gate.jsonl")])
     out = capsys.readouterr().out
-    assert "close, floating_finger: 2 unseen objects (env seeds 1000000...1000001); top proposal" in out
-    assert "sign test p = " in out and "(p < 0.01)" in out
+    assert "close, floating_finger: 2 unseen objects (env seeds 1000000...1000001); reached and moved: top proposal" in out
+    assert "sign test p = " in out and "(p < 0.01)" in out and "moved, reached or not: " in out
     rows = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
-    assert [row["seed"] for row in rows] == [1000000, 1000001] and all({"model", "random"} <= set(row) for row in rows)
+    assert [row["seed"] for row in rows] == [1000000, 1000001] and all(ROW_KEYS <= set(row) for row in rows)
     # each row names the checkpoint file it ran, so a model card is built from this checkpoint's gate alone
     assert {row["checkpoint_sha256"] for row in rows} == {file_sha256(CHECKPOINT_DIR / "ee_aware-close.pt")}
     # run again on one more object with the same file: only that object is tried, the first two are kept as they were
@@ -219,3 +220,17 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     with pytest.raises(ValueError, match="holds another gate run"):
         main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "close", "--robot",
               "floating_finger", "--objects", "3", "--out", str(tmp_path / "gate.jsonl")])
+
+
+def test_a_gate_counts_a_success_as_table_one_does_reached_and_moved():
+    from baselines.affordance.gate import gate_counts
+
+    def row(model, model_reached, random, random_reached):
+        return dict(model=model, model_reached=model_reached, random=random, random_reached=random_reached)
+
+    # a push during an unreached pose's reach moved the part: no success, though the env's sample success holds
+    counts = gate_counts([row(True, True, True, False), row(True, True, False, True), row(False, False, True, True)])
+    assert (counts["model"], counts["random"], counts["wins"], counts["losses"]) == (2, 1, 2, 1)
+    assert (counts["model_moved"], counts["random_moved"]) == (2, 2)
+    with pytest.raises(ValueError, match="from before the reach was recorded"):
+        gate_counts([dict(model=True, random=False)])

@@ -255,9 +255,10 @@ def gate(checkpoint: str, task: str, robot: str, objects: int, workers: int, out
     config = gate_config(task, robot)
     result = task_gate(checkpoint, config, objects, workers, out)
     print(f"gate, {checkpoint}, {task}, {robot}: {objects} unseen objects (env seeds {config.seed}..."
-          f"{config.seed + objects - 1}); top proposal {result['model']}/{objects}, random pose "
+          f"{config.seed + objects - 1}); reached and moved: top proposal {result['model']}/{objects}, random pose "
           f"{result['random']}/{objects}; alone {result['wins']} against {result['losses']}, sign test p = "
-          f"{result['p']:.2g}: {'passes' if result['passes'] else 'does not pass'} (p < {GATE_P})")
+          f"{result['p']:.2g}: {'passes' if result['passes'] else 'does not pass'} (p < {GATE_P}); moved, reached or "
+          f"not: {result['model_moved']}/{objects} and {result['random_moved']}/{objects}")
     return result
 
 

@@ -4,9 +4,11 @@ On each of N unseen objects (env seeds from :data:`GATE_SEED`, ovens and dishwas
 turn), the robot's camera observes the object once; from that cloud the checkpoint's
 top proposal and the random agent's pose are drawn, and the robot tries each from the
 same start (:func:`~baselines.affordance.collect.try_pose`: one interaction, never
-re-planned, the env's sample success as the outcome). A checkpoint ships when its
-pose succeeds more often, significant at p < 0.01 by a one-sided paired sign test on
-the objects where exactly one of the two succeeded.
+re-planned). A pose succeeds as Table I counts a sample success: it was reached, and
+the part moved 5 deg toward the target. A checkpoint ships when its pose succeeds more
+often, significant at p < 0.01 by a one-sided paired sign test on the objects where
+exactly one of the two succeeded. Each row also keeps the env's sample success alone
+(the part moved, a push during the reach included), which the counts report beside.
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ def gate_object(arguments) -> dict:
         outcome = {}
         for name, pose in poses.items():
             obs, info = env.reset(seed=seed)
-            outcome[name] = bool(try_pose(config, env, pose, obs, info, seed, seed)["reward"])
+            tried = try_pose(config, env, pose, obs, info, seed, seed)
+            outcome[name], outcome[f"{name}_reached"] = bool(tried["reward"]), bool(tried["reached"])
     finally:
         env.close()
     return dict(index=index, seed=seed, **outcome)
@@ -66,15 +69,14 @@ def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: in
     ``out``: a JSON-lines file each object's row is appended to (fsynced) as it ends; a gate run again with the same
     file resumes, trying only the objects it lacks.
 
-    Returns the per-object ``rows`` by object (each names the checkpoint file's SHA-256) and the counts:
-    ``model`` and ``random`` successes, ``wins`` (the model's pose alone succeeded), ``losses`` (the random pose
-    alone), the sign test's ``p`` and whether it ``passes``.
+    Returns the per-object ``rows`` by object (each names the checkpoint file's SHA-256) and :func:`gate_counts`.
     """
     digest = file_sha256(checkpoint)
     done = {}
     for row in read_json_lines(out) if out is not None else []:
-        if row.get("checkpoint_sha256") != digest or row["seed"] != config.seed + row["index"]:
-            raise ValueError(f"{out} holds another gate run (another checkpoint or other seeds): give a new --out")
+        if row.get("checkpoint_sha256") != digest or row["seed"] != config.seed + row["index"] or ROW_KEYS - set(row):
+            raise ValueError(f"{out} holds another gate run (another checkpoint, other seeds, or rows from before the "
+                             "reach was recorded): give a new --out")
         done[row["index"]] = row
     jobs = [(str(checkpoint), config, index) for index in range(objects) if index not in done]
     pool = None
@@ -95,13 +97,28 @@ def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: in
     return dict(rows=rows, **gate_counts(rows))
 
 
+ROW_KEYS = {"model", "model_reached", "random", "random_reached"}
+"""Each pose's outcomes in a gate row: the env's sample success (the part moved 5 deg toward the target) and the reach."""
+
+
 def gate_counts(rows: list[dict]) -> dict:
-    """The gate's counts over its per-object ``rows``, each with ``model`` and ``random`` outcomes (see :func:`task_gate`)."""
-    wins = sum(row["model"] and not row["random"] for row in rows)
-    losses = sum(row["random"] and not row["model"] for row in rows)
+    """The gate's counts over its per-object ``rows`` (:data:`ROW_KEYS`, see :func:`task_gate`).
+
+    ``model`` and ``random``: the poses' successes (reached, and the part moved); ``wins``: the model's pose alone
+    succeeded; ``losses``: the random pose alone; the sign test's ``p`` and whether it ``passes``. Beside them,
+    ``model_moved`` and ``random_moved`` count the env's sample success alone (a push during the reach included).
+    Raises ValueError for rows without the reach (gate files written before it was recorded).
+    """
+    if any(ROW_KEYS - set(row) for row in rows):
+        raise ValueError(f"gate rows need {sorted(ROW_KEYS)}: rows from before the reach was recorded count a push "
+                         "during the reach as a success; run the gate again into a new file")
+    succeeded = [{name: row[name] and row[f"{name}_reached"] for name in ("model", "random")} for row in rows]
+    wins = sum(s["model"] and not s["random"] for s in succeeded)
+    losses = sum(s["random"] and not s["model"] for s in succeeded)
     p = sign_test(wins, losses)
-    return dict(objects=len(rows), model=sum(row["model"] for row in rows), random=sum(row["random"] for row in rows),
-                wins=wins, losses=losses, p=p, passes=p < GATE_P and wins > losses)
+    return dict(objects=len(rows), model=sum(s["model"] for s in succeeded), random=sum(s["random"] for s in succeeded),
+                wins=wins, losses=losses, p=p, passes=p < GATE_P and wins > losses,
+                model_moved=sum(row["model"] for row in rows), random_moved=sum(row["random"] for row in rows))
 
 
 def gate_config(task: str, robot: str, objects_seed: int = GATE_SEED) -> CollectConfig:

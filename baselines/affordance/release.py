@@ -133,13 +133,17 @@ def gate_section(gate: Path, checkpoint: Path) -> str:
         "",
         f"On {counts['objects']} unseen objects (env seeds {min(seeds)}..{max(seeds)}), the top proposal and the random "
         "pose, drawn from one observed cloud and each tried once from the same start (`aae gate`: no feasibility check, "
-        f"the env's sample success over a {GATE_INTERACT_S:g} s interaction):",
+        f"a {GATE_INTERACT_S:g} s interaction). A pose succeeds as Table I counts it: reached, and the part moved 5 deg "
+        "toward the target:",
         "",
         "| top proposal | random pose | only the top proposal | only the random pose | one-sided sign test | gate |",
         "|---|---|---|---|---|---|",
         f"| {counts['model']}/{counts['objects']} ({counts['model'] / counts['objects']:.1%}) | {counts['random']}/"
         f"{counts['objects']} ({counts['random'] / counts['objects']:.1%}) | {counts['wins']} | {counts['losses']} | "
         f"p = {counts['p']:.2g} | {'passes' if counts['passes'] else 'does not pass'} (p < {GATE_P}) |",
+        "",
+        f"Counting the env's sample success alone (the part moved, a push during the reach included): top proposal "
+        f"{counts['model_moved']}/{counts['objects']}, random pose {counts['random_moved']}/{counts['objects']}.",
         "",
         f"Per-object outcomes: `{gate}`.",
         "",
