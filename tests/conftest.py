@@ -81,10 +81,12 @@ def configurations_in_front(base, robot, count: int, generator, x=(0.5, 1.2)):
     return q
 
 
-def synthetic_collection(directory, rewards) -> None:
+def synthetic_collection(directory, rewards, reached=None, sample_success=None) -> None:
     """An ``aae collect --task open --robot floating_finger`` folder, in the collector's format.
 
-    It holds one shard of ``len(rewards)`` episodes on as many objects (random 200-point clouds) with these rewards.
+    It holds one shard of ``len(rewards)`` episodes on as many objects (random 200-point clouds) with these rewards,
+    every pose reached unless ``reached`` says otherwise; records carry ``sample_success`` only where it is given
+    (as records written before it was kept).
     """
     import json
 
@@ -98,9 +100,10 @@ def synthetic_collection(directory, rewards) -> None:
         collection.save_episode(0, i, dict(
             xyz=rng.uniform(-0.3, 0.3, (200, 3)).astype(np.float16), normal=np.tile(np.float16([1, 0, 0]), (200, 1)),
             movable=np.arange(200) < 100, point=np.int32(i), rotation=np.eye(3, dtype=np.float32), reward=np.int8(reward),
-            reached=np.bool_(True), task=np.float32(0.5), start_object=np.float32(0), target=np.float32(1),
-            start_robot=np.zeros(6, np.float32), episode=np.int64(i), seed=np.int64(i),
-            params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})), wall_s=np.float32(2.0)))
+            reached=np.bool_(True if reached is None else reached[i]), task=np.float32(0.5),
+            start_object=np.float32(0), target=np.float32(1), start_robot=np.zeros(6, np.float32), episode=np.int64(i),
+            seed=np.int64(i), params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})),
+            wall_s=np.float32(2.0), **({} if sample_success is None else dict(sample_success=np.bool_(sample_success[i])))))
     collection.finish_shard(0)
 
 

@@ -84,6 +84,23 @@ def test_a_run_from_before_validation_loss_weighed_each_held_out_episode_once():
         "differs from the paper's recipe in: validation_loss natural (paper balanced)")
 
 
+def test_a_sample_is_labelled_by_its_recorded_reward_or_by_table_ones_sample_success(tmp_path):
+    # the env's sample success holds for poses 0-2, but pose 1 was never reached (a push on its way)
+    synthetic_collection(tmp_path / "data", [1, 1, 0, 0], reached=[True, False, True, True],
+                         sample_success=[True, True, True, False])
+    recorded = PoseDataset([tmp_path / "data"], points=64, balance=None)
+    table_one = PoseDataset([tmp_path / "data"], points=64, balance=None, label="reached_success")
+    assert [r["reward"] for r in recorded.records] == [1.0, 1.0, 0.0, 0.0]
+    assert [r["reward"] for r in table_one.records] == [1.0, 0.0, 1.0, 0.0]
+    synthetic_collection(tmp_path / "old", [1, 0])
+    with pytest.raises(ValueError, match="before the sample success was kept"):
+        PoseDataset([tmp_path / "old"], points=64, balance=None, label="reached_success")
+    with pytest.raises(ValueError, match="label is one of"):
+        TrainConfig(label="interaction")
+    assert release.recipe_deviations(dataclasses.asdict(TrainConfig(label="reached_success"))) == (
+        "differs from the paper's recipe in: label reached_success (paper reward)")
+
+
 def test_collect_then_train_then_resume(tmp_path):
     data = tmp_path / "data"
     collect(CollectConfig(task="open", robot="floating_finger", episodes=9, shard_size=3), data, quiet=True)

@@ -39,6 +39,7 @@ from agent_aware_envs.robots import ROBOT_UIDS
 from baselines.affordance.config import (
     BALANCING,
     INTERACTIONS,
+    LABELS,
     MODEL_KINDS,
     PRECHECKS,
     REWARDS,
@@ -91,7 +92,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_train.add_argument("--epochs", type=int, default=TrainConfig.max_epochs,
                          help="at most this many (early stopping may end sooner)")
     p_train.add_argument("--points", type=int, default=TrainConfig.points)
-    choices = dict(balance_by=sorted(BALANCING), validation_loss=sorted(VALIDATION_LOSSES))
+    choices = dict(balance_by=sorted(BALANCING), validation_loss=sorted(VALIDATION_LOSSES), label=sorted(LABELS))
     for key, text in RECIPE_FLAGS.items():
         default = TrainConfig.__dataclass_fields__[key].default
         # None: only the flags given are recorded and passed, the rest keep TrainConfig's (the paper's) values
@@ -278,6 +279,8 @@ RECIPE_FLAGS = {
                        "follow: successes and failures half each (balanced), or each episode once (natural)",
     "seed": "the split's, the balancing's, the sampling's and the initial weights' seed",
     "data_episodes": "train on the first this many episodes of each dataset (0: all)",
+    "label": "a sample's label: the reward its collection recorded, or Table I's sample success (the pose reached "
+             "and the part moved 5 deg toward the target), both read from the records",
 }
 """TrainConfig fields with an ``aae train`` flag (``--learning-rate`` and so on); unset ones keep the paper's value."""
 

@@ -118,6 +118,8 @@ class TrainConfig:
             schedule and early stopping follow (a key of :data:`VALIDATION_LOSSES`).
         seed: for the split, the balancing, the sampling and the initial weights.
         data_episodes: train on the first this many episodes of each dataset; 0 takes every finished shard.
+        label: what a pose-module sample's label is (a key of :data:`LABELS`): the reward its collection recorded,
+            or Table I's sample success, read from the record's reach flag and sample success.
     """
 
     learning_rate: float = 1e-4
@@ -136,12 +138,23 @@ class TrainConfig:
     validation_loss: str = "balanced"
     seed: int = 0
     data_episodes: int = 0
+    label: str = "reward"
 
     def __post_init__(self):
         if self.balance_by not in BALANCING:
             raise ValueError(f"balance_by is one of {sorted(BALANCING)}, not {self.balance_by!r}")
         if self.validation_loss not in VALIDATION_LOSSES:
             raise ValueError(f"validation_loss is one of {sorted(VALIDATION_LOSSES)}, not {self.validation_loss!r}")
+        if self.label not in LABELS:
+            raise ValueError(f"label is one of {sorted(LABELS)}, not {self.label!r}")
+
+
+LABELS = {
+    "reward": "the reward the collection recorded (its --reward: the interaction's 5 deg, or the env's sample success)",
+    "reached_success": "Table I's sample success: the pose was reached and the part moved 5 deg toward the target "
+                       "(a push during the reach of a pose never reached is no success)",
+}
+"""The labels of :attr:`TrainConfig.label`; both are read from the records, so a dataset is not collected again."""
 
 
 VALIDATION_LOSSES = {

@@ -68,14 +68,16 @@ class PoseDataset(torch.utils.data.Dataset):
             episode is a new draw of its cloud).
         episodes: read only the first this many episodes of each dataset (None: all of its finished shards), or a
             dict of that number per dataset (keyed by the directory as given).
+        label: the samples' label (a key of :data:`~baselines.affordance.config.LABELS`).
 
     Attributes:
         provenance: per dataset, the records' SHA-256 of each shard read (``shards``) and the ``episodes`` read.
     """
 
     def __init__(self, directories, points: int = 4096, objects: set[str] | None = None,
-                 balance: str | None = "dropping", seed: int = 0, episodes: int | dict[str, int] | None = None):
-        self.provenance = {}
+                 balance: str | None = "dropping", seed: int = 0, episodes: int | dict[str, int] | None = None,
+                 label: str = "reward"):
+        self.provenance, self.label = {}, label
         loaded = []
         limits = episodes
         for directory in map(Path, directories):
@@ -111,8 +113,11 @@ class PoseDataset(torch.utils.data.Dataset):
 
     def _samples(self, episode: dict, record: dict) -> list[dict]:
         """The samples of one episode: its cloud, point and object (``episode``) with its record's entries."""
+        if self.label == "reached_success" and "sample_success" not in record:
+            raise ValueError("these records were written before the sample success was kept: label='reward' only")
+        reward = record["reward"] if self.label == "reward" else record["reached"] and record["sample_success"]
         return [dict(episode, quaternion=rotation_to_quaternion(record["rotation"]), task=float(record["task"]),
-                     reward=float(record["reward"]))]
+                     reward=float(reward))]
 
     def subset(self, objects: set[str] | None, balance: str | None, seed: int) -> PoseDataset:
         """The same loaded episodes, selected anew (no file is read again)."""

@@ -76,7 +76,7 @@ class ModelKind:
         name: as checkpoints record it.
         network: builds the network from its config (None: the defaults).
         from_config: builds it from a checkpoint's ``network`` entry.
-        dataset: the sample set, built as ``dataset(data, points, balance=..., seed=..., episodes=...)``.
+        dataset: the sample set, built as ``dataset(data, points, balance=..., seed=..., episodes=..., label=...)``.
         to_batch: a collated batch of samples as the losses' batch.
         losses: ``losses(network, batch, generator)`` -> (terms, logits of the labelled samples).
         scored: the loss term (a binary cross-entropy) whose logits the validation ROC-AUC scores; ``balanced``
@@ -213,7 +213,8 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     state = resumable_state(out, config)
     torch.manual_seed(config.seed)
     episodes = resumed_episodes(data, state) if state else config.data_episodes or None
-    everything = kind.dataset(data, config.points, balance=None, seed=config.seed, episodes=episodes)
+    everything = kind.dataset(data, config.points, balance=None, seed=config.seed, episodes=episodes,
+                              label=config.label)
     if state and _by_path(everything.provenance) != _by_path(state["provenance"]):
         raise ValueError(f"{last} was trained on other records than {data} now holds in its first episodes "
                          "(a shard's checksum differs): train into a new folder")

@@ -45,6 +45,8 @@ class TrajectoryDataset(PoseDataset):
     """
 
     def _check(self, directory: Path, collection: Collection) -> None:
+        if self.label != "reward":
+            raise ValueError(f"VAT-Mart's pairs are labelled by the motion they achieved, not by label={self.label!r}")
         if collection.config.interaction != "trajectory":
             raise ValueError(f"{directory} holds {collection.config.interaction} episodes, not trajectories "
                              "(aae collect --interaction trajectory)")
