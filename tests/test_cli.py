@@ -132,7 +132,7 @@ def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_pa
     assert [pair["seed"] for pair in pairs] == [5, 6] and all(len(pair["reward"]) == 2 for pair in pairs)
 
 
-def test_a_collection_check_labels_the_poses_it_refuses_failures_in_both_runs():
+def test_a_collection_check_labels_the_poses_it_refuses_failures_in_both_runs(tmp_path):
     from baselines.affordance.metrics import PRECHECK_REFUSALS, label_statistics
 
     pairs = [dict(reward=[1, 0], reached=[True, False], precheck="contact"),
@@ -143,6 +143,17 @@ def test_a_collection_check_labels_the_poses_it_refuses_failures_in_both_runs():
     assert (none["split"], ik["split"], both["split"]) == (0.5, 0.25, 0.0)
     assert (none["refused"], ik["refused"], both["refused"]) == (0.0, 0.25, 0.5)
     assert both["rate"] == 0.25 and both["reach_split"] == 0.0 and none["reach_split"] == 0.25
+    # read as Table I counts (label reached_success): a sample success of a pose never reached is a failure
+    moved = [dict(pair, sample_success=[True, True]) for pair in pairs]
+    assert label_statistics(moved, set(), "sample_success")["split"] == 0.0
+    assert label_statistics(moved, set(), "sample_success", "reached_success")["split"] == 0.25
+    from baselines.affordance.release import labels_section
+
+    bench = tmp_path / "pairs.jsonl"
+    bench.write_text("".join(json.dumps(pair) + "\n" for pair in moved))
+    collections = {"data": dict(settings=dict(precheck="none", reward="sample_success"))}
+    card = labels_section(collections, [bench], [], "reached_success")
+    assert "| this data's (check `none`, reward `sample_success`, label `reached_success`) | 4 | 25.0% |" in card
 
 
 def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp_path, monkeypatch):

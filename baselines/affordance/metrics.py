@@ -64,18 +64,22 @@ def _ceiling_auc(rewards: np.ndarray) -> float:
     return float(min(1.0, 0.5 + np.sqrt(variance / 12) / (mean * (1 - mean))))
 
 
-def label_statistics(pairs: list[dict], refused: set[str], reward: str = "interaction") -> dict:
+def label_statistics(pairs: list[dict], refused: set[str], reward: str = "interaction", label: str = "reward") -> dict:
     """How far the bench's ``pairs`` agree, a pose whose refusal is in ``refused`` labelled a failure in both runs.
 
     That is the labelling of a collection with that check and that ``reward`` (a key of
-    :data:`~baselines.affordance.config.REWARDS`). Returns
+    :data:`~baselines.affordance.config.REWARDS`), read as training's ``label`` reads it (a key of
+    :data:`~baselines.affordance.config.LABELS`: the reward, or the pose reached and the sample success). Returns
     :func:`label_repeatability`'s figures plus where the runs part (``reach_split``,
     ``reached_both``, ``split_reached_both``) and the share refused (``refused``).
     """
     kept = np.array([pair["precheck"] not in refused for pair in pairs])
-    label = "reward" if reward == "interaction" else "sample_success"
-    rewards = np.array([pair[label] for pair in pairs], dtype=int) * kept[:, None]
     reached = np.array([pair["reached"] for pair in pairs]) & kept[:, None]
+    if label == "reached_success":
+        rewards = np.array([pair["sample_success"] for pair in pairs], dtype=int) * reached
+    else:
+        rewards = np.array([pair["reward" if reward == "interaction" else "sample_success"] for pair in pairs],
+                           dtype=int) * kept[:, None]
     result = label_repeatability(rewards)
     both = reached.all(axis=1)
     result.update(reach_split=float((reached[:, 0] != reached[:, 1]).mean()), reached_both=float(both.mean()),

@@ -113,7 +113,8 @@ def release(run: str | Path, name: str, directory: str | Path | None = None, gat
     if gate is not None:
         text += gate_section(Path(gate), run / "best.pt")
     if labels or labels_before:
-        text += labels_section(collections, [Path(f) for f in labels], [Path(f) for f in labels_before])
+        text += labels_section(collections, [Path(f) for f in labels], [Path(f) for f in labels_before],
+                               completed_settings(shipped["training"])["label"])
     card.write_text(text)
     return checkpoint, card
 
@@ -151,23 +152,27 @@ def gate_section(gate: Path, checkpoint: Path) -> str:
     ])
 
 
-def labels_section(collections: dict[str, dict], labels: list[Path], labels_before: list[Path]) -> str:
+def labels_section(collections: dict[str, dict], labels: list[Path], labels_before: list[Path],
+                   label: str = "reward") -> str:
     """The card's label-repeatability section: each pose run twice under other controller noise (``aae bench labels``).
 
-    ``labels`` are read with the data's collection check and reward, ``labels_before`` with the paper's labelling.
+    ``labels`` are read with the data's collection check and reward as training's ``label`` read them,
+    ``labels_before`` with the paper's labelling.
     """
     settings = {(c["settings"]["precheck"], c["settings"]["reward"]) for c in collections.values()}
     if len(settings) != 1:
         raise ValueError(f"the datasets were labelled in {len(settings)} ways ({sorted(settings)}): no one flip rate")
     paper = CollectConfig()
     rows = []
-    for files, (check, reward), what in ((labels_before, (paper.precheck, paper.reward), "before: the paper's"),
-                                         (labels, next(iter(settings)), "this data's")):
+    for files, (check, reward), read, what in (
+            (labels_before, (paper.precheck, paper.reward), "reward", "before: the paper's"),
+            (labels, next(iter(settings)), label, "this data's")):
         if not files:
             continue
         pairs = [json.loads(line) for f in files for line in f.read_text().splitlines() if line.strip()]
-        result = label_statistics(pairs, PRECHECK_REFUSALS[check], reward)
-        rows.append(f"| {what} (check `{check}`, reward `{reward}`) | {len(pairs)} | {result['split']:.1%} | "
+        result = label_statistics(pairs, PRECHECK_REFUSALS[check], reward, read)
+        relabelled = "" if read == "reward" else f", label `{read}`"
+        rows.append(f"| {what} (check `{check}`, reward `{reward}`{relabelled}) | {len(pairs)} | {result['split']:.1%} | "
                     f"{result['ceiling_auc']:.3f} ({result['ceiling_low']:.3f} to {result['ceiling_high']:.3f}) | "
                     f"{', '.join(f'`{f}`' for f in files)} |")
     return "\n".join([
