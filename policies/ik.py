@@ -1,11 +1,13 @@
 """Whole-body inverse kinematics onto an interaction pose: is the pose one the robot can take at all?
 
-The paper's EE-aware + IK filter, as its authors' code checks a sampled pose: a
-damped-least-squares IK of the whole robot (a mobile base's x, y and yaw free with
-the arm) onto the finger pose, tried from the current configuration and then from
-arm configurations drawn within the joint limits. A pose passes when one start
-converges within the joint limits and with the finger tip clear of the base's
-footprint; the robot cannot reach into its own body.
+The paper's EE-aware + IK filter, with its authors' limits: a damped-least-squares
+IK of the whole robot (a mobile base's x, y and yaw free with the arm) onto the
+finger pose, tried from the current configuration and then from arm configurations
+drawn within the joint limits. A pose passes when one start converges within the
+joint limits and with the finger tip clear of the base's footprint; the robot cannot
+reach into its own body. The authors' solver also gives up early on a slow start and
+tests the base on the world's axes; on this robot the first refuses nothing more and
+the second refuses the poses reached best (docs/experiments/2026-12-21-ik-rules.md).
 
 The finger is a rod, so a pose is its tip point and its axis; the roll about the
 axis is free. The error is the 6-vector (tip position error (m), finger axis error
@@ -29,7 +31,7 @@ from policies.robot_model import RobotModel
 
 @dataclass(frozen=True)
 class IKConfig:
-    """Settings of :func:`solve_pose_ik` (defaults: the paper authors' check).
+    """Settings of :func:`solve_pose_ik` (defaults: the paper authors' iterations, tolerance and restarts).
 
     Attributes:
         max_iterations: damped-least-squares steps per start.
