@@ -79,9 +79,8 @@ class PoseDataset(torch.utils.data.Dataset):
                  label: str = "reward"):
         self.provenance, self.label = {}, label
         loaded = []
-        limits = episodes
         for directory in map(Path, directories):
-            episodes = limits.get(str(directory)) if isinstance(limits, dict) else limits
+            limit = episodes.get(str(directory)) if isinstance(episodes, dict) else episodes
             collection = Collection.open(directory)
             self._check(directory, collection)
             collection.verify()
@@ -89,12 +88,12 @@ class PoseDataset(torch.utils.data.Dataset):
             taken = 0
             shards = {}
             for shard in collection.finished_shards():
-                if episodes is not None and taken >= episodes:
+                if limit is not None and taken >= limit:
                     break
                 arrays = collection.shard_arrays(shard)
                 shards[collection.records_path(shard).name] = manifest[collection.records_path(shard).name]["sha256"]
                 for i in range(len(arrays["episode"])):
-                    if episodes is not None and taken >= episodes:
+                    if limit is not None and taken >= limit:
                         break
                     start, end = arrays["offsets"][i], arrays["offsets"][i + 1]
                     episode = dict(xyz=arrays["xyz"][start:end], point=int(arrays["point"][i]),
