@@ -211,7 +211,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     gate = tmp_path / "gate.jsonl"
     # the random pose of object 7 moved the part on its way but was not reached: no success by Table I's count
     gate.write_text("".join(json.dumps(dict(index=i, seed=1_000_000 + i, model=i < 6, model_reached=True,
-                                            random=i in (0, 7), random_reached=i != 7, checkpoint_sha256=digest)) + "\n"
+                                            random=i in (0, 7), random_reached=i != 7, checkpoint_sha256=digest,
+                                            random_reused=i in (2, 3))) + "\n"
                             for i in range(10)))
     pairs = [dict(reward=[1, 0], sample_success=[True, True], reached=[True, True], precheck=""),
              dict(reward=[0, 0], sample_success=[False, True], reached=[True, True], precheck="contact"),
@@ -225,6 +226,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert "| 6/10 (60.0%) | 1/10 (10.0%) | 5 | 0 | p = 0.031 | does not pass (p < 0.01) |" in gated
     assert "push during the reach included): top proposal 6/10, random pose 2/10." in gated
     assert "env seeds 1000000..1000009" in gated and f"Per-object outcomes: `{gate}`." in gated
+    assert "On 2 objects the random pose's outcome was taken from an earlier gate of the same settings" in gated
     # before: check ik refuses the third, reward interaction: 1 of 3 differs; this data's (ik, interaction): the same
     assert "| before: the paper's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated
     assert "| this data's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated

@@ -220,6 +220,23 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     with pytest.raises(ValueError, match="holds another gate run"):
         main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "close", "--robot",
               "floating_finger", "--objects", "3", "--out", str(tmp_path / "gate.jsonl")])
+    # another checkpoint's gate takes the random pose's outcome from this one where the drawn pose is the same, and
+    # tries it where the recorded digest differs: a trial is deterministic, so the outcome tried again is the same
+    assert all(row["config_sha256"] == again[0]["config_sha256"] and not row["random_reused"] for row in again)
+    earlier = tmp_path / "earlier.jsonl"
+    earlier.write_text("".join(json.dumps(dict(row, random_pose_sha256="0" * 64) if row["index"] == 1 else row) + "\n"
+                               for row in again))
+    main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "close", "--robot",
+          "floating_finger", "--objects", "2", "--out", str(tmp_path / "other.jsonl"), "--random-from", str(earlier)])
+    assert "random outcomes taken from an earlier gate: 1" in capsys.readouterr().out
+    other = [json.loads(line) for line in (tmp_path / "other.jsonl").read_text().splitlines()]
+    assert [row["random_reused"] for row in other] == [True, False]
+    for row, before in zip(other, again):
+        assert row["random_pose_sha256"] == before["random_pose_sha256"]
+        assert (row["random"], row["random_reached"]) == (before["random"], before["random_reached"])
+    with pytest.raises(ValueError, match="holds no gate row of these settings"):
+        main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "open", "--robot",
+              "floating_finger", "--objects", "1", "--random-from", str(earlier)])
 
 
 def test_a_gate_counts_a_success_as_table_one_does_reached_and_moved():

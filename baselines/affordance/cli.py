@@ -11,9 +11,10 @@
         train the pose module on collected data (resumes from DIR/last.pt; see baselines.affordance.train).
         The defaults are the paper's recipe; each TrainConfig setting has a flag (aae train --help), and a
         model card lists where its run differed from the recipe.
-    aae gate --checkpoint PATH --task T [--robot R] [--objects N] [--workers W] [--out FILE]
+    aae gate --checkpoint PATH --task T [--robot R] [--objects N] [--workers W] [--out FILE] [--random-from FILE ...]
         the shipping gate: on N unseen objects, the checkpoint's top proposal against the random pose,
-        each tried once by the robot; counts and the paired sign test's p-value.
+        each tried once by the robot; counts and the paired sign test's p-value. --random-from takes the
+        random pose's outcomes from earlier gates of the same settings where the pose is the same.
     aae release --run DIR --name AGENT-TASK [--dir DIR] [--gate FILE] [--labels FILE ...] [--labels-before FILE ...]
         ship a run's best epoch without optimizer state, with a model card built from the run and
         its data (default into baselines/affordance/checkpoints, where the agents look); the card adds
@@ -110,8 +111,11 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_gate.add_argument("--workers", type=int, default=1)
     p_gate.add_argument("--out", default=None, help="append each object's outcomes here as it ends (JSON lines); "
                                                       "the same file resumes the run")
+    p_gate.add_argument("--random-from", nargs="+", default=(), metavar="FILE",
+                        help="earlier aae gate --out files of the same task and robot: the random pose's outcome is "
+                             "taken from them on each object where that pose is the same (SHA-256), not tried again")
     p_gate.set_defaults(func=lambda args: gate(args.checkpoint, args.task, args.robot, args.objects, args.workers,
-                                               args.out))
+                                               args.out, args.random_from))
     p_release = commands.add_parser("release", help="ship a training run's best epoch with its model card")
     p_release.add_argument("--run", required=True, help="an aae train --out folder")
     p_release.add_argument("--name", required=True, help="e.g. agent_aware-open (the agents look for AGENT-TASK)")
@@ -249,17 +253,19 @@ def regenerate_dataset(directory: str, workers: int) -> int:
     return done
 
 
-def gate(checkpoint: str, task: str, robot: str, objects: int, workers: int, out: str | None) -> dict:
+def gate(checkpoint: str, task: str, robot: str, objects: int, workers: int, out: str | None,
+         random_from=()) -> dict:
     """Run the shipping gate (:func:`baselines.affordance.gate.task_gate`) and print its counts and p-value."""
     from baselines.affordance.gate import GATE_P, gate_config, task_gate
 
     config = gate_config(task, robot)
-    result = task_gate(checkpoint, config, objects, workers, out)
+    result = task_gate(checkpoint, config, objects, workers, out, random_from)
     print(f"gate, {checkpoint}, {task}, {robot}: {objects} unseen objects (env seeds {config.seed}..."
           f"{config.seed + objects - 1}); reached and moved: top proposal {result['model']}/{objects}, random pose "
           f"{result['random']}/{objects}; alone {result['wins']} against {result['losses']}, sign test p = "
           f"{result['p']:.2g}: {'passes' if result['passes'] else 'does not pass'} (p < {GATE_P}); moved, reached or "
-          f"not: {result['model_moved']}/{objects} and {result['random_moved']}/{objects}")
+          f"not: {result['model_moved']}/{objects} and {result['random_moved']}/{objects}; random outcomes taken from "
+          f"an earlier gate: {result['random_reused']}")
     return result
 
 

@@ -146,6 +146,9 @@ def gate_section(gate: Path, checkpoint: Path) -> str:
         f"Counting the env's sample success alone (the part moved, a push during the reach included): top proposal "
         f"{counts['model_moved']}/{counts['objects']}, random pose {counts['random_moved']}/{counts['objects']}.",
         "",
+        *([f"On {counts['random_reused']} objects the random pose's outcome was taken from an earlier gate of the same "
+           "settings, where the same pose (same SHA-256) had been tried (`aae gate --random-from`).", ""]
+          if counts["random_reused"] else []),
         f"Per-object outcomes: `{gate}`.",
         "",
         "",
