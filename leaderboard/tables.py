@@ -165,24 +165,30 @@ def _overall(title: str):
 
 
 def _table1(sets: list[ResultSet]) -> Table:
-    rows, bars = [], []
-    for task in TASKS:
-        paper = PAPER_TABLE1[task]
-        shown = set()
-        for s in sets:
-            episodes = s.select(task=task)
-            name = PAPER_NAMES.get(s.agent)
-            reported = paper.get(name)
-            shown.add(name)
-            rows.append([task.upper(), s.label, _rate(*_trial_successes(episodes)), _rate(*_reaches(episodes)),
-                         str(len(episodes)), _paper(reported and reported[0]), _paper(reported and reported[1])])
-            bars.append(_bar(task, s.label, _trial_successes(episodes), reported[0] if reported else math.nan))
-        rows += [[task.upper(), f"(paper) {name}", "-", "-", "-", _paper(v[0]), _paper(v[1])]
-                 for name, v in paper.items() if name not in shown]
+    """One row per agent: per task, its sample success and reach rates, each beside the paper's.
+
+    The paper's rows that no result matches come at the end.
+    """
+    header = ["agent"] + [h for task in TASKS for label in ("s. success r.", "s. reach r.")
+                          for h in (f"{task} {label}", f"paper {task} {label}")]
+    rows, bars, shown = [], [], set()
+    for s in sets:
+        name = PAPER_NAMES.get(s.agent)
+        shown.add(name)
+        cells = []
+        for task in TASKS:
+            episodes, reported = s.select(task=task), PAPER_TABLE1[task].get(name)
+            successes = _trial_successes(episodes)
+            cells += [f"{_rate(*successes)} (n={successes[1]})", _paper(reported and reported[0]),
+                      _rate(*_reaches(episodes)), _paper(reported and reported[1])]
+            bars.append(_bar(task, s.label, successes, reported[0] if reported else math.nan))
+        rows.append([s.label, *cells])
+    for name in dict.fromkeys(name for task in TASKS for name in PAPER_TABLE1[task]):
+        if name not in shown:
+            reported = [PAPER_TABLE1[task].get(name) for task in TASKS]
+            rows.append([f"(paper) {name}", *[c for r in reported for c in ("-", _paper(r and r[0]), "-", _paper(r and r[1]))]])
     return Table("Table I: sample success rate (pose reached, object moved >= 5 deg toward the target) and sample "
-                 "reach rate (full robot, one interaction per episode)",
-                 ["task", "agent", "s. success r.", "s. reach r.", "episodes", "paper s. success r.", "paper s. reach r."],
-                 rows, bars)
+                 "reach rate (full robot, one interaction per episode)", header, rows, bars)
 
 
 def _mode(closed: bool) -> str:

@@ -1,7 +1,8 @@
 """README.md and docs/ as a user reads them.
 
 Every ``aae`` command in their code blocks is one the command line takes, every module they run with
-``python -m`` exists, every Python block of docs/ runs, and every relative link leads to a file.
+``python -m`` exists, every Python block of docs/ runs, every relative link leads to a file, and the
+experiments index lists every record.
 (tests/test_readme.py runs the README's own main command and Python blocks.)
 """
 
@@ -79,3 +80,9 @@ def test_every_relative_link_leads_to_a_file():
             if not re.match(r"^[a-z]+:", target) and not (page.parent / target).exists():
                 broken.append(f"{page.relative_to(ROOT)} -> {target}")
     assert broken == []
+
+
+def test_the_experiments_index_lists_every_record():
+    index = (ROOT / "docs" / "experiments" / "README.md").read_text()
+    records = sorted(p.name for p in (ROOT / "docs" / "experiments").glob("*.md") if p.name != "README.md")
+    assert [r for r in records if f"]({r})" not in index] == []

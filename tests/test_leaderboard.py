@@ -191,10 +191,18 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     _result_file(tmp_path / "paper-table1" / "random.jsonl", "paper-table1", [
         dict(_episode(0, True), id="paper-table1/00000"), dict(_episode(1, True), id="paper-table1/00001", reached=[False])],
         limit=4)
-    one = {r[0]: r for r in tables.suite_table("paper-table1", [("mine", tmp_path)]).rows if r[1].startswith("random")}
-    assert one["OPEN"][1] == "random v1 (mine, first 4, 2 of 4 done)" and one["OPEN"][2].startswith("100.0%")
+    table1 = tables.suite_table("paper-table1", [("mine", tmp_path)])
+    assert table1.header[1:5] == ["open s. success r.", "paper open s. success r.", "open s. reach r.",
+                                  "paper open s. reach r."]
+    one = next(r for r in table1.rows if r[0].startswith("random"))
+    assert one[0] == "random v1 (mine, first 4, 2 of 4 done)" and one[1] == "100.0% [20.7, 100.0] (n=1)"
+    assert one[2:5] == ["15.5%", "100.0% [20.7, 100.0]", "68.5%"]
     # a door knocked 5 deg while the pose was never reached is no sample success
-    assert one["CLOSE"][2].startswith("0.0%") and one["CLOSE"][3].startswith("0.0%")
+    assert one[5].startswith("0.0%") and one[7].startswith("0.0%") and one[6:9:2] == ["21.0%", "61.5%"]
+    # the paper's agents without a result: one row each, both tasks, "-" where the paper has no number
+    paper = {r[0]: r[1:] for r in table1.rows if r[0].startswith("(paper)")}
+    assert paper["(paper) EE-aware + IK check"] == ["-", "-", "-", "-", "-", "51.7%", "-", "65.0%"]
+    assert paper["(paper) Agent-aware"] == ["-", "92.1%", "-", "99.9%", "-", "76.1%", "-", "92.0%"]
     _result_file(tmp_path / "paper-table3" / "random.jsonl", "paper-table3", [], suite_hash="feed")
     with pytest.raises(SystemExit, match="error: .*suite hash 'feed' differs"):
         main(["leaderboard", "table", "--suite", "paper-table3", "--results", str(tmp_path)])
@@ -210,8 +218,9 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     assert not any("(paper) VAT-Mart" in name for _, name in rows)
     _result_file(tmp_path / "ik" / "paper-table1" / "ee_aware_ik.jsonl", "paper-table1",
                  [dict(_episode(i, False), id=f"paper-table1/{i:05d}") for i in range(2)], limit=2, agent="ee_aware_ik")
-    one = {tuple(r[:2]): r for r in tables.suite_table("paper-table1", [("mine", tmp_path / "ik")]).rows}
-    assert one[("CLOSE", "ee_aware_ik v1 (mine, first 2)")][5:] == ["51.7%", "65.0%"]
+    one = {r[0]: r for r in tables.suite_table("paper-table1", [("mine", tmp_path / "ik")]).rows}
+    assert one["ee_aware_ik v1 (mine, first 2)"][2:9:2] == ["-", "-", "51.7%", "65.0%"]
+    assert "(paper) EE-aware + IK check" not in one
 
 
 def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
