@@ -105,18 +105,3 @@ def synthetic_collection(directory, rewards, reached=None, sample_success=None) 
             seed=np.int64(i), params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})),
             wall_s=np.float32(2.0), **({} if sample_success is None else dict(sample_success=np.bool_(sample_success[i])))))
     collection.finish_shard(0)
-
-
-def agent_options(name: str) -> dict:
-    """Options that let agent ``name`` act on both tasks.
-
-    A pose-module agent shipped for one task only uses that checkpoint for both.
-    """
-    from agent_aware_envs import TASKS
-    from baselines.affordance.inference import shipped_checkpoint
-
-    if name in ("agent_aware", "ee_aware"):
-        paths = [shipped_checkpoint(name, task) for task in TASKS]
-        if None in paths:
-            return {"checkpoint": str(next(path for path in paths if path is not None))}
-    return {}

@@ -92,7 +92,12 @@ def test_a_sample_is_labelled_by_its_recorded_reward_or_by_table_ones_sample_suc
     table_one = PoseDataset([tmp_path / "data"], points=64, balance=None, label="reached_success")
     assert [r["reward"] for r in recorded.records] == [1.0, 1.0, 0.0, 0.0]
     assert [r["reward"] for r in table_one.records] == [1.0, 0.0, 1.0, 0.0]
+    # a card counts the data's successes as recorded and, where the records allow, as Table I counts them
+    summary = release._collection_summary(tmp_path / "data", recorded.provenance[str(tmp_path / "data")])
+    assert (summary["successes"], summary["reached_successes"]) == (2, 2)
     synthetic_collection(tmp_path / "old", [1, 0])
+    old = PoseDataset([tmp_path / "old"], points=64, balance=None)
+    assert release._collection_summary(tmp_path / "old", old.provenance[str(tmp_path / "old")])["reached_successes"] is None
     with pytest.raises(ValueError, match="before the sample success was kept"):
         PoseDataset([tmp_path / "old"], points=64, balance=None, label="reached_success")
     with pytest.raises(ValueError, match="label is one of"):

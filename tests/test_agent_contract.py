@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import agent_options, make
+from conftest import make
 
 import baselines
 from policies.policy import MPPIPolicy
@@ -72,13 +72,13 @@ def test_the_contract_covers_the_in_repo_agents_and_the_entry_point_example():
 
 @pytest.mark.parametrize("name", AGENTS)
 def test_an_agent_keeps_the_contract(name, scenes):
-    agent = baselines.make_agent(name, **agent_options(name))
+    agent = baselines.make_agent(name)
     assert isinstance(agent, PoseProposer)
     for scene in scenes.values():
         poses = _proposal(agent, scene, _context(scene))
         assert poses is not None, f"{name} proposes on an unobstructed view of the oven"
         _assert_valid(poses, scene[1])
-        again = _proposal(baselines.make_agent(name, **agent_options(name)), scene, _context(scene))
+        again = _proposal(baselines.make_agent(name), scene, _context(scene))
         assert [p.matrix.tolist() for p in again] == [p.matrix.tolist() for p in poses]  # same generator, same poses
         # a cloud without the part, or no cloud at all: poses from other knowledge, or none, never another error
         _, _, _, cloud, _ = scene
@@ -93,7 +93,7 @@ def test_an_agent_keeps_the_contract(name, scenes):
 def test_an_agent_acts_through_the_policy(name, scenes):
     env, base, obs, _, _ = scenes["AgentAware/OpenOven-v0"]
     env.reset(seed=1)
-    policy = MPPIPolicy(baselines.make_agent(name, **agent_options(name)), env, seed=1)
+    policy = MPPIPolicy(baselines.make_agent(name), env, seed=1)
     policy.reset(obs, None)
     action = policy.act(obs)
     assert action.shape == base.single_action_space.shape and np.all(np.isfinite(action))

@@ -198,8 +198,9 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert card.count("aae train ") == 1
     assert (f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64  # ran 2 times, resuming from "
             "last.pt") in card
-    assert ("episodes: 8; successes 4 (50.0%); poses reached 8 (100.0%); refused by the feasibility check 0 (0.0%)"
-            in card)
+    assert ("episodes: 8; successes 4 (50.0%) as recorded; poses reached 8 (100.0%); refused by the feasibility check 0 "
+            "(0.0%)" in card)
+    assert "\n\n## Data\n\n" in card and card.endswith(".\n") and "\n\n\n" not in card
     assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h per worker process)" in card
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
     assert "- differs from the paper's recipe in: points 64 (paper 4096)\n" in card
@@ -222,6 +223,9 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     main(["release", "--run", str(run), "--name", "agent_aware-open", "--dir", str(tmp_path / "gated"), "--gate",
           str(gate), "--labels", str(labels), "--labels-before", str(labels)])
     gated = (tmp_path / "gated" / "agent_aware-open.md").read_text()
+    # each section after a blank line
+    assert "\n\n## Shipping gate\n\n" in gated
+    assert "\n\n## Label repeatability\n\n" in gated
     # only the top proposal succeeds on objects 1-5, only the random pose on 7: P(X >= 5), X ~ B(6, 1/2) = 7/64
     assert "| 6/10 (60.0%) | 1/10 (10.0%) | 5 | 0 | p = 0.031 | does not pass (p < 0.01) |" in gated
     assert "push during the reach included): top proposal 6/10, random pose 2/10." in gated

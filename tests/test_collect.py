@@ -231,7 +231,7 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     assert "random outcomes taken from an earlier gate: 1" in capsys.readouterr().out
     other = [json.loads(line) for line in (tmp_path / "other.jsonl").read_text().splitlines()]
     assert [row["random_reused"] for row in other] == [True, False]
-    for row, before in zip(other, again):
+    for row, before in zip(other, again[:2], strict=True):
         assert row["random_pose_sha256"] == before["random_pose_sha256"]
         assert (row["random"], row["random_reached"]) == (before["random"], before["random_reached"])
     with pytest.raises(ValueError, match="holds no gate row of these settings"):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 from asset_models import CATEGORY, MODELS, cell_mesh, write_models
-from conftest import agent_options, make, run_substeps_with
+from conftest import make, run_substeps_with
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from test_physics import _push_at_handle
 
@@ -144,7 +144,7 @@ def test_the_oracle_fully_opens_and_closes_each_door_in_3_of_4_seeds(models, nam
 def test_agent_aware_proposes_a_pose_on_each_model_and_each_passes_check_env(models):
     from policies.poses import ProposalContext
 
-    agent = baselines.make_agent("agent_aware", **agent_options("agent_aware"))
+    agent = baselines.make_agent("agent_aware")
     for name in MODELS:
         for task, obs_mode in itertools.product(("open", "close"), ("state", "pointcloud")):
             env = make_numpy_env(env_id(task, CATEGORY[name]), obs_mode=obs_mode, asset_path=str(models[name]))

@@ -11,7 +11,6 @@ from collections import Counter
 
 import gymnasium as gym
 import pytest
-from conftest import agent_options
 
 import baselines
 from agent_aware_envs import CATEGORIES, TASKS, env_id
@@ -44,7 +43,7 @@ def test_every_agent_ends_every_episode_with_a_reason(agent):
     outcomes = Counter()
     for task_id, closed_loop, seed in sweep_plan():
         env = gym.make(task_id, protocol="full")
-        proposer = baselines.make_agent(agent, **agent_options(agent))
+        proposer = baselines.make_agent(agent)
         result = run_episode(env, MPPIPolicy(proposer, env, closed_loop=closed_loop, seed=seed), seed, agent)
         env.close()
         assert result.reason, result

@@ -208,9 +208,12 @@ class AffordanceAgent:
         return self.model_for(task).best_poses(cloud, task, n=1, rng=context.rng)
 
 
-@register_agent("agent_aware")
+@register_agent("agent_aware", version="2")
 class AgentAwareProposer(AffordanceAgent):
-    """The paper's agent-aware agent: a pose module trained on full-robot interactions."""
+    """The paper's agent-aware agent: a pose module trained on full-robot interactions.
+
+    Version 2 ships the pair; version 1 had the opening checkpoint alone.
+    """
 
     name, robot_data = "agent_aware", "full-robot (mobile_panda_finger)"
 

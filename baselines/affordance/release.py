@@ -51,9 +51,12 @@ def _collection_summary(directory: Path, provenance: dict) -> dict:
     timed = [line["wall_s"] for line in lines if "wall_s" in line]
     rewards = np.array([line["reward"] for line in lines])
     refused = sum(1 for line in lines if line.get("precheck"))
+    # Table I's sample success (the label reached_success), where the records keep the env's sample success
+    reached_successes = (sum(bool(line["reached"] and line["sample_success"]) for line in lines)
+                         if all("sample_success" in line for line in lines) else None)
     return dict(settings=dataclasses.asdict(collection.config), episodes=len(lines), successes=int(rewards.sum()),
                 reached=sum(bool(line["reached"]) for line in lines), refused=refused, seconds=float(sum(timed)),
-                timed=len(timed))
+                timed=len(timed), reached_successes=reached_successes)
 
 
 def stop_reason(last: dict) -> str:
@@ -109,13 +112,13 @@ def release(run: str | Path, name: str, directory: str | Path | None = None, gat
     checkpoint = directory / f"{name}.pt"
     torch.save(shipped, checkpoint)
     card = directory / f"{name}.md"
-    text = model_card(name, shipped, collections, log, run)
+    sections = [model_card(name, shipped, collections, log, run)]
     if gate is not None:
-        text += gate_section(Path(gate), run / "best.pt")
+        sections.append(gate_section(Path(gate), run / "best.pt"))
     if labels or labels_before:
-        text += labels_section(collections, [Path(f) for f in labels], [Path(f) for f in labels_before],
-                               completed_settings(shipped["training"])["label"])
-    card.write_text(text)
+        sections.append(labels_section(collections, [Path(f) for f in labels], [Path(f) for f in labels_before],
+                                       completed_settings(shipped["training"])["label"]))
+    card.write_text("\n\n".join(section.strip("\n") for section in sections) + "\n")
     return checkpoint, card
 
 
@@ -207,6 +210,10 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     successes = sum(c["successes"] for c in collections.values())
     reached = sum(c["reached"] for c in collections.values())
     refused = sum(c["refused"] for c in collections.values())
+    labelled = ""
+    if completed_settings(training)["label"] == "reached_success":
+        count = sum(c["reached_successes"] for c in collections.values())
+        labelled = f", {count} ({count / episodes:.1%}) by the run's label `reached_success` (reached, and the part moved)"
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
     balancing = f"balanced by {completed_settings(training)['balance_by']}" if training["balance"] else "unbalanced"
@@ -235,7 +242,7 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "",
         "## Data",
         "",
-        f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}); poses reached {reached} "
+        f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}) as recorded{labelled}; poses reached {reached} "
         f"({reached / episodes:.1%}); refused by the feasibility check {refused} ({refused / episodes:.1%})",
         f"- samples: {samples['training']} training ({balancing}), "
         f"{samples['validation']} validation (natural balance: {samples['validation_successes']} successes), validation objects held out "

@@ -65,12 +65,13 @@ def authors_stall_round(robot, starts, pose, config):
 
 
 def world_axes_refused(robot, q, point):
+    """The authors' base test: the tip within the base's half-length along world x or its half-width along y."""
     ix, iy, _ = robot.base_index
     return bool(abs(point[0] - q[ix]) < BASE_SIZE[0] / 2 or abs(point[1] - q[iy]) < BASE_SIZE[1] / 2)
 
 
 class FirstPose(Exception):
-    pass
+    """Carries ee_aware's first pose and its context out of the policy's first step."""
 
 
 class Recorder:
@@ -80,11 +81,13 @@ class Recorder:
         self.agent = baselines.make_agent("ee_aware")
 
     def propose(self, observation, context):
+        """Stop at the first proposal, carrying it out."""
         pose = self.agent.propose(observation, context)[0]
         raise FirstPose(pose, context)
 
 
 def main(out):
+    """Judge each of the 200 first poses by the three rules; one JSON line per episode into ``out``."""
     torch.set_num_threads(1)
     specs = load_suite("paper-table1").episodes[:200]
     _, episodes = read_result_file("leaderboard/results/paper-table1/ee_aware.jsonl")
