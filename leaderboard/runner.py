@@ -144,7 +144,8 @@ def _open_result_file(path: Path, header: dict) -> set[str]:
         _write_atomically(path, json.dumps(dict(header=header)) + "\n")
         return set()
     found, episodes = read_result_file(path)
-    for key in ("agent", "agent_kwargs", "suite", "suite_hash"):
+    # another version of the agent is another agent: its episodes are not this run's
+    for key in ("agent", "agent_version", "agent_kwargs", "suite", "suite_hash"):
         if found[key] != header[key]:
             raise ValueError(f"{path} holds a run with {key}={found[key]!r}, not {header[key]!r}; use another --out")
     text = path.read_text()

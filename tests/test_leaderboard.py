@@ -81,6 +81,11 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "1", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
     assert len(again) == 1 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
+    # a file of another version of the agent is not resumed
+    older = tmp_path / "smoke" / "random.jsonl"
+    older.write_text(older.read_text().replace(f'"agent_version": "{header["agent_version"]}"', '"agent_version": "0"', 1))
+    with pytest.raises(ValueError, match="agent_version='0', not"):
+        main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
 
 
 @pytest.mark.slow
