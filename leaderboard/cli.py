@@ -10,6 +10,9 @@
     aae leaderboard validate FILE [--under-way]
         check a result file: suite hash, episode set, no duplicates or missing episodes (--under-way: missing
         episodes allowed, for a run still going).
+    aae leaderboard orderings [--suite NAME ...] [--results DIR ...]
+        the paper's orderings (which agent or mode does better) checked link by link: both rates and the 95%
+        interval of their difference; holds, fails or unresolved.
     aae leaderboard readme [--readme PATH]
         regenerate the leaderboard tables of PATH (default README.md in the current directory) from the
         committed results (leaderboard/results).
@@ -50,6 +53,12 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_validate.add_argument("--under-way", action="store_true",
                             help="a run still going: its episodes so far must be valid, the rest may be missing")
     p_validate.set_defaults(func=validate)
+    p_orderings = board.add_parser("orderings", help="the paper's orderings checked on the results, with intervals")
+    p_orderings.add_argument("--suite", nargs="+", default=None,
+                             help="suites (default: every suite the paper orders agents on)")
+    p_orderings.add_argument("--results", nargs="+", default=None,
+                             help="result folders (default: leaderboard/results and leaderboard/under_way)")
+    p_orderings.set_defaults(func=orderings)
     p_readme = board.add_parser("readme", help="regenerate a README's leaderboard tables from leaderboard/results")
     p_readme.add_argument("--readme", default="README.md", help="the file to update (default: README.md here)")
     p_readme.set_defaults(func=readme)
@@ -103,6 +112,21 @@ def validate(args: argparse.Namespace) -> None:
     done = f" of {wanted} so far" if len(episodes) < wanted else ""
     print(f"{args.file}: valid ({header['agent']} {header['agent_version']} on {header['suite']}, {limit}: "
           f"{len(episodes)}{done})")
+
+
+def orderings(args: argparse.Namespace) -> None:
+    """``aae leaderboard orderings``: print each ordering's links and verdicts."""
+    from leaderboard.orderings import ORDERINGS, link_text, suite_orderings
+
+    for suite in args.suite or list(ORDERINGS):
+        try:
+            checked = suite_orderings(suite, _folders(args))
+        except ValueError as error:
+            raise SystemExit(f"error: {error}") from error
+        for ordering, links in checked:
+            print(ordering.claim)
+            for link in links:
+                print(f"  {link_text(link)}")
 
 
 def readme(args: argparse.Namespace) -> None:

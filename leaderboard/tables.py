@@ -109,19 +109,20 @@ class ResultSet:
         return [e for e in self.episodes if all(getattr(self.specs[e["id"]], k) == v for k, v in where.items())]
 
 
-def _rate(successes: int, trials: int) -> str:
+def _rate(k: int, trials: int) -> str:
     if trials == 0:
         return "-"
-    low, high = wilson_interval(successes, trials)
-    return f"{100 * successes / trials:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
+    low, high = wilson_interval(k, trials)
+    return f"{100 * k / trials:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
 
 
-def _successes(episodes: list[dict]) -> tuple[int, int]:
+def successes(episodes: list[dict]) -> tuple[int, int]:
+    """(task successes, episodes)."""
     return sum(bool(e["success"]) for e in episodes), len(episodes)
 
 
-def _trial_successes(episodes: list[dict]) -> tuple[int, int]:
-    """Table I's sample successes: the pose was reached and the object moved >= 5 deg toward the target.
+def table_one_successes(episodes: list[dict]) -> tuple[int, int]:
+    """(Table I's sample successes, episodes): the pose was reached and the object moved >= 5 deg toward the target.
 
     The env's ``sample`` success alone also counts a door the robot knocked while still reaching.
     """
@@ -153,7 +154,7 @@ def _overall(title: str):
     def build(sets: list[ResultSet]) -> Table:
         rows, bars = [], []
         for s in sets:
-            k, n = _successes(s.episodes)
+            k, n = successes(s.episodes)
             reached = _reaches(s.episodes)
             errors = sum(e.get("error") is not None for e in s.episodes)
             rows.append([s.label, _rate(k, n), _rate(*reached), str(errors), str(n),
@@ -178,10 +179,10 @@ def _table1(sets: list[ResultSet]) -> Table:
         cells = []
         for task in TASKS:
             episodes, reported = s.select(task=task), PAPER_TABLE1[task].get(name)
-            successes = _trial_successes(episodes)
-            cells += [f"{_rate(*successes)} (n={successes[1]})", _paper(reported and reported[0]),
+            counts = table_one_successes(episodes)
+            cells += [f"{_rate(*counts)} (n={counts[1]})", _paper(reported and reported[0]),
                       _rate(*_reaches(episodes)), _paper(reported and reported[1])]
-            bars.append(_bar(task, s.label, successes, reported[0] if reported else math.nan))
+            bars.append(_bar(task, s.label, counts, reported[0] if reported else math.nan))
         rows.append([s.label, *cells])
     for name in dict.fromkeys(name for task in TASKS for name in PAPER_TABLE1[task]):
         if name not in shown:
@@ -211,7 +212,7 @@ def _by_mode(title: str, sets: list[ResultSet], columns: list[tuple[str, dict]],
             shown.add(key)
             cells = []
             for i, (label, where) in enumerate(columns):
-                counts = _successes(s.select(closed_loop=closed, **where))
+                counts = successes(s.select(closed_loop=closed, **where))
                 cells += [f"{_rate(*counts)} (n={counts[1]})", _paper(reported and reported[i])]
                 bars.append(_bar(f"{label}, {_mode(closed)}", s.label, counts, reported[i] if reported else math.nan))
             rows.append([_mode(closed), s.label, *cells])
@@ -237,7 +238,7 @@ def _table4(sets: list[ResultSet]) -> Table:
         paper = PAPER_TABLE4[task]
         for s in sets:
             episodes = s.select(task=task)
-            counts = _successes(episodes)
+            counts = successes(episodes)
             reported = paper if PAPER_NAMES.get(s.agent) == "Agent-aware" else None
             rows.append([task.upper(), s.label, _rate(*counts), _mean_std([e["sim_s"] for e in episodes if "sim_s" in e]),
                          _mean_std([e["interactions"] for e in episodes if "interactions" in e]),
