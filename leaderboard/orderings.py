@@ -19,10 +19,8 @@ import math
 from dataclasses import dataclass, field
 from itertools import pairwise
 
-from leaderboard.results import wilson_interval
+from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, wilson_interval
 from leaderboard.tables import ResultSet, load_results, successes, table_one_successes
-
-VERDICTS = ("holds", "fails", "unresolved", "missing")
 
 
 @dataclass(frozen=True)
@@ -58,7 +56,7 @@ class Link:
         counts: (successes, episodes) of each side, better first.
         labels: the result sets counted (as the tables name them), better first; "" where there is none.
         difference: the better side's rate minus the worse side's; ``low``, ``high``: its 95% interval.
-        verdict: one of :data:`VERDICTS`.
+        verdict: "holds", "fails", "unresolved" or "missing" (see the module docstring).
     """
 
     better: Side
@@ -141,8 +139,6 @@ def suite_orderings(suite_name: str, directories=None) -> list[tuple[Ordering, l
     if suite_name not in ORDERINGS:
         raise ValueError(f"the paper claims no ordering on {suite_name!r}; suites with orderings: {sorted(ORDERINGS)}")
     if directories is None:
-        from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR
-
         directories = [("committed", COMMITTED_DIR), ("under way", UNDER_WAY_DIR)]
     sets = load_results(suite_name, directories)
     return [(ordering, check(ordering, sets)) for ordering in ORDERINGS[suite_name]]
