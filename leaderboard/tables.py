@@ -233,21 +233,33 @@ def _table3(sets: list[ResultSet]) -> Table:
 
 
 def _table4(sets: list[ResultSet]) -> Table:
-    rows, bars = [], []
+    """One row per agent: per task, the task success rate, then time, interactions and motions over its successes.
+
+    The paper reports the interactions and motions "needed to complete a task", so the means (± standard deviation)
+    are taken over the successful episodes. The paper's simulation row comes last.
+    """
+    header, rows, bars = ["agent"], [], []
     for task in TASKS:
-        paper = PAPER_TABLE4[task]
-        for s in sets:
+        header += [f"{task.upper()} task s. r.", "time (s)", "n. int.", "n. mot."]
+    for s in sets:
+        row = [s.label]
+        for task in TASKS:
             episodes = s.select(task=task)
             counts = successes(episodes)
-            reported = paper if PAPER_NAMES.get(s.agent) == "Agent-aware" else None
-            rows.append([task.upper(), s.label, _rate(*counts), _mean_std([e["sim_s"] for e in episodes if "sim_s" in e]),
-                         _mean_std([e["interactions"] for e in episodes if "interactions" in e]),
-                         _mean_std([e["motions"] for e in episodes if "motions" in e]), str(len(episodes))])
-            bars.append(_bar(task, s.label, counts, paper[0] if reported else math.nan))
-        rows.append([task.upper(), "(paper) Agent-aware, sim", f"{paper[0]:.0f}%", f"{paper[1]:.0f} ± {paper[2]:.0f}",
-                     f"{paper[3]:.1f} ± {paper[4]:.1f}", f"{paper[5]:.1f} ± {paper[6]:.1f}", "-"])
-    return Table("Table IV: fully open and fully close an oven (closed loop): task success, time, interactions, motions",
-                 ["task", "agent", "task s. r.", "time (s)", "n. int.", "n. mot.", "episodes"], rows, bars)
+            done = [e for e in episodes if e["success"]]
+            row += [f"{_rate(*counts)} (n={counts[1]})",
+                    *(_mean_std([e[key] for e in done if key in e]) for key in ("sim_s", "interactions", "motions"))]
+            reported = PAPER_TABLE4[task][0] if PAPER_NAMES.get(s.agent) == "Agent-aware" else math.nan
+            bars.append(_bar(task, s.label, counts, reported))
+        rows.append(row)
+    paper = ["(paper) Agent-aware, sim"]
+    for task in TASKS:
+        rate, time_mean, time_std, int_mean, int_std, mot_mean, mot_std = PAPER_TABLE4[task]
+        paper += [f"{rate:.0f}%", f"{time_mean:.0f} ± {time_std:.0f}", f"{int_mean:.1f} ± {int_std:.1f}",
+                  f"{mot_mean:.1f} ± {mot_std:.1f}"]
+    rows.append(paper)
+    return Table("Table IV: fully open and fully close an oven (closed loop): task success rate; over the successes, "
+                 "time, interactions, motions", header, rows, bars)
 
 
 BUILDERS = {"smoke": _overall("smoke: every task id once (sample protocol, 12 s cap)"), "paper-table1": _table1,

@@ -212,7 +212,16 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     with pytest.raises(SystemExit, match="error: .*suite hash 'feed' differs"):
         main(["leaderboard", "table", "--suite", "paper-table3", "--results", str(tmp_path)])
     four = tables.suite_table("paper-table4", [("mine", tmp_path)])
-    assert ["OPEN", "(paper) Agent-aware, sim", "100%", "50 ± 52", "2.0 ± 1.6", "1.0 ± 0.2", "-"] in four.rows
+    assert four.rows[-1] == ["(paper) Agent-aware, sim", "100%", "50 ± 52", "2.0 ± 1.6", "1.0 ± 0.2",
+                             "93%", "39 ± 29", "1.9 ± 1.2", "1.2 ± 0.5"]
+    # time, interactions and motions are those of the successes: two opens (one failed), two closes
+    runs = [dict(_episode(i, i != 2), id=f"paper-table4/{i:05d}", sim_s=10.0 * (i + 1), interactions=i + 1)
+            for i in range(4)]
+    _result_file(tmp_path / "t4" / "paper-table4" / "agent_aware.jsonl", "paper-table4", runs, limit=4,
+                 agent="agent_aware")
+    measured = tables.suite_table("paper-table4", [("mine", tmp_path / "t4")]).rows[0]
+    assert measured == ["agent_aware v1 (mine, first 4)", "50.0% [9.5, 90.5] (n=2)", "10.0 ± 0.0", "1.0 ± 0.0",
+                        "1.0 ± 0.0", "100.0% [34.2, 100.0] (n=2)", "30.0 ± 10.0", "3.0 ± 1.0", "1.0 ± 0.0"]
     # each agent with a paper row stands beside it; VAT-Mart's (one trajectory, never re-planned) beside fixed pose
     three = load_suite("paper-table3")
     _result_file(tmp_path / "vat" / "paper-table3" / "vat_mart.jsonl", "paper-table3",
