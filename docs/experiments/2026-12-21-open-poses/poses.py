@@ -1,0 +1,62 @@
+"""Where the shipped agent_aware opener puts its poses on paper-table4's ovens, and which of them opened.
+
+Reruns the first N open episodes of paper-table4 (the runner's episode, same seeds) and writes, per proposal, the
+pose's distance to the handle's front-face centre and its offset from that face along the face's outward normal,
+both taken from the object model at the moment of the proposal.
+Usage: python poses.py N OUT.jsonl
+"""
+
+import json
+import sys
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import agent_aware_envs  # noqa: F401  (registers the ids)
+import baselines
+from leaderboard.suites import load_suite
+from policies.episode import run_episode
+from policies.policy import MPPIPolicy
+
+
+class Recorded:
+    """The agent, recording each proposal's pose beside the handle's front-face centre and normal at that moment."""
+
+    def __init__(self, agent):
+        self.agent, self.proposals = agent, []
+
+    def propose(self, observation, context):
+        """The agent's poses, the first recorded."""
+        poses = self.agent.propose(observation, context)
+        model = context.object_model
+        handle, normal = np.asarray(model.handle_point, float), np.asarray(model.handle_normal, float)
+        for pose in poses[:1]:  # the policy takes the first
+            offset = pose.point - handle
+            self.proposals.append(dict(point=np.round(pose.point, 4).tolist(),
+                                       to_handle_m=round(float(np.linalg.norm(offset)), 4),
+                                       along_normal_m=round(float(offset @ normal), 4)))
+        return poses
+
+
+def main(count: int, out: str) -> None:
+    """Run the first ``count`` open episodes and write one JSON line each to ``out``."""
+    torch.set_num_threads(1)
+    suite = load_suite("paper-table4")
+    specs = [e for e in suite.episodes if e.task == "open"][:count]
+    env = gym.make(specs[0].env_id, **specs[0].env_kwargs)
+    with open(out, "w") as file:
+        for spec in specs:
+            agent = Recorded(baselines.make_agent("agent_aware"))
+            policy = MPPIPolicy(agent, env, closed_loop=spec.closed_loop, seed=spec.seed)
+            result = run_episode(env, policy, spec.seed, "agent_aware", max_time_s=spec.max_time_s)
+            poses = agent.proposals
+            line = dict(id=spec.id, seed=spec.seed, success=result.success, reason=result.reason,
+                        interactions=result.interactions, motions=result.motions, reached=result.reached, poses=poses)
+            file.write(json.dumps(line) + "\n")
+            file.flush()
+            print(spec.id, result.success, result.reason, [p["to_handle_m"] for p in poses], flush=True)
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]), sys.argv[2])
