@@ -1,8 +1,9 @@
 """Where the shipped agent_aware opener puts its poses on paper-table4's ovens, and which of them opened.
 
 Reruns the first N open episodes of paper-table4 (the runner's episode, same seeds) and writes, per proposal, the
-pose's distance to the handle's front-face centre and its offset from that face along the face's outward normal,
-both taken from the object model at the moment of the proposal.
+pose's distance to the handle's surface (its collision boxes and cylinders), to the centre of its front face, and its
+offset from that face along the face's outward normal, all from the object model at the moment of the proposal. The
+pose point stands 1 cm off the surface the network chose, so a pose on the handle is about 1 cm from it.
 Usage: python poses.py N OUT.jsonl
 """
 
@@ -17,6 +18,7 @@ import agent_aware_envs  # noqa: F401  (registers the ids)
 import baselines
 from leaderboard.suites import load_suite
 from policies.episode import run_episode
+from policies.geometry import PrimitiveSet, min_signed_distance
 from policies.policy import MPPIPolicy
 
 
@@ -33,7 +35,10 @@ class Recorded:
         handle, normal = np.asarray(model.handle_point, float), np.asarray(model.handle_normal, float)
         for pose in poses[:1]:  # the policy takes the first
             offset = pose.point - handle
+            shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64) for kind in ("box", "cylinder")]
+            surface = float(min_signed_distance(shapes, torch.as_tensor(pose.point, dtype=torch.float64)))
             self.proposals.append(dict(point=np.round(pose.point, 4).tolist(),
+                                       to_handle_surface_m=round(surface, 4),
                                        to_handle_m=round(float(np.linalg.norm(offset)), 4),
                                        along_normal_m=round(float(offset @ normal), 4)))
         return poses
