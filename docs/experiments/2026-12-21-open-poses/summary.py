@@ -17,11 +17,16 @@ def main(path: str) -> None:
                for r in rows)
     print(f"outcome and interaction count as in the committed run: {same} of {len(rows)}")
     poses = [p for r in rows for p in r["poses"]]
-    near = [p for p in poses if p["to_handle_m"] < 0.05]
+    surface = np.array([p["to_handle_surface_m"] for p in poses])
     behind = np.array([p["along_normal_m"] for p in poses])
     print(f"{len(rows)} open episodes, {sum(r['success'] for r in rows)} successes, {len(poses)} proposals")
-    print(f"proposals within 5 cm of the handle's front-face centre: {len(near)}; nearest "
-          f"{min(p['to_handle_m'] for p in poses):.3f} m; median {np.median([p['to_handle_m'] for p in poses]):.3f} m")
+    print(f"distance to the handle's surface: within 2 cm (on the handle) {int((surface < 0.02).sum())}, within 5 cm "
+          f"{int((surface < 0.05).sum())}; nearest {surface.min():.3f} m, median {np.median(surface):.3f} m")
+    for outcome in (True, False):
+        near = [min(p["to_handle_surface_m"] for p in r["poses"]) for r in rows if r["success"] == outcome and r["poses"]]
+        print(f"  {'successes' if outcome else 'failures'}: median of each episode's nearest proposal "
+              f"{np.median(near):.3f} m")
+    print(f"distance to the handle's front-face centre: median {np.median([p['to_handle_m'] for p in poses]):.3f} m")
     print(f"offset along the handle face's normal: median {np.median(behind):+.3f} m, "
           f"range [{behind.min():+.3f}, {behind.max():+.3f}] (negative: behind the handle's face, on the door)")
     for outcome in (True, False):
