@@ -33,14 +33,15 @@ class Recorded:
         poses = self.agent.propose(observation, context)
         model = context.object_model
         handle, normal = np.asarray(model.handle_point, float), np.asarray(model.handle_normal, float)
-        for pose in poses[:1]:  # the policy takes the first
-            offset = pose.point - handle
-            shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64) for kind in ("box", "cylinder")]
-            surface = float(min_signed_distance(shapes, torch.as_tensor(pose.point, dtype=torch.float64)))
-            self.proposals.append(dict(point=np.round(pose.point, 4).tolist(),
-                                       to_handle_surface_m=round(surface, 4),
-                                       to_handle_m=round(float(np.linalg.norm(offset)), 4),
-                                       along_normal_m=round(float(offset @ normal), 4)))
+        if not poses:
+            return poses
+        point = poses[0].point  # the policy takes the first
+        offset = point - handle
+        shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64) for kind in ("box", "cylinder")]
+        surface = float(min_signed_distance(shapes, torch.as_tensor(point, dtype=torch.float64)))
+        self.proposals.append(dict(point=np.round(point, 4).tolist(), to_handle_surface_m=round(surface, 4),
+                                   to_handle_m=round(float(np.linalg.norm(offset)), 4),
+                                   along_normal_m=round(float(offset @ normal), 4)))
         return poses
 
 
