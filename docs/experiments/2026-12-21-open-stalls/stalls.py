@@ -46,8 +46,8 @@ def main(results: str, count: int, out: str) -> None:
     lines = [json.loads(line) for line in open(results)]
     agent, suite = lines[0]["header"]["agent"], lines[0]["header"]["suite"]
     specs = {spec.id: spec for spec in load_suite(suite).episodes}
-    chosen = [specs[line["episode"]["id"]] for line in lines[1:] if line["episode"]["success"]
-              and specs[line["episode"]["id"]].task == "open" and not specs[line["episode"]["id"]].closed_loop][:count]
+    succeeded = [specs[line["episode"]["id"]] for line in lines[1:] if line["episode"]["success"]]
+    chosen = [spec for spec in succeeded if spec.task == "open" and not spec.closed_loop][:count]
     envs = {}
     with open(out, "w") as file:
         for spec in chosen:
