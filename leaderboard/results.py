@@ -25,14 +25,15 @@ EPISODE_KEYS = ("id", "success", "wall_s", "error")
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
     """The Wilson score interval (low, high) of a binomial rate (95% for the default z).
 
-    Without trials it is (nan, nan).
+    Without trials it is (nan, nan). It always holds the rate itself: at no or all successes, rounding would
+    otherwise leave a bound a hair inside the rate, and a plot of it a negative error bar.
     """
     if trials == 0:
         return math.nan, math.nan
     rate = successes / trials
     centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
     half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return max(0.0, min(rate, centre - half)), min(1.0, max(rate, centre + half))
 
 
 def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]:

@@ -177,6 +177,8 @@ def test_wilson_intervals():
     assert low == 0.0 and high == pytest.approx(0.2775, abs=1e-4)
     assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
     assert wilson_interval(10, 10)[1] == pytest.approx(1.0) and all(math.isnan(v) for v in wilson_interval(0, 0))
+    intervals = [(k / n, wilson_interval(k, n)) for n in range(1, 401) for k in range(n + 1)]
+    assert all(low <= rate <= high for rate, (low, high) in intervals)
 
 
 def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, capsys):
