@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 
@@ -9,7 +10,7 @@ import pytest
 import torch
 
 from aae.cli import main
-from baselines.affordance.collect import Collection, collect, shipped_datasets
+from baselines.affordance.collect import ROTATION_ATOL, Collection, collect, shipped_datasets
 from baselines.affordance.config import CollectConfig
 from baselines.affordance.inference import CHECKPOINT_DIR
 
@@ -37,20 +38,44 @@ def test_the_dataset_commands_list_verify_and_regenerate(dataset, capsys):
     assert Collection.open(dataset).shard_arrays(1)["seed"].tolist() == [43, 44, 45]
 
 
-def test_a_changed_record_fails_verification_with_its_episode(dataset, tmp_path):
-    copy = tmp_path / "copy"
+def _edited_copy(dataset, copy, edit, rehash=True):
+    """A records-only copy of ``dataset`` whose first record ``edit`` changed, its manifest rehashed if ``rehash``."""
     shutil.copytree(dataset, copy, ignore=shutil.ignore_patterns("clouds"))
     records = copy / "records" / "shard-00000.jsonl"
     lines = [json.loads(text) for text in records.read_text().splitlines()]
-    lines[0]["point"] += 1
+    edit(lines[0])
     records.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    if rehash:
+        manifest = json.loads((copy / "manifest.json").read_text())
+        manifest["shard-00000.jsonl"]["sha256"] = hashlib.sha256(records.read_bytes()).hexdigest()
+        (copy / "manifest.json").write_text(json.dumps(manifest))
+    return copy
+
+
+def _shift_point(line):
+    line["point"] += 1
+
+
+def test_a_changed_record_fails_verification_with_its_episode(dataset, tmp_path):
     with pytest.raises(SystemExit, match="checksum mismatch"):
-        main(["dataset", "verify", str(copy)])
-    manifest = json.loads((copy / "manifest.json").read_text())
-    manifest["shard-00000.jsonl"]["sha256"] = __import__("hashlib").sha256(records.read_bytes()).hexdigest()
-    (copy / "manifest.json").write_text(json.dumps(manifest))
+        main(["dataset", "verify", str(_edited_copy(dataset, tmp_path / "unhashed", _shift_point, rehash=False))])
     with pytest.raises(SystemExit, match="episode 0 .env seed 40.: the regenerated pose differs"):
+        main(["dataset", "verify", str(_edited_copy(dataset, tmp_path / "rehashed", _shift_point))])
+
+
+@pytest.mark.parametrize("shift, verifies", [(0.5 * ROTATION_ATOL, True), (1e-3, False)])
+def test_a_recorded_rotation_verifies_within_its_tolerance_only(dataset, tmp_path, capsys, shift, verifies):
+    """Rounding in the last bits (another CPU's vector math) verifies; a rotation off by more does not."""
+    def tilt(line):
+        line["rotation"][0][0] += shift
+
+    copy = _edited_copy(dataset, tmp_path / "copy", tilt)
+    if verifies:
         main(["dataset", "verify", str(copy)])
+        assert "regenerated from their seeds match theirs" in capsys.readouterr().out
+    else:
+        with pytest.raises(SystemExit, match="episode 0 .env seed 40.: the regenerated pose differs"):
+            main(["dataset", "verify", str(copy)])
 
 
 def test_training_reads_a_dataset_from_its_records_alone_and_names_it(dataset, tmp_path, capsys):

@@ -493,12 +493,17 @@ def merge_clouds(clouds: list[dict]) -> dict:
     return merged
 
 
+ROTATION_ATOL = 1e-6
+"""How far a regenerated pose's rotation entries may lie from the record's: some float32 ulps, far below any other draw."""
+
+
 def regenerate_cloud(config: CollectConfig, line: dict, envs: dict) -> dict:
     """The cloud of a record line, rebuilt from its env seed (envs: a cache {env id: env}), checked.
 
     The env is reset with the record's seed and the robot's camera captures the cloud with the episode's generator,
-    as the collection did; the random pose drawn next must be the recorded one. Raises ``ValueError`` where the
-    cloud's checksum or the pose differs from the record's.
+    as the collection did; the random pose drawn next must be the recorded one: the same point, and the rotation
+    within :data:`ROTATION_ATOL` (numpy's vector math may round differently in the last bits on another CPU).
+    Raises ``ValueError`` where the cloud's checksum or the pose differs from the record's.
     """
     episode, seed = line["episode"], line["seed"]
     name = env_id(config.task, config.categories[episode % len(config.categories)])
@@ -514,7 +519,7 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict) -> dict:
                          f"differs from the recorded one ({line['cloud_points']} points, SHA-256 "
                          f"{line['cloud_sha256'][:12]}...)")
     point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
-    if point != line["point"] or not np.array_equal(pose.rotation.astype(np.float32), np.float32(line["rotation"])):
+    if point != line["point"] or not np.allclose(pose.rotation, line["rotation"], rtol=0.0, atol=ROTATION_ATOL):
         raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one")
     return stored
 
