@@ -3,10 +3,10 @@
 For each open episode of paper-table3 (optionally one joint type), resets the env with the runner's seed and mode,
 builds the runner's policy, and stops the episode at the agent's first proposal, the pose a fixed-pose episode keeps
 to the end. Writes per episode the pose's distance to the handle's surface (its collision boxes and cylinders), its
-offset from the handle's front face along that face's outward normal, and the angle between the finger axis and
-that normal (180 deg: pointing straight into the face), all from the object model at reset, and the finger axis
-(world frame). The pose point stands
-1 cm off the surface the agent chose, so a pose on the handle is about 1 cm from it.
+offset from the handle's front face along that face's outward normal, the angle between the finger axis and that
+normal (180 deg: pointing straight into the face), all from the object model at the proposal, and the finger axis
+(world frame). The pose point stands 1 cm off the surface the agent chose, so a pose on the handle is about 1 cm
+from it.
 Usage: python first_poses.py AGENT OUT.jsonl [revolute|prismatic]
 """
 
@@ -47,7 +47,8 @@ class StopAtFirstPose:
         model = context.object_model
         handle, normal = np.asarray(model.handle_point, float), np.asarray(model.handle_normal, float)
         pose = poses[0]
-        shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64) for kind in ("box", "cylinder")]
+        shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64)
+                  for kind in ("box", "cylinder")]
         surface = float(min_signed_distance(shapes, torch.as_tensor(pose.point, dtype=torch.float64)))
         angle = np.degrees(np.arccos(np.clip(pose.rotation[:, 2] @ normal, -1.0, 1.0)))
         raise FirstPose(dict(pose=dict(point=np.round(pose.point, 4).tolist(), to_handle_surface_m=round(surface, 4),

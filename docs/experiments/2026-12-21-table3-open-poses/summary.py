@@ -45,15 +45,17 @@ def main(paths: list[str]) -> None:
         print(rows[0]["agent"])
         for (joint, mode), group in sorted(cells.items()):
             posed = [r for r in group if r["pose"]]
-
             later = sum(episodes[r["id"]]["success"] and episodes[r["id"]]["interactions"] > 1 for r in group)
             print(f"  {joint}, {mode}: {len(group)} episodes, {len(posed)} with a first pose")
-            print(f"    on the handle {opened(posed, episodes, lambda p: p['to_handle_surface_m'] < ON_HANDLE_M)}, "
-                  f"off it {opened(posed, episodes, lambda p: p['to_handle_surface_m'] >= ON_HANDLE_M)}")
-            print(f"    finger within 30 deg of straight in {opened(posed, episodes, lambda p: p['finger_to_normal_deg'] >= STRAIGHT_IN_DEG)}, "
-                  f"tilted more {opened(posed, episodes, lambda p: p['finger_to_normal_deg'] < STRAIGHT_IN_DEG)}")
-            print(f"    median: distance to the handle {median(posed, 'to_handle_surface_m'):.3f} m, offset along its normal "
-                  f"{median(posed, 'along_normal_m'):+.3f} m, finger-to-normal angle {median(posed, 'finger_to_normal_deg'):.0f} deg")
+            on_handle = opened(posed, episodes, lambda p: p["to_handle_surface_m"] < ON_HANDLE_M)
+            off_handle = opened(posed, episodes, lambda p: p["to_handle_surface_m"] >= ON_HANDLE_M)
+            straight = opened(posed, episodes, lambda p: p["finger_to_normal_deg"] >= STRAIGHT_IN_DEG)
+            tilted = opened(posed, episodes, lambda p: p["finger_to_normal_deg"] < STRAIGHT_IN_DEG)
+            print(f"    on the handle {on_handle}, off it {off_handle}")
+            print(f"    finger within 30 deg of straight in {straight}, tilted more {tilted}")
+            print(f"    median: distance to the handle {median(posed, 'to_handle_surface_m'):.3f} m, offset along "
+                  f"its normal {median(posed, 'along_normal_m'):+.3f} m, finger-to-normal angle "
+                  f"{median(posed, 'finger_to_normal_deg'):.0f} deg")
             print(f"    successes after more than one interaction: {later}")
 
 
