@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from leaderboard.runner import read_result_file
+
 RESULTS = Path(__file__).resolve().parents[3] / "leaderboard" / "results" / "paper-table3"
 ON_HANDLE_M = 0.02
 """A pose this near the handle's surface is on it (the pose point stands 1 cm off the surface the agent chose)."""
@@ -19,8 +21,7 @@ STRAIGHT_IN_DEG = 150.0
 
 def committed(agent: str) -> dict[str, dict]:
     """The committed run's episodes of ``agent`` by id."""
-    lines = (json.loads(line) for line in (RESULTS / f"{agent}.jsonl").read_text().splitlines())
-    return {line["episode"]["id"]: line["episode"] for line in lines if "episode" in line}
+    return {episode["id"]: episode for episode in read_result_file(RESULTS / f"{agent}.jsonl")[1]}
 
 
 def opened(posed: list[dict], episodes: dict[str, dict], keep) -> str:
