@@ -76,7 +76,7 @@ def test_the_clouds_are_regenerated_from_the_records_and_checked(tmp_path):
     shutil.rmtree(tmp_path / "clouds")
     again = collection.shard_arrays(0)  # regenerates the missing clouds, each checked against its record
     assert all(np.array_equal(kept[key], again[key]) for key in ("xyz", "normal", "movable", "offsets", "point"))
-    assert regenerate_clouds(collection, episodes=1, write=False) == 1
+    assert regenerate_clouds(collection, episodes=1, write=False).checked == 1
     # a record whose cloud does not come back as recorded is an error naming the episode
     records = tmp_path / "records" / "shard-00000.jsonl"
     lines = [json.loads(text) for text in records.read_text().splitlines()]

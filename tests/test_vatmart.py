@@ -77,7 +77,7 @@ def test_a_trajectory_collection_records_the_trajectory_and_the_motion_it_achiev
         assert line["reward"] == int(abs(line["achieved"] - line["task"]) <= 0.15 * abs(line["task"]))
     assert any(abs(line["achieved"]) > 0.05 for line in lines)  # the finger moved the door
     # the clouds come back from the seeds under the vatmart protocol's start
-    assert regenerate_clouds(collection, [0], write=False) == 3
+    assert regenerate_clouds(collection, [0], write=False).checked == 3
     with pytest.raises(ValueError, match="floating finger"):
         CollectConfig(interaction="trajectory")
 

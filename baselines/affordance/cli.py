@@ -204,11 +204,12 @@ def list_datasets(dirs: list[str]) -> list[dict]:
 
 
 def verify_datasets(dirs: list[str], episodes: int) -> int:
-    """Check each dataset's records and rebuild its first ``episodes`` clouds against their checksums.
+    """Check each dataset's records and rebuild its first ``episodes`` clouds against them.
 
-    Prints a line per dataset and returns the episodes checked (a mismatch is an error).
+    A cloud must have its record's bytes or, where this CPU rounds differently, lie within tolerance of its
+    reference. Prints a line per dataset and returns the episodes checked (a cloud beyond tolerance is an error).
     """
-    from baselines.affordance.collect import Collection, regenerate_clouds
+    from baselines.affordance.collect import Collection, Regeneration, regenerate_clouds
 
     checked = 0
     for directory in _dataset_dirs(dirs):
@@ -217,26 +218,30 @@ def verify_datasets(dirs: list[str], episodes: int) -> int:
             total = collection.verify()
         except ValueError as error:
             raise SystemExit(f"error: {error}") from error
-        shards, todo, count = collection.finished_shards(), episodes, 0
-        for shard in shards:
+        todo, done = episodes, Regeneration()
+        for shard in collection.finished_shards():
             if todo <= 0:
                 break
             try:
-                done = regenerate_clouds(collection, [shard], episodes=min(todo, len(collection.shard_episodes(shard))),
+                part = regenerate_clouds(collection, [shard], episodes=min(todo, len(collection.shard_episodes(shard))),
                                          write=False)
             except ValueError as error:
                 raise SystemExit(f"error: {directory}: {error}") from error
-            count += done
-            todo -= done
-        checked += count
-        print(f"{directory}: records of {total} episodes match their checksums; the clouds of the first {count} "
-              f"regenerated from their seeds match theirs")
+            done += part
+            todo -= part.checked
+        checked += done.checked
+        print(f"{directory}: records of {total} episodes match their checksums; the clouds of the first "
+              f"{done.checked} regenerated from their seeds match theirs ({_regeneration_counts(done)})")
     return checked
+
+
+def _regeneration_counts(done) -> str:
+    return f"{done.identical} to the byte, {done.within_tolerance} within tolerance of their references"
 
 
 def regenerate_dataset(directory: str, workers: int) -> int:
     """Rebuild every finished shard's clouds of a dataset into its ``clouds/``, checked; returns the episodes."""
-    from baselines.affordance.collect import Collection, regenerate_clouds, regenerate_shard
+    from baselines.affordance.collect import Collection, Regeneration, regenerate_clouds, regenerate_shard
 
     collection = Collection.open(directory)
     shards = collection.finished_shards()
@@ -245,12 +250,13 @@ def regenerate_dataset(directory: str, workers: int) -> int:
         import multiprocessing
 
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            done = sum(pool.map(regenerate_shard, [(directory, shard) for shard in shards], chunksize=1))
+            done = sum(pool.map(regenerate_shard, [(directory, shard) for shard in shards], chunksize=1),
+                       Regeneration())
     else:
         done = regenerate_clouds(collection, shards)
-    print(f"{directory}: the clouds of {done} episodes in {len(shards)} shards regenerated and checked "
-          f"({time.perf_counter() - started:.0f} s)")
-    return done
+    print(f"{directory}: the clouds of {done.checked} episodes in {len(shards)} shards regenerated and checked "
+          f"({_regeneration_counts(done)}; {time.perf_counter() - started:.0f} s)")
+    return done.checked
 
 
 def gate(checkpoint: str, task: str, robot: str, objects: int, workers: int, out: str | None,

@@ -38,6 +38,7 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -50,6 +51,7 @@ from agent_aware_envs.robots.agents import FloatingFinger
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
 from baselines.affordance.config import CollectConfig
+from baselines.affordance.references import CloudReference, load_references, save_references
 from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
 from baselines.vatmart.trajectory import sample_offsets, waypoint_poses
@@ -390,6 +392,10 @@ class Collection:
         """The merged clouds of shard ``shard`` (regenerable)."""
         return self.directory / "clouds" / f"shard-{shard:05d}.npz"
 
+    def references_path(self, shard: int) -> Path:
+        """The references of shard ``shard``'s clouds (:mod:`baselines.affordance.references`; committed)."""
+        return self.directory / "reference" / f"shard-{shard:05d}.npz"
+
     def _manifest(self) -> dict:
         path = self.directory / "manifest.json"
         return json.loads(path.read_text()) if path.exists() else {}
@@ -431,6 +437,8 @@ class Collection:
         if all((staging / f"ep-{i:07d}.npz").exists() for i in self.shard_episodes(shard)):
             clouds = [dict(np.load(staging / f"ep-{i:07d}.npz")) for i in self.shard_episodes(shard)]
             _atomic_save(self.clouds_path(shard), merge_clouds(clouds))
+            save_references(self.references_path(shard), list(self.shard_episodes(shard)),
+                            [CloudReference.of(cloud) for cloud in clouds])
         else:
             regenerate_clouds(self, [shard])
         entry = dict(sha256=file_sha256(path), episodes=list(self.shard_episodes(shard)),
@@ -497,13 +505,15 @@ ROTATION_ATOL = 1e-6
 """How far a regenerated pose's rotation entries may lie from the record's: some float32 ulps, far below any other draw."""
 
 
-def regenerate_cloud(config: CollectConfig, line: dict, envs: dict) -> dict:
-    """The cloud of a record line, rebuilt from its env seed (envs: a cache {env id: env}), checked.
+def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
+                     reference: CloudReference | None = None) -> tuple[dict, bool]:
+    """(The cloud of a record line rebuilt from its env seed and checked, whether its bytes are the recorded ones).
 
-    The env is reset with the record's seed and the robot's camera captures the cloud with the episode's generator,
-    as the collection did; the random pose drawn next must be the recorded one: the same point, and the rotation
-    within :data:`ROTATION_ATOL` (numpy's vector math may round differently in the last bits on another CPU).
-    Raises ``ValueError`` where the cloud's checksum or the pose differs from the record's.
+    ``envs`` is a cache {env id: env}. The env is reset with the record's seed and the robot's camera captures the cloud with the episode's generator,
+    as the collection did. A cloud whose bytes differ from the record's (its SHA-256) must match ``reference``
+    within :class:`~baselines.affordance.references.CloudTolerance` (another CPU may round the last bits
+    differently). The random pose drawn next must be the recorded one: the same point, and the rotation within
+    :data:`ROTATION_ATOL`. Raises ``ValueError`` naming the episode and by how much it differs.
     """
     episode, seed = line["episode"], line["seed"]
     name = env_id(config.task, config.categories[episode % len(config.categories)])
@@ -514,41 +524,76 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict) -> dict:
     rng = np.random.default_rng([seed, 3])
     cloud = object_cloud(base, rng, config.max_points)
     stored = dict(xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"])
-    if cloud_checksum(stored) != line["cloud_sha256"]:
-        raise ValueError(f"episode {episode} (env seed {seed}): the regenerated cloud ({len(stored['xyz'])} points) "
-                         f"differs from the recorded one ({line['cloud_points']} points, SHA-256 "
-                         f"{line['cloud_sha256'][:12]}...)")
+    identical = cloud_checksum(stored) == line["cloud_sha256"]
+    if not identical:
+        where = f"episode {episode} (env seed {seed}): the regenerated cloud ({len(stored['xyz'])} points) differs"
+        if reference is None:
+            raise ValueError(f"{where} from the recorded one ({line['cloud_points']} points, SHA-256 "
+                             f"{line['cloud_sha256'][:12]}...), and the shard has no reference to check it within "
+                             f"tolerance")
+        problems = reference.differences(stored)
+        if problems:
+            raise ValueError(f"{where} from its reference beyond tolerance: " + "; ".join(problems))
     point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
     if point != line["point"] or not np.allclose(pose.rotation, line["rotation"], rtol=0.0, atol=ROTATION_ATOL):
-        raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one")
-    return stored
+        worst = float(np.max(np.abs(pose.rotation - np.asarray(line["rotation"]))))
+        raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one "
+                         f"(point {point}, recorded {line['point']}; rotation entries up to {worst:.2g} off, "
+                         f"tolerance {ROTATION_ATOL:g})")
+    return stored, identical
 
 
-def regenerate_clouds(collection: Collection, shards=None, episodes: int | None = None, write: bool = True) -> int:
+@dataclass
+class Regeneration:
+    """What :func:`regenerate_clouds` checked: clouds with the recorded bytes, and clouds within tolerance."""
+
+    identical: int = 0
+    within_tolerance: int = 0
+
+    @property
+    def checked(self) -> int:
+        """Every episode checked."""
+        return self.identical + self.within_tolerance
+
+    def __add__(self, other: Regeneration) -> Regeneration:
+        return Regeneration(self.identical + other.identical, self.within_tolerance + other.within_tolerance)
+
+
+def regenerate_clouds(collection: Collection, shards=None, episodes: int | None = None,
+                      write: bool = True) -> Regeneration:
     """Rebuild and check the clouds of ``shards`` (default: every finished shard) from their records' seeds.
 
     ``episodes``: only the first this many of each shard (then nothing is written). With ``write``, each complete
-    shard's clouds go to its :meth:`Collection.clouds_path`. Returns the episodes checked; raises ``ValueError`` at
-    the first that differs from its record.
+    shard's clouds go to its :meth:`Collection.clouds_path`, and a shard without references whose clouds all have
+    the recorded bytes gets them. Raises ``ValueError`` at the first cloud that differs from its record beyond
+    tolerance.
     """
     envs: dict = {}
-    checked = 0
+    done = Regeneration()
     try:
         for shard in collection.finished_shards() if shards is None else shards:
             lines = collection.records(shard)[:episodes]
-            clouds = [regenerate_cloud(collection.config, line, envs) for line in lines]
-            checked += len(clouds)
+            references = load_references(collection.references_path(shard))
+            checked = [regenerate_cloud(collection.config, line, envs, references.get(line["episode"]))
+                       for line in lines]
+            clouds = [cloud for cloud, _ in checked]
+            same = sum(identical for _, identical in checked)
+            done.identical += same
+            done.within_tolerance += len(checked) - same
             if write and episodes is None:
                 collection.clouds_path(shard).parent.mkdir(exist_ok=True)
                 _atomic_save(collection.clouds_path(shard), merge_clouds(clouds))
+                if not references and same == len(checked):
+                    save_references(collection.references_path(shard), [line["episode"] for line in lines],
+                                    [CloudReference.of(cloud) for cloud in clouds])
     finally:
         for env in envs.values():
             env.close()
-    return checked
+    return done
 
 
 def regenerate_shard(arguments) -> int:
-    """:func:`regenerate_clouds` of one shard, for a worker process: (dataset directory, shard) -> episodes."""
+    """:func:`regenerate_clouds` of one shard, for a worker process: (dataset directory, shard) -> its counts."""
     directory, shard = arguments
     return regenerate_clouds(Collection.open(directory), [shard])
 
