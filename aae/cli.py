@@ -5,7 +5,8 @@ Each package adds the commands that drive it, with the code that runs them:
 * :mod:`agent_aware_envs.cli`: ``tasks``, ``assets``, ``bench env|joints|perception``;
 * :mod:`baselines.cli`: ``demo`` (the main job), ``run``, ``bench controller|profile``;
 * :mod:`baselines.affordance.cli`: ``collect``, ``train``, ``release``, ``bench affordance|labels``;
-* :mod:`leaderboard.cli`: ``leaderboard run|table|html|validate|readme``.
+* :mod:`leaderboard.cli`: ``leaderboard run|table|html|validate|readme|orderings|replay``, ``numerics``,
+  ``bench numerics``.
 
 Building the parser imports neither the simulator nor torch, so ``aae --help`` is quick;
 ``aae COMMAND --help`` describes each command.
@@ -22,7 +23,7 @@ from leaderboard import cli as leaderboard_commands
 
 COMMAND_MODULES = (agent_commands, env_commands, pose_module_commands, leaderboard_commands)
 """The modules whose ``add_commands`` fill the subcommands, in the order ``aae --help`` lists them."""
-BENCH_MODULES = (env_commands, agent_commands, pose_module_commands)
+BENCH_MODULES = (env_commands, agent_commands, pose_module_commands, leaderboard_commands)
 """The modules whose ``add_benches`` fill ``aae bench``."""
 
 

@@ -5,7 +5,14 @@ Importing the package registers the ten task ids with Gymnasium, so
 interpreter. The simulator is imported on the first ``gym.make``; that import
 registers the robots (``mobile_panda_finger``, ``floating_finger``) and the ids
 with ManiSkill too.
+
+Before anything else it pins the numeric libraries' code paths (:mod:`agent_aware_envs.numerics`), so that an
+episode gives the same numbers on any x86-64 CPU; ``AAE_NUMERICS=native`` keeps each library's own choice.
 """
+
+from agent_aware_envs.numerics import pin_paths
+
+pin_paths()  # before numpy is loaded, where this is the first import; torch and MKL read theirs later
 
 from agent_aware_envs.objects.model import ObjectModel
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object

@@ -20,11 +20,13 @@ import tempfile
 import warnings
 from pathlib import Path
 
-FLAGS = ("-O3", "-fno-fast-math", "-fno-math-errno", "-shared", "-fPIC")
+FLAGS = ("-O3", "-fno-fast-math", "-fno-math-errno", "-ffp-contract=off", "-shared", "-fPIC")
 """Every build's flags; a caller may add its own (the controller's kernels: ``-march=native``).
 
 ``-fno-math-errno`` comes after ``-fno-fast-math``, which would turn errno back on: with it, sqrtf is one instruction
-that loops can vectorize, and the results are the same."""
+that loops can vectorize, and the results are the same. ``-ffp-contract=off``: no multiply and add fused into one
+FMA, which rounds once where the two round twice and exists on some CPUs only; without FMAs and without
+reassociation, every vector width rounds as the plain C does, so a build for any CPU gives the same bits."""
 
 
 def cache_dir() -> Path:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from leaderboard.runner import RESULT_FORMAT, read_result_file
+from leaderboard.runner import READABLE_FORMATS, read_result_file
 from leaderboard.suites import load_suite
 
 COMMITTED_DIR = Path(__file__).with_name("results")
@@ -44,8 +44,8 @@ def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]
     """
     header, episodes = read_result_file(path)
     problems = []
-    if header.get("format") != RESULT_FORMAT:
-        problems.append(f"format {header.get('format')!r}, expected {RESULT_FORMAT}")
+    if header.get("format") not in READABLE_FORMATS:
+        problems.append(f"format {header.get('format')!r}, expected one of {list(READABLE_FORMATS)}")
     suite = load_suite(header["suite"])
     if header.get("suite_hash") != suite.hash:
         problems.append(f"suite hash {header.get('suite_hash')!r} differs from the committed {header['suite']} "

@@ -2,7 +2,8 @@
 
 The result file ``OUT/SUITE/AGENT.jsonl`` opens with a header line (agent and version,
 its kwargs, the suite and its hash, the episode limit, package versions, git commit,
-machine) and then holds one line per finished episode, appended whole and flushed to
+machine, and from format 2 on the CPU and the numeric libraries' code paths the
+episodes ran on, :mod:`agent_aware_envs.numerics`) and then holds one line per finished episode, appended whole and flushed to
 disk as it finishes. Running again with the same agent and suite skips the episodes
 already there, so an interrupted run loses at most the episodes in flight and never
 holds one twice; a line cut off by a kill is dropped on the next start. An episode
@@ -33,7 +34,10 @@ from leaderboard.suites import load_suite
 RUN_DIR = Path("results/leaderboard")
 """Default output folder of runs (the committed results are in ``leaderboard/results``)."""
 
-RESULT_FORMAT = 1
+RESULT_FORMAT = 2
+"""The header's schema version: 2 adds ``numerics`` (and ``resumed_numerics``, below)."""
+READABLE_FORMATS = (1, 2)
+"""Formats a result file may have: a format 1 file is valid without its numerics."""
 PACKAGES = ("agent-aware-envs", "sapien", "mani-skill", "torch", "numpy", "gymnasium")
 OUTCOME_KEYS = ("success", "start", "target", "final", "interactions", "motions", "reached", "reason", "sim_s")
 """The per-episode fields that depend on the episode alone (wall time and errors aside)."""
@@ -102,15 +106,30 @@ def _packages() -> dict[str, str]:
     return found
 
 
+def _numerics_json() -> dict:
+    from agent_aware_envs.numerics import numerics
+
+    return numerics().as_json()
+
+
+def worker_numerics() -> dict:
+    """The numerics (as JSON) of a process started as the local workers are: spawned, with this one's settings.
+
+    This process may have loaded numpy before its paths were pinned; its workers load it afresh.
+    """
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        return pool.apply(_numerics_json)
+
+
 def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None) -> dict:
-    """The result file's first line: what ran, on what, where."""
+    """The result file's first line: what ran, on what, where (a Ray cluster's numerics are this machine's)."""
     import baselines
 
     return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent), agent_kwargs=agent_kwargs,
                 suite=suite.name, suite_hash=suite.hash, limit=limit, packages=_packages(), commit=_git_commit(),
                 machine=dict(node=platform.node(), system=platform.system(), machine=platform.machine(),
                              cpus=os.cpu_count(), python=platform.python_version()),
-                started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+                numerics=worker_numerics(), started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
 
 def read_result_file(path: str | Path) -> tuple[dict, list[dict]]:
@@ -137,7 +156,8 @@ def _write_atomically(path: Path, text: str) -> None:
 def _open_result_file(path: Path, header: dict) -> set[str]:
     """Create the file with ``header``, or check it belongs to the same run; returns the finished episode ids.
 
-    For an existing file, a cut-off last line is dropped.
+    For an existing file, a cut-off last line is dropped. A run resumed under other numerics than its header's
+    (another CPU, other code paths) adds them to the header's ``resumed_numerics``.
     """
     if not path.exists() or path.stat().st_size == 0:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -150,9 +170,13 @@ def _open_result_file(path: Path, header: dict) -> set[str]:
             raise ValueError(f"{path} holds a run with {key}={found[key]!r}, not {header[key]!r}; use another --out")
     text = path.read_text()
     whole = text[: text.rfind("\n") + 1]  # without a line a kill cut off
-    if found["limit"] is not None and (header["limit"] is None or header["limit"] > found["limit"]):
-        # a longer run of the same suite: widen the recorded limit (rewritten whole, atomically)
-        found["limit"] = header["limit"]
+    longer = found["limit"] is not None and (header["limit"] is None or header["limit"] > found["limit"])
+    known = [found.get("numerics"), *found.get("resumed_numerics", [])]
+    if longer or header["numerics"] not in known:
+        # a longer run of the same suite widens the recorded limit; other numerics are added (rewritten whole)
+        found["limit"] = header["limit"] if longer else found["limit"]
+        if header["numerics"] not in known:
+            found["resumed_numerics"] = [*found.get("resumed_numerics", []), header["numerics"]]
         _write_atomically(path, json.dumps(dict(header=found)) + "\n" + whole.split("\n", 1)[1])
     elif whole != text:
         with open(path, "r+") as handle:

@@ -6,6 +6,7 @@ import hashlib
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
 
@@ -13,6 +14,7 @@ from aae.cli import main
 from baselines.affordance.collect import ROTATION_ATOL, Collection, collect, shipped_datasets
 from baselines.affordance.config import CollectConfig
 from baselines.affordance.inference import CHECKPOINT_DIR
+from baselines.affordance.references import CloudReference, load_references, sample_indices, save_references
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +80,55 @@ def test_a_recorded_rotation_verifies_within_its_tolerance_only(dataset, tmp_pat
             main(["dataset", "verify", str(copy)])
 
 
+def test_a_finished_shard_keeps_references_of_its_clouds_and_its_numerics(dataset):
+    collection = Collection.open(dataset)
+    arrays = collection.shard_arrays(1)
+    references = load_references(collection.references_path(1))
+    assert sorted(references) == [3, 4, 5]
+    first = arrays["offsets"][0], arrays["offsets"][1]
+    cloud = {key: arrays[key][first[0]:first[1]] for key in ("xyz", "normal", "movable")}
+    assert references[3].differences(cloud) == [] and references[3].points == len(cloud["xyz"])
+    entry = json.loads((dataset / "manifest.json").read_text())["shard-00001.jsonl"]
+    assert entry["numerics"]["cpu"] and entry["numerics"]["format"] == 1
+
+
+def test_a_reference_accepts_a_float16_step_and_names_what_lies_further():
+    rng = np.random.default_rng(0)
+    cloud = dict(xyz=rng.uniform(-2, 2, (500, 3)).astype(np.float16),
+                 normal=rng.uniform(-1, 1, (500, 3)).astype(np.float16), movable=rng.random(500) < 0.3)
+    reference = CloudReference.of(cloud)
+    sampled = sample_indices(500)[2]
+    one_step = {**cloud, "xyz": cloud["xyz"].copy()}
+    one_step["xyz"][sampled, 0] = np.nextafter(one_step["xyz"][sampled, 0], np.float16(9))
+    assert reference.differences(one_step) == []
+    moved = {**cloud, "xyz": cloud["xyz"] + np.array([0.01, 0.0, 0.0], np.float16)}
+    assert any("the points' mean 9.8" in p for p in reference.differences(moved))  # 1 cm in float16 steps
+    assert any("a sampled point" in p for p in reference.differences(moved))
+    flipped = {**cloud, "movable": ~cloud["movable"]}
+    assert any("points on the movable part" in p for p in reference.differences(flipped))
+    assert reference.differences({key: value[:-1] for key, value in cloud.items()}) == ["499 points, the reference 500"]
+
+
+def _other_bytes(line):
+    line["cloud_sha256"] = "0" * 64  # as a cloud regenerated on a CPU that rounds one value the other way
+
+
+def test_a_cloud_whose_bytes_differ_verifies_within_its_reference_only(dataset, tmp_path, capsys):
+    copy = _edited_copy(dataset, tmp_path / "other-cpu", _other_bytes)
+    main(["dataset", "verify", str(copy)])
+    assert "(5 to the byte, 1 within tolerance of their references)" in capsys.readouterr().out
+    path = Collection.open(copy).references_path(0)
+    references = load_references(path)
+    shifted = references[0]
+    references[0] = CloudReference(shifted.points, shifted.movable, shifted.mean + 0.005, shifted.xyz, shifted.normal)
+    save_references(path, sorted(references), [references[e] for e in sorted(references)])
+    with pytest.raises(SystemExit, match=r"episode 0 .env seed 40.: .* beyond tolerance: the points' mean 8.660 mm off"):
+        main(["dataset", "verify", str(copy)])
+    path.unlink()
+    with pytest.raises(SystemExit, match="episode 0 .env seed 40.: .*the shard has no reference"):
+        main(["dataset", "verify", str(copy)])
+
+
 def test_training_reads_a_dataset_from_its_records_alone_and_names_it(dataset, tmp_path, capsys):
     records_only = tmp_path / "records-only"
     shutil.copytree(dataset, records_only, ignore=shutil.ignore_patterns("clouds"))
@@ -100,6 +151,9 @@ def test_every_shipped_dataset_regenerates_its_first_50_clouds(capsys):
         main(["dataset", "verify", "--episodes", "50"])
         out = capsys.readouterr().out
         assert out.count("regenerated from their seeds match theirs") == len(datasets)
+    for directory in datasets:  # every finished shard has its clouds' references, to verify on any CPU
+        collection = Collection.open(directory)
+        assert all(collection.references_path(shard).exists() for shard in collection.finished_shards()), directory
     total = sum(path.stat().st_size for directory in datasets for path in directory.rglob("*")
                 if path.is_file() and "clouds" not in path.parts)
     assert total <= 50 * 2**20, f"the committed datasets hold {total / 2**20:.1f} MB, over 50 MB"

@@ -15,11 +15,15 @@ episodes are grouped into shards of ``shard_size``. A run's folder is a dataset:
 
 - what persists, small enough to commit: ``config.json`` (the run's settings),
   ``records/shard-K.jsonl`` (one JSON line per episode: seeds, task, pose, start, target,
-  reward, reach flag, the feasibility check's verdict, and the SHA-256 of its cloud) and
-  ``manifest.json`` (per finished shard, its records' SHA-256 and counts);
+  reward, reach flag, the feasibility check's verdict, and the SHA-256 of its cloud),
+  ``reference/shard-K.npz`` (what its clouds are checked against on another CPU,
+  :mod:`baselines.affordance.references`) and ``manifest.json`` (per finished shard, its
+  records' SHA-256, counts, and the CPU and code paths it was collected on,
+  :mod:`agent_aware_envs.numerics`);
 - what is regenerated from the seeds: ``clouds/`` (each episode's camera cloud, which
   :func:`regenerate_clouds` rebuilds from the env seed and checks against the record's
-  checksum, so a dataset moves to a new machine as its records).
+  checksum, or on a CPU that rounds differently against its reference within tolerance,
+  so a dataset moves to a new machine as its records).
 
 Every finished episode's record is appended and flushed to disk at once (its cloud
 written first, atomically), so an interrupted run loses none; a complete shard's
@@ -45,6 +49,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from agent_aware_envs.numerics import numerics
 from agent_aware_envs.protocols import per_degree
 from agent_aware_envs.robots import FLOATING_FINGER
 from agent_aware_envs.robots.agents import FloatingFinger
@@ -442,7 +447,7 @@ class Collection:
         else:
             regenerate_clouds(self, [shard])
         entry = dict(sha256=file_sha256(path), episodes=list(self.shard_episodes(shard)),
-                     successes=sum(int(line["reward"]) for line in lines))
+                     successes=sum(int(line["reward"]) for line in lines), numerics=numerics().as_json())
         if all("wall_s" in line for line in lines):
             entry["seconds"] = float(sum(line["wall_s"] for line in lines))
         # workers merge shards at once: without the lock, one's read-modify-write would drop another's entry

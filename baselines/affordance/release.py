@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from agent_aware_envs.numerics import Numerics
 from baselines.affordance.collect import Collection, file_sha256
 from baselines.affordance.config import CollectConfig, TrainConfig
 from baselines.affordance.gate import GATE_INTERACT_S, GATE_P, gate_counts
@@ -102,6 +103,7 @@ def release(run: str | Path, name: str, directory: str | Path | None = None, gat
     best = torch.load(run / "best.pt", weights_only=True)
     shipped = {key: best[key] for key in ("weights", "network", "training", "provenance", "samples", "metrics", "epoch")}
     shipped["kind"] = best.get("kind", "pose_module")
+    shipped["numerics"] = best.get("numerics", [])
     with open(run / "log.csv") as handle:
         log = list(csv.DictReader(handle))
     last = torch.load(run / "last.pt", weights_only=True)
@@ -203,6 +205,13 @@ def recipe_deviations(training: dict) -> str:
     return "differs from the paper's recipe in: " + ", ".join(changed) if changed else "the paper's recipe"
 
 
+def numerics_lines(records: list[dict]) -> list[str]:
+    """The card's lines on the CPU and code paths its training ran on (:mod:`agent_aware_envs.numerics`)."""
+    if not records:
+        return ["- not recorded (trained before runs recorded their CPU and code paths)"]
+    return [f"- trained on {Numerics.from_json(record).summary()}" for record in records]
+
+
 def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list[dict], run: Path) -> str:
     """The card's Markdown text (see :func:`release`)."""
     metrics, training, samples = shipped["metrics"], shipped["training"], shipped["samples"]
@@ -273,6 +282,10 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "| metric | value |",
         "|---|---|",
         *(f"| {key.removeprefix('val_')} | {float(value):.4f} |" for key, value in metrics.items() if key.startswith("val_")),
+        "",
+        "## Numerics",
+        "",
+        *numerics_lines(shipped["numerics"]),
         "",
         "## File",
         "",

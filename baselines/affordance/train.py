@@ -28,6 +28,7 @@ from pathlib import Path
 import torch
 from torch.nn import functional
 
+from agent_aware_envs.numerics import numerics
 from baselines.affordance.config import MODEL_KINDS, TrainConfig
 from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.metrics import roc_auc
@@ -200,6 +201,13 @@ def _by_path(provenance: dict) -> dict:
     return {Path(directory).resolve(): taken for directory, taken in provenance.items()}
 
 
+def _run_numerics(state: dict | None) -> list[dict]:
+    """The numerics of the run's processes (as JSON): a resumed run's before it, and this process's where new."""
+    here = numerics().as_json()
+    before = list(state.get("numerics", [])) if state else []
+    return before if here in before else [*before, here]
+
+
 def train(data, out: str | Path, config: TrainConfig | None = None, network_config=None, quiet: bool = False,
           kind: ModelKind = POSE_MODULE) -> dict:
     """Train a ``kind`` network on the datasets ``data`` (folders) into ``out``; returns the last epoch's row and the best.
@@ -250,6 +258,8 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
     from torch.utils.tensorboard import SummaryWriter
 
     board = SummaryWriter(str(out / "tensorboard"), purge_step=epoch + 1 if state else None)
+    # what decided the numbers: the first run's, and each resumed run's that differs
+    run_numerics = _run_numerics(state)
     row = {}
     while epoch < config.max_epochs and not stopping.done:
         start = time.perf_counter()
@@ -270,7 +280,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
                           reference=stopping.reference, stale=stopping.stale,
                           network=dataclasses.asdict(network.config), training=dataclasses.asdict(config), kind=kind.name,
                           provenance=everything.provenance, samples=samples,
-                          metrics=row)
+                          metrics=row, numerics=run_numerics)
         if checked["total"] < best:
             best = checked["total"]
             torch.save(checkpoint, out / "best.pt")
