@@ -72,6 +72,7 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     header, episodes = validate(smoke_run)
     assert header["agent"] == "random" and header["agent_version"] == baselines.agent_version("random") and header["suite_hash"] == load_suite("smoke").hash
     assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
+    assert header["format"] == 2 and header["numerics"]["cpu"] and "torch_capability" in header["numerics"]
     assert len(episodes) == 4 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
@@ -86,6 +87,38 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     older.write_text(older.read_text().replace(f'"agent_version": "{header["agent_version"]}"', '"agent_version": "0"', 1))
     with pytest.raises(ValueError, match="agent_version='0', not"):
         main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
+
+
+def test_a_replay_on_the_same_machine_is_identical_and_says_what_ran_each(smoke_run, tmp_path, capsys):
+    main(["leaderboard", "replay", str(smoke_run), "--episodes", "1"])
+    out = capsys.readouterr().out
+    assert "smoke/00000: identical" in out and "1 episodes replayed: 1 identical, 0 same outcome, 0 different" in out
+    assert f"recorded: commit {read_result_file(smoke_run)[0]['commit'][:12]}" in out and "replayed: commit" in out
+    # an older file, without its numerics, replays too and says so
+    header, episodes = read_result_file(smoke_run)
+    old = tmp_path / "old.jsonl"
+    old_header = {k: v for k, v in header.items() if k != "numerics"} | {"format": 1}
+    old.write_text("".join(json.dumps(line) + "\n" for line in [dict(header=old_header),
+                                                                 *(dict(episode=e) for e in episodes)]))
+    validate(old)
+    other = dict(episodes[0], success=not episodes[0]["success"], reason="time out")
+    old.write_text(old.read_text().replace(json.dumps(dict(episode=episodes[0])), json.dumps(dict(episode=other))))
+    main(["leaderboard", "replay", str(old), "--episodes", "1"])
+    out = capsys.readouterr().out
+    assert "smoke/00000: different" in out and "CPU and code paths not recorded (a format 1 file)" in out
+
+
+def test_a_run_resumed_under_other_numerics_adds_them_to_its_header(smoke_run, tmp_path):
+    copy = tmp_path / "smoke" / "random.jsonl"
+    copy.parent.mkdir()
+    header, episodes = read_result_file(smoke_run)
+    elsewhere = dict(header["numerics"], cpu="another CPU")
+    lines = [dict(header=dict(header, numerics=elsewhere)), *(dict(episode=e) for e in episodes[:1])]
+    copy.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
+    resumed, again = validate(copy, complete=False)
+    assert resumed["numerics"]["cpu"] == "another CPU" and resumed["resumed_numerics"] == [header["numerics"]]
+    assert len(again) == 2
 
 
 @pytest.mark.slow
