@@ -506,8 +506,10 @@ def merge_clouds(clouds: list[dict]) -> dict:
     return merged
 
 
-ROTATION_ATOL = 1e-6
-"""How far a regenerated pose's rotation entries may lie from the record's: some float32 ulps, far below any other draw."""
+ROTATION_ATOL = 1e-4
+"""How far a regenerated pose's rotation entries may lie from the record's. The rotation turns the drawn point's
+normal; on another code path that normal may lie a few 1e-6 off (measured: 2.6e-6 with numpy's or OpenBLAS's path
+forced), while another draw lies 0.1 or more off."""
 
 
 def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,

@@ -31,9 +31,10 @@ class CloudTolerance:
     """How far a regenerated cloud may lie from its reference.
 
     Attributes:
-        steps: how many float16 steps (the spacing of float16 values at the reference's coordinate) a sampled
-            point's coordinates and its normal's components may lie off: one is a last-bit difference rounded the
-            other way; a moved object is off by many.
+        steps: how many float16 steps a sampled point's coordinates and its normal's components may lie off, a
+            step taken at the value's scale (the spacing of float16 values at the point's largest coordinate, and
+            at 1 for a unit normal): one is a last-bit difference rounded the other way; a moved object is off by
+            many.
         mean_m: how far the mean of all the points may move (m): with every point a float16 step off (2 mm at
             2 to 4 m), a few hundred of the 6000 would move it 0.1 mm.
     """
@@ -80,11 +81,13 @@ class CloudReference:
         if shift > tolerance.mean_m:
             found.append(f"the points' mean {shift * 1e3:.3f} mm off (tolerance {tolerance.mean_m * 1e3:g} mm)")
         index = sample_indices(len(xyz))
+        # a float16 step at each value's scale: a point's largest coordinate, a unit normal's 1
+        scale = dict(point=np.abs(self.xyz.astype(np.float64)).max(axis=1, keepdims=True), normal=np.ones((1, 1)))
         for name, now, then in (("point", xyz[index], self.xyz), ("normal", normal[index], self.normal)):
-            steps = float(np.max(np.abs(now.astype(np.float64) - then) / np.spacing(np.abs(then)).astype(np.float64)))
+            off = np.abs(now.astype(np.float64) - then)
+            steps = float(np.max(off / np.spacing(scale[name].astype(np.float16)).astype(np.float64), initial=0.0))
             if steps > tolerance.steps:
-                worst = float(np.max(np.abs(now.astype(np.float64) - then)))
-                found.append(f"a sampled {name} {steps:.0f} float16 steps off ({worst:.2g}; tolerance "
+                found.append(f"a sampled {name} {steps:.0f} float16 steps off ({float(off.max()):.2g}; tolerance "
                              f"{tolerance.steps} step)")
         return found
 
