@@ -71,6 +71,9 @@ class Numerics:
         openblas: the kernels numpy's OpenBLAS runs (its core type).
         embree: the kernels Open3D's Embree runs (Open3D does not report it: the best of :data:`EMBREE_KERNELS`
             that this CPU has).
+        render_device: the render device SAPIEN finds ("cpu": one on the CPU, such as Mesa's lavapipe; "gpu";
+            "none"): the robot camera's ``auto`` backend renders with it where there is one and ray-casts where
+            there is none, and the two see slightly different clouds.
         threads: torch's intra- and inter-op threads, OpenBLAS's threads.
         versions: the numeric packages' versions (:data:`PACKAGES`) and the C library's.
         environment: the path-choosing variables as set (:data:`PINNED_PATHS`' keys, ``ONEDNN_MAX_CPU_ISA``).
@@ -86,6 +89,7 @@ class Numerics:
     numpy_simd: tuple[str, ...]
     openblas: str
     embree: str
+    render_device: str
     threads: dict[str, int]
     versions: dict[str, str]
     environment: dict[str, str]
@@ -105,7 +109,8 @@ class Numerics:
     def summary(self) -> str:
         """One line: the CPU and each library's path."""
         return (f"{self.cpu}; torch {self.torch_capability}, MKL {self.mkl}, numpy "
-                f"{'+'.join(self.numpy_simd) or 'baseline'}, OpenBLAS {self.openblas}, Embree {self.embree}; "
+                f"{'+'.join(self.numpy_simd) or 'baseline'}, OpenBLAS {self.openblas}, Embree {self.embree}, render device "
+                f"{self.render_device}; "
                 f"{'pinned' if self.pinned else 'not pinned'} paths")
 
 
@@ -183,9 +188,11 @@ def _versions() -> dict[str, str]:
 
 
 def numerics() -> Numerics:
-    """The record of this process's numerics (imports torch and numpy)."""
+    """The record of this process's numerics (imports torch, numpy and SAPIEN)."""
     import torch
     from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    from agent_aware_envs.tasks.articulated import default_render_backend
 
     cpu, flags = _cpuinfo()
     capability = torch.backends.cpu.get_cpu_capability()
@@ -201,7 +208,7 @@ def numerics() -> Numerics:
     return Numerics(
         format=NUMERICS_FORMAT, cpu=cpu, cpu_flags=flags, torch_capability=capability, mkl=f"{mkl} ({cbwr})",
         onednn=f"{onednn} ({os.environ.get('ONEDNN_MAX_CPU_ISA', 'ALL')})", numpy_simd=simd, openblas=openblas,
-        embree=embree,
+        embree=embree, render_device=default_render_backend(),
         threads=dict(torch=torch.get_num_threads(), torch_interop=torch.get_num_interop_threads(), openblas=blas_threads),
         versions=_versions(), environment=environment, pinned=pinned)
 

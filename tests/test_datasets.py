@@ -103,7 +103,13 @@ def test_a_reference_accepts_a_float16_step_and_names_what_lies_further():
     assert reference.differences(one_step) == []
     moved = {**cloud, "xyz": cloud["xyz"] + np.array([0.01, 0.0, 0.0], np.float16)}
     assert any("the points' mean 9.8" in p for p in reference.differences(moved))  # 1 cm in float16 steps
-    assert any("a sampled point" in p for p in reference.differences(moved))
+    assert any("8 of 8 sampled points off" in p for p in reference.differences(moved))
+    one_turned = {**cloud, "normal": cloud["normal"].copy()}
+    one_turned["normal"][sampled] = -one_turned["normal"][sampled]  # a ray along an edge, the other face hit
+    assert reference.differences(one_turned) == []
+    two_turned = {**one_turned, "normal": one_turned["normal"].copy()}
+    two_turned["normal"][sample_indices(500)[5]] *= -1
+    assert any("2 of 8 sampled points off" in p for p in reference.differences(two_turned))
     flipped = {**cloud, "movable": ~cloud["movable"]}
     assert any("points on the movable part" in p for p in reference.differences(flipped))
     assert reference.differences({key: value[:-1] for key, value in cloud.items()}) == ["499 points, the reference 500"]

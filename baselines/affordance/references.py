@@ -35,11 +35,16 @@ class CloudTolerance:
             step taken at the value's scale (the spacing of float16 values at the point's largest coordinate, and
             at 1 for a unit normal): one is a last-bit difference rounded the other way; a moved object is off by
             many.
+        odd_samples: how many of the sampled points may lie further off: a ray along the edge between two faces
+            hits one face on one path and the other on another, which turns its normal (measured: 1 of 8
+            sampled normals in 1 of some thousand clouds, with OpenBLAS's and numpy's paths pinned); a moved
+            object moves all of them.
         mean_m: how far the mean of all the points may move (m): with every point a float16 step off (2 mm at
             2 to 4 m), a few hundred of the 6000 would move it 0.1 mm.
     """
 
     steps: int = 1
+    odd_samples: int = 1
     mean_m: float = 1e-4
 
 
@@ -82,13 +87,14 @@ class CloudReference:
             found.append(f"the points' mean {shift * 1e3:.3f} mm off (tolerance {tolerance.mean_m * 1e3:g} mm)")
         index = sample_indices(len(xyz))
         # a float16 step at each value's scale: a point's largest coordinate, a unit normal's 1
-        scale = dict(point=np.abs(self.xyz.astype(np.float64)).max(axis=1, keepdims=True), normal=np.ones((1, 1)))
-        for name, now, then in (("point", xyz[index], self.xyz), ("normal", normal[index], self.normal)):
-            off = np.abs(now.astype(np.float64) - then)
-            steps = float(np.max(off / np.spacing(scale[name].astype(np.float16)).astype(np.float64), initial=0.0))
-            if steps > tolerance.steps:
-                found.append(f"a sampled {name} {steps:.0f} float16 steps off ({float(off.max()):.2g}; tolerance "
-                             f"{tolerance.steps} step)")
+        step = np.spacing(np.abs(self.xyz).max(axis=1, keepdims=True)).astype(np.float64)
+        point_off = (np.abs(xyz[index].astype(np.float64) - self.xyz) / step).max(axis=1)
+        normal_off = (np.abs(normal[index].astype(np.float64) - self.normal) / np.spacing(np.float16(1))).max(axis=1)
+        odd = (point_off > tolerance.steps) | (normal_off > tolerance.steps)
+        if np.count_nonzero(odd) > tolerance.odd_samples:
+            found.append(f"{np.count_nonzero(odd)} of {len(index)} sampled points off (up to {point_off.max():.0f} "
+                         f"float16 steps in position, {normal_off.max():.0f} in the normal; tolerance "
+                         f"{tolerance.steps} step, {tolerance.odd_samples} point further)")
         return found
 
 
