@@ -256,8 +256,8 @@ def time_parts(args: argparse.Namespace) -> None:
     Path(args.out).write_text(json.dumps(timed(args.parts, args.repeat)) + "\n")
 
 
-BENCH_PARTS = ("physics", "pi_controller", "raycast", "rollouts", "pose_network", "controller")
-"""The parts ``aae bench numerics`` times by default: each an episode's work, without the start-up of a whole one."""
+BENCH_PARTS = ("physics", "pi_controller", "raycast", "rollouts", "pose_network", "controller", "episode")
+"""The parts ``aae bench numerics`` times by default."""
 
 
 def add_benches(benches: argparse._SubParsersAction) -> None:

@@ -239,17 +239,24 @@ def run_parts(names=None, arrays_dir: str | Path | None = None) -> PartDigests:
     return PartDigests(DIGESTS_FORMAT, numerics().as_json(), digests, skipped)
 
 
+OWN_PATHS = {NATIVE: "native"}
+"""Every library on the path it picks for this CPU."""
 FORCED_PATHS = {
-    "as chosen for this CPU": {},
-    "torch default": {"ATEN_CPU_CAPABILITY": "default"},
-    "numpy baseline": {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"},
-    "OpenBLAS Sandybridge": {"OPENBLAS_CORETYPE": "Sandybridge"},
-    "OpenBLAS Nehalem": {"OPENBLAS_CORETYPE": "Nehalem"},
-    "MKL compatible": {"MKL_CBWR": "COMPATIBLE"},
-    "oneDNN SSE4.1": {"ONEDNN_MAX_CPU_ISA": "SSE41"},
+    "as chosen for this CPU": OWN_PATHS,
+    "torch default": {**OWN_PATHS, "ATEN_CPU_CAPABILITY": "default"},
+    "numpy baseline": {**OWN_PATHS, "NPY_DISABLE_CPU_FEATURES": PINNED_PATHS["NPY_DISABLE_CPU_FEATURES"]},
+    "OpenBLAS Sandybridge": {**OWN_PATHS, "OPENBLAS_CORETYPE": "Sandybridge"},
+    "OpenBLAS Nehalem": {**OWN_PATHS, "OPENBLAS_CORETYPE": "Nehalem"},
+    "MKL compatible": {**OWN_PATHS, "MKL_CBWR": "COMPATIBLE"},
+    "oneDNN SSE4.1": {**OWN_PATHS, "ONEDNN_MAX_CPU_ISA": "SSE41"},
     "pinned": {},
 }
 """Settings a sweep runs the parts under: each forces one library's path; ``pinned`` is the package's own."""
+
+
+def _environment(setting: dict[str, str]) -> dict[str, str]:
+    """This process's environment without any path-choosing variable (as a user's shell has it), then ``setting``."""
+    return {**{k: v for k, v in os.environ.items() if k not in PINNED_KEYS}, **setting}
 
 
 def time_parts(names, repeat: int) -> dict[str, float]:
@@ -271,11 +278,8 @@ def time_parts(names, repeat: int) -> dict[str, float]:
     return found
 
 
-TIMED_SETTINGS = {
-    "native": {NATIVE: "native"},
-    "pinned": {},
-    **{f"{key} alone": {NATIVE: "native", key: value} for key, value in PINNED_PATHS.items()},
-}
+TIMED_SETTINGS = {"native": OWN_PATHS, "pinned": {},
+                  **{f"{key} alone": {**OWN_PATHS, key: value} for key, value in PINNED_PATHS.items()}}
 """What ``aae bench numerics`` times: each library on its own path, the pinned set, and each pin alone."""
 
 
@@ -292,22 +296,13 @@ def bench(names, rounds: int, repeat: int) -> dict[str, dict[str, list[float]]]:
         for setting in settings[round_ % len(settings):] + settings[:round_ % len(settings)]:
             with tempfile.TemporaryDirectory() as scratch:
                 out = Path(scratch) / "times.json"
-                environment = {k: v for k, v in os.environ.items() if k not in PINNED_KEYS}
                 subprocess.run([sys.executable, "-m", "aae", "numerics", "time", "--parts", *names, "--repeat",
-                                str(repeat), "--out", str(out)], check=True, env={**environment,
-                                                                                  **TIMED_SETTINGS[setting]})
+                                str(repeat), "--out", str(out)], check=True, env=_environment(TIMED_SETTINGS[setting]))
                 times[setting] = json.loads(out.read_text())
         for setting in settings:
             for name in names:
                 ratios[setting][name].append(times[setting][name] / times["native"][name])
     return ratios
-
-
-def _forced_environment(setting: str) -> dict[str, str]:
-    environment = {k: v for k, v in os.environ.items() if k not in PINNED_KEYS}
-    if setting != "pinned":
-        environment[NATIVE] = "native"  # every library on its own choice but the one forced
-    return {**environment, **FORCED_PATHS[setting]}
 
 
 def sweep(names=None, settings=None) -> list[tuple[str, PartDigests, dict[str, float]]]:
@@ -322,7 +317,7 @@ def sweep(names=None, settings=None) -> list[tuple[str, PartDigests, dict[str, f
             folder.mkdir()
             command = [sys.executable, "-m", "aae", "numerics", "digests", "--arrays", str(folder),
                        "--out", str(folder / "digests.json"), *(["--parts", *names] if names else [])]
-            subprocess.run(command, check=True, env=_forced_environment(setting), stdout=subprocess.DEVNULL)
+            subprocess.run(command, check=True, env=_environment(FORCED_PATHS[setting]), stdout=subprocess.DEVNULL)
             found = PartDigests.read(folder / "digests.json")
             first = folder if first is None else first
             rows.append((setting, found, {name: _largest_difference(first / f"{name}.npz", folder / f"{name}.npz")
