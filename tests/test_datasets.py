@@ -112,6 +112,9 @@ def test_a_reference_accepts_a_float16_step_and_names_what_lies_further():
     assert any("2 of 8 sampled points off" in p for p in reference.differences(two_turned))
     flipped = {**cloud, "movable": ~cloud["movable"]}
     assert any("points on the movable part" in p for p in reference.differences(flipped))
+    one_flipped = {**cloud, "movable": cloud["movable"].copy()}
+    one_flipped["movable"][0] = not one_flipped["movable"][0]  # a ray along the door's edge
+    assert reference.differences(one_flipped) == []
     assert reference.differences({key: value[:-1] for key, value in cloud.items()}) == ["499 points, the reference 500"]
 
 

@@ -39,12 +39,17 @@ class CloudTolerance:
             hits one face on one path and the other on another, which turns its normal (measured: 1 of 8
             sampled normals in 1 of some thousand clouds, with OpenBLAS's and numpy's paths pinned); a moved
             object moves all of them.
+        movable_share: how many points may be on the movable part in one cloud and not in the other, as a share of
+            the points (at least one): a ray along the edge between the door and the frame hits the one on one
+            path and the other on another (measured: 1 point of 5383 with OpenBLAS's and numpy's paths pinned).
+            The pose drawn from the movable points is checked on its own.
         mean_m: how far the mean of all the points may move (m): with every point a float16 step off (2 mm at
             2 to 4 m), a few hundred of the 6000 would move it 0.1 mm.
     """
 
     steps: int = 1
     odd_samples: int = 1
+    movable_share: float = 0.001
     mean_m: float = 1e-4
 
 
@@ -54,7 +59,7 @@ class CloudReference:
 
     Attributes:
         points: the cloud's point count; it must match exactly, as the drawn subsample depends on it.
-        movable: its points on the movable part; it must match exactly, as the drawn pose depends on it.
+        movable: its points on the movable part.
         mean: (3,) the mean of its points (float64 over the float16 values).
         xyz, normal: (REFERENCE_SAMPLES, 3) float16, the points at :func:`sample_indices`.
     """
@@ -80,8 +85,9 @@ class CloudReference:
             return [f"{len(xyz)} points, the reference {self.points}"]
         found = []
         movable = int(np.count_nonzero(cloud["movable"]))
-        if movable != self.movable:
-            found.append(f"{movable} points on the movable part, the reference {self.movable}")
+        if abs(movable - self.movable) > max(1, tolerance.movable_share * self.points):
+            found.append(f"{movable} points on the movable part, the reference {self.movable} (tolerance "
+                         f"{tolerance.movable_share:.1%} of the points)")
         shift = float(np.linalg.norm(xyz.astype(np.float64).mean(axis=0) - self.mean))
         if shift > tolerance.mean_m:
             found.append(f"the points' mean {shift * 1e3:.3f} mm off (tolerance {tolerance.mean_m * 1e3:g} mm)")
