@@ -180,6 +180,7 @@ def replay(args: argparse.Namespace) -> None:
     from leaderboard.replay import VERDICTS, provenance_line, this_checkout_line
     from leaderboard.replay import replay as replay_file
 
+    here = this_checkout_line()  # before the episodes: the code they run
     try:
         header, replayed = replay_file(args.file, args.episodes, args.workers, on_episode=_print_replayed)
     except (ValueError, FileNotFoundError) as error:
@@ -187,7 +188,7 @@ def replay(args: argparse.Namespace) -> None:
     counts = ", ".join(f"{sum(r.verdict == v for r in replayed)} {v}" for v in VERDICTS)
     print(f"{args.file}: {len(replayed)} episodes replayed: {counts}")
     print(f"  recorded: {provenance_line(header)}")
-    print(f"  replayed: {this_checkout_line()}")
+    print(f"  replayed: {here}")
 
 
 def _print_replayed(replayed) -> None:

@@ -1,8 +1,8 @@
 """Rerun episodes of a result file on this machine and compare each with its recorded line.
 
 Per episode the verdict is ``identical`` (every field that depends on the episode alone, :data:`OUTCOME_KEYS`,
-is the same to the last digit), ``same outcome`` (the same success and the same reason for stopping) or
-``different``. The file's header says what ran it: its commit, and from format 2 on the CPU and the code path
+is the same to the last digit), ``same outcome`` (success or failure as recorded; the time, the final value or
+the reason for stopping may differ) or ``different``. The file's header says what ran it: its commit, and from format 2 on the CPU and the code path
 each numeric library took (:mod:`agent_aware_envs.numerics`); a replay runs the agent of this checkout, which
 must have the file's agent version.
 """
@@ -33,7 +33,7 @@ def verdict(recorded: dict, replayed: dict) -> str:
     """How a replayed outcome (:func:`~leaderboard.runner.outcomes` values) compares with the recorded one."""
     if recorded == replayed:
         return "identical"
-    if (recorded.get("success"), recorded.get("reason")) == (replayed.get("success"), replayed.get("reason")):
+    if recorded.get("success") == replayed.get("success"):
         return "same outcome"
     return "different"
 

@@ -138,6 +138,22 @@ def test_a_cloud_whose_bytes_differ_verifies_within_its_reference_only(dataset, 
         main(["dataset", "verify", str(copy)])
 
 
+def test_a_point_that_changed_sides_moves_the_draw_one_place_along_the_part(dataset, monkeypatch, capsys):
+    """A ray along the door's edge hits the frame on another CPU: the draw's k-th movable point is the next one."""
+    import baselines.affordance.collect as collect_module
+
+    seen = collect_module.object_cloud
+
+    def one_point_off_the_part(base, rng, max_points):
+        cloud = seen(base, rng, max_points)
+        cloud["movable"][np.flatnonzero(cloud["movable"])[0]] = False
+        return cloud
+
+    monkeypatch.setattr(collect_module, "object_cloud", one_point_off_the_part)
+    main(["dataset", "verify", str(dataset), "--episodes", "1"])
+    assert "(0 to the byte, 1 within tolerance of their references)" in capsys.readouterr().out
+
+
 def test_training_reads_a_dataset_from_its_records_alone_and_names_it(dataset, tmp_path, capsys):
     records_only = tmp_path / "records-only"
     shutil.copytree(dataset, records_only, ignore=shutil.ignore_patterns("clouds"))

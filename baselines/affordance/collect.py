@@ -56,7 +56,7 @@ from agent_aware_envs.robots.agents import FloatingFinger
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
 from baselines.affordance.config import CollectConfig
-from baselines.affordance.references import CloudReference, load_references, save_references
+from baselines.affordance.references import CloudReference, CloudTolerance, load_references, save_references
 from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
 from baselines.vatmart.trajectory import sample_offsets, waypoint_poses
@@ -516,11 +516,14 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
                      reference: CloudReference | None = None) -> tuple[dict, bool]:
     """(The cloud of a record line rebuilt from its env seed and checked, whether its bytes are the recorded ones).
 
-    ``envs`` is a cache {env id: env}. The env is reset with the record's seed and the robot's camera captures the cloud with the episode's generator,
-    as the collection did. A cloud whose bytes differ from the record's (its SHA-256) must match ``reference``
-    within :class:`~baselines.affordance.references.CloudTolerance` (another CPU may round the last bits
-    differently). The random pose drawn next must be the recorded one: the same point, and the rotation within
-    :data:`ROTATION_ATOL`. Raises ``ValueError`` naming the episode and by how much it differs.
+    ``envs`` is a cache {env id: env}. The env is reset with the record's seed and the robot's camera captures the
+    cloud with the episode's generator, as the collection did. A cloud whose bytes differ from the record's (its
+    SHA-256) must match ``reference`` within :class:`~baselines.affordance.references.CloudTolerance` (another CPU
+    may round the last bits differently). The random pose drawn next must be the recorded one: the same point (in a
+    cloud whose bytes differ, as many places along the movable part away as points may change sides between the door
+    and the frame: the draw picks the k-th movable point; measured, the next one, with the same rotation to 8e-8),
+    and the rotation within :data:`ROTATION_ATOL`. Raises ``ValueError`` naming the episode and by how much it
+    differs.
     """
     episode, seed = line["episode"], line["seed"]
     name = env_id(config.task, config.categories[episode % len(config.categories)])
@@ -542,11 +545,15 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
         if problems:
             raise ValueError(f"{where} from its reference beyond tolerance: " + "; ".join(problems))
     point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
-    if point != line["point"] or not np.allclose(pose.rotation, line["rotation"], rtol=0.0, atol=ROTATION_ATOL):
+    # the draw picks the k-th movable point: k points changed sides before it move it k places along the part
+    movable = np.flatnonzero(cloud["movable"])
+    places = abs(int(np.searchsorted(movable, point)) - int(np.searchsorted(movable, line["point"])))
+    allowed = 0 if identical else round(max(1, CloudTolerance().movable_share * len(movable)))
+    if places > allowed or not np.allclose(pose.rotation, line["rotation"], rtol=0.0, atol=ROTATION_ATOL):
         worst = float(np.max(np.abs(pose.rotation - np.asarray(line["rotation"]))))
         raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one "
-                         f"(point {point}, recorded {line['point']}; rotation entries up to {worst:.2g} off, "
-                         f"tolerance {ROTATION_ATOL:g})")
+                         f"(point {point}, recorded {line['point']}, {places} places apart on the part, tolerance "
+                         f"{allowed}; rotation entries up to {worst:.2g} off, tolerance {ROTATION_ATOL:g})")
     return stored, identical
 
 
