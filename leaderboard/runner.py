@@ -3,8 +3,8 @@
 The result file ``OUT/SUITE/AGENT.jsonl`` opens with a header line (agent and version,
 its kwargs, the suite and its hash, the episode limit, package versions, git commit,
 machine, and from format 2 on the CPU and the numeric libraries' code paths the
-episodes ran on, :mod:`agent_aware_envs.numerics`) and then holds one line per finished episode, appended whole and flushed to
-disk as it finishes. Running again with the same agent and suite skips the episodes
+episodes ran on, :mod:`agent_aware_envs.numerics`) and then holds one line per finished
+episode, appended whole and flushed to disk as it finishes. Running again with the same agent and suite skips the episodes
 already there, so an interrupted run loses at most the episodes in flight and never
 holds one twice; a line cut off by a kill is dropped on the next start. An episode
 that raises, or whose worker process dies, is recorded failed with its error.

@@ -548,7 +548,7 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
     # the draw picks the k-th movable point: k points changed sides before it move it k places along the part
     movable = np.flatnonzero(cloud["movable"])
     places = abs(int(np.searchsorted(movable, point)) - int(np.searchsorted(movable, line["point"])))
-    allowed = 0 if identical else round(max(1, CloudTolerance().movable_share * len(movable)))
+    allowed = 0 if identical else int(max(1, CloudTolerance().movable_share * len(cloud["xyz"])))
     if places > allowed or not np.allclose(pose.rotation, line["rotation"], rtol=0.0, atol=ROTATION_ATOL):
         worst = float(np.max(np.abs(pose.rotation - np.asarray(line["rotation"]))))
         raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one "
