@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+# isort: off
+import agent_aware_envs  # noqa: F401  first: it pins the numeric libraries' paths before numpy loads; registers the ids
+# isort: on
 import gymnasium as gym
 import numpy as np
 import pytest
 
-import agent_aware_envs  # noqa: F401  (registers the ids)
 from agent_aware_envs.tasks.articulated import render_device_available
 
 needs_render_device = pytest.mark.skipif(not render_device_available(),
