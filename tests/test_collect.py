@@ -77,12 +77,16 @@ def test_the_clouds_are_regenerated_from_the_records_and_checked(tmp_path):
     again = collection.shard_arrays(0)  # regenerates the missing clouds, each checked against its record
     assert all(np.array_equal(kept[key], again[key]) for key in ("xyz", "normal", "movable", "offsets", "point"))
     assert regenerate_clouds(collection, episodes=1, write=False).checked == 1
-    # a record whose cloud does not come back as recorded is an error naming the episode
+    # a cloud whose bytes do not come back as recorded is checked against its shard's reference
     records = tmp_path / "records" / "shard-00000.jsonl"
     lines = [json.loads(text) for text in records.read_text().splitlines()]
     lines[1]["cloud_sha256"] = "0" * 64
     records.write_text("".join(json.dumps(line) + "\n" for line in lines))
-    with pytest.raises(ValueError, match="episode 1 .env seed 31.: the regenerated cloud"):
+    done = regenerate_clouds(collection, [0], write=False)
+    assert (done.identical, done.within_tolerance) == (1, 1)
+    # and without one it is an error naming the episode
+    collection.references_path(0).unlink()
+    with pytest.raises(ValueError, match="episode 1 .env seed 31.: the regenerated cloud .* no reference"):
         regenerate_clouds(collection, [0], write=False)
 
 
