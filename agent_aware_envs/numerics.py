@@ -65,7 +65,8 @@ class Numerics:
         format: :data:`NUMERICS_FORMAT`.
         cpu: the CPU's model name; cpu_flags: its instruction-set extensions that the libraries choose by.
         torch_capability: torch's CPU capability in force ("DEFAULT", "AVX2", "AVX512").
-        mkl: MKL's version and its ``MKL_CBWR`` branch ("AUTO": chosen for this CPU).
+        mkl: MKL's version and its ``MKL_CBWR`` branch ("AUTO": chosen for this CPU) as the environment sets it
+            (MKL reports no branch; it reads the variable at its first call).
         onednn: oneDNN's version and ``ONEDNN_MAX_CPU_ISA`` ("ALL": the best this CPU has).
         numpy_simd: numpy's dispatched extensions in use (none: its baseline loops only).
         openblas: the kernels numpy's OpenBLAS runs (its core type).
@@ -108,9 +109,9 @@ class Numerics:
 
     def summary(self) -> str:
         """One line: the CPU and each library's path."""
-        return (f"{self.cpu}; torch {self.torch_capability}, MKL {self.mkl}, numpy "
-                f"{'+'.join(self.numpy_simd) or 'baseline'}, OpenBLAS {self.openblas}, Embree {self.embree}, render device "
-                f"{self.render_device}; "
+        numpy = "+".join(self.numpy_simd) or "baseline"
+        return (f"{self.cpu}; torch {self.torch_capability}, MKL {self.mkl}, numpy {numpy}, OpenBLAS {self.openblas}, "
+                f"Embree {self.embree}, render device {self.render_device}; "
                 f"{'pinned' if self.pinned else 'not pinned'} paths")
 
 
@@ -176,14 +177,14 @@ def _torch_builds() -> tuple[str, str]:
     return mkl, onednn
 
 
-def _versions() -> dict[str, str]:
+def package_versions(names) -> dict[str, str]:
+    """Each installed distribution's version by name, "absent" where it is not installed."""
     found = {}
-    for name in PACKAGES:
+    for name in names:
         try:
             found[name] = version(name)
         except PackageNotFoundError:
             found[name] = "absent"
-    found["libc"] = " ".join(platform.libc_ver()) or "unknown"
     return found
 
 
@@ -210,5 +211,6 @@ def numerics() -> Numerics:
         onednn=f"{onednn} ({os.environ.get('ONEDNN_MAX_CPU_ISA', 'ALL')})", numpy_simd=simd, openblas=openblas,
         embree=embree, render_device=default_render_backend(),
         threads=dict(torch=torch.get_num_threads(), torch_interop=torch.get_num_interop_threads(), openblas=blas_threads),
-        versions=_versions(), environment=environment, pinned=pinned)
+        versions={**package_versions(PACKAGES), "libc": " ".join(platform.libc_ver()) or "unknown"},
+        environment=environment, pinned=pinned)
 

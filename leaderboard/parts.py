@@ -46,15 +46,15 @@ DIGESTS_FORMAT = 1
 DIGESTS_DIR = Path(__file__).with_name("digests")
 """Committed digests, one file per machine and setting, for the next machine to compare against."""
 ENV_ID = "AgentAware/OpenOven-v0"
+"""The task every part runs in (reset with seed 0)."""
 STEPS = 100
+"""Control steps of the stepped parts."""
 
 
 def _env(**kwargs):
     import gymnasium as gym
 
-    import agent_aware_envs  # noqa: F401  (registers the ids)
-
-    return gym.make(ENV_ID, **kwargs)
+    return gym.make(ENV_ID, **kwargs)  # importing agent_aware_envs (above) registered the ids
 
 
 def _stepped(control_mode: str, scale: float) -> dict[str, np.ndarray]:

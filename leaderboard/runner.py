@@ -25,10 +25,10 @@ import subprocess
 import time
 from dataclasses import asdict
 from datetime import datetime, timezone
-from importlib.metadata import PackageNotFoundError, version
 from multiprocessing.connection import wait
 from pathlib import Path
 
+from agent_aware_envs.numerics import package_versions
 from leaderboard.suites import load_suite
 
 RUN_DIR = Path("results/leaderboard")
@@ -96,16 +96,6 @@ def _git_commit() -> str | None:
     return commit + ("-dirty" if dirty else "")
 
 
-def _packages() -> dict[str, str]:
-    found = {}
-    for name in PACKAGES:
-        try:
-            found[name] = version(name)
-        except PackageNotFoundError:
-            found[name] = "absent"
-    return found
-
-
 def _numerics_json() -> dict:
     from agent_aware_envs.numerics import numerics
 
@@ -126,7 +116,7 @@ def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None) -> dic
     import baselines
 
     return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent), agent_kwargs=agent_kwargs,
-                suite=suite.name, suite_hash=suite.hash, limit=limit, packages=_packages(), commit=_git_commit(),
+                suite=suite.name, suite_hash=suite.hash, limit=limit, packages=package_versions(PACKAGES), commit=_git_commit(),
                 machine=dict(node=platform.node(), system=platform.system(), machine=platform.machine(),
                              cpus=os.cpu_count(), python=platform.python_version()),
                 numerics=worker_numerics(), started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
