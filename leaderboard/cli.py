@@ -17,7 +17,7 @@
         regenerate the leaderboard tables of PATH (default README.md in the current directory) from the
         committed results (leaderboard/results).
     aae leaderboard replay FILE [--episodes N] [--workers N]
-        rerun a result file's first N episodes here: per episode identical, same outcome or different, with this
+        rerun the first N of the suite's episodes that a result file holds, here: per episode identical, same outcome or different, with this
         machine's CPU and code paths beside the file's.
     aae numerics show | digests [--parts P ...] [--out FILE] | sweep [--parts P ...] [--out FILE] | compare [FILE ...]
         what decides this process's floating-point results; each part's digest (leaderboard/parts.py); the parts
@@ -70,7 +70,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_readme.set_defaults(func=readme)
     p_replay = board.add_parser("replay", help="rerun a result file's episodes here and compare each with its line")
     p_replay.add_argument("file")
-    p_replay.add_argument("--episodes", type=int, default=20, help="the file's first N episodes (default 20)")
+    p_replay.add_argument("--episodes", type=int, default=20,
+                          help="the first N of the suite's episodes that the file holds (default 20)")
     p_replay.add_argument("--workers", type=int, default=1)
     p_replay.set_defaults(func=replay)
     _add_numerics_commands(commands)

@@ -39,9 +39,9 @@ def verdict(recorded: dict, replayed: dict) -> str:
 
 
 def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -> tuple[dict, list[Replayed]]:
-    """Rerun the first ``episodes`` episodes recorded in ``path`` with ``workers`` processes.
+    """Rerun the first ``episodes`` episodes of the suite recorded in ``path`` with ``workers`` processes.
 
-    Returns (the file's header, the episodes in the file's order). ``on_episode`` is called with each
+    Returns (the file's header, the episodes in the suite's order). ``on_episode`` is called with each
     :class:`Replayed` as it finishes.
     """
     import baselines
@@ -57,7 +57,7 @@ def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -
         raise ValueError(f"--episodes must be positive, got {episodes}")
     recorded = outcomes(lines)
     specs = {spec.id: spec for spec in load_suite(header["suite"]).episodes}
-    chosen = [line["id"] for line in lines[:episodes]]
+    chosen = [episode_id for episode_id in specs if episode_id in recorded][:episodes]
     done: dict[str, Replayed] = {}
 
     def record(line: dict) -> None:

@@ -61,8 +61,8 @@ def test_random_proposals_lie_on_the_observed_movable_part_and_point_into_it(ove
     movable, normals = cloud["xyz"][cloud["movable_mask"]], cloud["normal"][cloud["movable_mask"]]
     assert len(poses) == 50
     for pose in poses:
-        nearest = int(np.argmin(np.linalg.norm(movable - pose.point, axis=1)))
-        # 1 cm off an observed movable point, along its normal
+        # 1 cm off an observed movable point, along its normal (another point may lie nearer: a handle's back, say)
+        nearest = int(np.argmin(np.linalg.norm(movable + 0.01 * normals - pose.point, axis=1)))
         assert np.linalg.norm(movable[nearest] + 0.01 * normals[nearest] - pose.point) < 1e-6
         assert np.allclose(pose.rotation.T @ pose.rotation, np.eye(3), atol=1e-9)
         # the finger points into the surface, within the 45 degree cone

@@ -101,8 +101,9 @@ def test_a_replay_on_the_same_machine_is_identical_and_says_what_ran_each(smoke_
     old.write_text("".join(json.dumps(line) + "\n" for line in [dict(header=old_header),
                                                                  *(dict(episode=e) for e in episodes)]))
     validate(old)
-    other = dict(episodes[0], success=not episodes[0]["success"], reason="time out")
-    old.write_text(old.read_text().replace(json.dumps(dict(episode=episodes[0])), json.dumps(dict(episode=other))))
+    first = next(e for e in episodes if e["id"] == "smoke/00000")  # a replay takes the suite's first episodes
+    other = dict(first, success=not first["success"], reason="time out")
+    old.write_text(old.read_text().replace(json.dumps(dict(episode=first)), json.dumps(dict(episode=other))))
     main(["leaderboard", "replay", str(old), "--episodes", "1"])
     out = capsys.readouterr().out
     assert "smoke/00000: different" in out and "CPU and code paths not recorded (a format 1 file)" in out
