@@ -15,6 +15,7 @@ from agent_aware_envs.numerics import pin_paths
 pin_paths()  # before numpy is loaded, where this is the first import; torch and MKL read theirs later
 
 from agent_aware_envs.objects.model import ObjectModel
+from agent_aware_envs.objects.physics import JOINT_PHYSICS_PRESETS, JointPhysics
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
 from agent_aware_envs.protocols import PROTOCOLS, TASKS
 from agent_aware_envs.robots import ROBOT_UIDS
@@ -22,6 +23,6 @@ from agent_aware_envs.tasks.registration import ENV_IDS, env_id, register_ids
 
 register_ids()
 
-__all__ = ["CATEGORIES", "ENV_IDS", "PROTOCOLS", "ROBOT_UIDS", "TASKS", "ObjectModel", "ObjectSpec", "env_id",
-           "sample_object"]
+__all__ = ["CATEGORIES", "ENV_IDS", "JOINT_PHYSICS_PRESETS", "PROTOCOLS", "ROBOT_UIDS", "TASKS", "JointPhysics",
+           "ObjectModel", "ObjectSpec", "env_id", "sample_object"]
 __version__ = "0.1.0"

@@ -43,6 +43,9 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_run.add_argument("--workers", type=int, default=1)
     p_run.add_argument("--backend", default="local", choices=["local", "ray"])
     p_run.add_argument("--out", default="results/leaderboard")
+    p_run.add_argument("--joint-physics", default=None,
+                       help="run every episode under this joint physics preset instead of the suite's (a variant of "
+                            "the suite, recorded in the header; not a leaderboard result)")
     p_run.set_defaults(func=run)
     p_table = board.add_parser("table", help="a suite's table: measured numbers beside the paper's")
     p_table.add_argument("--suite", required=True)
@@ -112,7 +115,8 @@ def run(args: argparse.Namespace) -> Path:
     """``aae leaderboard run``: run (or resume) the agent on the suite; prints the file's counts."""
     from leaderboard.runner import read_result_file, run_suite
 
-    path = run_suite(args.agent, args.suite, args.limit, args.workers, args.backend, args.out)
+    overrides = {} if args.joint_physics is None else dict(joint_physics=args.joint_physics)
+    path = run_suite(args.agent, args.suite, args.limit, args.workers, args.backend, args.out, env_overrides=overrides)
     _, episodes = read_result_file(path)
     successes = sum(bool(e["success"]) for e in episodes)
     errors = sum(e.get("error") is not None for e in episodes)

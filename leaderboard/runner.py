@@ -34,10 +34,12 @@ from leaderboard.suites import load_suite
 RUN_DIR = Path("results/leaderboard")
 """Default output folder of runs (the committed results are in ``leaderboard/results``)."""
 
-RESULT_FORMAT = 2
-"""The header's schema version: 2 adds ``numerics`` (and ``resumed_numerics``, below)."""
-READABLE_FORMATS = (1, 2)
-"""Formats a result file may have: a format 1 file is valid without its numerics."""
+RESULT_FORMAT = 3
+"""The header's schema version: 2 adds ``numerics`` (and ``resumed_numerics``, below); 3 adds ``env_overrides`` and
+``joint_physics``."""
+READABLE_FORMATS = (1, 2, 3)
+"""Formats a result file may have: a format 1 file is valid without its numerics, 1 and 2 without joint physics (they
+ran on the ``calibrated-balanced`` preset, then the only one)."""
 PACKAGES = ("agent-aware-envs", "sapien", "mani-skill", "torch", "numpy", "gymnasium")
 OUTCOME_KEYS = ("success", "start", "target", "final", "interactions", "motions", "reached", "reason", "sim_s")
 """The per-episode fields that depend on the episode alone (wall time and errors aside)."""
@@ -111,12 +113,36 @@ def worker_numerics() -> dict:
         return pool.apply(_numerics_json)
 
 
-def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None) -> dict:
-    """The result file's first line: what ran, on what, where (a Ray cluster's numerics are this machine's)."""
+def episode_kwargs(spec: dict, env_overrides: dict) -> dict:
+    """``spec`` (an :class:`EpisodeSpec` as a dict) with ``env_overrides`` over its env kwargs."""
+    return {**spec, "env_kwargs": {**spec["env_kwargs"], **env_overrides}}
+
+
+def joint_physics_record(episodes: list[dict]) -> dict:
+    """The joint physics the episodes' envs are built with: preset name -> {joint type: its JointPhysics as JSON}.
+
+    An episode whose env kwargs name none gets the envs' default preset.
+    """
+    from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS, preset
+
+    names = sorted({e["env_kwargs"].get("joint_physics", DEFAULT_JOINT_PHYSICS) for e in episodes})
+    return {preset(n).name: {joint: preset(n).for_joint(joint).as_json() for joint in ("revolute", "prismatic")}
+            for n in names}
+
+
+def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None, env_overrides: dict | None = None) -> dict:
+    """The result file's first line: what ran, on what, where (a Ray cluster's numerics are this machine's).
+
+    ``env_overrides`` are env kwargs set over every episode's (``aae leaderboard run --joint-physics``): such a file
+    is a variant of the suite, not one of its results.
+    """
     import baselines
 
+    env_overrides = {} if env_overrides is None else env_overrides
+    episodes = [episode_kwargs(asdict(e), env_overrides) for e in suite.limited(limit)]
     return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent), agent_kwargs=agent_kwargs,
-                suite=suite.name, suite_hash=suite.hash, limit=limit, packages=package_versions(PACKAGES), commit=_git_commit(),
+                suite=suite.name, suite_hash=suite.hash, limit=limit, env_overrides=env_overrides,
+                joint_physics=joint_physics_record(episodes), packages=package_versions(PACKAGES), commit=_git_commit(),
                 machine=dict(node=platform.node(), system=platform.system(), machine=platform.machine(),
                              cpus=os.cpu_count(), python=platform.python_version()),
                 numerics=worker_numerics(), started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
@@ -155,8 +181,8 @@ def _open_result_file(path: Path, header: dict) -> set[str]:
         return set()
     found, episodes = read_result_file(path)
     # another version of the agent is another agent: its episodes are not this run's
-    for key in ("agent", "agent_version", "agent_kwargs", "suite", "suite_hash"):
-        if found[key] != header[key]:
+    for key in ("agent", "agent_version", "agent_kwargs", "suite", "suite_hash", "env_overrides"):
+        if found.get(key, {}) != header[key]:
             raise ValueError(f"{path} holds a run with {key}={found[key]!r}, not {header[key]!r}; use another --out")
     text = path.read_text()
     whole = text[: text.rfind("\n") + 1]  # without a line a kill cut off
@@ -288,10 +314,12 @@ BACKENDS = {"local": _run_local, "ray": _run_ray}
 
 
 def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: int = 1, backend: str = "local",
-              out: str | Path = RUN_DIR, agent_kwargs: dict | None = None, quiet: bool = False) -> Path:
+              out: str | Path = RUN_DIR, agent_kwargs: dict | None = None, quiet: bool = False,
+              env_overrides: dict | None = None) -> Path:
     """Run ``agent`` on the first ``limit`` episodes of suite ``suite_name`` into ``out/SUITE/AGENT.jsonl``.
 
-    The episodes that file already holds are skipped; returns its path.
+    ``env_overrides`` (e.g. ``{"joint_physics": "paper"}``) are set over every episode's env kwargs and recorded in
+    the header. The episodes that file already holds are skipped; returns its path.
     """
     import baselines
 
@@ -302,10 +330,15 @@ def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: in
     if agent not in baselines.list_agents():
         raise ValueError(f"unknown agent {agent!r}; valid agents: {baselines.list_agents()}")
     agent_kwargs = {} if agent_kwargs is None else agent_kwargs
+    env_overrides = {} if env_overrides is None else env_overrides
+    if "joint_physics" in env_overrides:
+        from agent_aware_envs.objects.physics import preset
+
+        preset(env_overrides["joint_physics"])  # a bad name fails here, naming the valid ones
     suite = load_suite(suite_name)
     path = Path(out) / suite.name / f"{agent}.jsonl"
-    finished = _open_result_file(path, make_header(agent, agent_kwargs, suite, limit))
-    todo = [asdict(spec) for spec in suite.limited(limit) if spec.id not in finished]
+    finished = _open_result_file(path, make_header(agent, agent_kwargs, suite, limit, env_overrides))
+    todo = [episode_kwargs(asdict(spec), env_overrides) for spec in suite.limited(limit) if spec.id not in finished]
     from tqdm import tqdm
 
     with tqdm(total=len(suite.limited(limit)), initial=len(suite.limited(limit)) - len(todo), disable=quiet,

@@ -11,8 +11,9 @@ object joint value), then steps every copy under its own input sequence:
   controller's reference does (base inputs rotated from the base frame by the
   copy's current yaw);
 * the object is built from the :class:`~agent_aware_envs.ObjectModel` (its spec
-  and pose) with the same joint friction and counterbalance as the task's, and
-  its viscous damping applied as a joint force every sub-step;
+  and pose) with the same joint physics as the task's: its holding friction's
+  anchor dragged and its viscous damping applied as a joint force every sub-step,
+  its weight on or counterbalanced;
 * finger-object contact, and every other contact, is PhysX's.
 
 The copies are built only from the object model and the robot model, never from
@@ -30,6 +31,7 @@ import torch
 
 from agent_aware_envs.objects.builder import CONTACT_MATERIAL, GROUND_PLANE_POSE, build_physx_object
 from agent_aware_envs.objects.model import ObjectModel
+from agent_aware_envs.objects.physics import HOLD_BAND, dragged_anchor
 from policies.costs import Rollout
 from policies.dynamics import KinematicDynamics, State, evaluated_steps
 from policies.robot_model import RobotModel
@@ -57,7 +59,8 @@ class PhysxDynamics:
         self.robot = robot
         self.num_copies = num_copies
         self.sim_freq = sim_freq
-        self.damping = object_model.spec.physics.damping
+        self.damping = np.float32(object_model.spec.physics.damping)
+        self.hold_band = np.float32(HOLD_BAND[object_model.joint_type])
         self.kinematic = KinematicDynamics(robot, object_model)  # for the sphere clearance
         self.scene = sapien.Scene([physx.PhysxCpuSystem()])
         ground = self.scene.create_actor_builder()
@@ -101,6 +104,8 @@ class PhysxDynamics:
             copy.set_qvel(start_velocity)
             part.set_qpos(np.array([state.object_q], dtype=np.float32))
             part.set_qvel(np.zeros(1, dtype=np.float32))
+        anchors = np.full((K, 1), state.object_q, dtype=np.float32)
+        object_joints = [part.get_active_joints()[0] for part in self.objects]
         u = inputs.numpy()
         change = None if self.robot.acceleration_limit is None else self.robot.acceleration_limit.numpy() * step_s
         q = np.empty((K, T, n), dtype=np.float32)
@@ -112,7 +117,9 @@ class PhysxDynamics:
                 for joint, value in zip(joints, target, strict=True):
                     joint.set_drive_velocity_target(float(value))
             for _ in range(substeps):
-                for part in self.objects:
+                for k, (part, joint) in enumerate(zip(self.objects, object_joints, strict=True)):
+                    anchors[k] = dragged_anchor(anchors[k], part.get_qpos(), self.hold_band)
+                    joint.set_drive_target(anchors[k])
                     part.set_qf(-self.damping * part.get_qvel())
                 self.scene.step()
             for k, ((copy, _), part) in enumerate(zip(self.robots, self.objects, strict=True)):

@@ -9,6 +9,7 @@ import pytest
 from conftest import make, run_substeps_with, zero_action
 
 from agent_aware_envs.objects.calibration import measure_joint_response
+from agent_aware_envs.objects.physics import HOLD_BAND, preset
 from agent_aware_envs.objects.procedural import CATEGORIES, PRISMATIC_PHYSICS, REVOLUTE_PHYSICS
 from agent_aware_envs.robots import ROBOT_UIDS
 from agent_aware_envs.tasks.registration import env_id
@@ -134,16 +135,30 @@ def test_joint_friction_and_damping_calibration(joint, seed, applied, seconds):
     env.reset(seed=seed)
     assert base.object_spec.joint.type == joint
     physics = REVOLUTE_PHYSICS if joint == "revolute" else PRISMATIC_PHYSICS
-    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, applied, seconds)
+    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, applied, seconds).speed
     resisting = applied - physics.damping * speed
     assert physics.friction <= resisting <= 1.3 * physics.friction, (speed, resisting)
 
 
 @pytest.mark.parametrize("joint, seed", [("revolute", 0), ("prismatic", TABLE_DRAWER_SEED)])
-def test_push_below_friction_barely_moves_the_part(joint, seed):
-    physics = REVOLUTE_PHYSICS if joint == "revolute" else PRISMATIC_PHYSICS
-    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, 0.5 * physics.friction, 1.0)
-    assert abs(speed) <= 1.1 * physics.steady_speed(0.5 * physics.friction)
+@pytest.mark.parametrize("joint_physics", ["calibrated", "paper"])
+def test_push_below_friction_leaves_the_part_where_it_is(joint, seed, joint_physics):
+    physics = preset(joint_physics).for_joint(joint)
+    response = measure_joint_response("AgentAware/OpenTable-v0", seed, 0.9 * physics.friction, 2.0, joint_physics)
+    assert abs(response.travel) < HOLD_BAND[joint]
+
+
+@pytest.mark.parametrize("env_id, seed", [("AgentAware/OpenOven-v0", 1_100_000),
+                                          ("AgentAware/OpenDishwasher-v0", 1_100_001)])
+def test_a_door_under_its_weight_stands_still_for_a_minute_when_its_friction_holds_it(env_id, seed):
+    """The paper's friction holds a bottom-hinged door left half open; without friction it falls open."""
+    half_open = math.radians(45)
+    held = measure_joint_response(env_id, seed, 0.0, 60.0, "paper-weighted", start=half_open)
+    assert abs(held.travel) < HOLD_BAND["revolute"]
+    fallen = measure_joint_response(env_id, seed, 0.0, 5.0, "damping-weighted", start=half_open)
+    assert fallen.travel > math.radians(40)
+    balanced = measure_joint_response(env_id, seed, 0.0, 5.0, "damping-balanced", start=half_open)
+    assert abs(balanced.travel) < 1e-4
 
 
 def _place_floating_finger(base, tip: np.ndarray, yaw: float, pitch: float):

@@ -12,6 +12,7 @@ import sapien
 import sapien.physx as physx
 
 from agent_aware_envs.objects.geometry import Box, Primitive, frame_with_x_axis
+from agent_aware_envs.objects.physics import HOLD_BAND, HOLD_TIME_S
 from agent_aware_envs.objects.procedural import ObjectSpec
 
 CONTACT_MATERIAL = dict(static_friction=0.01, dynamic_friction=0.01, restitution=0.0)
@@ -87,14 +88,15 @@ def _describe(builder, spec: ObjectSpec, visual: bool) -> None:
 
 def _finish(spec: ObjectSpec, joint, links) -> None:
     """Joint friction, counterbalance and link damping of a built object (SAPIEN or ManiSkill handles)."""
-    # Coulomb friction: a zero-speed velocity drive whose force saturates at the friction value
-    joint.set_drive_properties(stiffness=0.0, damping=spec.physics.stiction_damping,
-                               force_limit=spec.physics.friction, mode="force")
+    physics, band = spec.physics, HOLD_BAND[spec.joint.type]
+    # the holding friction: a spring at the anchor (set every sub-step), saturating at the friction value
+    stiffness = physics.friction / band
+    joint.set_drive_properties(stiffness=stiffness, damping=stiffness * HOLD_TIME_S, force_limit=physics.friction,
+                               mode="force")
     joint.set_drive_velocity_target(np.zeros(1))
     for link in links:
-        # counterbalanced part: gravity acts on the fixed base only
         if link.name == "movable":
-            link.disable_gravity = True
+            link.disable_gravity = physics.counterbalanced
         # PhysX's default link damping would add an undocumented drag on top of the calibrated joint damping
         link.set_linear_damping(0.0)
         link.set_angular_damping(0.0)

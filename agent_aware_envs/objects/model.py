@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent_aware_envs.objects.geometry import Primitive
-from agent_aware_envs.objects.procedural import JointPhysics, ObjectSpec
+from agent_aware_envs.objects.physics import JointPhysics
+from agent_aware_envs.objects.procedural import ObjectSpec
 
 
 @dataclass(frozen=True)

@@ -42,12 +42,12 @@ from agent_aware_envs.objects.geometry import (
     rpy_matrix,
     transform,
 )
+from agent_aware_envs.objects.physics import JointPhysics
 from agent_aware_envs.objects.procedural import (
     CATEGORIES,
     PRISMATIC_PHYSICS,
     REVOLUTE_PHYSICS,
     REVOLUTE_RANGE,
-    JointPhysics,
     JointSpec,
     ObjectSpec,
 )
@@ -148,8 +148,7 @@ def export_object(spec: ObjectSpec, directory: str | Path, model_id: str) -> Pat
     extra = dict(
         handle_objs=files["handle"], handle_point=list(spec.handle_point), handle_normal=list(spec.handle_normal),
         hook_point=list(spec.hook_point), hook_direction=list(spec.hook_direction), center_z_range=list(spec.center_z_range),
-        physics=dict(friction=spec.physics.friction, damping=spec.physics.damping,
-                     stiction_damping=spec.physics.stiction_damping),
+        physics=spec.physics.as_json(),
         params=spec.params, scale=1.0,
     )
     (root / "aae.json").write_text(json.dumps(extra, indent=2, default=float))
@@ -686,17 +685,17 @@ def _physics(kind: str, joint: dict, extra: dict) -> tuple[JointPhysics, str]:
     """The joint's resistance, and where it came from: the exporter's, the URDF's ``<dynamics>``, or the defaults.
 
     A URDF's ``damping`` (N m s/rad, or N s/m for a slider) and ``friction`` (N m, or N) are this suite's viscous
-    damping and Coulomb friction as they are; the friction's stiction slope is the calibrated default's.
+    damping and Coulomb friction as they are; whether the part is counterbalanced is the default preset's.
     """
     default = REVOLUTE_PHYSICS if kind == "revolute" else PRISMATIC_PHYSICS
     if "physics" in extra:
-        return JointPhysics(**extra["physics"]), "aae.json"
+        return JointPhysics.from_json(extra["physics"]), "aae.json"
     if joint["dynamics"] is None:
         return default, "calibrated defaults"
     damping, friction = joint["dynamics"]
     if damping < 0 or friction < 0:
         raise AssetError(f"joint {joint['name']!r}: <dynamics damping={damping} friction={friction}> must not be negative")
-    return JointPhysics(friction=friction, damping=damping, stiction_damping=default.stiction_damping), "URDF <dynamics>"
+    return JointPhysics(friction, damping, default.counterbalanced), "URDF <dynamics>"
 
 
 @functools.cache

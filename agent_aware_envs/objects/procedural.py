@@ -9,12 +9,10 @@ Sizes are absolute, in metres, within the ranges of real appliances.
 Joint value 0 is closed. Revolute parts open by +90 degrees; drawers slide out
 along +x over most of their depth.
 
-Joint physics (see :class:`JointPhysics`): the movable part is gravity-balanced
-(real oven and dishwasher doors are spring-counterbalanced), resisted by a
-Coulomb friction (a PhysX velocity drive targeting zero speed, force-limited to
-the friction value) and a viscous damping applied by the task every sub-step.
-A door therefore stays where it is left and moves at a speed set by the push:
-speed = (applied - friction) / damping once the push exceeds the friction.
+Joint physics: a generated object carries the default preset's
+(:mod:`agent_aware_envs.objects.physics`), which an env's ``joint_physics=``
+replaces: a holding Coulomb friction, a viscous damping, and whether the movable
+part is counterbalanced.
 """
 
 from __future__ import annotations
@@ -36,6 +34,7 @@ from agent_aware_envs.objects.geometry import (
     rotation_about,
     transform,
 )
+from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS, JointPhysics, preset
 
 CATEGORIES = ("oven", "dishwasher", "safe", "table", "washing_machine")
 REVOLUTE_RANGE = math.pi / 2
@@ -44,31 +43,9 @@ FLOOR_CLEARANCE = 0.005
 """The movable part must stay this far (m) above the floor over its whole range."""
 
 
-@dataclass(frozen=True)
-class JointPhysics:
-    """Resistance of the object joint.
-
-    Attributes:
-        friction: Coulomb friction (N m for revolute, N for prismatic joints).
-        damping: viscous damping (N m s/rad or N s/m).
-        stiction_damping: slope of the friction drive below the breakaway speed
-            friction / stiction_damping; large so the friction acts almost like stiction.
-    """
-
-    friction: float
-    damping: float
-    stiction_damping: float
-
-    def steady_speed(self, applied: float) -> float:
-        """Steady joint speed under a constant applied torque/force (rad/s or m/s)."""
-        excess = abs(applied) - self.friction
-        if excess <= 0:
-            return abs(applied) / (self.stiction_damping + self.damping)
-        return excess / self.damping + self.friction / self.stiction_damping
-
-
-REVOLUTE_PHYSICS = JointPhysics(friction=1.0, damping=2.0, stiction_damping=50.0)
-PRISMATIC_PHYSICS = JointPhysics(friction=3.0, damping=8.0, stiction_damping=200.0)
+REVOLUTE_PHYSICS = preset(DEFAULT_JOINT_PHYSICS).revolute
+PRISMATIC_PHYSICS = preset(DEFAULT_JOINT_PHYSICS).prismatic
+"""A generated object's joint physics (an env's ``joint_physics=`` replaces them)."""
 
 
 @dataclass(frozen=True)

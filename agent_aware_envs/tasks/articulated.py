@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import gc
 import logging
@@ -35,6 +36,13 @@ from agent_aware_envs.objects.partnet import (
     models_of_split,
     read_category,
     scaled_object,
+)
+from agent_aware_envs.objects.physics import (
+    DEFAULT_JOINT_PHYSICS,
+    HOLD_BAND,
+    JointPhysics,
+    dragged_anchor,
+    resolve_joint_physics,
 )
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
 from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_degree
@@ -172,6 +180,7 @@ class ArticulatedObjectEnv(BaseEnv):
         asset_joint: str | None = None,
         asset_front: str | None = None,
         asset_convex_threshold: float = COACD_THRESHOLD,
+        joint_physics: str | JointPhysics | None = None,
         camera: DepthCameraConfig | None = None,
         camera_backend: str = "auto",
         robot_uids: str = "mobile_panda_finger",
@@ -194,6 +203,9 @@ class ArticulatedObjectEnv(BaseEnv):
         if obs_mode is not None and obs_mode not in self.SUPPORTED_OBS_MODES:
             raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {self.SUPPORTED_OBS_MODES}")
         self._asset_options = (asset_joint, asset_front, asset_convex_threshold)
+        if joint_physics is not None:
+            resolve_joint_physics(joint_physics, "revolute")  # a bad name fails here, naming the valid ones
+        self._joint_physics = joint_physics
         self._models = self._asset_models(asset_source, asset_ids, asset_path)
         if obs_mode == "pointcloud" and num_envs > 1:
             raise ValueError("obs_mode='pointcloud' ray-casts one scene; use num_envs=1 and worker processes for more")
@@ -318,6 +330,7 @@ class ArticulatedObjectEnv(BaseEnv):
                 specs.append(spec if jitter is None else scaled_object(spec, float(rng.uniform(*jitter))))
             else:
                 specs.append(procedural_object(self.CATEGORY, int(self._episode_seed[env])))
+            specs[-1] = self._with_joint_physics(specs[-1])
             idxs = None if self.num_envs == 1 else [env]
             objects.append(build_object(self.scene, specs[-1], f"object-{env}", scene_idxs=idxs))
         self._specs = specs
@@ -334,12 +347,25 @@ class ArticulatedObjectEnv(BaseEnv):
         self._per_degree_np = np.float32(float(self._per_degree[0]))
         self._damping = tensor([[s.physics.damping] for s in specs])
         self._negative_damping_np = np.float32(-specs[0].physics.damping)
+        self._hold_band = tensor([[HOLD_BAND[s.joint.type]] for s in specs])
+        self._hold_band_np = np.float32(HOLD_BAND[specs[0].joint.type])
         if self.num_envs == 1:
             self.object = objects[0]
         else:
             self.object = Articulation.merge(objects, name="object")
         # one CPU env (ManiSkill's CPU backend has one): the sub-steps drive its PhysX articulation directly
         self._cpu_part = None if self.scene.gpu_sim_enabled else objects[0]._objs[0]
+        self._cpu_joint = None if self._cpu_part is None else self._cpu_part.get_active_joints()[0]
+
+    def _with_joint_physics(self, spec: ObjectSpec) -> ObjectSpec:
+        """``spec`` under the env's ``joint_physics=`` (a loaded model keeps its own without one), recorded in its params."""
+        if self._joint_physics is None:
+            name = "model" if self._models else DEFAULT_JOINT_PHYSICS
+            physics = spec.physics
+        else:
+            name, physics = resolve_joint_physics(self._joint_physics, spec.joint.type)
+        params = {**spec.params, "joint_physics": dict(name=name, **physics.as_json())}
+        return dataclasses.replace(spec, physics=physics, params=params)
 
     def _build_ground(self):
         builder = self.scene.create_actor_builder()
@@ -379,6 +405,7 @@ class ArticulatedObjectEnv(BaseEnv):
         self.object.set_root_pose(Pose.create_from_pq(p=torch.tensor(object_poses, dtype=torch.float32)))
         self.object.set_qpos(torch.tensor(starts, dtype=torch.float32).reshape(n, 1))
         self.object.set_qvel(torch.zeros(n, 1))
+        self._reset_anchors(env_idx, torch.tensor(starts, dtype=torch.float32).reshape(n, 1))
         self.agent.robot.set_qpos(torch.tensor(robot_qpos, dtype=torch.float32))
         self.agent.robot.set_qvel(torch.zeros(n, self.agent.robot.max_dof))
         if not hasattr(self, "start_qpos"):
@@ -404,12 +431,27 @@ class ArticulatedObjectEnv(BaseEnv):
         finally:
             gc.collect = collect
 
+    def _reset_anchors(self, env_idx: torch.Tensor, qpos: torch.Tensor) -> None:
+        """Anchor the holding friction of the sub-scenes ``env_idx`` at their joint values ``qpos`` (n, 1)."""
+        if self._cpu_part is not None:
+            self._anchor_np = qpos[0].numpy().astype(np.float32)
+            return
+        if not hasattr(self, "_anchor"):
+            self._anchor = torch.zeros(self.num_envs, 1, device=self.device)
+        self._anchor[env_idx] = qpos.to(self.device)
+
     def _before_simulation_step(self):
-        # viscous joint damping (the Coulomb part is the object's velocity drive)
+        # the holding friction's anchor follows a slipping joint; viscous damping as a joint force
         part = self._cpu_part
         if part is not None:
+            qpos = part.qpos
+            self._anchor_np = dragged_anchor(self._anchor_np, qpos, self._hold_band_np)
+            self._cpu_joint.set_drive_target(self._anchor_np)
             part.set_qf(self._negative_damping_np * part.qvel)
             return
+        self._anchor = dragged_anchor(self._anchor, self.object.get_qpos(), self._hold_band)
+        self.object.set_joint_drive_targets(self._anchor, joints=self.object.active_joints)
+        self.scene.px.gpu_apply_articulation_target_position()
         self.object.set_qf(-self._damping * self.object.get_qvel())
         self.scene.px.gpu_apply_articulation_qf()
 
@@ -642,12 +684,19 @@ class ArticulatedObjectEnv(BaseEnv):
         """ManiSkill's simulator state (``articulations``; ``controller``, the low-level controller's) plus ``task``.
 
         ``task`` holds the episode's ``start_qpos`` and ``target_qpos``, which ``evaluate`` and the observation read,
-        and ``elapsed_steps``, which the time limit and the point cloud's sampling read (each (num_envs, 1)).
+        ``elapsed_steps``, which the time limit and the point cloud's sampling read, and ``hold_anchor``, where the
+        joint's holding friction is anchored (each (num_envs, 1)).
         """
         state = super().get_state_dict()
         state["task"] = dict(start_qpos=self.start_qpos[:, None].clone(), target_qpos=self.target_qpos[:, None].clone(),
-                             elapsed_steps=self._elapsed_steps[:, None].to(torch.float32))
+                             elapsed_steps=self._elapsed_steps[:, None].to(torch.float32), hold_anchor=self._anchors())
         return state
+
+    def _anchors(self) -> torch.Tensor:
+        """The holding friction's anchors (num_envs, 1), a copy."""
+        if self._cpu_part is not None:
+            return torch.from_numpy(self._anchor_np.copy())[None]
+        return self._anchor.clone()
 
     def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
         """Restore a :meth:`get_state_dict` (a state without ``task`` keeps the episode's start, target and step)."""
@@ -657,6 +706,8 @@ class ArticulatedObjectEnv(BaseEnv):
             for name, into in (("start_qpos", self.start_qpos), ("target_qpos", self.target_qpos),
                                ("elapsed_steps", self._elapsed_steps)):
                 into[rows] = common.to_tensor(task[name], device=self.device).reshape(-1).to(into.dtype)
+            rows = torch.arange(self.num_envs) if env_idx is None else env_idx
+            self._reset_anchors(rows, common.to_tensor(task["hold_anchor"], device=self.device).reshape(-1, 1).cpu())
         super().set_state_dict({key: value for key, value in state.items() if key != "task"}, env_idx)
 
     def set_state(self, state, env_idx: torch.Tensor | None = None):

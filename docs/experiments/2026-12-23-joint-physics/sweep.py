@@ -1,0 +1,20 @@
+"""Random and oracle on the first 200 ``paper-table1`` episodes under each joint physics preset (resumable).
+
+Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/sweep.py [PRESET ...]
+Writes runs/PRESET/paper-table1/AGENT.jsonl beside this file.
+"""
+import sys
+from pathlib import Path
+
+import agent_aware_envs  # noqa: F401
+from leaderboard.runner import run_suite
+
+HERE = Path(__file__).parent
+ORDER = ("paper-weighted", "paper-balanced", "friction-weighted", "friction-balanced", "damping-weighted",
+         "damping-balanced", "calibrated-weighted", "calibrated-balanced")
+
+for preset in sys.argv[1:] or ORDER:
+    for agent in ("random", "oracle"):
+        run_suite(agent, "paper-table1", limit=200, workers=2, out=HERE / "runs" / preset, quiet=True,
+                  env_overrides=dict(joint_physics=preset))
+        print(preset, agent, "done", flush=True)
