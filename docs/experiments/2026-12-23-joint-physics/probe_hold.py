@@ -1,14 +1,15 @@
-"""The holding friction: a door under its own weight for 60 s, the steady speed under a push, per preset; and
-PhysX's own joint friction (``set_friction``, the holding drive off) under the same loads.
+"""The holding friction: a door under its weight for 60 s, a push's steady speed; PhysX's own joint friction.
+
+PhysX's joint friction (``set_friction``) is measured with the holding drive off, under the same loads.
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/probe_hold.py
 """
 import math
 
+import gymnasium as gym
 import numpy as np
 
 import agent_aware_envs  # noqa: F401
-import gymnasium as gym
 
 
 def run(env_id, seed, joint_physics, start, applied, seconds, native_friction=None):
