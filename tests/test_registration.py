@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import agent_aware_envs
+from agent_aware_envs.objects.physics import JointPhysics, resolve_joint_physics
 from agent_aware_envs.tasks.envs import ProtocolTimeLimit
 from agent_aware_envs.wrappers import NumpyGymWrapper, make_numpy_env
 
@@ -67,6 +68,27 @@ def test_gymnasium_and_sb3_check_env(env_id, observation):
         assert space["xyz"].shape == (10000, 3) and space["normal"].high.max() == 1.0
         assert space["segmentation"].dtype == np.int32 and space["segmentation"].high.max() == 3
         assert space["movable_mask"].dtype == np.bool_ and space.contains(obs)
+    env.close()
+
+
+PHYSICS_CASES = [(env_id, physics) for env_id, physics in zip(sorted(EXPECTED_IDS), [
+    "paper", "calibrated", "paper-balanced", "friction-weighted", "damping-balanced", "paper-weighted",
+    JointPhysics(friction=5.0, damping=1.0, counterbalanced=False), "calibrated-weighted", "friction-balanced",
+    "damping-weighted"], strict=True)]
+
+
+@pytest.mark.parametrize(("env_id", "joint_physics"), PHYSICS_CASES, ids=[i for i, _ in PHYSICS_CASES])
+def test_joint_physics_on_every_id_passes_both_check_envs_and_is_recorded(env_id, joint_physics):
+    env = make_numpy_env(env_id, obs_mode="state", joint_physics=joint_physics)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check_env(env, skip_render_check=True)
+        sb3_check_env(env, warn=False)
+    env.reset(seed=1)
+    spec = env.unwrapped.object_spec
+    name, physics = resolve_joint_physics(joint_physics, spec.joint.type)
+    assert spec.physics == physics
+    assert spec.params["joint_physics"] == dict(name=name, **physics.as_json())
     env.close()
 
 

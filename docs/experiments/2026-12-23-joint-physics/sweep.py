@@ -13,8 +13,9 @@ HERE = Path(__file__).parent
 ORDER = ("paper-weighted", "paper-balanced", "friction-weighted", "friction-balanced", "damping-weighted",
          "damping-balanced", "calibrated-weighted", "calibrated-balanced")
 
-for preset in sys.argv[1:] or ORDER:
-    for agent in ("random", "oracle"):
-        run_suite(agent, "paper-table1", limit=200, workers=2, out=HERE / "runs" / preset, quiet=True,
-                  env_overrides=dict(joint_physics=preset))
-        print(preset, agent, "done", flush=True)
+if __name__ == "__main__":
+    for preset in sys.argv[1:] or ORDER:
+        for agent in ("random", "oracle"):
+            run_suite(agent, "paper-table1", limit=200, workers=2, out=HERE / "runs" / preset, quiet=True,
+                      env_overrides=dict(joint_physics=preset))
+            print(preset, agent, "done", flush=True)
