@@ -7,7 +7,7 @@
         directories DIR/<category>_<seed> (load them with asset_source="partnet").
     aae assets list
         the model directories found under $AAE_ASSET_DIR and $MS_ASSET_DIR, and their categories.
-    aae assets check PATH [--category C] [--joint J] [--front F] [--threshold T] [--seconds S]
+    aae assets check PATH [--category C] [--joint J] [--front F] [--threshold T] [--seconds S] [--joint-physics P]
         load a model directory or URDF and print what was understood (joint, front, scale, handle,
         convex pieces and the decomposition's time, joint physics) and whether it stands still.
     aae bench env [--env ID] [--steps N] [--seed S]
@@ -59,8 +59,10 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_check.add_argument("--front", default=None, help="the side facing the robot: +x, -x, +y or -y (default: found)")
     p_check.add_argument("--threshold", type=float, default=None, help="CoACD's concavity threshold")
     p_check.add_argument("--seconds", type=float, default=10.0, help="how long the untouched part is watched")
+    p_check.add_argument("--joint-physics", default=None,
+                         help="a joint physics preset to load the model under (default: the model's own)")
     p_check.set_defaults(func=lambda args: assets_check(args.path, args.category, args.joint, args.front,
-                                                        args.threshold, args.seconds))
+                                                        args.threshold, args.seconds, args.joint_physics))
 
 
 def add_benches(benches: argparse._SubParsersAction) -> None:
@@ -152,10 +154,11 @@ STILL_DEG = 0.5
 
 
 def assets_check(path: str, category: str | None, joint: str | None, front: str | None, threshold: float | None,
-                 seconds: float = 10.0) -> dict:
+                 seconds: float = 10.0, joint_physics: str | None = None) -> dict:
     """Load a model, print what the loader understood, and watch the untouched part from closed and from open.
 
-    Returns the spec's ``params["asset"]`` plus ``still``: {"closed": motion, "open": motion} (rad or m).
+    ``joint_physics`` is the env's kwarg (None: the model's own). Returns the spec's ``params["asset"]`` plus
+    ``still``: {"closed": motion, "open": motion} (rad or m) and ``joint_physics`` (the spec's record).
     """
     import gymnasium as gym
 
@@ -186,17 +189,20 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
           f"{asset['convex_flat']} flat made {THIN_PANEL * 1000:g} mm boxes")
     pieces = asset["pieces"]
     print(f"  convex pieces: {pieces['base']} fixed, {pieces['movable']} moving, {pieces['handle']} handle")
-    unit = ("N m", "N m s/rad") if joint_spec.type == "revolute" else ("N", "N s/m")
-    print(f"  joint physics ({asset['physics']}): friction {spec.physics.friction:g} {unit[0]}, damping "
-          f"{spec.physics.damping:g} {unit[1]}")
     env = gym.make(env_id("open", category), asset_path=str(path), asset_joint=joint, asset_front=front,
-                   asset_convex_threshold=threshold)
+                   asset_convex_threshold=threshold, joint_physics=joint_physics)
     base = env.unwrapped
+    env.reset(seed=0)
+    physics = base.object_spec.params["joint_physics"]
+    source = asset["physics"] if physics["name"] == "model" else f"joint_physics={physics['name']}"
+    unit = ("N m", "N m s/rad") if joint_spec.type == "revolute" else ("N", "N s/m")
+    print(f"  joint physics ({source}): friction {physics['friction']:g} {unit[0]}, damping "
+          f"{physics['damping']:g} {unit[1]}, {'counterbalanced' if physics['counterbalanced'] else 'its weight on'}")
     still = {}
     try:
         for name, value in (("closed", lo), ("open", hi)):
             env.reset(seed=0)
-            base.object.set_qpos(np.array([[value]], dtype=np.float32))
+            base.place_object(value)
             action = np.zeros(base.single_action_space.shape, dtype=np.float32)
             for _ in range(int(round(seconds * base.control_freq))):
                 env.step(action)
@@ -207,7 +213,7 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
     moved = ", ".join(f"from {name} {_motion(value, joint_spec.type)}" for name, value in still.items())
     verdict = "stands still" if max(still.values()) < limit else "MOVES on its own"
     print(f"  untouched for {seconds:g} s, it moved {moved}: {verdict} (limit {_motion(limit, joint_spec.type)})")
-    return dict(asset, still=still)
+    return dict(asset, still=still, joint_physics=physics)
 
 
 def _motion(value: float, joint_type: str) -> str:

@@ -23,7 +23,6 @@ import os
 import platform
 import subprocess
 import time
-from dataclasses import asdict
 from datetime import datetime, timezone
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -139,9 +138,9 @@ def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None, env_ov
     import baselines
 
     env_overrides = {} if env_overrides is None else env_overrides
-    episodes = [episode_kwargs(asdict(e), env_overrides) for e in suite.limited(limit)]
+    episodes = [episode_kwargs(e, env_overrides) for e in suite.run_specs(limit)]
     return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent), agent_kwargs=agent_kwargs,
-                suite=suite.name, suite_hash=suite.hash, limit=limit, env_overrides=env_overrides,
+                suite=suite.name, suite_version=suite.version, suite_hash=suite.hash, limit=limit, env_overrides=env_overrides,
                 joint_physics=joint_physics_record(episodes), packages=package_versions(PACKAGES), commit=_git_commit(),
                 machine=dict(node=platform.node(), system=platform.system(), machine=platform.machine(),
                              cpus=os.cpu_count(), python=platform.python_version()),
@@ -169,6 +168,10 @@ def _write_atomically(path: Path, text: str) -> None:
     os.replace(scratch, path)
 
 
+HEADER_DEFAULTS = dict(suite_version=1, env_overrides={})
+"""What a header written before a field existed meant by its absence."""
+
+
 def _open_result_file(path: Path, header: dict) -> set[str]:
     """Create the file with ``header``, or check it belongs to the same run; returns the finished episode ids.
 
@@ -181,8 +184,8 @@ def _open_result_file(path: Path, header: dict) -> set[str]:
         return set()
     found, episodes = read_result_file(path)
     # another version of the agent is another agent: its episodes are not this run's
-    for key in ("agent", "agent_version", "agent_kwargs", "suite", "suite_hash", "env_overrides"):
-        if found.get(key, {}) != header[key]:
+    for key in ("agent", "agent_version", "agent_kwargs", "suite", "suite_version", "suite_hash", "env_overrides"):
+        if found.get(key, HEADER_DEFAULTS.get(key)) != header[key]:
             raise ValueError(f"{path} holds a run with {key}={found[key]!r}, not {header[key]!r}; use another --out")
     text = path.read_text()
     whole = text[: text.rfind("\n") + 1]  # without a line a kill cut off
@@ -315,11 +318,12 @@ BACKENDS = {"local": _run_local, "ray": _run_ray}
 
 def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: int = 1, backend: str = "local",
               out: str | Path = RUN_DIR, agent_kwargs: dict | None = None, quiet: bool = False,
-              env_overrides: dict | None = None) -> Path:
+              env_overrides: dict | None = None, suite_version: int | None = None) -> Path:
     """Run ``agent`` on the first ``limit`` episodes of suite ``suite_name`` into ``out/SUITE/AGENT.jsonl``.
 
     ``env_overrides`` (e.g. ``{"joint_physics": "paper"}``) are set over every episode's env kwargs and recorded in
-    the header. The episodes that file already holds are skipped; returns its path.
+    the header; ``suite_version`` picks an older version of the suite (default: the current). The episodes that
+    file already holds are skipped; returns its path.
     """
     import baselines
 
@@ -335,10 +339,10 @@ def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: in
         from agent_aware_envs.objects.physics import preset
 
         preset(env_overrides["joint_physics"])  # a bad name fails here, naming the valid ones
-    suite = load_suite(suite_name)
+    suite = load_suite(suite_name, version=suite_version)
     path = Path(out) / suite.name / f"{agent}.jsonl"
     finished = _open_result_file(path, make_header(agent, agent_kwargs, suite, limit, env_overrides))
-    todo = [episode_kwargs(asdict(spec), env_overrides) for spec in suite.limited(limit) if spec.id not in finished]
+    todo = [episode_kwargs(spec, env_overrides) for spec in suite.run_specs(limit) if spec["id"] not in finished]
     from tqdm import tqdm
 
     with tqdm(total=len(suite.limited(limit)), initial=len(suite.limited(limit)) - len(todo), disable=quiet,

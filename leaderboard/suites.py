@@ -11,6 +11,13 @@ the generators below, which are deterministic; a test holds the committed files 
 them. Episodes are interleaved over a suite's table cells, so its first N episodes
 (``--limit N``) are an even subset. Seeds start at 1 000 000: the training data
 (``aae collect``, seeds from 0) never builds these objects.
+
+Suites are versioned (:data:`SUITE_VERSION`): a change to what an episode simulates
+makes a new version, and the older versions stay, with their results, under
+``suites/vN/`` (and ``results/vN/``), so that no result file is read against
+episodes it did not run. Every episode of the current version names its joint
+physics in its env kwargs; a version-1 episode ran under
+:data:`LEGACY_ENV_KWARGS` (the envs' default then), which running it again adds.
 """
 
 from __future__ import annotations
@@ -26,7 +33,13 @@ from agent_aware_envs.tasks.articulated import procedural_object
 from agent_aware_envs.tasks.registration import env_id
 
 SUITE_DIR = Path(__file__).with_name("suites")
-"""Where the committed suite files live."""
+"""Where the committed suite files live (the current version; older ones in ``vN/`` below it)."""
+SUITE_VERSION = 2
+"""The current version: 2 names the joint physics in every episode (:data:`SUITE_JOINT_PHYSICS`)."""
+SUITE_JOINT_PHYSICS = "paper-weighted"
+"""The joint physics preset of every version-2 episode (the choice in docs/experiments/2026-12-23-joint-physics.md)."""
+LEGACY_ENV_KWARGS = {1: dict(joint_physics="calibrated-balanced")}
+"""Per older version, the env kwargs its episodes ran with without naming them (the envs' defaults then)."""
 
 FIRST_SEED = 1_000_000
 
@@ -57,11 +70,12 @@ class EpisodeSpec:
 
 @dataclass(frozen=True)
 class Suite:
-    """A named, hashed list of episodes (see the module docstring)."""
+    """A named, versioned, hashed list of episodes (see the module docstring)."""
 
     name: str
     description: str
     episodes: tuple[EpisodeSpec, ...]
+    version: int = SUITE_VERSION
 
     @property
     def hash(self) -> str:
@@ -74,9 +88,15 @@ class Suite:
             raise ValueError(f"limit must be positive, got {limit}")
         return self.episodes if limit is None else self.episodes[:limit]
 
+    def run_specs(self, limit: int | None = None) -> list[dict]:
+        """The first ``limit`` episodes as dicts, as they are run: an older version's unnamed env kwargs added."""
+        legacy = LEGACY_ENV_KWARGS.get(self.version, {})
+        return [{**asdict(e), "env_kwargs": {**legacy, **e.env_kwargs}} for e in self.limited(limit)]
+
     def to_json(self) -> dict:
-        """The suite as a JSON-serialisable dict: name, description, hash and the episodes as dicts."""
-        return dict(name=self.name, description=self.description, hash=self.hash, episodes=[asdict(e) for e in self.episodes])
+        """The suite as a JSON-serialisable dict: name, version, description, hash and the episodes as dicts."""
+        return dict(name=self.name, version=self.version, description=self.description, hash=self.hash,
+                    episodes=[asdict(e) for e in self.episodes])
 
 
 def episodes_hash(episodes) -> str:
@@ -95,7 +115,8 @@ def _interleave(cells: list[list[dict]]) -> list[dict]:
 
 def _episodes(name: str, cells: list[list[dict]], protocol: str) -> tuple[EpisodeSpec, ...]:
     return tuple(EpisodeSpec(id=f"{name}/{i:05d}", env_id=env_id(e["task"], e["category"]),
-                             env_kwargs=dict(protocol=protocol), seed=e["seed"], closed_loop=e["closed_loop"],
+                             env_kwargs=dict(protocol=protocol, joint_physics=SUITE_JOINT_PHYSICS), seed=e["seed"],
+                             closed_loop=e["closed_loop"],
                              max_time_s=e.get("max_time_s"), task=e["task"], category=e["category"],
                              joint_type=procedural_object(e["category"], e["seed"]).joint.type)
                  for i, e in enumerate(_interleave(cells)))
@@ -212,13 +233,23 @@ def write_suites(directory: str | Path = SUITE_DIR) -> list[Path]:
     return paths
 
 
-def load_suite(name: str, directory: str | Path = SUITE_DIR) -> Suite:
-    """The committed suite ``name``; its recorded hash must match its episodes."""
-    path = Path(directory) / f"{name}.json"
+def suite_versions(directory: str | Path = SUITE_DIR) -> list[int]:
+    """The versions committed under ``directory``: the older ones in ``vN/`` folders, then the current."""
+    older = sorted(int(p.name[1:]) for p in Path(directory).glob("v*") if p.is_dir() and p.name[1:].isdigit())
+    return [*older, SUITE_VERSION]
+
+
+def load_suite(name: str, directory: str | Path = SUITE_DIR, version: int | None = None) -> Suite:
+    """The committed suite ``name`` (its current version, or ``version``); its recorded hash must match its episodes."""
+    version = SUITE_VERSION if version is None else version
+    if version not in suite_versions(directory):
+        raise ValueError(f"suite {name!r} has no version {version}; versions: {suite_versions(directory)}")
+    path = Path(directory) / ("" if version == SUITE_VERSION else f"v{version}") / f"{name}.json"
     if not path.is_file():
-        raise ValueError(f"unknown suite {name!r}; valid suites: {sorted(GENERATORS)}")
+        raise ValueError(f"unknown suite {name!r} (version {version}); valid suites: {sorted(GENERATORS)}")
     data = json.loads(path.read_text())
-    suite = Suite(data["name"], data["description"], tuple(EpisodeSpec(**e) for e in data["episodes"]))
+    suite = Suite(data["name"], data["description"], tuple(EpisodeSpec(**e) for e in data["episodes"]),
+                  data.get("version", 1))
     if suite.hash != data["hash"]:
         raise ValueError(f"{path}: its episodes do not match its recorded hash (edited by hand?); regenerate it with "
                          "python -m leaderboard.suites")

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
-import torch
 
 LEVER_ARM_M = 0.45
 """Typical handle distance from the hinge, used to express torques as finger forces."""
@@ -44,10 +43,7 @@ def measure_joint_response(env_id: str, seed: int, applied: float, seconds: floa
     env.reset(seed=seed)
     articulation = base.object._objs[0]
     if start is not None:
-        state = base.get_state_dict()
-        state["articulations"][base.object.name][:, -2:] = torch.tensor([float(start), 0.0])  # its qpos, qvel
-        state["task"]["hold_anchor"][:] = float(start)
-        base.set_state_dict(state)
+        base.place_object(start)
     before = float(articulation.qpos[0])
     original = base._before_simulation_step
 

@@ -440,6 +440,17 @@ class ArticulatedObjectEnv(BaseEnv):
             self._anchor = torch.zeros(self.num_envs, 1, device=self.device)
         self._anchor[env_idx] = qpos.to(self.device)
 
+    def place_object(self, qpos: float) -> None:
+        """Set every sub-scene's object joint to ``qpos`` (rad or m) at rest, its holding friction anchored there.
+
+        ``object.set_qpos`` alone leaves the anchor where it was: the friction then pulls the part back by up to
+        :data:`~agent_aware_envs.objects.physics.HOLD_BAND` before it lets go.
+        """
+        values = torch.full((self.num_envs, 1), float(qpos))
+        self.object.set_qpos(values.to(self.device))
+        self.object.set_qvel(torch.zeros(self.num_envs, 1, device=self.device))
+        self._reset_anchors(torch.arange(self.num_envs), values)
+
     def _before_simulation_step(self):
         # the holding friction's anchor follows a slipping joint; viscous damping as a joint force
         part = self._cpu_part
