@@ -6,10 +6,13 @@ Writes runs/PRESET/paper-table1/AGENT.jsonl beside this file.
 import sys
 from pathlib import Path
 
-import agent_aware_envs  # noqa: F401
-from leaderboard.runner import run_suite
-
 HERE = Path(__file__).parent
+# the checkout this file is in, not the one the environment's editable install points to (a frozen worktree)
+sys.path.insert(0, str(HERE.parents[2]))
+sys.meta_path[:] = [finder for finder in sys.meta_path if "editable" not in getattr(finder, "__module__", "")]
+
+import agent_aware_envs  # noqa: E402, F401
+from leaderboard.runner import run_suite  # noqa: E402
 ORDER = ("paper-weighted", "paper-balanced", "friction-weighted", "friction-balanced", "damping-weighted",
          "damping-balanced", "calibrated-weighted", "calibrated-balanced")
 
