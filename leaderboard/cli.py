@@ -49,6 +49,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_run.set_defaults(func=run)
     p_table = board.add_parser("table", help="a suite's table: measured numbers beside the paper's")
     p_table.add_argument("--suite", required=True)
+    p_table.add_argument("--version", type=int, default=None,
+                         help="an older version of the suite (default: the current), with its committed results")
     p_table.add_argument("--results", nargs="+", default=None,
                          help="result folders (default: leaderboard/results, leaderboard/under_way and "
                               "results/leaderboard)")
@@ -129,7 +131,7 @@ def table(args: argparse.Namespace) -> None:
     from leaderboard.tables import suite_table
 
     try:
-        print(suite_table(args.suite, _folders(args)).text())
+        print(suite_table(args.suite, _folders(args), args.version).text())
     except ValueError as error:
         raise SystemExit(f"error: {error}") from error
 
@@ -151,9 +153,10 @@ def validate(args: argparse.Namespace) -> None:
     except ValueError as error:
         raise SystemExit(f"invalid: {error}") from error
     limit = f"first {header['limit']} episodes" if header["limit"] else "all episodes"
-    wanted = len(load_suite(header["suite"]).limited(header["limit"]))
+    wanted = len(load_suite(header["suite"], version=header.get("suite_version", 1)).limited(header["limit"]))
     done = f" of {wanted} so far" if len(episodes) < wanted else ""
-    print(f"{args.file}: valid ({header['agent']} {header['agent_version']} on {header['suite']}, {limit}: "
+    print(f"{args.file}: valid ({header['agent']} {header['agent_version']} on {header['suite']} "
+          f"v{header.get('suite_version', 1)}, {limit}: "
           f"{len(episodes)}{done})")
 
 

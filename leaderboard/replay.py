@@ -9,11 +9,11 @@ must have the file's agent version.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 from agent_aware_envs.numerics import Numerics, numerics
-from leaderboard.runner import _git_commit, _run_local, outcomes, read_result_file
+from leaderboard.runner import _git_commit, _run_local, episode_kwargs, outcomes, read_result_file
 from leaderboard.suites import load_suite
 
 VERDICTS = ("identical", "same outcome", "different")
@@ -56,7 +56,7 @@ def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -
     if episodes < 1:
         raise ValueError(f"--episodes must be positive, got {episodes}")
     recorded = outcomes(lines)
-    specs = {spec.id: spec for spec in load_suite(header["suite"]).episodes}
+    specs = {spec["id"]: spec for spec in load_suite(header["suite"], version=header.get("suite_version", 1)).run_specs()}
     chosen = [episode_id for episode_id in specs if episode_id in recorded][:episodes]
     done: dict[str, Replayed] = {}
 
@@ -66,7 +66,8 @@ def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -
         if on_episode is not None:
             on_episode(done[line["id"]])
 
-    _run_local([asdict(specs[i]) for i in chosen], agent, header["agent_kwargs"], workers, record)
+    _run_local([episode_kwargs(specs[i], header.get("env_overrides", {})) for i in chosen], agent, header["agent_kwargs"],
+               workers, record)
     return header, [done[i] for i in chosen]
 
 

@@ -11,15 +11,21 @@ import math
 from pathlib import Path
 
 from leaderboard.runner import READABLE_FORMATS, read_result_file
-from leaderboard.suites import load_suite
+from leaderboard.suites import SUITE_VERSION, load_suite
 
 COMMITTED_DIR = Path(__file__).with_name("results")
-"""The committed results: ``leaderboard/results/SUITE/AGENT.jsonl``, whole runs."""
+"""The committed results: ``leaderboard/results/SUITE/AGENT.jsonl``, whole runs of the suites' current version (an
+older version's in ``vN/SUITE/``, :func:`results_dir`)."""
 UNDER_WAY_DIR = Path(__file__).with_name("under_way")
 """Committed runs still going (``aae leaderboard run --out leaderboard/under_way``): committed as they grow, so that
 a run ended on one machine resumes on another; a finished file moves to :data:`COMMITTED_DIR`."""
 
 EPISODE_KEYS = ("id", "success", "wall_s", "error")
+
+
+def results_dir(version: int | None = None, base: Path = COMMITTED_DIR) -> Path:
+    """Where the committed results of suite version ``version`` (default: the current) live under ``base``."""
+    return base if version in (None, SUITE_VERSION) else base / f"v{version}"
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
@@ -48,7 +54,7 @@ def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]
         problems.append(f"format {header.get('format')!r}, expected one of {list(READABLE_FORMATS)}")
     if header.get("env_overrides"):
         problems.append(f"run with env overrides {header['env_overrides']}: a variant of the suite, not one of its results")
-    suite = load_suite(header["suite"])
+    suite = load_suite(header["suite"], version=header.get("suite_version", 1))
     if header.get("suite_hash") != suite.hash:
         problems.append(f"suite hash {header.get('suite_hash')!r} differs from the committed {header['suite']} "
                         f"suite's {suite.hash!r}")

@@ -88,6 +88,11 @@ class Suite:
             raise ValueError(f"limit must be positive, got {limit}")
         return self.episodes if limit is None else self.episodes[:limit]
 
+    @property
+    def joint_physics(self) -> str:
+        """The joint physics preset(s) its episodes run under, comma-separated."""
+        return ", ".join(sorted({e["env_kwargs"].get("joint_physics", "the envs' default") for e in self.run_specs()}))
+
     def run_specs(self, limit: int | None = None) -> list[dict]:
         """The first ``limit`` episodes as dicts, as they are run: an older version's unnamed env kwargs added."""
         legacy = LEGACY_ENV_KWARGS.get(self.version, {})

@@ -7,6 +7,7 @@ Markdown (the README) or HTML (``aae leaderboard html``, with bar plots).
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import math
 import textwrap
@@ -17,7 +18,7 @@ import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.reports import text_table
-from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, validate, wilson_interval
+from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, results_dir, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
 from leaderboard.suites import load_suite
 
@@ -268,20 +269,20 @@ BUILDERS = {"smoke": _overall("smoke: every task id once (sample protocol, 12 s 
 
 
 def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = None,
-                 complete: bool = False) -> list[ResultSet]:
-    """Every result file of ``suite_name`` under ``directories``, as result sets.
+                 complete: bool = False, version: int | None = None) -> list[ResultSet]:
+    """Every result file of ``suite_name`` (its current version, or ``version``) under ``directories``, as result sets.
 
     ``directories`` are (label, folder) pairs; default: the committed results, the committed runs under way, then
-    this checkout's runs. A run under way is labelled with its progress (refused with ``complete``), an invalid file
-    raises.
+    this checkout's runs (an older version's in their ``vN/`` folders). A run under way is labelled with its progress
+    (refused with ``complete``), an invalid file raises.
     """
     if directories is None:
         directories = [("committed", COMMITTED_DIR), ("under way", UNDER_WAY_DIR), ("yours", RUN_DIR)]
-    suite = load_suite(suite_name)
+    suite = load_suite(suite_name, version=version)
     specs = {e.id: e for e in suite.episodes}
     sets = []
     for label, directory in directories:
-        for path in sorted((Path(directory) / suite.name).glob("*.jsonl")):
+        for path in sorted((results_dir(suite.version, Path(directory)) / suite.name).glob("*.jsonl")):
             header, episodes = validate(path, complete)
             wanted = len(suite.limited(header["limit"]))
             limit = f", first {header['limit']}" if header["limit"] else ""
@@ -292,11 +293,13 @@ def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = N
     return sets
 
 
-def suite_table(suite_name: str, directories: list[tuple[str, Path]] | None = None) -> Table:
-    """The filled table of ``suite_name`` (see :func:`load_results`)."""
+def suite_table(suite_name: str, directories: list[tuple[str, Path]] | None = None, version: int | None = None) -> Table:
+    """The filled table of ``suite_name`` (its current version, or ``version``; see :func:`load_results`)."""
     if suite_name not in BUILDERS:
         raise ValueError(f"unknown suite {suite_name!r}; valid suites: {sorted(BUILDERS)}")
-    return BUILDERS[suite_name](load_results(suite_name, directories))
+    suite = load_suite(suite_name, version=version)
+    table = BUILDERS[suite_name](load_results(suite_name, directories, version=version))
+    return dataclasses.replace(table, title=f"{table.title} (suite v{suite.version}: joint physics {suite.joint_physics})")
 
 
 def _plot(table: Table, path: Path) -> Path:
