@@ -1,4 +1,7 @@
-"""Random and oracle on the first 200 ``paper-table1`` episodes under each joint physics preset (resumable).
+"""Random and oracle on the first 200 ``paper-table1`` (v1) episodes under each joint physics preset (resumable).
+
+The oracle also runs the first 200 ``paper-table2`` (v1) episodes under the candidates: 100 closed loop, 100 with a
+fixed pose, full open and full close.
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/sweep.py [PRESET ...]
 Writes runs/PRESET/paper-table1/AGENT.jsonl beside this file, or under $SWEEP_OUT.
@@ -16,12 +19,24 @@ import agent_aware_envs  # noqa: E402, F401
 from leaderboard.runner import run_suite  # noqa: E402
 
 RUNS = Path(os.environ.get("SWEEP_OUT", HERE / "runs"))
-ORDER = ("paper-weighted", "paper-balanced", "friction-weighted", "friction-balanced", "damping-weighted",
-         "damping-balanced", "calibrated-weighted", "calibrated-balanced")
+STAGES = (
+    ("paper-weighted", "random", "paper-table1", 200), ("paper-weighted", "oracle", "paper-table1", 200),
+    ("paper-weighted", "oracle", "paper-table2", 200),
+    ("paper-balanced", "random", "paper-table1", 200), ("paper-balanced", "oracle", "paper-table1", 200),
+    ("friction-weighted", "random", "paper-table1", 200), ("friction-weighted", "oracle", "paper-table1", 200),
+    ("friction-balanced", "random", "paper-table1", 200), ("friction-balanced", "oracle", "paper-table1", 200),
+    ("damping-weighted", "random", "paper-table1", 200), ("damping-weighted", "oracle", "paper-table1", 200),
+    ("damping-balanced", "random", "paper-table1", 200), ("damping-balanced", "oracle", "paper-table1", 200),
+    ("calibrated-weighted", "random", "paper-table1", 200), ("calibrated-weighted", "oracle", "paper-table1", 200),
+    ("calibrated-balanced", "random", "paper-table1", 200), ("calibrated-balanced", "oracle", "paper-table1", 200),
+)
+"""(joint physics, agent, suite, first N episodes), in the order they run: the paper's physics and its gate first."""
 
 if __name__ == "__main__":
-    for preset in sys.argv[1:] or ORDER:
-        for agent in ("random", "oracle"):
-            run_suite(agent, "paper-table1", limit=200, workers=2, out=RUNS / preset, quiet=True,
-                      env_overrides=dict(joint_physics=preset))
-            print(preset, agent, "done", flush=True)
+    wanted = sys.argv[1:]
+    for preset, agent, suite, limit in STAGES:
+        if wanted and preset not in wanted:
+            continue
+        run_suite(agent, suite, limit=limit, workers=2, out=RUNS / preset, quiet=True, suite_version=1,
+                  env_overrides=dict(joint_physics=preset))
+        print(preset, agent, suite, "done", flush=True)
