@@ -72,7 +72,8 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     p_env.add_argument("--steps", type=int, default=500)
     p_env.add_argument("--seed", type=int, default=0)
     p_env.set_defaults(func=lambda args: bench_env(args.env, args.steps, args.seed))
-    p_joints = benches.add_parser("joints", help="the object-joint calibration: door and drawer speeds under pushes")
+    p_joints = benches.add_parser("joints", help="the object-joint calibration (the calibrated preset): door and drawer "
+                                                 "speeds under pushes")
     p_joints.set_defaults(func=lambda args: bench_joints())
     p_perception = benches.add_parser("perception", help="one point-cloud observation per camera backend beside "
                                                          "one env.step")
@@ -314,7 +315,7 @@ def bench_joints() -> list[dict]:
     """Measure and print the joint calibration table (docs/objects-and-assets.md reproduces it)."""
     from agent_aware_envs.objects.calibration import LEVER_ARM_M, calibration_table
 
-    rows = calibration_table(JOINT_CASES)
+    rows = calibration_table(JOINT_CASES, "calibrated")
     table = []
     for row in rows:
         revolute = row["seed"] == 0

@@ -24,6 +24,15 @@ where the torch code here (their definition, and the fallback) can only skip per
 batch. :meth:`KinematicDynamics.fused_cost` goes further: the whole rollout and the
 controller's mode cost in one native call, as MPPI evaluates them.
 
+The object's joint physics enters as the quasi-static push assumes it: the part
+moves only where the finger pushes it and stays where it is left, as the task's
+holding friction makes it (:mod:`agent_aware_envs.objects.physics`). How hard the
+finger must push (friction, damping, the part's weight) is left to the robot's
+low-level controller. A part that does not hold itself (its weight's torque above
+its friction, as under the ``damping-weighted`` preset) falls in the simulator and
+not here: the ``physx`` model (:mod:`policies.physx_dynamics`) simulates the
+task's joint physics whole.
+
 It is built only from the :class:`~agent_aware_envs.ObjectModel` and the
 :class:`~policies.robot_model.RobotModel`, never from simulator state.
 """

@@ -179,3 +179,24 @@ def test_the_policys_part_motion_is_the_rollout_models(env_id):
         for change in (-0.2, 0.05, 0.4):
             assert np.allclose(policy._part_motion(change), policy.part.part_motion(torch.tensor(change)).numpy(),
                                atol=1e-5)
+
+
+@pytest.mark.parametrize("joint_physics", ["paper-weighted", "damping-weighted"])
+def test_physx_copies_move_an_untouched_door_as_the_simulator_does(joint_physics):
+    """The rollout model's joint physics is the task's: a held door stays, a door without friction falls open."""
+    env, base = make("AgentAware/OpenOven-v0", protocol="full", joint_physics=joint_physics)
+    env.reset(seed=0)
+    base.place_object(math.radians(45))
+    robot = RobotModel.from_agent(base.agent)
+    steps = 40
+    state = State(base.agent.robot.get_qpos()[0], float(base.object.get_qpos()[0, 0]))
+    predicted = PhysxDynamics(robot, base.object_model, 1).rollout(state, torch.zeros(1, steps, 10), 1 / base.control_freq,
+                                                                   interacting=True).object_q[0, -1]
+    for _ in range(steps):
+        *_, info = env.step(np.zeros(10, dtype=np.float32))
+    simulated = float(info["object_qpos"][0])
+    assert abs(float(predicted) - simulated) < math.radians(2), (float(predicted), simulated)
+    if joint_physics == "paper-weighted":
+        assert abs(simulated - math.radians(45)) < 1e-3
+    else:
+        assert simulated > math.radians(50)

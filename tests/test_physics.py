@@ -10,7 +10,7 @@ from conftest import make, run_substeps_with, zero_action
 
 from agent_aware_envs.objects.calibration import measure_joint_response
 from agent_aware_envs.objects.physics import HOLD_BAND, preset
-from agent_aware_envs.objects.procedural import CATEGORIES, PRISMATIC_PHYSICS, REVOLUTE_PHYSICS
+from agent_aware_envs.objects.procedural import CATEGORIES
 from agent_aware_envs.robots import ROBOT_UIDS
 from agent_aware_envs.tasks.registration import env_id
 
@@ -102,15 +102,17 @@ def _push_at_handle(base, magnitude: float, direction: float):
 
 @pytest.mark.parametrize("category", _categories())
 @pytest.mark.parametrize("task", ["open", "close"])
-def test_pushed_part_travels_its_full_range(category, task):
-    env, base = make(env_id(task, category), protocol="full")
+@pytest.mark.parametrize("joint_physics, push", [("calibrated", 20.0), ("paper", 250.0)])
+def test_pushed_part_travels_its_full_range(category, task, joint_physics, push):
+    """A push at the handle, well above the friction, carries the part from end to end (its weight on under paper)."""
+    env, base = make(env_id(task, category), protocol="full", joint_physics=joint_physics)
     for seed in (0, TABLE_DRAWER_SEED) if category == "table" else (0,):
         env.reset(seed=seed)
         lo, hi = base.object_spec.joint.limits
         direction = 1.0 if task == "open" else -1.0
         max_speed = 0.0
         for _ in range(6):  # 6 x 0.5 s
-            run_substeps_with(base, _push_at_handle(base, 20.0, direction), base.control_freq // 2)
+            run_substeps_with(base, _push_at_handle(base, push, direction), base.control_freq // 2)
             info = base.get_info()
             assert bool(info["physics_ok"][0])
             max_speed = max(max_speed, abs(float(base.object.get_qvel()[0, 0])))
@@ -134,8 +136,8 @@ def test_joint_friction_and_damping_calibration(joint, seed, applied, seconds):
     env, base = make("AgentAware/OpenTable-v0")
     env.reset(seed=seed)
     assert base.object_spec.joint.type == joint
-    physics = REVOLUTE_PHYSICS if joint == "revolute" else PRISMATIC_PHYSICS
-    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, applied, seconds).speed
+    physics = preset("calibrated").for_joint(joint)
+    speed = measure_joint_response("AgentAware/OpenTable-v0", seed, applied, seconds, "calibrated").speed
     resisting = applied - physics.damping * speed
     assert physics.friction <= resisting <= 1.3 * physics.friction, (speed, resisting)
 

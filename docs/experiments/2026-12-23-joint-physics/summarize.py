@@ -1,0 +1,42 @@
+"""Table of the sweep: per preset and agent, Table I open / close success and reach with 95% Wilson intervals.
+
+Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/summarize.py [RUNS_DIR]
+"""
+import json
+import sys
+from pathlib import Path
+
+from leaderboard.results import wilson_interval
+from leaderboard.runner import read_result_file
+from leaderboard.suites import load_suite
+
+RUNS = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent / "runs"
+PAPER_RANDOM = dict(open=0.155, close=0.21)
+
+
+def cell(episodes: list[dict], task: str, tasks: dict) -> tuple[str, float]:
+    """The ``task`` episodes' success (count, rate, interval) and reach as text, and the success rate."""
+    mine = [e for e in episodes if tasks[e["id"]] == task]
+    n, won = len(mine), sum(bool(e["success"]) for e in mine)
+    reached = sum(bool(e.get("reached") and e["reached"][0]) for e in mine)
+    low, high = wilson_interval(won, n)
+    return (f"{won}/{n} = {100 * won / max(n, 1):.1f}% [{100 * low:.1f}, {100 * high:.1f}], reach "
+            f"{100 * reached / max(n, 1):.0f}%"), won / max(n, 1)
+
+
+tasks = {e.id: e.task for e in load_suite("paper-table1", version=1).episodes}
+print("| joint physics | agent | open success | close success | gap to the paper's random |")
+print("|---|---|---|---|---|")
+for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
+    for agent in ("random", "oracle"):
+        path = RUNS / preset / "paper-table1" / f"{agent}.jsonl"
+        if not path.exists():
+            continue
+        _, episodes = read_result_file(path)
+        (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, tasks) for t in ("open", "close"))
+        gap = abs(open_rate - PAPER_RANDOM["open"]) + abs(close_rate - PAPER_RANDOM["close"])
+        print(f"| {preset} | {agent} | {open_text} | {close_text} | {100 * gap:.1f} |" if agent == "random" else
+              f"| {preset} | {agent} | {open_text} | {close_text} | |")
+        errors = [e for e in episodes if e.get("error")]
+        if errors:
+            print(json.dumps(errors[:2]))
