@@ -3,7 +3,7 @@
 For each file (a leaderboard result file, whole or under way) and each cell (task, mode; for paper-table3 also the
 joint type), prints the number of episodes, then each (success, reason, whether any interaction moved the part
 5 deg) with its count, and how often the first proposed pose was reached.
-Usage: python docs/results_reasons.py leaderboard/results/paper-table2/agent_aware.jsonl [...]
+Usage: python docs/results_reasons.py leaderboard/results/v1/paper-table2/agent_aware.jsonl [...]
 """
 
 import json

@@ -69,6 +69,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
                              help="suites (default: every suite the paper orders agents on)")
     p_orderings.add_argument("--results", nargs="+", default=None,
                              help="result folders (default: leaderboard/results and leaderboard/under_way)")
+    p_orderings.add_argument("--version", type=int, default=None,
+                             help="an older version of the suites (default: the current), on its results")
     p_orderings.set_defaults(func=orderings)
     p_readme = board.add_parser("readme", help="regenerate a README's leaderboard tables from leaderboard/results")
     p_readme.add_argument("--readme", default="README.md", help="the file to update (default: README.md here)")
@@ -166,7 +168,7 @@ def orderings(args: argparse.Namespace) -> None:
 
     for suite in args.suite or list(ORDERINGS):
         try:
-            checked = suite_orderings(suite, _folders(args))
+            checked = suite_orderings(suite, _folders(args), args.version)
         except ValueError as error:
             raise SystemExit(f"error: {error}") from error
         for ordering, links in checked:

@@ -134,13 +134,16 @@ def check(ordering: Ordering, sets: list[ResultSet]) -> list[Link]:
     return links
 
 
-def suite_orderings(suite_name: str, directories=None) -> list[tuple[Ordering, list[Link]]]:
-    """Every ordering of ``suite_name`` checked on its results (default: the committed ones and those under way)."""
+def suite_orderings(suite_name: str, directories=None, version: int | None = None) -> list[tuple[Ordering, list[Link]]]:
+    """Every ordering of ``suite_name`` checked on its results (default: the committed ones and those under way).
+
+    ``version``: an older version of the suite, on its results (default: the current version).
+    """
     if suite_name not in ORDERINGS:
         raise ValueError(f"the paper claims no ordering on {suite_name!r}; suites with orderings: {sorted(ORDERINGS)}")
     if directories is None:
         directories = [("committed", COMMITTED_DIR), ("under way", UNDER_WAY_DIR)]
-    sets = load_results(suite_name, directories)
+    sets = load_results(suite_name, directories, version=version)
     return [(ordering, check(ordering, sets)) for ordering in ORDERINGS[suite_name]]
 
 

@@ -251,7 +251,7 @@ def load_suite(name: str, directory: str | Path = SUITE_DIR, version: int | None
         raise ValueError(f"suite {name!r} has no version {version}; versions: {suite_versions(directory)}")
     path = Path(directory) / ("" if version == SUITE_VERSION else f"v{version}") / f"{name}.json"
     if not path.is_file():
-        raise ValueError(f"unknown suite {name!r} (version {version}); valid suites: {sorted(GENERATORS)}")
+        raise ValueError(f"unknown suite {name!r}; valid suites: {sorted(GENERATORS)} (version {version})")
     data = json.loads(path.read_text())
     suite = Suite(data["name"], data["description"], tuple(EpisodeSpec(**e) for e in data["episodes"]),
                   data.get("version", 1))

@@ -15,10 +15,19 @@ import pytest
 
 import baselines
 from aae.cli import main
+from agent_aware_envs.objects.physics import preset
 from leaderboard import tables
-from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, validate, wilson_interval
+from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, results_dir, validate, wilson_interval
 from leaderboard.runner import _run_local, outcomes, read_result_file
-from leaderboard.suites import GENERATORS, SUITE_DIR, load_suite, write_suites
+from leaderboard.suites import (
+    GENERATORS,
+    SUITE_DIR,
+    SUITE_JOINT_PHYSICS,
+    SUITE_VERSION,
+    load_suite,
+    suite_versions,
+    write_suites,
+)
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -32,7 +41,8 @@ def test_committed_suites_are_the_generators_output_and_carry_their_hash(tmp_pat
     table1 = load_suite("paper-table1")
     assert [(e.task, e.category) for e in table1.limited(4)] == [
         ("open", "oven"), ("close", "oven"), ("open", "dishwasher"), ("close", "dishwasher")]
-    assert all(not e.closed_loop and e.env_kwargs == {"protocol": "sample"} for e in table1.episodes)
+    assert all(not e.closed_loop and e.env_kwargs == {"protocol": "sample", "joint_physics": SUITE_JOINT_PHYSICS}
+               for e in table1.episodes)
     ids = [e.id for name in GENERATORS for e in load_suite(name).episodes]
     seeds = [e.seed for name in GENERATORS for e in load_suite(name).episodes]
     assert len(set(ids)) == len(ids) and len(set(seeds)) == len(seeds) and min(seeds) >= 1_000_000
@@ -46,6 +56,22 @@ def test_committed_suites_are_the_generators_output_and_carry_their_hash(tmp_pat
         load_suite("smoke", tmp_path)
     with pytest.raises(ValueError, match="unknown suite 'nope'; valid suites"):
         load_suite("nope")
+
+
+def test_older_suite_versions_load_with_the_env_kwargs_they_ran_under():
+    """Version 1 (kept beside its results) ran under the envs' default then; version 2 names its physics."""
+    assert suite_versions() == [1, SUITE_VERSION] == [1, 2]
+    old, new = load_suite("paper-table1", version=1), load_suite("paper-table1")
+    assert old.version == 1 and new.version == 2 and old.hash != new.hash
+    assert old.episodes[0].env_kwargs == {"protocol": "sample"}
+    assert old.run_specs(1)[0]["env_kwargs"] == {"protocol": "sample", "joint_physics": "calibrated-balanced"}
+    assert [s["seed"] for s in old.run_specs(10)] == [s["seed"] for s in new.run_specs(10)]
+    assert old.joint_physics == "calibrated-balanced" and new.joint_physics == SUITE_JOINT_PHYSICS
+    with pytest.raises(ValueError, match="no version 7; versions: \\[1, 2\\]"):
+        load_suite("smoke", version=7)
+    for path in sorted(results_dir(1).glob("*/*.jsonl")):  # the version-1 results validate against version 1
+        header, _ = validate(path)
+        assert "suite_version" not in header
 
 
 def test_a_suites_joint_types_are_the_objects_its_episodes_build():
@@ -72,13 +98,16 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     header, episodes = validate(smoke_run)
     assert header["agent"] == "random" and header["agent_version"] == baselines.agent_version("random") and header["suite_hash"] == load_suite("smoke").hash
     assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
-    assert header["format"] == 2 and header["numerics"]["cpu"] and "torch_capability" in header["numerics"]
+    assert header["format"] == 3 and header["numerics"]["cpu"] and "torch_capability" in header["numerics"]
+    assert header["suite_version"] == SUITE_VERSION and header["env_overrides"] == {}
+    assert header["joint_physics"] == {preset(SUITE_JOINT_PHYSICS).name: {
+        joint: preset(SUITE_JOINT_PHYSICS).for_joint(joint).as_json() for joint in ("revolute", "prismatic")}}
     assert len(episodes) == 4 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
     assert f"random v{header['agent_version']} (" in out and "first 4" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
-    assert f"valid (random {header['agent_version']} on smoke, first 4 episodes: 4)" in capsys.readouterr().out
+    assert f"valid (random {header['agent_version']} on smoke v2, first 4 episodes: 4)" in capsys.readouterr().out
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "1", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
     assert len(again) == 1 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
@@ -170,8 +199,8 @@ def test_a_crashed_worker_fails_its_episode_and_the_run_goes_on():
 
 
 def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite_hash=None, agent="random") -> Path:
-    header = dict(format=1, agent=agent, agent_version="1", agent_kwargs={}, suite=suite,
-                  suite_hash=suite_hash or load_suite(suite).hash, limit=limit)
+    header = dict(format=3, agent=agent, agent_version="1", agent_kwargs={}, suite=suite, suite_version=SUITE_VERSION,
+                  suite_hash=suite_hash or load_suite(suite).hash, limit=limit, env_overrides={})
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(json.dumps(x) for x in [dict(header=header)] + [dict(episode=e) for e in episodes]) + "\n")
     return path
@@ -322,3 +351,21 @@ def test_a_committed_run_under_way_is_valid_so_far_and_unfinished(path):
     labels = [result.label for result in tables.load_results(header["suite"])]
     assert any(label.startswith(f"{header['agent']} v{header['agent_version']} (under way")
                and label.endswith(f" of {wanted} done)") for label in labels)
+
+
+def test_a_run_under_another_joint_physics_is_recorded_as_a_variant_and_never_mixed(tmp_path):
+    from leaderboard.runner import _open_result_file, make_header
+
+    suite = load_suite("smoke")
+    header = make_header("random", {}, suite, 2, dict(joint_physics="calibrated"))
+    assert header["env_overrides"] == dict(joint_physics="calibrated")
+    assert list(header["joint_physics"]) == ["calibrated-balanced"]
+    path = tmp_path / "smoke" / "random.jsonl"
+    assert _open_result_file(path, header) == set()
+    with pytest.raises(ValueError, match="env_overrides"):  # resumed under the suite's own physics
+        _open_result_file(path, make_header("random", {}, suite, 2))
+    with pytest.raises(ValueError, match="a variant of the suite, not one of its results"):
+        validate(path, complete=False)
+    with pytest.raises(ValueError, match="unknown joint_physics 'heavy'; valid presets"):
+        main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--joint-physics", "heavy",
+              "--out", str(tmp_path)])

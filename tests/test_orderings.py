@@ -51,7 +51,7 @@ def test_every_suite_with_orderings_is_checked_from_the_command_line(capsys):
     assert [side.agent for side in table_one.chain] == ["agent_aware", "ee_aware_ik_collision", "ee_aware_ik",
                                                         "ee_aware", "random"] and table_one.table_one
     assert len(ORDERINGS["paper-table2"]) == 8 and len(ORDERINGS["paper-table3"]) == 8
-    main(["leaderboard", "orderings"])
+    main(["leaderboard", "orderings", "--version", "1"])  # the learned agents' committed runs are version 1's
     out = capsys.readouterr().out
     assert out.count("\n") == sum(1 + len(o.chain) - 1 for orderings in ORDERINGS.values() for o in orderings)
     assert "Table I, closing: agent-aware > EE + IK + collision > EE + IK > EE-aware > random\n" in out
@@ -59,4 +59,4 @@ def test_every_suite_with_orderings_is_checked_from_the_command_line(capsys):
     assert "vat_mart, fixed pose, close, revolute: 33/100 = 33.0% [24.6, 42.7]" in out
     with pytest.raises(SystemExit, match="claims no ordering on 'smoke'"):
         main(["leaderboard", "orderings", "--suite", "smoke"])
-    assert [len(links) for _, links in suite_orderings("paper-table3")] == [1] * 8
+    assert [len(links) for _, links in suite_orderings("paper-table3", version=1)] == [1] * 8
