@@ -20,7 +20,7 @@ from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.reports import text_table
 from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, results_dir, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
-from leaderboard.suites import load_suite, suite_versions
+from leaderboard.suites import SUITE_VERSION, load_suite, suite_versions
 
 PAPER_NAMES = {"random": "Random", "ee_aware": "EE-aware", "ee_aware_ik": "EE-aware + IK check",
                "ee_aware_ik_collision": "EE-aware + IK + collision check", "agent_aware": "Agent-aware",
@@ -338,21 +338,32 @@ def _plot(table: Table, path: Path) -> Path:
     return path
 
 
+def plot_name(suite_name: str, version: int) -> str:
+    """The page's file name of a suite version's plot."""
+    return f"{suite_name}.png" if version == SUITE_VERSION else f"{suite_name}-v{version}.png"
+
+
 def write_html(out: str | Path, directories: list[tuple[str, Path]] | None = None) -> Path:
-    """A static page ``out/index.html``: every suite's table and a bar plot (PNG) of its rates."""
+    """A static page ``out/index.html``: every suite's table and a bar plot (PNG) of its rates.
+
+    Each suite's current version comes first, then each older version that has results.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>agent-aware-envs leaderboard</title>",
              "<style>body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px solid #ccc;"
              "padding:2px 6px}</style></head><body><h1>agent-aware-envs leaderboard</h1>"]
     for name in BUILDERS:
-        table = suite_table(name, directories)
-        suite = load_suite(name)
-        parts.append(table.html())
-        parts.append(f"<p>suite <code>{name}</code>: {html.escape(suite.description)}; hash <code>{suite.hash[:12]}</code></p>")
-        if table.bars:
-            image = _plot(table, out / f"{name}.png")
-            parts.append(f"<img src='{image.name}' alt='{name} rates'>")
+        for version in reversed(suite_versions()):
+            table, suite = suite_table(name, directories, version), load_suite(name, version=version)
+            if version != SUITE_VERSION and not table.bars:
+                continue
+            parts.append(table.html())
+            parts.append(f"<p>suite <code>{name}</code> v{version}: {html.escape(suite.description)}; hash "
+                         f"<code>{suite.hash[:12]}</code></p>")
+            if table.bars:
+                image = _plot(table, out / plot_name(name, version))
+                parts.append(f"<img src='{image.name}' alt='{name} v{version} rates'>")
     parts.append("</body></html>")
     page = out / "index.html"
     page.write_text("\n".join(parts))

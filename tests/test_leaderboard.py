@@ -337,7 +337,7 @@ def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch
     page.write_text("no markers")
     with pytest.raises(ValueError, match="lacks the markers"):
         tables.update_readme(page)
-    committed = sorted(tables.COMMITTED_DIR.glob("*/*.jsonl"))
+    committed = sorted(tables.COMMITTED_DIR.rglob("*.jsonl"))  # every version's
     assert committed and all(validate(path) for path in committed)  # whole runs only
 
 

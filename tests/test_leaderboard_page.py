@@ -12,7 +12,8 @@ import pytest
 
 from aae.cli import main
 from leaderboard.results import COMMITTED_DIR
-from leaderboard.tables import BUILDERS, suite_table
+from leaderboard.suites import suite_versions
+from leaderboard.tables import BUILDERS, plot_name, suite_table
 
 BROWSERS = ("chromium-headless-shell", "chromium")
 """Chromium builds that Playwright can drive (``scripts/setup.sh`` installs the first from Debian)."""
@@ -30,7 +31,8 @@ def test_the_page_renders_in_headless_chromium_with_every_plot_loaded(tmp_path, 
     playwright = pytest.importorskip("playwright.sync_api", reason="bash scripts/setup.sh installs playwright")
     main(["leaderboard", "html", "--out", str(tmp_path / "page"), "--results", str(COMMITTED_DIR)])
     page_path = Path(capsys.readouterr().out.strip())
-    plotted = [name for name in BUILDERS if suite_table(name, [("committed", COMMITTED_DIR)]).bars]
+    plotted = [plot_name(name, version) for name in BUILDERS for version in suite_versions()
+               if suite_table(name, [("committed", COMMITTED_DIR)], version).bars]
     assert plotted, "the committed results fill no table"
     with playwright.sync_playwright() as driver:
         browser = driver.chromium.launch(executable_path=_browser())
@@ -48,7 +50,7 @@ def test_the_page_renders_in_headless_chromium_with_every_plot_loaded(tmp_path, 
             browser.close()
     assert not failed
     # one plot per filled table, each decoded (a broken image has no natural width) and laid out on the page
-    assert sorted(src for src, *_ in images) == sorted(f"{name}.png" for name in plotted)
+    assert sorted(src for src, *_ in images) == sorted(plotted)
     assert all(complete and natural > 0 and shown > 0 for _, complete, natural, shown in images), images
     assert any(title.startswith("Table I:") for title in titles)
     assert SCREENSHOT.stat().st_size > 20_000
