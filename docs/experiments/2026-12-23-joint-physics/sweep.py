@@ -1,8 +1,5 @@
 """Random and oracle on the first 200 ``paper-table1`` (v1) episodes under each joint physics preset (resumable).
 
-The oracle also runs the first 200 ``paper-table2`` (v1) episodes under the candidates: 100 closed loop, 100 with a
-fixed pose, full open and full close.
-
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/sweep.py [PRESET ...]
 Writes runs/PRESET/paper-table1/AGENT.jsonl beside this file, or under $SWEEP_OUT.
 """
@@ -21,16 +18,16 @@ from leaderboard.runner import run_suite  # noqa: E402
 RUNS = Path(os.environ.get("SWEEP_OUT", HERE / "runs"))
 STAGES = (
     ("paper-weighted", "random", "paper-table1", 200), ("paper-weighted", "oracle", "paper-table1", 200),
-    ("paper-weighted", "oracle", "paper-table2", 200),
+    ("damping-balanced", "random", "paper-table1", 200), ("damping-balanced", "oracle", "paper-table1", 200),
+    ("damping-weighted", "random", "paper-table1", 200), ("damping-weighted", "oracle", "paper-table1", 200),
+    ("calibrated-weighted", "random", "paper-table1", 200), ("calibrated-weighted", "oracle", "paper-table1", 200),
+    ("calibrated-balanced", "random", "paper-table1", 200), ("calibrated-balanced", "oracle", "paper-table1", 200),
     ("paper-balanced", "random", "paper-table1", 200), ("paper-balanced", "oracle", "paper-table1", 200),
     ("friction-weighted", "random", "paper-table1", 200), ("friction-weighted", "oracle", "paper-table1", 200),
     ("friction-balanced", "random", "paper-table1", 200), ("friction-balanced", "oracle", "paper-table1", 200),
-    ("damping-weighted", "random", "paper-table1", 200), ("damping-weighted", "oracle", "paper-table1", 200),
-    ("damping-balanced", "random", "paper-table1", 200), ("damping-balanced", "oracle", "paper-table1", 200),
-    ("calibrated-weighted", "random", "paper-table1", 200), ("calibrated-weighted", "oracle", "paper-table1", 200),
-    ("calibrated-balanced", "random", "paper-table1", 200), ("calibrated-balanced", "oracle", "paper-table1", 200),
 )
-"""(joint physics, agent, suite, first N episodes), in the order they run: the paper's physics and its gate first."""
+"""(joint physics, agent, suite, first N episodes), in the order they run: the paper's physics first, then the
+presets whose friction the oracle can overcome (``probe_strength.py``: it pulls a door with 8.5-14.7 N m at most)."""
 
 if __name__ == "__main__":
     wanted = sys.argv[1:]
