@@ -72,7 +72,7 @@ def test_gymnasium_and_sb3_check_env(env_id, observation):
 
 
 PHYSICS_CASES = [(env_id, physics) for env_id, physics in zip(sorted(EXPECTED_IDS), [
-    "paper", "calibrated", "paper-balanced", "friction-weighted", "damping-balanced", "paper-weighted",
+    "paper", "calibrated", "paper-balanced", "friction-weighted", "firm-balanced", "paper-weighted",
     JointPhysics(friction=5.0, damping=1.0, counterbalanced=False), "calibrated-weighted", "friction-balanced",
     "damping-weighted"], strict=True)]
 

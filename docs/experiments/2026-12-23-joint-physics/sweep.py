@@ -22,6 +22,7 @@ STAGES = (
     ("damping-weighted", "random", "paper-table1", 200), ("damping-weighted", "oracle", "paper-table1", 200),
     ("calibrated-weighted", "random", "paper-table1", 200), ("calibrated-weighted", "oracle", "paper-table1", 200),
     ("calibrated-balanced", "random", "paper-table1", 200), ("calibrated-balanced", "oracle", "paper-table1", 200),
+    ("firm-balanced", "random", "paper-table1", 200), ("firm-balanced", "oracle", "paper-table1", 200),
     ("paper-balanced", "random", "paper-table1", 200), ("paper-balanced", "oracle", "paper-table1", 200),
     ("friction-weighted", "random", "paper-table1", 200), ("friction-weighted", "oracle", "paper-table1", 200),
     ("friction-balanced", "random", "paper-table1", 200), ("friction-balanced", "oracle", "paper-table1", 200),
