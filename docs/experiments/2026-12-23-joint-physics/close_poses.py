@@ -77,6 +77,8 @@ def main(count: int, files: list[str]) -> None:
             handle.flush()
     for file in files:
         header, lines = read_result_file(file)
+        if header["agent"] != "random":
+            raise SystemExit(f"{file}: a {header['agent']} run; the poses classified here are the random agent's")
         success = {e["id"]: bool(e["success"]) for e in lines}
         rows = [done[e["id"]] | dict(success=success[e["id"]]) for e in episodes if e["id"] in success]
         print(f"{file} ({header.get('env_overrides') or header.get('joint_physics') or 'calibrated-balanced'}):")
