@@ -39,6 +39,10 @@ ARM_ACCELERATION_LIMIT = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 BASE_VELOCITY_LIMIT = np.array([0.5, 0.5, 1.0])
 """Base command bounds: vx, vy (m/s, base frame) and yaw rate (rad/s)."""
 BASE_EFFORT_LIMIT = np.array([2000.0, 2000.0, 500.0])
+WRIST_KD, WRIST_KI = 300.0, 2000.0
+"""The wrist joints' (panda_joint5-7) PI gains (1/s, 1/s^2; inertia-scaled like the others), 5x the arm's: on the
+light wrist links the arm's gains give so little torque that a door's reaction back-drives the wrist and the finger
+slides off the handle (docs/experiments/2026-12-23-joint-physics.md); k_d dt = 0.6 at the 2 ms step, stable."""
 BASE_ACCELERATION_LIMIT = np.array([2.0, 2.0, 4.0])
 """Base acceleration limits: m/s^2 (x, y) and rad/s^2 (yaw)."""
 
@@ -143,8 +147,8 @@ class MobilePandaFinger(_FingerAgent):
     def _controller_configs(self):
         return _pi_modes(
             self.velocity_lower, self.velocity_upper,
-            kd=np.array([20.0, 20.0, 20.0] + [60.0] * 7),
-            ki=np.array([100.0, 100.0, 100.0] + [400.0] * 7),
+            kd=np.array([20.0, 20.0, 20.0] + [60.0] * 4 + [WRIST_KD] * 3),
+            ki=np.array([100.0, 100.0, 100.0] + [400.0] * 4 + [WRIST_KI] * 3),
             effort=np.concatenate([BASE_EFFORT_LIMIT, ARM_EFFORT_LIMIT]),
             acceleration=np.concatenate([BASE_ACCELERATION_LIMIT, ARM_ACCELERATION_LIMIT]),
             base_frame_joints=BASE_JOINTS,

@@ -17,18 +17,19 @@ from leaderboard.runner import run_suite  # noqa: E402
 
 RUNS = Path(os.environ.get("SWEEP_OUT", HERE / "runs"))
 STAGES = (
+    ("calibrated-balanced", "random", "paper-table1", 200), ("calibrated-balanced", "oracle", "paper-table1", 200),
+    ("firm-balanced", "random", "paper-table1", 200), ("firm-balanced", "oracle", "paper-table1", 200),
     ("paper-weighted", "random", "paper-table1", 200), ("paper-weighted", "oracle", "paper-table1", 200),
+    ("firm-weighted", "random", "paper-table1", 200), ("firm-weighted", "oracle", "paper-table1", 200),
     ("damping-balanced", "random", "paper-table1", 200), ("damping-balanced", "oracle", "paper-table1", 200),
     ("damping-weighted", "random", "paper-table1", 200), ("damping-weighted", "oracle", "paper-table1", 200),
     ("calibrated-weighted", "random", "paper-table1", 200), ("calibrated-weighted", "oracle", "paper-table1", 200),
-    ("calibrated-balanced", "random", "paper-table1", 200), ("calibrated-balanced", "oracle", "paper-table1", 200),
-    ("firm-balanced", "random", "paper-table1", 200), ("firm-balanced", "oracle", "paper-table1", 200),
     ("paper-balanced", "random", "paper-table1", 200), ("paper-balanced", "oracle", "paper-table1", 200),
     ("friction-weighted", "random", "paper-table1", 200), ("friction-weighted", "oracle", "paper-table1", 200),
     ("friction-balanced", "random", "paper-table1", 200), ("friction-balanced", "oracle", "paper-table1", 200),
 )
-"""(joint physics, agent, suite, first N episodes), in the order they run: the paper's physics first, then the
-presets whose friction the oracle can overcome (``probe_strength.py``: it pulls a door with 8.5-14.7 N m at most)."""
+"""(joint physics, agent, suite, first N episodes), in the order they run: today's joint and the firm one (whose
+friction the oracle's pull can overcome, ``probe_strength.py``) first, then the paper's, then the rest of the causes."""
 
 if __name__ == "__main__":
     wanted = sys.argv[1:]
