@@ -27,6 +27,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS
 from agent_aware_envs.objects.procedural import CATEGORIES
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.tasks.articulated import procedural_object
@@ -35,9 +36,11 @@ from agent_aware_envs.tasks.registration import env_id
 SUITE_DIR = Path(__file__).with_name("suites")
 """Where the committed suite files live (the current version; older ones in ``vN/`` below it)."""
 SUITE_VERSION = 2
-"""The current version: 2 names the joint physics in every episode (:data:`SUITE_JOINT_PHYSICS`)."""
-SUITE_JOINT_PHYSICS = "paper-weighted"
-"""The joint physics preset of every version-2 episode (the choice in docs/experiments/2026-12-23-joint-physics.md)."""
+"""The current version: 2 names the joint physics in every episode (:data:`SUITE_JOINT_PHYSICS`) and runs on the
+holding friction and the robot's stiffer wrist; 1 ran on a creeping friction and the softer wrist."""
+SUITE_JOINT_PHYSICS = DEFAULT_JOINT_PHYSICS
+"""The joint physics preset of every current episode: the envs' default, named, so that a later default cannot change
+what a suite's episodes simulate."""
 LEGACY_ENV_KWARGS = {1: dict(joint_physics="calibrated-balanced")}
 """Per older version, the env kwargs its episodes ran with without naming them (the envs' defaults then)."""
 

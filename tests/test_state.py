@@ -41,7 +41,7 @@ def test_the_flat_state_is_the_dict_flattened_and_rejects_another_length():
     env.reset(seed=2)
     state = base.get_state_dict()
     assert set(state) == {"articulations", "controller", "task"}
-    assert set(state["task"]) == {"start_qpos", "target_qpos", "elapsed_steps"}
+    assert set(state["task"]) == {"start_qpos", "target_qpos", "elapsed_steps", "hold_anchor"}
     with pytest.raises(ValueError, match="state vector of this task has"):
         base.set_state(base.get_state()[:, :-1])
     env.close()

@@ -126,9 +126,10 @@ class ObjectSpec:
 
     @property
     def variant_key(self) -> tuple:
-        """Hashable identity of the variant (its parameters rounded to 0.1 mm)."""
+        """Hashable identity of the variant (its parameters rounded to 0.1 mm; not the joint physics an env gave it)."""
         return tuple(
             (k, round(v, 4) if isinstance(v, float) else v) for k, v in sorted(self.params.items())
+            if k != "joint_physics"
         )
 
     def validate(self) -> None:

@@ -38,8 +38,8 @@ def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
 
 
 def object_key(params: str) -> str:
-    """An object's identity from its recorded parameters (the variant, not the episode)."""
-    fields = {k: v for k, v in json.loads(params).items() if k not in ("per_degree",)}
+    """An object's identity from its recorded parameters (the variant, not the episode nor its joint physics)."""
+    fields = {k: v for k, v in json.loads(params).items() if k not in ("per_degree", "joint_physics")}
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
 
 
