@@ -19,8 +19,7 @@ def run(env_id, seed, joint_physics, start, applied, seconds, native_friction=No
     env.reset(seed=seed)
     part = base.object._objs[0]
     joint = part.get_active_joints()[0]
-    part.set_qpos(np.array([start], dtype=np.float32))
-    base._anchor_np = np.array([start], dtype=np.float32)
+    base.place_object(start)
     original = base._before_simulation_step
     if native_friction is not None:
         joint.set_drive_properties(stiffness=0.0, damping=0.0, force_limit=0.0, mode="force")
