@@ -1,0 +1,12 @@
+#!/bin/bash
+# The order this session's runs were queued in: gates and sweep stages, one after another, from a frozen worktree.
+# Run: cd WORKTREE && SWEEP_OUT=DIR bash docs/experiments/2026-12-23-joint-physics/queue.sh
+set -e
+here=docs/experiments/2026-12-23-joint-physics
+py=${PYTHON:-.venv/bin/python}
+$py $here/gate.py calibrated-balanced
+$py $here/sweep.py strong-weighted
+$py $here/gate.py strong-weighted firm-weighted
+for p in paper-balanced strong-balanced friction-weighted friction-balanced calibrated-weighted damping-weighted damping-balanced; do
+  $py $here/sweep.py $p
+done
