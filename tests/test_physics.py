@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import make, run_substeps_with, zero_action
 
 from agent_aware_envs.objects.calibration import measure_joint_response
-from agent_aware_envs.objects.physics import HOLD_BAND, preset
+from agent_aware_envs.objects.physics import HOLD_BAND, JOINT_PHYSICS_PRESETS, preset
 from agent_aware_envs.objects.procedural import CATEGORIES
 from agent_aware_envs.robots import ROBOT_UIDS
 from agent_aware_envs.tasks.registration import env_id
 
+DOCS = Path(__file__).parents[1] / "docs"
 TABLE_DRAWER_SEED = 3  # seed whose table variant is a drawer (prismatic); seed 0 gives a door
 
 
@@ -161,6 +163,12 @@ def test_a_door_under_its_weight_stands_still_for_a_minute_when_its_friction_hol
     assert fallen.travel > math.radians(40)
     balanced = measure_joint_response(env_id, seed, 0.0, 5.0, "damping-balanced", start=half_open)
     assert abs(balanced.travel) < 1e-4
+
+
+def test_every_joint_physics_preset_is_in_the_documented_table():
+    table = (DOCS / "objects-and-assets.md").read_text()
+    missing = [name for name in JOINT_PHYSICS_PRESETS if f"`{name}`" not in table]
+    assert not missing, f"docs/objects-and-assets.md does not list {missing}"
 
 
 def _place_floating_finger(base, tip: np.ndarray, yaw: float, pitch: float):

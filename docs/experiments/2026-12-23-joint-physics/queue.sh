@@ -7,6 +7,9 @@ py=${PYTHON:-.venv/bin/python}
 $py $here/gate.py calibrated-balanced
 $py $here/sweep.py strong-weighted
 $py $here/gate.py strong-weighted firm-weighted
+# restarted here (the runs resume): an intermediate friction between strong and the paper's, then the rest
+$py $here/sweep.py heavy-weighted
+$py $here/gate.py heavy-weighted
 for p in paper-balanced strong-balanced friction-weighted friction-balanced calibrated-weighted damping-weighted damping-balanced; do
   $py $here/sweep.py $p
 done

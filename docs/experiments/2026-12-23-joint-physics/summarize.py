@@ -40,3 +40,16 @@ for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
         errors = [e for e in episodes if e.get("error")]
         if errors:
             print(json.dumps(errors[:2]))
+
+gate_tasks = {e.id: e.task for e in load_suite("paper-table2", version=1).episodes}
+print()
+print("| joint physics | oracle, Table II closed loop: full open | full close | both at 90% or more |")
+print("|---|---|---|---|")
+for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
+    path = RUNS / preset / "paper-table2" / "oracle.jsonl"
+    if not path.exists():
+        continue
+    _, episodes = read_result_file(path)
+    (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, gate_tasks) for t in ("open", "close"))
+    passed = "yes" if min(open_rate, close_rate) >= 0.9 else "no"
+    print(f"| {preset} | {open_text.split(', reach')[0]} | {close_text.split(', reach')[0]} | {passed} |")
