@@ -32,8 +32,8 @@ STAGES = (
     ("heavy-weighted", "random", "paper-table1", 200), ("heavy-weighted", "oracle", "paper-table1", 200),
 )
 """(joint physics, agent, suite, first N episodes), in the order they run: today's joint and the firm one (whose
-friction the oracle's pull can overcome, ``probe_strength.py``) first, then the paper's, then the rest of the causes; last intermediate frictions (``strong``,
-``heavy``) between the firm one and the paper's."""
+friction the oracle's pull can overcome, ``probe_strength.py``) first, then the paper's, then the rest of the causes;
+last intermediate frictions (``strong``, ``heavy``) between the firm one and the paper's."""
 
 if __name__ == "__main__":
     wanted = sys.argv[1:]
