@@ -10,6 +10,9 @@ $py $here/gate.py strong-weighted firm-weighted
 # restarted here (the runs resume): an intermediate friction between strong and the paper's, then the rest
 $py $here/sweep.py heavy-weighted
 $py $here/gate.py heavy-weighted
+# restarted here: a friction between strong and heavy, the paper's own joint through the gate, then the rest
+$py $here/sweep.py sturdy-weighted
+$py $here/gate.py sturdy-weighted paper-weighted
 for p in paper-balanced strong-balanced friction-weighted friction-balanced calibrated-weighted damping-weighted damping-balanced; do
   $py $here/sweep.py $p
 done

@@ -30,10 +30,11 @@ STAGES = (
     ("strong-weighted", "random", "paper-table1", 200), ("strong-weighted", "oracle", "paper-table1", 200),
     ("strong-balanced", "random", "paper-table1", 200), ("strong-balanced", "oracle", "paper-table1", 200),
     ("heavy-weighted", "random", "paper-table1", 200), ("heavy-weighted", "oracle", "paper-table1", 200),
+    ("sturdy-weighted", "random", "paper-table1", 200), ("sturdy-weighted", "oracle", "paper-table1", 200),
 )
 """(joint physics, agent, suite, first N episodes), in the order they run: today's joint and the firm one (whose
 friction the oracle's pull can overcome, ``probe_strength.py``) first, then the paper's, then the rest of the causes;
-last intermediate frictions (``strong``, ``heavy``) between the firm one and the paper's."""
+last intermediate frictions (``strong``, ``heavy``, ``sturdy``) between the firm one and the paper's."""
 
 if __name__ == "__main__":
     wanted = sys.argv[1:]
