@@ -102,8 +102,7 @@ JOINT_PHYSICS_PRESETS: dict[str, Preset] = {p.name: p for p in (
     *_pair("friction", 40.0, 2.0, "the paper's friction alone: 40 N m, with the calibrated 2 N m s/rad damping"),
     *_pair("paper", 40.0, 20.0, "the paper's joint: 40 N m friction, 20 N m s/rad damping"),
     *_pair("firm", 4.0, 5.0, "4 N m friction, 5 N m s/rad damping: within what the oracle's hooked finger pulls"),
-    *_pair("strong", 15.0, 10.0, "15 N m friction, 10 N m s/rad damping: near the heaviest door's weight lying flat, "
-           "within the oracle's strongest hooked pull"),
+    *_pair("strong", 15.0, 10.0, "15 N m friction, 10 N m s/rad damping: within the oracle's hooked pull"),
     *_pair("sturdy", 17.5, 10.0, "17.5 N m friction, 10 N m s/rad damping: between strong and heavy"),
     *_pair("heavy", 20.0, 10.0, "20 N m friction, 10 N m s/rad damping: half the paper's joint"),
 )}
