@@ -134,8 +134,8 @@ def test_a_hand_made_urdf_behaves_like_an_object(hand_made):
         for _ in range(10 * base.control_freq):
             *_, info = env.step(zero_action(base))
         assert abs(float(info["object_qpos"][0]) - start) < math.radians(0.5) and bool(info["physics_ok"][0])
-    # ... and a push at the handle carries it over its whole range, stably
-    env, base = make("AgentAware/OpenOven-v0", protocol="full", asset_path=str(hand_made))
+    # ... and a push at the handle carries a light joint over its whole range, stably
+    env, base = make("AgentAware/OpenOven-v0", protocol="full", asset_path=str(hand_made), joint_physics="calibrated")
     env.reset(seed=0)
     for _ in range(6):
         run_substeps_with(base, _push_at_handle(base, 20.0, 1.0), base.control_freq // 2)

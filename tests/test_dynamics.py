@@ -10,6 +10,7 @@ import torch
 from conftest import configurations_in_front, make
 from test_physics import TABLE_DRAWER_SEED, _place_floating_finger
 
+from agent_aware_envs.objects.physics import HOLD_BAND
 from policies.dynamics import CLEARANCE_EXACT_WITHIN, KinematicDynamics, State, evaluated_steps
 from policies.physx_dynamics import PhysxDynamics
 from policies.robot_model import RobotModel
@@ -31,7 +32,7 @@ def _predict_and_simulate(base, env, action: np.ndarray, steps: int, model=None)
 
 
 def test_finger_pushing_a_drawer_is_predicted():
-    env, base = make("AgentAware/CloseTable-v0", robot_uids="floating_finger", protocol="full")
+    env, base = make("AgentAware/CloseTable-v0", robot_uids="floating_finger", protocol="full", joint_physics="calibrated")
     env.reset(seed=TABLE_DRAWER_SEED)
     _place_floating_finger(base, base.object_model.handle_point + np.array([0.05, 0.0, 0.0]), math.pi, 0.0)
     rollout, simulated = _predict_and_simulate(base, env, np.array([-0.2, 0, 0, 0, 0, 0], dtype=np.float32), 90)
@@ -42,7 +43,7 @@ def test_finger_pushing_a_drawer_is_predicted():
 
 @pytest.mark.parametrize("model", ["kinematic", "physx"])
 def test_finger_lifting_a_door_is_predicted(model):
-    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full")
+    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full", joint_physics="calibrated")
     env.reset(seed=0)
     door = base.object_model.movable_geometry[0]
     underside = door.pose[:3, 3] + door.pose[:3, :3] @ np.array([door.half_size[0], 0.0, 0.6 * door.half_size[2]])
@@ -161,7 +162,7 @@ def test_physx_copies_track_the_inputs_like_the_kinematic_model(oven):
     physx = PhysxDynamics(robot, base.object_model, 3).rollout(state, inputs, 0.015, interacting=False)
     kinematic = KinematicDynamics(robot, base.object_model).rollout(state, inputs, 0.015, interacting=False)
     assert torch.allclose(physx.q, kinematic.q, atol=5e-3)
-    assert bool((physx.object_q == 0.0).all())  # far from the oven: nothing touches it
+    assert bool((physx.object_q.abs() < HOLD_BAND["revolute"]).all())  # far from the oven: nothing moves it
     with pytest.raises(ValueError, match="copies"):
         PhysxDynamics(robot, base.object_model, 2).rollout(state, inputs, 0.015, interacting=False)
 

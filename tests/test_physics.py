@@ -195,7 +195,7 @@ def test_finger_pushes_a_drawer_shut():
 
 
 def test_finger_lifts_an_open_oven_door():
-    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full")
+    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full", joint_physics="calibrated")
     env.reset(seed=0)
     model = base.object_model
     door = model.movable_geometry[0]

@@ -109,7 +109,8 @@ def test_an_untouched_door_stands_still_and_a_20_n_push_at_its_handle_carries_it
             *_, info = env.step(np.zeros(base.single_action_space.shape, dtype=np.float32))
         assert abs(float(info["object_qpos"][0]) - start) < math.radians(0.5) and bool(info["physics_ok"][0])
         env.close()
-    env, base = make(env_id("open", category), protocol="full", asset_path=str(models[name]))
+    # the push on a light joint (the model's own joint physics stands still above)
+    env, base = make(env_id("open", category), protocol="full", asset_path=str(models[name]), joint_physics="calibrated")
     env.reset(seed=0)
     lo, hi = base.object_spec.joint.limits
     for direction, limit in ((1.0, hi), (-1.0, lo)):

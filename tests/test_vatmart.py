@@ -147,7 +147,8 @@ def test_the_policy_tracks_a_proposals_waypoints_open_loop_and_ends_the_task_aft
             return [InteractionPose(pose.point, pose.rotation, pose.score,
                                     tuple(waypoint_poses(pose.point, pose.rotation, offsets)))]
 
-    env, base = make("AgentAware/CloseOven-v0", protocol="vatmart", robot_uids="floating_finger")
+    env, base = make("AgentAware/CloseOven-v0", protocol="vatmart", robot_uids="floating_finger",
+                     joint_physics="calibrated")
     policy = MPPIPolicy(PushAlongTheArc(), env, closed_loop=False, seed=0)
     result = run_episode(env, policy, seed=4)
     assert result.reason in ("trajectory done", "target reached"), result.reason
