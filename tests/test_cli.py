@@ -11,6 +11,7 @@ from conftest import synthetic_collection
 
 from aae.cli import main
 from agent_aware_envs import ENV_IDS
+from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS
 
 
 def test_tasks_prints_a_row_per_task(capsys):
@@ -192,7 +193,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert all(torch.equal(state["weights"][k], best["weights"][k]) for k in best["weights"])
     card = (shipped / "agent_aware-open.md").read_text()
     assert (f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --precheck ik "
-            f"--reward interaction --interact-s 5 --interaction pose --out {tmp_path / 'data'}") in card
+            f"--reward interaction --interact-s 5 --interaction pose --joint-physics {DEFAULT_JOINT_PHYSICS} "
+            f"--out {tmp_path / 'data'}") in card
     assert card.startswith("# Pose-module checkpoint `agent_aware-open`\n\nTrained here") and "## Shipping gate" not in card
     assert f"aae dataset regenerate {tmp_path / 'data'}" in card
     assert card.count("aae train ") == 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import shutil
@@ -11,6 +12,7 @@ import pytest
 import torch
 
 from aae.cli import main
+from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS
 from baselines.affordance.collect import ROTATION_ATOL, Collection, collect, shipped_datasets
 from baselines.affordance.config import CollectConfig
 from baselines.affordance.inference import CHECKPOINT_DIR
@@ -20,7 +22,9 @@ from baselines.affordance.references import CloudReference, load_references, sam
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     directory = tmp_path_factory.mktemp("datasets") / "ee_aware-close"
-    collect(CollectConfig(task="close", robot="floating_finger", episodes=6, shard_size=3, seed=40), directory, quiet=True)
+    # a light joint: the random poses of 6 episodes close some doors, so training sees both classes
+    collect(CollectConfig(task="close", robot="floating_finger", episodes=6, shard_size=3, seed=40,
+                          joint_physics="calibrated"), directory, quiet=True)
     return directory
 
 
@@ -191,3 +195,16 @@ def test_every_shipped_checkpoint_trained_on_a_committed_dataset_names_it():
         named = [path for path, entry in provenance.items() if isinstance(entry, dict) and "shards" in entry]
         for path in named:
             assert path.startswith("baselines/affordance/datasets/") and path.split("/")[-1] in names, (checkpoint, path)
+
+
+def test_a_dataset_names_its_joint_physics_and_one_from_before_the_setting_reads_as_collected(tmp_path):
+    assert CollectConfig().joint_physics == DEFAULT_JOINT_PHYSICS
+    with pytest.raises(ValueError, match="calibrated-balanced"):
+        CollectConfig(joint_physics="rubbery")
+    settings = dataclasses.asdict(CollectConfig(task="close"))
+    del settings["joint_physics"]  # a config.json written before the setting
+    (tmp_path / "config.json").write_text(json.dumps(settings))
+    assert Collection.open(tmp_path).config.joint_physics == "calibrated-balanced"
+    Collection.create(tmp_path, CollectConfig(task="close", joint_physics="calibrated-balanced"))  # the same run
+    with pytest.raises(ValueError, match="another run's settings"):
+        Collection.create(tmp_path, CollectConfig(task="close"))

@@ -67,7 +67,7 @@ def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_obje
 
     from agent_aware_envs import replay
 
-    env, _ = make("AgentAware/CloseOven-v0", protocol="full")
+    env, _ = make("AgentAware/CloseOven-v0", protocol="full", joint_physics="calibrated")  # a door the push moves
     env = RecordEpisode(env, str(tmp_path), save_trajectory=True, save_video=False, trajectory_name="close",
                         save_on_reset=False)
     obs, info = env.reset(seed=1)
@@ -78,7 +78,7 @@ def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_obje
     recorded = float(env.unwrapped.object.get_qpos()[0, 0])
     env.flush_trajectory()
     env.close()
-    assert json.loads((tmp_path / "close.json").read_text())["env_info"]["env_kwargs"] == {"protocol": "full"}
+    assert json.loads((tmp_path / "close.json").read_text())["env_info"]["env_kwargs"] == {"protocol": "full", "joint_physics": "calibrated"}
     replay.main(["--traj-path", str(tmp_path / "close.h5"), "--save-traj", "--allow-failure"])
     (replayed_file,) = tmp_path.glob("close.state.*.h5")
     with h5py.File(replayed_file) as replayed:

@@ -64,7 +64,7 @@ def test_waypoint_poses_offset_the_start_pose():
 
 def test_a_trajectory_collection_records_the_trajectory_and_the_motion_it_achieved(tmp_path):
     config = CollectConfig(task="close", robot="floating_finger", episodes=3, shard_size=3, seed=100,
-                           interaction="trajectory")
+                           interaction="trajectory", joint_physics="calibrated")  # light: some trajectory moves it
     collect(config, tmp_path, quiet=True)
     collection = Collection.open(tmp_path)
     lines = collection.records(0)

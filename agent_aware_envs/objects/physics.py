@@ -109,8 +109,11 @@ JOINT_PHYSICS_PRESETS: dict[str, Preset] = {p.name: p for p in (
 """Every preset by name (see :data:`JOINT_PHYSICS_ALIASES` for the short names)."""
 JOINT_PHYSICS_ALIASES = {"calibrated": "calibrated-balanced", "paper": "paper-weighted"}
 """Short names: the calibrated joint as first built here (counterbalanced), the paper's (the door's weight on)."""
-DEFAULT_JOINT_PHYSICS = "calibrated-balanced"
-"""The preset of an env built without ``joint_physics=``."""
+DEFAULT_JOINT_PHYSICS = "sturdy-weighted"
+"""The preset of an env built without ``joint_physics=``. Chosen by the rule of
+``docs/experiments/2026-12-23-joint-physics.md``: of the presets under which the oracle fully opens and fully closes
+90% or more of the first 100 closed-loop ``paper-table2`` episodes, the one whose random-agent Table I rates are
+nearest the paper's."""
 
 
 def preset_names() -> list[str]:

@@ -69,10 +69,12 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_collect.add_argument("--interaction", default=defaults.interaction, choices=sorted(INTERACTIONS),
                            help="what an episode tries: a pose (the paper's) or a VAT-Mart trajectory (floating "
                                 "finger)")
+    p_collect.add_argument("--joint-physics", default=defaults.joint_physics,
+                           help=f"the object joint's physics preset (default: the envs' default, {defaults.joint_physics})")
     p_collect.add_argument("--out", required=True)
     p_collect.set_defaults(func=lambda args: collect(args.task, args.robot, args.episodes, args.workers, args.seed,
                                                      args.shard_size, args.out, args.precheck, args.reward,
-                                                     args.interact_s, args.interaction))
+                                                     args.interact_s, args.interaction, args.joint_physics))
     p_dataset = commands.add_parser("dataset", help="pose-module datasets: list, verify, regenerate their clouds")
     datasets = p_dataset.add_subparsers(dest="dataset_command", required=True)
     p_list = datasets.add_parser("list", help="each dataset's counts and whether its clouds are regenerated")
@@ -160,12 +162,14 @@ def _train_command(args: argparse.Namespace) -> None:
 
 def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard_size: int, out: str,
             precheck: str = CollectConfig.precheck, reward: str = CollectConfig.reward,
-            interact_s: float = CollectConfig.interact_s, interaction: str = CollectConfig.interaction) -> dict:
+            interact_s: float = CollectConfig.interact_s, interaction: str = CollectConfig.interaction,
+            joint_physics: str = CollectConfig.joint_physics) -> dict:
     """Collect (or finish collecting) a pose-module dataset; prints progress and a summary."""
     from baselines.affordance.collect import collect as run_collection
 
     config = CollectConfig(task=task, robot=robot, episodes=episodes, seed=seed, shard_size=shard_size,
-                           precheck=precheck, reward=reward, interact_s=interact_s, interaction=interaction)
+                           precheck=precheck, reward=reward, interact_s=interact_s, interaction=interaction,
+                           joint_physics=joint_physics)
     result = run_collection(config, out, workers=workers)
     rate = result["collected"] / result["seconds"] * 3600 if result["collected"] else 0.0
     print(f"{out}: {result['total']}/{episodes} episodes ({result['collected']} collected now, {rate:.0f}/h with "

@@ -55,7 +55,7 @@ from agent_aware_envs.robots import FLOATING_FINGER
 from agent_aware_envs.robots.agents import FloatingFinger
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
-from baselines.affordance.config import CollectConfig
+from baselines.affordance.config import BEFORE_SETTINGS, CollectConfig
 from baselines.affordance.references import CloudReference, CloudTolerance, load_references, save_references
 from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
@@ -117,7 +117,8 @@ def collection_env(config: CollectConfig, name: str):
     sees, so regenerating a cloud needs the same).
     """
     protocol = "vatmart" if config.interaction == "trajectory" else "sample"
-    return gym.make(name, protocol=protocol, robot_uids=config.robot, camera_backend=config.camera_backend)
+    return gym.make(name, protocol=protocol, robot_uids=config.robot, camera_backend=config.camera_backend,
+                    joint_physics=config.joint_physics)
 
 
 def run_collection_episode(config: CollectConfig, episode: int, envs: dict, controller_seed_offset: int = 0,
@@ -344,6 +345,11 @@ def record_arrays(line: dict) -> dict:
     return out
 
 
+def _settings_as_collected(found: dict) -> dict:
+    """A ``config.json``'s settings, each one it lacks (added since the run began) at what such runs did."""
+    return {**json.loads(json.dumps(dataclasses.asdict(CollectConfig()))), **BEFORE_SETTINGS, **found}
+
+
 class Collection:
     """The files of one collection run, a dataset, in ``directory`` (see the module docstring)."""
 
@@ -358,8 +364,7 @@ class Collection:
         settings = directory / "config.json"
         wanted = json.loads(json.dumps(dataclasses.asdict(config)))
         if settings.exists():
-            # a setting added since the run began is at its default there: the default keeps what runs did before it
-            found = {**json.loads(json.dumps(dataclasses.asdict(CollectConfig()))), **json.loads(settings.read_text())}
+            found = _settings_as_collected(json.loads(settings.read_text()))
             if found != wanted:
                 raise ValueError(f"{settings} holds another run's settings {found}; resume with those or use another "
                                  f"directory for {wanted}")
@@ -376,7 +381,7 @@ class Collection:
         settings = directory / "config.json"
         if not settings.exists():
             raise FileNotFoundError(f"{directory} holds no dataset ({settings} is missing; aae collect writes it)")
-        found = json.loads(settings.read_text())
+        found = _settings_as_collected(json.loads(settings.read_text()))
         return cls(directory, CollectConfig(**{**found, "categories": tuple(found["categories"])}))
 
     @property

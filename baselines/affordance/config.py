@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS, preset
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.robots import FLOATING_FINGER, MOBILE_PANDA_FINGER, ROBOT_UIDS
 
@@ -31,6 +32,8 @@ class CollectConfig:
         interaction: what an episode tries at the drawn contact (a key of :data:`INTERACTIONS`).
         camera_backend: the robot camera's backend (the env's ``camera_backend``). Ray casting (the default) needs
             no render device, so the clouds can be regenerated from the seeds on any machine.
+        joint_physics: the object joint's physics preset (the env's ``joint_physics``; default: the envs' default).
+            A dataset that does not name one was collected under ``calibrated-balanced`` (:data:`BEFORE_SETTINGS`).
     """
 
     task: str = "open"
@@ -46,8 +49,10 @@ class CollectConfig:
     reward: str = "interaction"
     interaction: str = "pose"
     camera_backend: str = "raycast"
+    joint_physics: str = DEFAULT_JOINT_PHYSICS
 
     def __post_init__(self):
+        preset(self.joint_physics)  # a bad name fails here, naming the valid ones
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
         if self.robot not in ROBOT_UIDS:
@@ -63,6 +68,10 @@ class CollectConfig:
                              f"data moves a bare gripper; got robot={self.robot!r}")
         if self.episodes < 1 or self.shard_size < 1:
             raise ValueError(f"episodes and shard_size must be positive, got {self.episodes}, {self.shard_size}")
+
+
+BEFORE_SETTINGS = {"joint_physics": "calibrated-balanced"}
+"""What a dataset whose ``config.json`` lacks a setting was collected with, where that is not the setting's default."""
 
 
 PRECHECKS = {
