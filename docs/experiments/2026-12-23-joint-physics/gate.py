@@ -1,5 +1,6 @@
-"""The oracle's Table II gate: the closed-loop episodes among the first 200 of ``paper-table2`` (v1 seeds; 100 of
-them, 50 full open and 50 full close) under each joint physics preset given (resumable).
+"""The oracle's Table II gate under each joint physics preset given (resumable).
+
+The closed-loop episodes among the first 200 of ``paper-table2`` (v1 seeds): 100 of them, 50 full open, 50 full close.
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/gate.py PRESET [PRESET ...]
 Writes runs/PRESET/paper-table2/oracle.jsonl beside this file, or under $SWEEP_OUT; its header's ``selection`` says
@@ -8,14 +9,15 @@ which episodes it holds.
 import sys
 
 from sweep import RUNS  # noqa: F401  (first: runs this checkout, as sweep.py does)
-from leaderboard.runner import BACKENDS, _append, _open_result_file, episode_kwargs, make_header
-from leaderboard.suites import load_suite
+from leaderboard.runner import BACKENDS, _append, _open_result_file, episode_kwargs, make_header  # noqa: E402
+from leaderboard.suites import load_suite  # noqa: E402
 
 FIRST = 200
 SELECTION = "the closed-loop episodes among the first 200"
 
 
 def gate(preset: str, agent: str = "oracle") -> None:
+    """Run ``agent`` on the gate's episodes under ``preset`` into runs/PRESET/paper-table2/AGENT.jsonl."""
     suite, overrides = load_suite("paper-table2", version=1), dict(joint_physics=preset)
     path = RUNS / preset / suite.name / f"{agent}.jsonl"
     header = dict(make_header(agent, {}, suite, FIRST, overrides), selection=SELECTION)
