@@ -6,9 +6,10 @@ Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/gate.py PRESET [
 Writes runs/PRESET/paper-table2/oracle.jsonl beside this file, or under $SWEEP_OUT; its header's ``selection`` says
 which episodes it holds.
 """
+# ruff: noqa: I001  (sweep first: it makes the imports below this checkout's, as sweep.py runs)
 import sys
 
-from sweep import RUNS  # noqa: F401  (first: runs this checkout, as sweep.py does)
+from sweep import RUNS
 from leaderboard.runner import BACKENDS, _append, _open_result_file, episode_kwargs, make_header  # noqa: E402
 from leaderboard.suites import load_suite  # noqa: E402
 
