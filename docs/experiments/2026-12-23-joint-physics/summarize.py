@@ -9,15 +9,20 @@ from pathlib import Path
 from leaderboard.results import wilson_interval
 from leaderboard.runner import read_result_file
 from leaderboard.suites import load_suite
+from leaderboard.tables import successes, table_one_successes
 
 RUNS = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent / "runs"
 PAPER_RANDOM = dict(open=0.155, close=0.21)
 
 
-def cell(episodes: list[dict], task: str, tasks: dict) -> tuple[str, float]:
-    """The ``task`` episodes' success (count, rate, interval) and reach as text, and the success rate."""
+def cell(episodes: list[dict], task: str, tasks: dict, count=table_one_successes) -> tuple[str, float]:
+    """The ``task`` episodes' successes by ``count`` (count, rate, interval) and reach as text, and the rate.
+
+    Table I counts a sample success only where the pose was reached (``leaderboard.tables.table_one_successes``);
+    the gate counts task successes.
+    """
     mine = [e for e in episodes if tasks[e["id"]] == task]
-    n, won = len(mine), sum(bool(e["success"]) for e in mine)
+    won, n = count(mine)
     reached = sum(bool(e.get("reached") and e["reached"][0]) for e in mine)
     low, high = wilson_interval(won, n)
     return (f"{won}/{n} = {100 * won / max(n, 1):.1f}% [{100 * low:.1f}, {100 * high:.1f}], reach "
@@ -50,6 +55,7 @@ for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
     if not path.exists():
         continue
     _, episodes = read_result_file(path)
-    (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, gate_tasks) for t in ("open", "close"))
+    (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, gate_tasks, successes)
+                                                         for t in ("open", "close"))
     passed = "yes" if min(open_rate, close_rate) >= 0.9 else "no"
     print(f"| {preset} | {open_text.split(', reach')[0]} | {close_text.split(', reach')[0]} | {passed} |")
