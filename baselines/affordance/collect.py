@@ -55,7 +55,7 @@ from agent_aware_envs.robots import FLOATING_FINGER
 from agent_aware_envs.robots.agents import FloatingFinger
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
-from baselines.affordance.config import BEFORE_SETTINGS, CollectConfig
+from baselines.affordance.config import CollectConfig, settings_as_collected
 from baselines.affordance.references import CloudReference, CloudTolerance, load_references, save_references
 from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
@@ -345,11 +345,6 @@ def record_arrays(line: dict) -> dict:
     return out
 
 
-def _settings_as_collected(found: dict) -> dict:
-    """A ``config.json``'s settings, each one it lacks (added since the run began) at what such runs did."""
-    return {**json.loads(json.dumps(dataclasses.asdict(CollectConfig()))), **BEFORE_SETTINGS, **found}
-
-
 class Collection:
     """The files of one collection run, a dataset, in ``directory`` (see the module docstring)."""
 
@@ -364,7 +359,7 @@ class Collection:
         settings = directory / "config.json"
         wanted = json.loads(json.dumps(dataclasses.asdict(config)))
         if settings.exists():
-            found = _settings_as_collected(json.loads(settings.read_text()))
+            found = settings_as_collected(json.loads(settings.read_text()))
             if found != wanted:
                 raise ValueError(f"{settings} holds another run's settings {found}; resume with those or use another "
                                  f"directory for {wanted}")
@@ -381,7 +376,7 @@ class Collection:
         settings = directory / "config.json"
         if not settings.exists():
             raise FileNotFoundError(f"{directory} holds no dataset ({settings} is missing; aae collect writes it)")
-        found = _settings_as_collected(json.loads(settings.read_text()))
+        found = settings_as_collected(json.loads(settings.read_text()))
         return cls(directory, CollectConfig(**{**found, "categories": tuple(found["categories"])}))
 
     @property

@@ -5,7 +5,8 @@ Plain dataclasses with no simulator or torch import, so the command line can rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
 
 from agent_aware_envs.objects.physics import DEFAULT_JOINT_PHYSICS, preset
 from agent_aware_envs.protocols import TASKS
@@ -72,6 +73,11 @@ class CollectConfig:
 
 BEFORE_SETTINGS = {"joint_physics": "calibrated-balanced"}
 """What a dataset whose ``config.json`` lacks a setting was collected with, where that is not the setting's default."""
+
+
+def settings_as_collected(found: dict) -> dict:
+    """A dataset's ``config.json`` settings, each one it lacks (added since it was collected) at what such runs did."""
+    return {**json.loads(json.dumps(asdict(CollectConfig()))), **BEFORE_SETTINGS, **found}
 
 
 PRECHECKS = {

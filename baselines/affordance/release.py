@@ -23,7 +23,7 @@ import torch
 
 from agent_aware_envs.numerics import Numerics
 from baselines.affordance.collect import Collection, file_sha256
-from baselines.affordance.config import BEFORE_SETTINGS, CollectConfig, TrainConfig
+from baselines.affordance.config import CollectConfig, TrainConfig, settings_as_collected
 from baselines.affordance.gate import GATE_INTERACT_S, GATE_P, gate_counts
 from baselines.affordance.inference import CHECKPOINT_DIR
 from baselines.affordance.metrics import PRECHECK_REFUSALS, label_statistics
@@ -76,7 +76,7 @@ def stop_reason(last: dict) -> str:
 
 def _collect_command(directory: Path, settings: dict) -> str:
     """The ``aae collect`` command that makes a dataset with these settings (each one that has a flag)."""
-    settings = {**dataclasses.asdict(CollectConfig()), **BEFORE_SETTINGS, **settings}
+    settings = settings_as_collected(settings)
     words = ["aae", "collect", "--task", settings["task"], "--robot", settings["robot"], "--episodes",
              str(settings["episodes"]), "--seed", str(settings["seed"]), "--shard-size", str(settings["shard_size"]),
              "--precheck", settings["precheck"], "--reward", settings["reward"], "--interact-s",
