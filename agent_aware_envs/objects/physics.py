@@ -112,8 +112,8 @@ JOINT_PHYSICS_ALIASES = {"calibrated": "calibrated-balanced", "paper": "paper-we
 DEFAULT_JOINT_PHYSICS = "sturdy-weighted"
 """The preset of an env built without ``joint_physics=``. Chosen by the rule of
 ``docs/experiments/2026-12-23-joint-physics.md``: of the presets under which the oracle fully opens and fully closes
-90% or more of the first 100 closed-loop ``paper-table2`` episodes, the one whose random-agent Table I rates are
-nearest the paper's."""
+90% or more of the first 100 closed-loop ``paper-table2`` episodes, and under which a door stays where an episode
+starts it, the one whose random-agent Table I rates are nearest the paper's."""
 
 
 def preset_names() -> list[str]:
