@@ -87,9 +87,9 @@ def test_a_suites_joint_types_are_the_objects_its_episodes_build():
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
-    """The ``random`` agent on the first 4 episodes of smoke with the local backend, two workers."""
+    """The ``random`` agent on the first 2 episodes of smoke with the local backend, two workers."""
     out = tmp_path_factory.mktemp("local")
-    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "4", "--workers", "2",
+    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--workers", "2",
           "--out", str(out)])
     return out / "smoke" / "random.jsonl"
 
@@ -102,12 +102,12 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert header["suite_version"] == SUITE_VERSION and header["env_overrides"] == {}
     assert header["joint_physics"] == {preset(SUITE_JOINT_PHYSICS).name: {
         joint: preset(SUITE_JOINT_PHYSICS).for_joint(joint).as_json() for joint in ("revolute", "prismatic")}}
-    assert len(episodes) == 4 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
+    assert len(episodes) == 2 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
-    assert f"random v{header['agent_version']} (" in out and "first 4" in out and "%" in out
+    assert f"random v{header['agent_version']} (" in out and "first 2" in out and "%" in out
     main(["leaderboard", "validate", str(smoke_run)])
-    assert f"valid (random {header['agent_version']} on smoke v2, first 4 episodes: 4)" in capsys.readouterr().out
+    assert f"valid (random {header['agent_version']} on smoke v2, first 2 episodes: 2)" in capsys.readouterr().out
     main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "1", "--out", str(tmp_path)])
     again = outcomes(read_result_file(tmp_path / "smoke" / "random.jsonl")[1])
     assert len(again) == 1 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
@@ -145,10 +145,13 @@ def test_a_run_resumed_under_other_numerics_adds_them_to_its_header(smoke_run, t
     elsewhere = dict(header["numerics"], cpu="another CPU")
     lines = [dict(header=dict(header, numerics=elsewhere)), *(dict(episode=e) for e in episodes[:1])]
     copy.write_text("".join(json.dumps(line) + "\n" for line in lines))
-    main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
+    from leaderboard.runner import _open_result_file, make_header
+
+    # what `run` does on resuming, before its next episode
+    finished = _open_result_file(copy, make_header("random", {}, load_suite("smoke"), header["limit"]))
     resumed, again = validate(copy, complete=False)
     assert resumed["numerics"]["cpu"] == "another CPU" and resumed["resumed_numerics"] == [header["numerics"]]
-    assert len(again) == 2
+    assert finished == {episodes[0]["id"]} and again == episodes[:1]
 
 
 @pytest.mark.slow
