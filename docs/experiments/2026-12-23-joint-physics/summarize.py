@@ -13,6 +13,8 @@ from leaderboard.tables import successes, table_one_successes
 
 RUNS = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent / "runs"
 PAPER_RANDOM = dict(open=0.155, close=0.21)
+GATE_EPISODES = 50
+"""The gate's episodes per task."""
 
 
 def cell(episodes: list[dict], task: str, tasks: dict, count=table_one_successes) -> tuple[str, float]:
@@ -58,4 +60,9 @@ for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
     (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, gate_tasks, successes)
                                                          for t in ("open", "close"))
     passed = "yes" if min(open_rate, close_rate) >= 0.9 else "no"
+    for task in ("open", "close"):  # a run stopped part way: the best it could still reach
+        mine = [e for e in episodes if gate_tasks[e["id"]] == task]
+        if len(mine) < GATE_EPISODES:
+            best = successes(mine)[0] + GATE_EPISODES - len(mine)
+            passed += f"; {task}: at most {best}/{GATE_EPISODES} with the rest all successes"
     print(f"| {preset} | {open_text.split(', reach')[0]} | {close_text.split(', reach')[0]} | {passed} |")
