@@ -6,16 +6,18 @@ For each of the behaviour suite's safe-opening episodes (v2: ``sturdy-weighted``
    motion at the finger tip before any joint reaches its effort limit (tau = J^T f), at the configuration its
    resolved-rate reach ends in;
 2. the episode itself (closed loop, as the suite runs it), and over its interacting steps: the torque the finger puts
-   on the hinge (the holding spring's deflection times its stiffness), how far the tip is from the pose it tracks,
+   on the hinge (the holding spring's deflection times its stiffness), how far the tip is from the pose it tracks (attached to the part),
    and how often each arm joint is at its effort limit.
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/probe_hook.py > probe_hook.log
 """
+# isort: off
+import agent_aware_envs  # noqa: F401  first: it pins the numeric paths, so the episodes replay the committed run's
+# isort: on
 import gymnasium as gym
 import numpy as np
 import torch
 
-import agent_aware_envs  # noqa: F401
 import baselines
 from agent_aware_envs.objects.physics import HOLD_BAND, resolve_joint_physics
 from agent_aware_envs.robots.agents import ARM_EFFORT_LIMIT, BASE_EFFORT_LIMIT
@@ -56,8 +58,6 @@ def episode_at_the_handle(spec: dict) -> str:
     """One line: the episode's outcome and its interacting steps' torque, tip distance and joints at their limits."""
     env = gym.make(spec["env_id"], **spec["env_kwargs"])
     base = env.unwrapped
-    env.reset(seed=spec["seed"])
-    pulls = static_pulls(base)
     _, physics = resolve_joint_physics(spec["env_kwargs"]["joint_physics"], spec["joint_type"])
     stiffness = physics.friction / HOLD_BAND[spec["joint_type"]]
     policy = MPPIPolicy(baselines.make_agent("oracle"), env, closed_loop=spec["closed_loop"], seed=spec["seed"])
@@ -69,11 +69,14 @@ def episode_at_the_handle(spec: dict) -> str:
         part, robot = base.object._objs[0], base.agent.robot._objs[0]
         # the simulator's tip, read only: the policy's kinematics buffers are its own
         tip = base.agent.ee_link.pose.p[0].numpy()
-        target = policy.pose.matrix if not policy.pose.waypoints else policy.pose.waypoints[policy.waypoint]
+        # the pose as the controller tracks it: attached to the part as it moves
+        target = policy._part_motion(float(part.qpos[0]) - policy.pose_object_q) @ policy.pose.matrix
         rows.append((stiffness * float(part.qpos[0] - base._anchor_np[0]),
                      float(np.linalg.norm(tip - target[:3, 3])), np.abs(robot.qf) >= AT_LIMIT * EFFORT))
 
     result = run_episode(env, policy, spec["seed"], "oracle", max_time_s=spec["max_time_s"], on_step=record)
+    env.reset(seed=spec["seed"])  # the episode's start again, for the static pulls
+    pulls = static_pulls(base)
     env.close()
     torque = np.array([r[0] for r in rows])
     distance = np.array([r[1] for r in rows])
