@@ -6,8 +6,8 @@ For each of the behaviour suite's safe-opening episodes (v2: ``sturdy-weighted``
    motion at the finger tip before any joint reaches its effort limit (tau = J^T f), at the configuration its
    resolved-rate reach ends in;
 2. the episode itself (closed loop, as the suite runs it), and over its interacting steps: the torque the finger puts
-   on the hinge (the holding spring's deflection times its stiffness), how far the tip is from the pose it tracks (attached to the part),
-   and how often each arm joint is at its effort limit.
+   on the hinge (the holding spring's deflection times its stiffness), how far the tip is from the pose it tracks
+   (attached to the part), and how often each arm joint is at its effort limit.
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/probe_hook.py > probe_hook.log
 """
@@ -67,7 +67,6 @@ def episode_at_the_handle(spec: dict) -> str:
         if not policy.history or policy.history[-1]["phase"] != "interacting":
             return
         part, robot = base.object._objs[0], base.agent.robot._objs[0]
-        # the simulator's tip, read only: the policy's kinematics buffers are its own
         tip = base.agent.ee_link.pose.p[0].numpy()
         # the pose as the controller tracks it: attached to the part as it moves
         target = policy._part_motion(float(part.qpos[0]) - policy.pose_object_q) @ policy.pose.matrix
