@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -82,17 +82,39 @@ def mode_rollout_cost(dynamics, cost: CostFunction, state: State, step_s: float,
 
 
 @dataclass
+class PullLawConfig:
+    """The command while the finger pulls (not in the paper; off by default), in place of MPPI's interacting mode.
+
+    The finger pulls where the part's motion at the contact runs against the finger's axis, as behind a handle.
+    There every step drives the finger tip by the law of ``policies.ik_prior`` toward the interaction pose as the
+    part carries it now, carried ``lead_deg`` further toward the target: the command leads the contact along the
+    part's path, but little, because while the part has not yet given, the lead's sideways share is what slides the
+    finger along a frictionless handle and off it. A pushing finger stays with MPPI, which closed more doors than
+    the law did. Measured (``docs/experiments/2026-12-23-joint-physics.md``): under the default joint the oracle
+    opens every door and drawer of the behaviour suite with it (MPPI: 16 of 20), but the random agent's Table I
+    openings fall from 13% to 3% (the paper's: 15.5%); so the benchmark keeps the paper's controller.
+
+    Attributes:
+        lead_deg: the lead (degrees, or the prismatic equivalent).
+        gain: the law's rate (1/s), in place of ``ResolvedRateConfig.gain``; its other settings are the guide's.
+    """
+
+    lead_deg: float = 5.0
+    gain: float = 6.0
+
+
+@dataclass
 class ControllerConfig:
     """Cost weights and thresholds of the whole-body controller.
 
     Attributes:
         object_weight: W_o of the object cost (per rad^2 or m^2).
         pose_weights: W_t of the pose-reach cost (3 translation, 3 rotation).
-        interacting_pose_scale: the pose-reach cost is scaled by this while interacting,
+        interacting_pose_scale: the pose-reach cost is scaled by this while MPPI interacts (see ``pull_law``),
             so the object cost leads. While interacting the reference pose is attached to
             the movable part: in every rollout step it is where the interaction point has
             moved with the predicted joint value, so the finger is asked to stay on the part.
-        interacting_guide_step_deg: while interacting, the resolved-rate candidate aims at the
+        interacting_guide_step_deg: while MPPI interacts, the resolved-rate candidate aims at the
             interaction pose carried this far toward the target (degrees, or the prismatic
             equivalent): it drags the contact along the part's path.
         collision_weight: w_c.
@@ -110,6 +132,8 @@ class ControllerConfig:
             through the handle on its way behind it); 0 aims at the pose directly.
         guide: settings of the resolved-rate candidate added to MPPI's samples in every phase
             (``policies.ik_prior``; see ``interacting_guide_step_deg``), or None for plain MPPI.
+        pull_law: the command while the finger pulls (:class:`PullLawConfig`), or None (the default): MPPI's
+            interacting mode throughout, the paper's (a proposal's waypoints are tracked by MPPI either way).
         iterations_per_step: MPPI iterations per control step.
         mppi: MPPI settings (its noise variance is set per robot by the policy).
         scheduler: task-scheduler settings (``closed_loop`` is set by the policy's argument).
@@ -128,6 +152,7 @@ class ControllerConfig:
     waypoint_time_s: float = 3.0
     approach_distance: float = 0.08
     guide: ResolvedRateConfig | None = field(default_factory=ResolvedRateConfig)
+    pull_law: PullLawConfig | None = None
     iterations_per_step: int = 1
     mppi: MPPIConfig = field(default_factory=MPPIConfig)
     scheduler: SchedulerConfig = field(default_factory=SchedulerConfig)
@@ -165,6 +190,9 @@ class MPPIPolicy:
         self.robot = RobotModel.from_agent(self.base.agent)
         self.mppi = MPPI(self.config.mppi, self.robot.velocity_lower, self.robot.velocity_upper)
         self.guide = None if self.config.guide is None else ResolvedRatePrior(self.robot, self.config.guide)
+        law = self.config.pull_law
+        self.pull_law = None if law is None else ResolvedRatePrior(
+            self.robot, replace(self.config.guide or ResolvedRateConfig(), gain=law.gain))
         self.scheduler = TaskScheduler(self.config.scheduler)
         self.control_dt = 1.0 / self.base.control_freq
         self.history: list[dict] = []
@@ -296,6 +324,8 @@ class MPPIPolicy:
             command = torch.zeros(self.robot.n)
         elif phase is Phase.BACKING_OFF and self.observation_q is not None:
             command = self._joint_space_command(q, self.observation_q)
+        elif phase is Phase.INTERACTING and self.pull_law is not None and self._pulls(state):
+            command = self._pull_command(state)
         else:
             command = self._optimize(state, phase)
             cost = float(self.mppi.last_costs.min())
@@ -359,6 +389,31 @@ class MPPIPolicy:
         """``self.part.part_motion`` of one joint change, in NumPy: the world transform (4, 4) that carries the part."""
         return self._model.movable_transform(change) @ self._closed_inverse
 
+    def _attached_pose(self, object_q: float) -> np.ndarray:
+        """The interaction pose (4, 4) where the part carries it at joint value ``object_q``."""
+        return self._part_motion(object_q - self.pose_object_q) @ self.pose.matrix
+
+    def _pulls(self, state: State) -> bool:
+        """Whether the finger pulls: the contact's path toward the target runs against the finger's axis.
+
+        A proposal with waypoints never pulls here: MPPI tracks them.
+        """
+        if self.pose.waypoints:
+            return False
+        pose = self._attached_pose(state.object_q)
+        joint = self.base.object_spec.joint
+        step = math.copysign(per_degree(joint.type, joint.range), self.scheduler.target - state.object_q)
+        path = (self._part_motion(step) @ pose)[:3, 3] - pose[:3, 3]  # the contact's path one degree on
+        return float(path @ pose[:3, 2]) < 0.0
+
+    def _pull_command(self, state: State) -> torch.Tensor:
+        """The :class:`PullLawConfig` command (n,): the tip toward the attached pose, led along the part's path."""
+        pose = self._attached_pose(state.object_q)
+        joint = self.base.object_spec.joint
+        lead = self.config.pull_law.lead_deg * per_degree(joint.type, joint.range)
+        aim = self._part_motion(min(max(self.scheduler.target - state.object_q, -lead), lead)) @ pose
+        return self.pull_law.velocity(state.q, torch.from_numpy(aim.astype(np.float32)))
+
     def _optimize(self, state: State, phase: Phase) -> torch.Tensor:
         interacting = phase is Phase.INTERACTING
         if phase is Phase.BACKING_OFF:
@@ -370,8 +425,7 @@ class MPPIPolicy:
         elif interacting and self.pose.waypoints:
             pose = self.pose.waypoints[self.waypoint]
         elif interacting:
-            pose = self.pose.matrix
-            pose = self._part_motion(state.object_q - self.pose_object_q) @ pose
+            pose = self._attached_pose(state.object_q)
         else:
             pose = self._reaching_reference(state.q)
         pose = torch.from_numpy(pose.astype(np.float32))

@@ -283,3 +283,46 @@ def test_the_policy_uses_the_callers_config_as_given(oven):
     assert not MPPIPolicy(oracle, env, config=fixed).scheduler.config.closed_loop
     with pytest.raises(ValueError, match="closed_loop=True contradicts config.scheduler.closed_loop=False"):
         MPPIPolicy(oracle, env, closed_loop=True, config=fixed)
+
+
+def test_a_hooked_finger_pulls_by_the_law_led_a_little_and_a_pushing_one_is_left_to_mppi():
+    from agent_aware_envs.protocols import per_degree
+
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    obs, _ = env.reset(seed=1)
+    from policies.policy import PullLawConfig
+
+    oracle = baselines.make_agent("oracle")
+    policy = MPPIPolicy(oracle, env, config=ControllerConfig(pull_law=PullLawConfig()), seed=0)
+    policy.reset(obs)
+    state, model = policy.observed_state(obs), base.object_model
+    hook = oracle._hook_poses(model)[0]  # behind the handle: opening pulls it against the finger's axis
+    push = oracle._push_poses(model, -1)[0]  # on the inner face: opening pushes it along the finger's axis
+    policy.pose_object_q = state.object_q
+    policy.pose = push
+    assert not policy._pulls(state)
+    policy.pose = hook
+    assert policy._pulls(state)
+    lead = policy.config.pull_law.lead_deg * per_degree(base.object_spec.joint.type, base.object_spec.joint.range)
+    aim = policy._part_motion(lead) @ hook.matrix  # the target is 90 degrees on: the lead caps the aim
+    expected = policy.pull_law.velocity(state.q, torch.from_numpy(aim.astype(np.float32)))
+    assert torch.equal(policy._pull_command(state), expected)
+    env.close()
+
+
+@pytest.mark.parametrize("pull_law", [True, False])
+def test_the_interacting_command_is_the_pull_law_or_mppis(pull_law):
+    from policies.policy import PullLawConfig
+
+    env, base = make("AgentAware/OpenOven-v0", protocol="full")
+    assert ControllerConfig().pull_law is None  # the paper's controller by default
+    config = ControllerConfig(pull_law=PullLawConfig() if pull_law else None)
+    policy = MPPIPolicy(baselines.make_agent("oracle"), env, config=config, seed=0)
+    result = run_episode(env, policy, seed=2, agent="oracle", max_time_s=30.0)
+    env.close()
+    interacting = [step["cost"] for step in policy.history if step["phase"] == "interacting"]
+    assert result.success and interacting
+    # the oracle hooks the closed door: the law pulls it and runs no rollout (its steps' cost is NaN); MPPI's
+    # interacting mode scores every step
+    costless = [math.isnan(cost) for cost in interacting]
+    assert all(costless) if pull_law else not any(costless)
