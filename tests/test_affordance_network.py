@@ -53,6 +53,21 @@ def test_features_at_query_points_and_from_a_kept_structure_equal_the_full_pass(
     kept = encoder.structure(xyz, at)
     assert kept["groups0"].shape == (2, 64, 16) and kept["nearest1"].shape == (2, 3, 3)
     assert torch.equal(encoder(xyz, kept, at), encoder(xyz, at=at))
+    everywhere = torch.cat([torch.arange(300).flip(0), torch.tensor([4, 4])])[None].expand(2, -1)  # more than N
+    assert torch.allclose(encoder(xyz, at=everywhere), full[torch.arange(2)[:, None], everywhere], atol=1e-5)
+
+
+def test_the_propagation_computes_only_where_a_query_point_reads():
+    torch.manual_seed(0)
+    encoder = PointNet2()
+    xyz, _, _ = normalize_cloud(torch.rand(1, 4096, 3))
+    at = torch.tensor([[17]])
+    kept = encoder.structure(xyz, at)
+    assert [kept[f"rows{level}"].shape[1] for level in range(4)] == [27, 9, 3, 1]  # instead of 64, 256, 1024, 4096
+    with torch.no_grad():
+        assert torch.allclose(encoder(xyz, kept, at), encoder(xyz)[:, 17:18], atol=1e-5)
+    wide = encoder.structure(xyz, torch.arange(40)[None])  # 3 x 120 rows would outnumber the 256 second-level points
+    assert [wide[f"rows{level}"].shape[1] for level in range(4)] == [64, 256, 120, 40]
 
 
 def test_a_kept_structure_serves_every_epoch_of_a_training_set():

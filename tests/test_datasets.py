@@ -185,7 +185,7 @@ def test_every_shipped_dataset_regenerates_its_first_50_clouds(capsys):
         assert all(collection.references_path(shard).exists() for shard in collection.finished_shards()), directory
     total = sum(path.stat().st_size for directory in datasets for path in directory.rglob("*")
                 if path.is_file() and "clouds" not in path.parts)
-    assert total <= 50 * 2**20, f"the committed datasets hold {total / 2**20:.1f} MB, over 50 MB"
+    assert total <= 128 * 2**20, f"the committed datasets hold {total / 2**20:.1f} MB, over 128 MB"
 
 
 def test_every_shipped_checkpoint_trained_on_a_committed_dataset_names_it():

@@ -202,3 +202,65 @@ def test_native_resolved_rate_equals_the_numpy_one(robot_uid):
     assert torch.allclose(fast, prior.velocity(q, poses), atol=1e-5)
     assert torch.allclose(one, prior.velocity(q[0], poses[0]), atol=1e-5)
     assert torch.allclose(many, prior.velocity(q, poses[0]), atol=1e-5)
+
+
+def _abstraction_case(features: int, seed: int):
+    """A set-abstraction level with trained-looking LayerNorms, its inputs and structure (repeated neighbours in)."""
+    from baselines.affordance import pointnet2
+
+    torch.manual_seed(seed)
+    level = pointnet2.SetAbstraction(96, 0.15, 16, [features, 32, 48])
+    with torch.no_grad():
+        for layer in level.mlp[1::3]:
+            layer.weight.uniform_(0.5, 1.5), layer.bias.uniform_(-0.3, 0.3)
+    xyz = torch.rand(2, 500, 3) * 2 - 1
+    centroids, groups = level.structure(xyz)
+    return level, xyz, (torch.randn(2, 500, features) if features else None), centroids, groups
+
+
+def _abstraction_gradients(level, xyz, features, centroids, groups, dtype):
+    """The pooled features of ``level`` and the gradients of a fixed weighting of them, in ``dtype``."""
+    import copy
+
+    level = copy.deepcopy(level).to(dtype)
+    leaf = None if features is None else features.detach().to(dtype).clone().requires_grad_(True)
+    _, pooled = level(xyz.to(dtype), leaf, centroids, groups)
+    weights = torch.randn(pooled.shape, generator=torch.Generator().manual_seed(0)).to(dtype)
+    (pooled * weights).sum().backward()
+    grads = [parameter.grad for parameter in level.parameters()] + ([] if leaf is None else [leaf.grad])
+    return pooled.detach().double(), [grad.double() for grad in grads]
+
+
+@pytest.mark.parametrize("features", [0, 24])
+def test_native_set_abstraction_trains_as_the_torch_modules(monkeypatch, features):
+    """Values and every gradient against the torch modules in double precision, as the torch float code does.
+
+    A ReLU input within rounding of zero may pass its gradient in one and not the other, so the gradients are held
+    by their norm, the values entry by entry."""
+    case = _abstraction_case(features, seed=6)
+    ours = _abstraction_gradients(*case, torch.float32)
+    monkeypatch.setattr(native, "library", lambda: None)  # the torch modules
+    exact = _abstraction_gradients(*case, torch.float64)
+    theirs = _abstraction_gradients(*case, torch.float32)
+    assert bool((case[4] == case[4][..., :1]).sum(-1).gt(1).any())  # some centroids repeat a neighbour
+    for pooled, grads in (ours, theirs):
+        assert torch.allclose(pooled, exact[0], atol=2e-5, rtol=1e-5)
+        for grad, reference in zip(grads, exact[1], strict=True):
+            assert float((grad - reference).norm() / reference.norm()) < 1e-4
+    assert len(ours[1]) == len(list(case[0].parameters())) + (1 if features else 0)  # the features' gradient too
+
+
+def test_native_set_abstraction_reuses_its_saved_buffer_and_runs_backward_once():
+    from baselines.affordance import pointnet2
+
+    level, xyz, features, centroids, groups = _abstraction_case(24, seed=7)
+    features.requires_grad_(True)
+    _, pooled = level(xyz, features, centroids, groups)
+    pooled.sum().backward(retain_graph=True)
+    size = next(iter(pointnet2._SAVED.free))
+    kept = pointnet2._SAVED.free[size][-1]
+    _, again = level(xyz, features, centroids, groups)
+    assert pointnet2._SAVED.free[size] == [] or kept not in pointnet2._SAVED.free[size]  # taken again, not fresh
+    again.sum().backward()
+    with pytest.raises(RuntimeError, match="runs once"):
+        pooled.sum().backward()

@@ -9,8 +9,9 @@ N points, S sampled centroids, K neighbours per centroid, C channels, P query po
 Which points are sampled and grouped, and which coarse points each finer one reads,
 depends on the coordinates alone: :meth:`PointNet2.structure` computes it once, so a
 training loop over fixed clouds can keep it instead of sampling anew every epoch. The
-last propagation level can be limited to P query points (``at``): the features there are
-the same as in the full pass, for a fraction of its cost.
+propagation can be limited to P query points (``at``): the last level computes there and
+each level before only at the points the next one reads, and the features there are the
+same as in the full pass, for a fraction of its cost.
 
 The layer sizes are Where2Act's segmentation backbone (the encoder the paper
 takes): four set-abstraction levels (1024, 256, 64, 16 centroids; radii 0.1,
@@ -122,12 +123,90 @@ class SetAbstraction(nn.Module):
         """Centroids (B, S, 3) and their features (B, S, C') of one set-abstraction level.
 
         ``xyz`` (B, N, 3), ``features`` (B, N, C) or None, :meth:`structure` -> centroids (B, S, 3), their features
-        (B, S, C').
+        (B, S, C'). Training on the CPU runs the level's native kernels (:class:`_NativeAbstraction`).
         """
         centres = _gather(xyz, centroids)
+        trained = torch.is_grad_enabled() and xyz.device.type == "cpu" and not xyz.requires_grad
+        lib = native.library() if trained else None
+        if lib is not None:
+            return centres, _NativeAbstraction.apply(lib, self, xyz, features, centroids, group, *self.mlp.parameters())
         local = (_gather(xyz, group) - centres[:, :, None]) / self.radius
         grouped = local if features is None else torch.cat([local, _gather(features, group)], dim=-1)
         return centres, _shared_mlp(self.mlp, grouped, pool=True)
+
+
+class _Buffers:
+    """Float buffers by size, reused: a training step's saved activations (hundreds of MB) would otherwise be fresh
+    memory every step, and the kernel's first touch of fresh pages costs as much as the work in them.
+
+    A buffer is taken for one forward pass and given back by its backward pass; one whose backward never runs is
+    freed with its graph.
+    """
+
+    def __init__(self):
+        self.free: dict[int, list[torch.Tensor]] = {}
+
+    def take(self, size: int) -> torch.Tensor:
+        kept = self.free.get(size)
+        return kept.pop() if kept else torch.empty(size, dtype=torch.float32)
+
+    def give(self, buffer: torch.Tensor) -> None:
+        self.free.setdefault(buffer.numel(), []).append(buffer)
+
+
+_SAVED = _Buffers()
+
+
+class _NativeAbstraction(torch.autograd.Function):
+    """A set-abstraction level's shared MLP and pooling in ``kernels.c`` (``abstraction_forward`` / ``_backward``).
+
+    The values and gradients of :func:`_shared_mlp` on the grouped rows, within rounding, without the (B, S, K, C)
+    grouped tensor and in one pass per layer over each tile of rows (the forward pass keeps what the backward reads).
+    Inputs: the library, the :class:`SetAbstraction`, xyz (B, N, 3), features (B, N, C) or None, centroids (B, S),
+    groups (B, S, K), then the MLP's parameters (as ``mlp.parameters()`` gives them) -> pooled features (B, S, C').
+    """
+
+    @staticmethod
+    def _packed(abstraction: SetAbstraction) -> tuple[torch.Tensor, torch.Tensor, float]:
+        """The kernels' widths (layers + 1) and packed parameters (per layer W^T, W, bias, gamma, beta), and eps."""
+        layers = list(abstraction.mlp)
+        linears, norms = layers[0::3], layers[1::3]
+        widths = torch.tensor([linears[0].in_features, *(linear.out_features for linear in linears)], dtype=torch.int32)
+        params = torch.cat([torch.cat([linear.weight.t().reshape(-1), linear.weight.reshape(-1), linear.bias,
+                                       norm.weight, norm.bias]) for linear, norm in zip(linears, norms, strict=True)])
+        return widths, params.detach().float().contiguous(), norms[0].eps
+
+    @staticmethod
+    def forward(ctx, lib, abstraction, xyz, features, centroids, groups, *parameters):
+        widths, params, eps = _NativeAbstraction._packed(abstraction)
+        xyz = native.as_f32(xyz)
+        features = None if features is None else native.as_f32(features.detach())
+        centroids, groups = centroids.long().contiguous(), groups.long().contiguous()
+        saved = _SAVED.take(native.abstraction_saved_floats(lib, groups.shape, widths))
+        pooled = native.abstraction_forward(lib, xyz, features, centroids, groups, abstraction.radius, widths, params,
+                                            eps, saved)
+        ctx.lib, ctx.radius, ctx.eps = lib, abstraction.radius, eps
+        ctx.kept = (xyz, features, centroids, groups, widths, params, saved)
+        return pooled
+
+    @staticmethod
+    def backward(ctx, dpooled):
+        if ctx.kept is None:
+            raise RuntimeError("the native set abstraction's backward runs once per forward (no retain_graph)")
+        xyz, features, centroids, groups, widths, params, saved = ctx.kept
+        ctx.kept = None
+        sizes = [int(i) * int(o) + 3 * int(o) for i, o in zip(widths[:-1], widths[1:], strict=True)]
+        grads = torch.zeros(sum(sizes), dtype=torch.float32)
+        dfeatures = torch.zeros_like(features) if features is not None and ctx.needs_input_grad[3] else None
+        native.abstraction_backward(ctx.lib, xyz, features, centroids, groups, ctx.radius, widths, params, ctx.eps,
+                                    saved, dpooled, grads, dfeatures)
+        _SAVED.give(saved)
+        out = []
+        for chunk, (i, o) in zip(grads.split(sizes), zip(widths[:-1].tolist(), widths[1:].tolist(), strict=True),
+                                 strict=True):
+            dwt, dbias, dgamma, dbeta = chunk.split([i * o, o, o, o])
+            out += [dwt.reshape(i, o).t(), dbias, dgamma, dbeta]
+        return (None, None, None, dfeatures, None, None, *out)
 
 
 class FeaturePropagation(nn.Module):
@@ -196,20 +275,32 @@ class PointNet2(nn.Module):
         """Everything a forward pass on clouds ``xyz`` (B, N, 3) takes from the coordinates alone, batch first.
 
         Batch first, so per-cloud entries stack into a batch's. Per set-abstraction level l, ``centroids{l}`` (B, S) and
-        ``groups{l}`` (B, S, K); per propagation level, ``nearest{l}`` and ``weights{l}`` (B, N_l, 3), the last
-        level's only for the query points ``at`` (B, P) when given.
+        ``groups{l}`` (B, S, K). Per propagation level l, the fine points it computes features at, ``rows{l}`` (B, R)
+        (indices into that level's points), and for each, its 3 nearest coarse points as ``nearest{l}`` (B, R, 3), indices
+        into the rows the level before computed (for level 0 the coarsest points), and their ``weights{l}``. Without
+        ``at`` every level computes at all of its points; with query points ``at`` (B, P) the last level computes there,
+        and each level before it only at the coarse points the next one reads (3 per row, repeats kept) where they
+        are fewer than the level's points, else at all of them.
         """
         structure, points = {}, [xyz]
         for level, abstraction in enumerate(self.abstractions):
             centroids, groups = abstraction.structure(points[-1])
             structure[f"centroids{level}"], structure[f"groups{level}"] = centroids, groups
             points.append(_gather(points[-1], centroids))
-        for level in range(len(self.propagations)):
-            fine = points[len(points) - 2 - level]
-            if level == len(self.propagations) - 1 and at is not None:
-                fine = _gather(fine, at)
-            structure[f"nearest{level}"], structure[f"weights{level}"] = FeaturePropagation.structure(
-                fine, points[len(points) - 1 - level])
+        last = len(self.propagations) - 1
+        wanted = at  # the rows the level being built must compute, None for all its points
+        for level in range(last, -1, -1):
+            fine, coarse = points[last - level], points[last - level + 1]
+            count = fine.shape[1]
+            every = wanted is None or (level < last and wanted.shape[1] >= count)  # the last level: at ``at``, as asked
+            rows = torch.arange(count, device=xyz.device).expand(len(xyz), count) if every else wanted
+            batch = torch.arange(len(xyz), device=xyz.device)[:, None]
+            nearest, weights = FeaturePropagation.structure(fine[batch, rows], coarse)
+            structure[f"rows{level}"], structure[f"nearest{level}"], structure[f"weights{level}"] = rows, nearest, weights
+            wanted = nearest.flatten(1)
+            if level > 0 and wanted.shape[1] < coarse.shape[1]:  # the level before computes at these rows, in order
+                structure[f"nearest{level}"] = torch.arange(wanted.shape[1], device=xyz.device).reshape(
+                    1, *nearest.shape[1:]).expand_as(nearest)
         return structure
 
     def forward(self, xyz: torch.Tensor, structure: dict[str, torch.Tensor] | None = None,
@@ -229,8 +320,8 @@ class PointNet2(nn.Module):
             features.append(pooled)
         carried = features[-1]
         for level, propagation in enumerate(self.propagations):
-            # the last level's fine points are the input points, which have no features of their own: ``at``
-            # needs only its nearest / weights
-            carried = propagation(features[len(points) - 2 - level], carried, structure[f"nearest{level}"].long(),
-                                  structure[f"weights{level}"])
+            # the last level's fine points are the input points, which have no features of their own
+            skip = features[len(points) - 2 - level]
+            skip = None if skip is None else _gather(skip, structure[f"rows{level}"].long())
+            carried = propagation(skip, carried, structure[f"nearest{level}"].long(), structure[f"weights{level}"])
         return carried

@@ -3,7 +3,8 @@
 The rollout model's are the input integration, the chain frames, the clearance and the
 finger push; MPPI's (``policies.mppi``) its sampling, weighting and time shift; the
 encoder's (``baselines.affordance.pointnet2``) farthest-point sampling, the ball query,
-and its shared MLPs' LayerNorm and ReLU (with the pooling) at inference.
+its shared MLPs' LayerNorm and ReLU (with the pooling) at inference, and its
+set-abstraction levels' forward and backward passes in training.
 
 ``kernels.c`` is compiled on first use with the system C compiler (``$CC``, default
 ``cc``) into the suite's cache folder and loaded with ctypes (``agent_aware_envs.native``);
@@ -64,6 +65,12 @@ def library() -> ctypes.CDLL | None:
     lib.ball_query.restype = None
     lib.layer_norm_relu.argtypes = [integer, integer, pointer, pointer, pointer, pointer, real, integer, pointer]
     lib.layer_norm_relu.restype = None
+    lib.abstraction_saved_floats.argtypes = [i, i, i, i, p]
+    lib.abstraction_saved_floats.restype = ctypes.c_size_t
+    lib.abstraction_forward.argtypes = [i, i, i, i, i, p, p, p, p, f, i, p, p, f, p, p]
+    lib.abstraction_forward.restype = integer
+    lib.abstraction_backward.argtypes = [i, i, i, i, i, p, p, p, p, f, i, p, p, f, p, p, p, p]
+    lib.abstraction_backward.restype = integer
     lib.mppi_sample.argtypes = [i, i, i, p, i, p, i, p, p, i, p, p, p, p, p]
     lib.mppi_sample.restype = None
     lib.mppi_update.argtypes = [i, i, i, p, p, ctypes.c_double, i, p, p, p, i, p, p, p]
@@ -205,6 +212,54 @@ def layer_norm_relu(lib: ctypes.CDLL, product: torch.Tensor, bias: torch.Tensor,
     lib.layer_norm_relu(rows, channels, pointer(product), pointer(bias), pointer(gamma), pointer(beta), float(eps), group,
                         pointer(out))
     return out
+
+
+def _abstraction_arguments(xyz, features, centroids, groups, radius, widths, params) -> tuple:
+    """The shared leading arguments of ``kernels.c: abstraction_forward`` and ``abstraction_backward``."""
+    batch, n, _ = xyz.shape
+    _, s_count, k = groups.shape
+    c_feat = 0 if features is None else features.shape[-1]
+    return (batch, n, s_count, k, c_feat, pointer(xyz), None if features is None else pointer(features),
+            pointer(centroids), pointer(groups), 1.0 / float(radius), len(widths) - 1, pointer(widths), pointer(params))
+
+
+def abstraction_saved_floats(lib: ctypes.CDLL, groups_shape: tuple[int, int, int], widths: torch.Tensor) -> int:
+    """How many floats ``abstraction_forward`` saves for the backward pass of groups (B, S, K) through ``widths``."""
+    batch, s_count, k = groups_shape
+    return lib.abstraction_saved_floats(batch, s_count, k, len(widths) - 1, pointer(widths))
+
+
+def abstraction_forward(lib: ctypes.CDLL, xyz: torch.Tensor, features: torch.Tensor | None, centroids: torch.Tensor,
+                        groups: torch.Tensor, radius: float, widths: torch.Tensor, params: torch.Tensor,
+                        eps: float, saved: torch.Tensor) -> torch.Tensor:
+    """``kernels.c: abstraction_forward``: the pooled features (B, S, O) of one set-abstraction level; into ``saved``
+    (:func:`abstraction_saved_floats` floats) each row's activations, which its backward pass reads.
+
+    xyz (B, N, 3) and features (B, N, C) or None float32; centroids (B, S) and groups (B, S, K) int64; widths
+    (layers + 1) int32 and params (packed as the kernel reads them) float32; all contiguous CPU tensors.
+    """
+    arguments = _abstraction_arguments(xyz, features, centroids, groups, radius, widths, params)
+    batch, s_count, _ = groups.shape
+    if saved.numel() < abstraction_saved_floats(lib, groups.shape, widths):
+        raise ValueError("abstraction_forward: saved holds fewer floats than abstraction_saved_floats")
+    pooled = torch.empty(batch, s_count, int(widths[-1]), dtype=torch.float32)
+    if not lib.abstraction_forward(*arguments, float(eps), pointer(saved), pointer(pooled)):
+        raise MemoryError("abstraction_forward: no memory for its scratch rows")
+    return pooled
+
+
+def abstraction_backward(lib: ctypes.CDLL, xyz: torch.Tensor, features: torch.Tensor | None, centroids: torch.Tensor,
+                         groups: torch.Tensor, radius: float, widths: torch.Tensor, params: torch.Tensor, eps: float,
+                         saved: torch.Tensor, dpooled: torch.Tensor, grads: torch.Tensor,
+                         dfeatures: torch.Tensor | None) -> None:
+    """``kernels.c: abstraction_backward``: accumulates the packed parameter gradients into ``grads`` and, unless
+    None, the features' gradient (B, N, C) into ``dfeatures``, from the pooled features' gradient ``dpooled`` and
+    what :func:`abstraction_forward` saved.
+    """
+    arguments = _abstraction_arguments(xyz, features, centroids, groups, radius, widths, params)
+    if not lib.abstraction_backward(*arguments, float(eps), pointer(saved), pointer(as_f32(dpooled)), pointer(grads),
+                                    None if dfeatures is None else pointer(dfeatures)):
+        raise MemoryError("abstraction_backward: no memory for its scratch rows")
 
 
 def rollout_cost(lib: ctypes.CDLL, scene: tuple[list, list], q0: torch.Tensor, velocity0: torch.Tensor | None,

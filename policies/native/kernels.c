@@ -17,6 +17,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 #define PRIMITIVE_FLOATS 20
@@ -1058,4 +1059,275 @@ void mppi_shift(int rows, int steps, int n, const int *index, const float *weigh
             for (int i = 0; i < n; i++) to[t * n + i] = weight[2 * t] * a[i] + weight[2 * t + 1] * b[i];
         }
     }
+}
+
+/* ------------------------------------------------------------------ set abstraction, training
+ * (baselines/affordance/pointnet2.py: SetAbstraction, its _mlp layers and their max-pooling)
+ *
+ * One set-abstraction level's grouped rows through its shared MLP and max-pooled, as a forward and a backward pass
+ * that never build the (B, S, K, C) grouped tensor: the rows of a tile of centroids (TILE_ROWS rows or one
+ * centroid's K) are built in a scratch buffer, run and pooled; the forward pass saves each layer's outputs and
+ * normalized values, which the backward pass reads. Row k of centroid s is [(xyz[g] - xyz[c]) / radius, features[g]],
+ * g = groups[b, s, k], c = centroids[b, s].
+ *
+ * widths (layers + 1): the row's width (3 + features' C), then each layer's output width. params, per layer of
+ * input width I and output width O: Wt (I, O) (the weight transposed), W (O, I), bias, gamma, beta (O each); grads,
+ * per layer, accumulated into: dWt (I, O), dbias, dgamma, dbeta. Each layer is Linear, LayerNorm (eps), ReLU.
+ * pooled (B, S, O_last): each channel's maximum over the K rows; where rows tie, the first row holds it and gets
+ * the gradient (ties are repeated neighbours, whose rows are equal, or ReLU zeros, which pass none).
+ * Products are contracted and summed in vector order: values and gradients agree with torch's within rounding, not
+ * to the bit (and a ReLU input within rounding of 0 may pass its gradient in one and not the other).
+ */
+#define TILE_ROWS 128
+
+/* c (rows, m) += a (rows, kk) @ b (kk, m): a read as a[r * a_row + p * a_col] (a transposed reads as such), b and c
+ * row-major with leading widths b_width and c_width. Blocks of 4 rows by 16 columns keep their sums in registers
+ * over the whole of kk; the columns past the last block run one by one. */
+typedef float v8 __attribute__((vector_size(32)));
+
+static inline v8 load8(const float *p) {
+    v8 v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+static inline void add8(float *p, v8 v) {
+    v8 old = load8(p);
+    old += v;
+    memcpy(p, &old, sizeof old);
+}
+
+__attribute__((optimize("fp-contract=fast")))
+static void gemm_add(int rows, int kk, int m, const float *a, int a_row, int a_col, const float *b, int b_width,
+                     float *c, int c_width) {
+    int blocked = m - m % 16;
+    int r = 0;
+    for (; r + 4 <= rows; r += 4)
+        for (int j = 0; j < blocked; j += 16) {
+            v8 s00 = {0}, s01 = {0}, s10 = {0}, s11 = {0}, s20 = {0}, s21 = {0}, s30 = {0}, s31 = {0};
+            for (int p = 0; p < kk; p++) {
+                v8 b0 = load8(b + (size_t)p * b_width + j), b1 = load8(b + (size_t)p * b_width + j + 8);
+                const float *ap = a + (size_t)r * a_row + (size_t)p * a_col;
+                float x0 = ap[0], x1 = ap[a_row], x2 = ap[2 * (size_t)a_row], x3 = ap[3 * (size_t)a_row];
+                s00 += x0 * b0, s01 += x0 * b1, s10 += x1 * b0, s11 += x1 * b1;
+                s20 += x2 * b0, s21 += x2 * b1, s30 += x3 * b0, s31 += x3 * b1;
+            }
+            float *cp = c + (size_t)r * c_width + j;
+            add8(cp, s00), add8(cp + 8, s01), add8(cp + c_width, s10), add8(cp + c_width + 8, s11);
+            add8(cp + 2 * (size_t)c_width, s20), add8(cp + 2 * (size_t)c_width + 8, s21);
+            add8(cp + 3 * (size_t)c_width, s30), add8(cp + 3 * (size_t)c_width + 8, s31);
+        }
+    for (; r < rows; r++)
+        for (int j = 0; j < blocked; j += 16) {
+            v8 s0 = {0}, s1 = {0};
+            for (int p = 0; p < kk; p++) {
+                float x = a[(size_t)r * a_row + (size_t)p * a_col];
+                s0 += x * load8(b + (size_t)p * b_width + j), s1 += x * load8(b + (size_t)p * b_width + j + 8);
+            }
+            add8(c + (size_t)r * c_width + j, s0), add8(c + (size_t)r * c_width + j + 8, s1);
+        }
+    for (r = 0; r < rows; r++)
+        for (int j = blocked; j < m; j++) {
+            float sum = 0.0f;
+            for (int p = 0; p < kk; p++) sum += a[(size_t)r * a_row + (size_t)p * a_col] * b[(size_t)p * b_width + j];
+            c[(size_t)r * c_width + j] += sum;
+        }
+}
+
+typedef struct {
+    int layers, k, tile;  /* tile: centroids per tile */
+    const int *widths;
+    const float *params;
+    float eps;
+    size_t total;    /* rows in all: B S K */
+    float *saved;    /* per layer: y (total, O) after ReLU, xhat (total, O) before gamma and beta, rstd (total) */
+    float *rows;     /* tile K x widths[0] */
+    float *dy, *dv;  /* tile K x the widest width each */
+} Abstraction;
+
+static const float *layer_params(const Abstraction *a, int l) {
+    const float *p = a->params;
+    for (int i = 0; i < l; i++) p += 2 * (size_t)a->widths[i] * a->widths[i + 1] + 3 * (size_t)a->widths[i + 1];
+    return p;
+}
+
+static float *layer_grads(const Abstraction *a, float *grads, int l) {
+    for (int i = 0; i < l; i++) grads += (size_t)a->widths[i] * a->widths[i + 1] + 3 * (size_t)a->widths[i + 1];
+    return grads;
+}
+
+/* layer l's saved y (part 0), xhat (part 1) or rstd (part 2) from row ``row`` on */
+static float *saved_at(const Abstraction *a, int l, int part, size_t row) {
+    float *p = a->saved;
+    for (int i = 0; i < l; i++) p += a->total * (2 * (size_t)a->widths[i + 1] + 1);
+    size_t out = a->widths[l + 1];
+    return part == 2 ? p + 2 * a->total * out + row : p + part * a->total * out + row * out;
+}
+
+/* returns 0 where its scratch could not be allocated */
+static int abstraction_setup(Abstraction *a, int batch, int s_count, int layers, int k, const int *widths,
+                             const float *params, float eps, float *saved) {
+    a->layers = layers, a->k = k, a->widths = widths, a->params = params, a->eps = eps, a->saved = saved;
+    a->tile = k < TILE_ROWS ? TILE_ROWS / k : 1;
+    a->total = (size_t)batch * s_count * k;
+    size_t rows = (size_t)a->tile * k;
+    int widest = widths[0];
+    for (int l = 0; l < layers; l++) widest = widths[l + 1] > widest ? widths[l + 1] : widest;
+    a->rows = malloc(sizeof(float) * (rows * widths[0] + 2 * rows * widest));
+    if (!a->rows) return 0;
+    a->dy = a->rows + rows * widths[0];
+    a->dv = a->dy + rows * widest;
+    return 1;
+}
+
+/* the rows of centroids first .. first + count - 1 (flat (b, s) indices) */
+static void build_rows(const Abstraction *a, int n, int s_count, int c_feat, const float *xyz, const float *features,
+                       const long long *centroids, const long long *groups, float inv_radius, size_t first,
+                       int count) {
+    int width = a->widths[0];
+    for (int t = 0; t < count; t++) {
+        size_t at = first + t, b = at / s_count;
+        const float *cloud = xyz + b * n * 3, *centre = cloud + 3 * centroids[at];
+        const long long *group = groups + at * a->k;
+        for (int r = 0; r < a->k; r++) {
+            float *row = a->rows + ((size_t)t * a->k + r) * width;
+            const float *p = cloud + 3 * group[r];
+            for (int d = 0; d < 3; d++) row[d] = (p[d] - centre[d]) * inv_radius;
+            if (c_feat) memcpy(row + 3, features + (b * n + group[r]) * c_feat, sizeof(float) * c_feat);
+        }
+    }
+}
+
+/* the tile's rows (rows of them, from row ``row`` of the level) through the layers, saving what backward reads */
+static void run_rows(const Abstraction *a, size_t row, int rows) {
+    const float *x = a->rows;
+    for (int l = 0; l < a->layers; l++) {
+        int in = a->widths[l], out = a->widths[l + 1];
+        const float *p = layer_params(a, l);
+        const float *wt = p, *bias = p + 2 * (size_t)in * out, *gamma = bias + out, *beta = gamma + out;
+        float *y = saved_at(a, l, 0, row), *xhat = saved_at(a, l, 1, row), *rstd = saved_at(a, l, 2, row);
+        for (int r = 0; r < rows; r++) memcpy(xhat + (size_t)r * out, bias, sizeof(float) * out);
+        gemm_add(rows, in, out, x, in, 1, wt, out, xhat, out);
+        for (int r = 0; r < rows; r++) {
+            float *v = xhat + (size_t)r * out, *o = y + (size_t)r * out;
+            float mean = lane_sum(v, out, 0.0f, 0) / out;
+            float scale = 1.0f / sqrtf(lane_sum(v, out, mean, 1) / out + a->eps);
+            rstd[r] = scale;
+            for (int c = 0; c < out; c++) {
+                v[c] = (v[c] - mean) * scale;
+                o[c] = greater(v[c] * gamma[c] + beta[c], 0.0f);
+            }
+        }
+        x = y;
+    }
+}
+
+/* saved: abstraction_saved_floats floats, which abstraction_backward reads */
+size_t abstraction_saved_floats(int batch, int s_count, int k, int layers, const int *widths) {
+    size_t per_row = 0;
+    for (int l = 0; l < layers; l++) per_row += 2 * (size_t)widths[l + 1] + 1;
+    return (size_t)batch * s_count * k * per_row;
+}
+
+int abstraction_forward(int batch, int n, int s_count, int k, int c_feat, const float *xyz, const float *features,
+                        const long long *centroids, const long long *groups, float inv_radius, int layers,
+                        const int *widths, const float *params, float eps, float *saved, float *pooled) {
+    Abstraction a;
+    if (!abstraction_setup(&a, batch, s_count, layers, k, widths, params, eps, saved)) return 0;
+    int out = widths[layers];
+    size_t centroids_count = (size_t)batch * s_count;
+    for (size_t first = 0; first < centroids_count; first += a.tile) {
+        int count = centroids_count - first < (size_t)a.tile ? (int)(centroids_count - first) : a.tile;
+        build_rows(&a, n, s_count, c_feat, xyz, features, centroids, groups, inv_radius, first, count);
+        run_rows(&a, first * k, count * k);
+        for (int t = 0; t < count; t++) {
+            float *o = pooled + (first + t) * out;
+            const float *top = saved_at(&a, layers - 1, 0, (first + t) * k);
+            memcpy(o, top, sizeof(float) * out);
+            for (int r = 1; r < k; r++)
+                for (int c = 0; c < out; c++) o[c] = greater(o[c], top[(size_t)r * out + c]);
+        }
+    }
+    free(a.rows);
+    return 1;
+}
+
+/* dz (rows, O): the gradient at a layer's outputs, overwritten; into dv (rows, O) the gradient at its linear
+ * products, accumulating dbias, dgamma and dbeta */
+static void norm_backward(int rows, int out, const float *y, const float *xhat, const float *rstd, const float *gamma,
+                          float *dz, float *dv, float *dbias, float *dgamma, float *dbeta) {
+    for (int r = 0; r < rows; r++) {
+        const float *yr = y + (size_t)r * out, *hr = xhat + (size_t)r * out;
+        float *dzr = dz + (size_t)r * out, *dvr = dv + (size_t)r * out;
+        for (int c = 0; c < out; c++) {
+            dzr[c] = yr[c] > 0.0f ? dzr[c] : 0.0f;
+            dgamma[c] += dzr[c] * hr[c];
+            dbeta[c] += dzr[c];
+            dvr[c] = dzr[c] * gamma[c];  /* d xhat */
+        }
+        float m1 = lane_sum(dvr, out, 0.0f, 0) / out;
+        for (int c = 0; c < out; c++) dzr[c] = dvr[c] * hr[c];  /* dz is free again: d xhat * xhat */
+        float m2 = lane_sum(dzr, out, 0.0f, 0) / out;
+        for (int c = 0; c < out; c++) {
+            dvr[c] = rstd[r] * (dvr[c] - m1 - hr[c] * m2);
+            dbias[c] += dvr[c];
+        }
+    }
+}
+
+/* from what abstraction_forward saved; dfeatures (B, N, C) accumulates each row's gradient at its neighbour (NULL:
+ * the features need none) */
+int abstraction_backward(int batch, int n, int s_count, int k, int c_feat, const float *xyz, const float *features,
+                         const long long *centroids, const long long *groups, float inv_radius, int layers,
+                         const int *widths, const float *params, float eps, float *saved, const float *dpooled,
+                         float *grads, float *dfeatures) {
+    Abstraction a;
+    if (!abstraction_setup(&a, batch, s_count, layers, k, widths, params, eps, saved)) return 0;
+    int last_width = widths[layers], features_wanted = dfeatures && c_feat;
+    size_t centroids_count = (size_t)batch * s_count;
+    for (size_t first = 0; first < centroids_count; first += a.tile) {
+        int count = centroids_count - first < (size_t)a.tile ? (int)(centroids_count - first) : a.tile;
+        int rows = count * k;
+        size_t row = first * k;
+        /* the pooled gradient goes to each channel's first maximal row of its centroid */
+        memset(a.dy, 0, sizeof(float) * (size_t)rows * last_width);
+        for (int t = 0; t < count; t++) {
+            const float *values = saved_at(&a, layers - 1, 0, row + (size_t)t * k);
+            const float *dp = dpooled + (first + t) * last_width;
+            for (int c = 0; c < last_width; c++) {
+                int best = 0;
+                for (int r = 1; r < k; r++)
+                    if (values[(size_t)r * last_width + c] > values[(size_t)best * last_width + c]) best = r;
+                a.dy[((size_t)t * k + best) * last_width + c] = dp[c];
+            }
+        }
+        build_rows(&a, n, s_count, c_feat, xyz, features, centroids, groups, inv_radius, first, count);
+        for (int l = layers - 1; l >= 0; l--) {
+            int in = widths[l], out = widths[l + 1];
+            const float *p = layer_params(&a, l);
+            const float *w = p + (size_t)in * out, *gamma = p + 2 * (size_t)in * out + out;
+            float *g = layer_grads(&a, grads, l);
+            float *dbias = g + (size_t)in * out;
+            norm_backward(rows, out, saved_at(&a, l, 0, row), saved_at(&a, l, 1, row), saved_at(&a, l, 2, row), gamma,
+                          a.dy, a.dv, dbias, dbias + out, dbias + 2 * out);
+            const float *x = l ? saved_at(&a, l - 1, 0, row) : a.rows;
+            gemm_add(in, rows, out, x, 1, in, a.dv, out, g, out);  /* dWt += x^T dv */
+            if (l > 0 || features_wanted) {  /* the gradient at the layer's inputs: dv W */
+                memset(a.dy, 0, sizeof(float) * (size_t)rows * in);
+                gemm_add(rows, out, in, a.dv, out, 1, w, in, a.dy, in);
+            }
+        }
+        if (features_wanted)
+            for (int t = 0; t < count; t++) {
+                size_t at = first + t, b = at / s_count;
+                const long long *group = groups + at * k;
+                for (int r = 0; r < k; r++) {
+                    const float *d = a.dy + ((size_t)t * k + r) * widths[0] + 3;
+                    float *to = dfeatures + (b * n + group[r]) * c_feat;
+                    for (int c = 0; c < c_feat; c++) to[c] += d[c];
+                }
+            }
+    }
+    free(a.rows);
+    return 1;
 }
