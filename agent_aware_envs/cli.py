@@ -270,6 +270,8 @@ def bench_env(env_id: str, steps: int, seed: int) -> dict:
     """Time raw ``sapien.Scene.step()`` and ``env.step()`` on the same scene, side by side."""
     import gymnasium as gym
 
+    from agent_aware_envs.profiling import SpeedLine
+
     env = gym.make(env_id)
     base = env.unwrapped
     env.reset(seed=seed)
@@ -301,6 +303,7 @@ def bench_env(env_id: str, steps: int, seed: int) -> dict:
     print(f"  real-time factor env.step: {stepped / base.control_freq:8.1f}x")
     print(f"  ratio raw / env physics-step rate: {result['ratio']:.2f} "
           "(cost of one env sub-step, controller + observation included, in raw scene steps)")
+    print(SpeedLine("env.step / its raw physics", 1 / stepped, substeps / raw).text())
     return result
 
 

@@ -4,6 +4,11 @@
 wrappers for as long as it is installed. A section's time is exclusive: a
 wrapped call made inside another wrapped call counts toward its own section only, so the
 sections add up to the time spent in wrapped calls.
+
+:class:`SpeedLine` is how the benches state a speed: the ratio of two times measured in
+the same run, beside the bound the benchmark sets for it, with both raw times and the
+machine. Machines differ and drift, so a speed is stated and compared as such a ratio;
+the raw times are printed, never gated.
 """
 
 from __future__ import annotations
@@ -11,6 +16,52 @@ from __future__ import annotations
 import time
 from collections import Counter, defaultdict
 from collections.abc import Callable
+from dataclasses import dataclass
+
+from agent_aware_envs.numerics import numerics
+
+SPEED_BOUNDS = {
+    "control step / its physics": 1.4,
+    "env.step / its raw physics": 1.25,
+    "collection episode / its physics, mobile_panda_finger": 1.5,
+    "collection episode / its physics, floating_finger": 1.5,
+    "pose inference / env.step": 15.0,
+}
+"""Each speed line's bound on its ratio (docs/benchmarks.md): what the benches print their ratios against."""
+
+
+@dataclass(frozen=True)
+class SpeedLine:
+    """One speed line: ``measured`` / ``reference``, two times of the same run, against its bound.
+
+    Attributes:
+        name: what is divided by what, a key of :data:`SPEED_BOUNDS`.
+        measured_s, reference_s: the two times (s), each per the unit the name gives (a step, an episode, ...).
+    """
+
+    name: str
+    measured_s: float
+    reference_s: float
+
+    def __post_init__(self):
+        if self.name not in SPEED_BOUNDS:
+            raise ValueError(f"no speed line {self.name!r}; the lines are {sorted(SPEED_BOUNDS)}")
+
+    @property
+    def bound(self) -> float:
+        return SPEED_BOUNDS[self.name]
+
+    @property
+    def ratio(self) -> float:
+        return self.measured_s / self.reference_s
+
+    def text(self) -> str:
+        """One line: the ratio, the bound and whether it is under it, both raw times, and the machine's CPU paths."""
+        machine = numerics()
+        verdict = "within" if self.ratio <= self.bound else "over"
+        return (f"speed line, {self.name}: {self.ratio:.2f}x ({verdict} the bound of {self.bound:g}x; "
+                f"{1e3 * self.measured_s:.3f} ms / {1e3 * self.reference_s:.3f} ms; {machine.cpu}, torch "
+                f"{machine.torch_capability})")
 
 
 class SectionTimer:

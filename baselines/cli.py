@@ -385,7 +385,7 @@ def bench_profile(env_id: str, agent: str, seed: int, protocol: str, seconds: fl
     import gymnasium as gym
     import torch
 
-    from agent_aware_envs.profiling import SectionTimer
+    from agent_aware_envs.profiling import SectionTimer, SpeedLine
     from baselines.registry import make_agent
     from policies.episode import run_episode
     from policies.policy import MPPIPolicy
@@ -420,5 +420,7 @@ def bench_profile(env_id: str, agent: str, seed: int, protocol: str, seconds: fl
     rows.append(["episode loop, rest", f"{1e3 * loop_rest / steps:.2f}", f"{loop_rest / wall:.1%}", ""])
     rows.append(["one control step", f"{1e3 * wall / steps:.2f}", "100.0%", ""])
     print(text_table(["section", "ms per control step", "share", "calls per step"], rows))
+    line = SpeedLine("control step / its physics", wall / steps, timer.seconds["physics (scene.step)"] / steps)
+    print(line.text())
     return dict(steps=steps, wall_s=wall, sim_s=result.time_s, seconds=dict(timer.seconds), loop_rest_s=loop_rest,
-                calls=dict(timer.calls))
+                calls=dict(timer.calls), ratio=line.ratio)

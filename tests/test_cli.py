@@ -26,6 +26,8 @@ def test_bench_env_prints_both_rates_and_their_ratio(capsys):
     main(["bench", "env", "--steps", "20"])
     out = capsys.readouterr().out
     assert "raw sapien scene.step()" in out and "env.step()" in out and "ratio" in out
+    assert re.search(r"^speed line, env\.step / its raw physics: [\d.]+x \((within|over) the bound of 1\.25x; ", out,
+                     flags=re.M)
 
 
 @pytest.mark.parametrize("samples", [pytest.param(["12", "24"], id="small-K"),
@@ -117,6 +119,9 @@ def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys
     out = capsys.readouterr().out
     assert out.count("episodes/h on one core") == 2 and "the paper's 200/h per core" in out
     assert "inference, one cloud (4096 points, 100 orientations), one core:" in out
+    for name in ("collection episode / its physics, mobile_panda_finger",
+                 "collection episode / its physics, floating_finger", "pose inference / env.step"):
+        assert f"speed line, {name}: " in out, name
 
 
 def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_path):
@@ -330,3 +335,5 @@ def test_bench_profile_breaks_a_control_step_into_sections_that_add_up(capsys):
     assert set(shares) == {"env.step", "policy", "episode loop, rest"}
     assert abs(sum(float(share) for share in shares.values()) - 100.0) < 0.5
     assert re.search(r"^one control step\s+[\d.]+\s+100\.0%", out, flags=re.M)
+    assert re.search(r"^speed line, control step / its physics: [\d.]+x \((within|over) the bound of 1\.4x; ", out,
+                     flags=re.M)

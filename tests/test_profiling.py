@@ -41,3 +41,18 @@ def test_uninstall_puts_back_methods_and_attributes():
     assert "inner" not in vars(work) and work.own is own
     work.inner()
     assert timer.calls["inner"] == 1  # no longer timed
+
+
+def test_a_speed_line_states_its_ratio_against_its_bound_with_both_times_and_the_cpu():
+    import pytest
+
+    from agent_aware_envs.numerics import numerics
+    from agent_aware_envs.profiling import SPEED_BOUNDS, SpeedLine
+
+    line = SpeedLine("control step / its physics", 0.00273, 0.00135)
+    assert line.bound == SPEED_BOUNDS["control step / its physics"] == 1.4 and round(line.ratio, 2) == 2.02
+    assert line.text() == (f"speed line, control step / its physics: 2.02x (over the bound of 1.4x; 2.730 ms / 1.350 ms; "
+                           f"{numerics().cpu}, torch {numerics().torch_capability})")
+    assert "(within the bound of 1.4x;" in SpeedLine("control step / its physics", 0.0013, 0.001).text()
+    with pytest.raises(ValueError, match="no speed line 'step / nothing'; the lines are"):
+        SpeedLine("step / nothing", 1.0, 1.0)

@@ -346,37 +346,76 @@ PAPER_COLLECTION_RATE = 12000 / 15.0 / 4
 """Paper: 12 000 episodes in about 15 h on a 4-core laptop CPU (episodes per hour per core)."""
 
 
+def _timed_collection(robot: str, episodes: int) -> tuple[float, float]:
+    """Wall and physics (``scene.step``) seconds of collection episodes 0 .. ``episodes`` - 1 of ``robot``.
+
+    One untimed episode per category comes first: a process's first env (the robot's files, the render device, the
+    kernels' builds) takes seconds once, which a collection of thousands of episodes never sees again.
+    """
+    from agent_aware_envs.profiling import SectionTimer
+    from baselines.affordance.collect import run_collection_episode
+
+    config = CollectConfig(robot=robot, episodes=episodes)
+    envs: dict = {}
+    for episode in range(len(config.categories)):
+        run_collection_episode(config, episode, envs)
+    timer = SectionTimer()
+    for env in envs.values():
+        timer.wrap(env.unwrapped.scene, "step", "physics")
+    start = time.perf_counter()
+    for episode in range(episodes):
+        run_collection_episode(config, episode, envs)
+    wall = time.perf_counter() - start
+    timer.uninstall()
+    for env in envs.values():
+        env.close()
+    return wall, timer.seconds["physics"]
+
+
+def _env_step_seconds(env_id: str, steps: int = 50) -> float:
+    """Seconds of one ``env.step`` (zero action, the default observation) after 20 untimed ones."""
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    action = np.zeros(env.unwrapped.single_action_space.shape, dtype=np.float32)
+    for _ in range(20):
+        env.step(action)
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step(action)
+    seconds = (time.perf_counter() - start) / steps
+    env.close()
+    return seconds
+
+
 def bench_affordance(episodes: int) -> dict:
     """Collection throughput per core for both robots, and one cloud's inference latency, side by side.
 
-    Each robot's rate is timed after one untimed episode per category (the process's first env builds its files).
+    Each robot's episodes are timed after one untimed episode per category (:func:`_timed_collection`); the speed
+    lines divide their wall time by their physics time, and the inference by one ``env.step`` of the same run.
     """
-    import tempfile
-
     import gymnasium as gym
     import torch
 
-    from baselines.affordance.collect import collect as run_collection
+    from agent_aware_envs.profiling import SpeedLine
     from baselines.affordance.inference import AffordanceModel
     from baselines.affordance.network import AffordanceNetwork
 
+    torch.set_num_threads(1)
     result = {}
     for robot in ROBOT_UIDS:
-        # a collection's rate per hour is its steady state: the process's first env (the robot's files, the render
-        # device, the kernels' builds) takes seconds once, so one untimed episode per category comes first
-        warm_up = CollectConfig(robot=robot, episodes=len(CollectConfig.categories))
-        with tempfile.TemporaryDirectory() as scratch:
-            run_collection(warm_up, scratch, quiet=True)
-        with tempfile.TemporaryDirectory() as scratch:
-            done = run_collection(CollectConfig(robot=robot, episodes=episodes, shard_size=episodes), scratch, quiet=True)
-        result[robot] = done["collected"] / done["seconds"] * 3600
+        wall, physics = _timed_collection(robot, episodes)
+        result[robot] = episodes / wall * 3600
         print(f"collection, {robot:19s}: {result[robot]:6.0f} episodes/h on one core "
               f"= {result[robot] / PAPER_COLLECTION_RATE:.1f}x the paper's {PAPER_COLLECTION_RATE:.0f}/h per core")
-    torch.set_num_threads(1)
+        print(SpeedLine(f"collection episode / its physics, {robot}", wall / episodes, physics / episodes).text())
     model = AffordanceModel(AffordanceNetwork())
     env = gym.make("AgentAware/OpenOven-v0", obs_mode="pointcloud")
     obs, _ = env.reset(seed=0)
     cloud = {key: obs[key][0].numpy() for key in ("xyz", "normal", "movable_mask")}
+    env.close()
     model.best_poses(cloud, 0.5)
     start = time.perf_counter()
     for _ in range(3):
@@ -384,6 +423,8 @@ def bench_affordance(episodes: int) -> dict:
     result["inference_ms"] = (time.perf_counter() - start) / 3 * 1e3
     print(f"inference, one cloud ({model.points} points, {model.orientations} orientations), one core: "
           f"{result['inference_ms']:.0f} ms")
+    print(SpeedLine("pose inference / env.step", result["inference_ms"] / 1e3,
+                    _env_step_seconds("AgentAware/OpenOven-v0")).text())
     return result
 
 
