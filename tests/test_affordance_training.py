@@ -74,6 +74,22 @@ def test_balancing_drops_the_larger_class_or_repeats_the_smaller(tmp_path):
     assert release.recipe_deviations(legacy) == "the paper's recipe"
 
 
+def test_a_capped_training_set_keeps_half_of_the_cap_from_each_balanced_class(tmp_path):
+    synthetic_collection(tmp_path / "data", [1, 0, 1, 0, 1, 0, 0, 1, 0, 0])
+    everything = PoseDataset([tmp_path / "data"], points=64, balance=None)
+    balanced = everything.subset(None, "dropping", 0)
+    capped = everything.subset(None, "dropping", 0, cap=4)
+    assert len(balanced) == 8 and [int(r["reward"]) for r in capped.records] == [1, 1, 0, 0]
+    assert all(any(r is b for b in balanced.records) for r in capped.records)  # drawn from the balanced set
+    assert capped.records == everything.subset(None, "dropping", 0, cap=4).records  # seeded
+    assert everything.subset(None, "dropping", 0, cap=20).records == balanced.records  # a cap above: no change
+    with pytest.raises(ValueError, match="needs a balance"):
+        everything.subset(None, None, 0, cap=4)
+    with pytest.raises(ValueError, match="max_training_samples is 0"):
+        TrainConfig(max_training_samples=1)
+    assert release.recipe_deviations(dataclasses.asdict(TrainConfig())) == "the paper's recipe"
+
+
 def test_a_run_from_before_validation_loss_weighed_each_held_out_episode_once():
     with pytest.raises(ValueError, match="validation_loss is one of"):
         TrainConfig(validation_loss="weighted")

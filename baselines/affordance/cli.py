@@ -295,6 +295,8 @@ RECIPE_FLAGS = {
                        "follow: successes and failures half each (balanced), or each episode once (natural)",
     "seed": "the split's, the balancing's, the sampling's and the initial weights' seed",
     "data_episodes": "train on the first this many episodes of each dataset (0: all)",
+    "max_training_samples": "at most this many training samples after balancing, half of each class (0: all; the "
+                            "paper's balanced set held about 3300)",
     "label": "a sample's label: the reward its collection recorded, or Table I's sample success (the pose reached "
              "and the part moved 5 deg toward the target), both read from the records",
 }

@@ -133,6 +133,8 @@ class TrainConfig:
             schedule and early stopping follow (a key of :data:`VALIDATION_LOSSES`).
         seed: for the split, the balancing, the sampling and the initial weights.
         data_episodes: train on the first this many episodes of each dataset; 0 takes every finished shard.
+        max_training_samples: at most this many training samples after balancing, half of each class (a seeded draw);
+            0 keeps them all. The paper's balanced set held about 3 300 (12 000 episodes, 13.6% successes).
         label: what a pose-module sample's label is (a key of :data:`LABELS`): the reward its collection recorded,
             or Table I's sample success, read from the record's reach flag and sample success.
     """
@@ -153,6 +155,7 @@ class TrainConfig:
     validation_loss: str = "balanced"
     seed: int = 0
     data_episodes: int = 0
+    max_training_samples: int = 0
     label: str = "reward"
 
     def __post_init__(self):
@@ -162,6 +165,8 @@ class TrainConfig:
             raise ValueError(f"validation_loss is one of {sorted(VALIDATION_LOSSES)}, not {self.validation_loss!r}")
         if self.label not in LABELS:
             raise ValueError(f"label is one of {sorted(LABELS)}, not {self.label!r}")
+        if self.max_training_samples < 0 or self.max_training_samples == 1:
+            raise ValueError(f"max_training_samples is 0 (no cap) or at least 2, not {self.max_training_samples}")
 
 
 LABELS = {

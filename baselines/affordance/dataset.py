@@ -118,15 +118,18 @@ class PoseDataset(torch.utils.data.Dataset):
         return [dict(episode, quaternion=rotation_to_quaternion(record["rotation"]), task=float(record["task"]),
                      reward=float(reward))]
 
-    def subset(self, objects: set[str] | None, balance: str | None, seed: int) -> PoseDataset:
-        """The same loaded episodes, selected anew (no file is read again)."""
+    def subset(self, objects: set[str] | None, balance: str | None, seed: int, cap: int = 0) -> PoseDataset:
+        """The same loaded episodes, selected anew (no file is read again); ``cap``: at most this many, balanced
+        ones only (half of each class), 0 for no cap."""
         other = copy.copy(self)
-        other._select(self.points, objects, balance, seed)
+        other._select(self.points, objects, balance, seed, cap)
         return other
 
-    def _select(self, points: int, objects: set[str] | None, balance: str | None, seed: int) -> None:
+    def _select(self, points: int, objects: set[str] | None, balance: str | None, seed: int, cap: int = 0) -> None:
         if balance is not None and balance not in BALANCING:
             raise ValueError(f"balance is one of {sorted(BALANCING)} or None, not {balance!r}")
+        if cap and balance is None:
+            raise ValueError("a cap on the samples takes half of each class: it needs a balance")
         self.points, self.seed = points, seed
         records = [r for r in self._loaded if objects is None or r["object"] in objects]
         if balance is not None:
@@ -136,7 +139,10 @@ class PoseDataset(torch.utils.data.Dataset):
             if all(groups):  # with one class missing there is nothing to balance against (training says so)
                 count = (min if balance == "dropping" else max)(map(len, groups))
                 for group in groups:
-                    records += [group[i] for i in sorted(_draw(len(group), count, balance, rng))]
+                    kept = [group[i] for i in sorted(_draw(len(group), count, balance, rng))]
+                    if cap and count > cap // 2:  # a seeded half of the cap from each balanced class
+                        kept = [kept[i] for i in sorted(rng.choice(count, cap // 2, replace=False))]
+                    records += kept
         self.records = records
 
     @property

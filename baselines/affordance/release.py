@@ -221,12 +221,15 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     reached = sum(c["reached"] for c in collections.values())
     refused = sum(c["refused"] for c in collections.values())
     labelled = ""
-    if completed_settings(training)["label"] == "reached_success":
+    settings = completed_settings(training)
+    if settings["label"] == "reached_success":
         count = sum(c["reached_successes"] for c in collections.values())
         labelled = f", {count} ({count / episodes:.1%}) by the run's label `reached_success` (reached, and the part moved)"
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
-    balancing = f"balanced by {completed_settings(training)['balance_by']}" if training["balance"] else "unbalanced"
+    balancing = f"balanced by {settings['balance_by']}" if training["balance"] else "unbalanced"
+    if settings["max_training_samples"]:
+        balancing += f", capped at {settings['max_training_samples']}"
     commands = [_collect_command(Path(path), c["settings"]) for path, c in collections.items()]
     recorded = (run / "commands.txt").read_text().splitlines() if (run / "commands.txt").exists() else []
     # a resumed run records its command again: one line, with how often it ran

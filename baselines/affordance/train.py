@@ -227,7 +227,8 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         raise ValueError(f"{last} was trained on other records than {data} now holds in its first episodes "
                          "(a shard's checksum differs): train into a new folder")
     training_objects, validation_objects = split_objects(everything.objects, config.validation, config.seed)
-    training = everything.subset(training_objects, config.balance_by if config.balance else None, config.seed)
+    training = everything.subset(training_objects, config.balance_by if config.balance else None, config.seed,
+                                 config.max_training_samples)
     # validation keeps its natural share of successes: its loss and ROC-AUC speak of real episodes
     validation = everything.subset(validation_objects, None, config.seed + 1)
     if len(training) == 0 or len(validation) == 0:
