@@ -264,3 +264,16 @@ def test_native_set_abstraction_reuses_its_saved_buffer_and_runs_backward_once()
     again.sum().backward()
     with pytest.raises(RuntimeError, match="runs once"):
         pooled.sum().backward()
+
+
+def test_native_set_abstraction_without_autograd_runs_only_within_fused_levels(monkeypatch):
+    from baselines.affordance import pointnet2
+
+    level, xyz, features, centroids, groups = _abstraction_case(24, seed=8)
+    with torch.no_grad():
+        default = level(xyz, features, centroids, groups)[1]
+        with pointnet2.fused_levels():
+            fused = level(xyz, features, centroids, groups)[1]
+        monkeypatch.setattr(native, "abstraction_forward", None)  # outside it, the kernel is not called
+        assert torch.equal(level(xyz, features, centroids, groups)[1], default)
+    assert torch.allclose(fused, default, atol=2e-5, rtol=1e-5) and not torch.equal(fused, default)

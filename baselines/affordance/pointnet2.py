@@ -21,6 +21,7 @@ levels back to every input point.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -123,16 +124,50 @@ class SetAbstraction(nn.Module):
         """Centroids (B, S, 3) and their features (B, S, C') of one set-abstraction level.
 
         ``xyz`` (B, N, 3), ``features`` (B, N, C) or None, :meth:`structure` -> centroids (B, S, 3), their features
-        (B, S, C'). Training on the CPU runs the level's native kernels (:class:`_NativeAbstraction`).
+        (B, S, C'). Training on the CPU runs the level's native kernels (:class:`_NativeAbstraction`), and so does a
+        pass without autograd within :func:`fused_levels`.
         """
         centres = _gather(xyz, centroids)
-        trained = torch.is_grad_enabled() and xyz.device.type == "cpu" and not xyz.requires_grad
-        lib = native.library() if trained else None
-        if lib is not None:
+        fused = torch.is_grad_enabled() or _FUSED_WITHOUT_AUTOGRAD[-1]
+        lib = native.library() if fused and xyz.device.type == "cpu" and not xyz.requires_grad else None
+        if lib is not None and torch.is_grad_enabled():
             return centres, _NativeAbstraction.apply(lib, self, xyz, features, centroids, group, *self.mlp.parameters())
+        if lib is not None:
+            widths, params, eps = _packed(self)
+            return centres, native.abstraction_forward(
+                lib, native.as_f32(xyz), None if features is None else native.as_f32(features),
+                centroids.long().contiguous(), group.long().contiguous(), self.radius, widths, params, eps, None)
         local = (_gather(xyz, group) - centres[:, :, None]) / self.radius
         grouped = local if features is None else torch.cat([local, _gather(features, group)], dim=-1)
         return centres, _shared_mlp(self.mlp, grouped, pool=True)
+
+
+_FUSED_WITHOUT_AUTOGRAD = [False]
+
+
+@contextlib.contextmanager
+def fused_levels():
+    """Within it, set-abstraction levels run their native forward kernel without autograd too, as training's do.
+
+    Training's validation passes run so: the same values as the torch products within rounding, at a fraction of
+    their cost. Inference outside it keeps the torch products (with the native LayerNorm pass), which the shipped
+    agents' results were measured with.
+    """
+    _FUSED_WITHOUT_AUTOGRAD.append(True)
+    try:
+        yield
+    finally:
+        _FUSED_WITHOUT_AUTOGRAD.pop()
+
+
+def _packed(abstraction: SetAbstraction) -> tuple[torch.Tensor, torch.Tensor, float]:
+    """The kernels' widths (layers + 1) and packed parameters (per layer W^T, W, bias, gamma, beta), and eps."""
+    layers = list(abstraction.mlp)
+    linears, norms = layers[0::3], layers[1::3]
+    widths = torch.tensor([linears[0].in_features, *(linear.out_features for linear in linears)], dtype=torch.int32)
+    params = torch.cat([torch.cat([linear.weight.t().reshape(-1), linear.weight.reshape(-1), linear.bias,
+                                   norm.weight, norm.bias]) for linear, norm in zip(linears, norms, strict=True)])
+    return widths, params.detach().float().contiguous(), norms[0].eps
 
 
 class _Buffers:
@@ -167,18 +202,8 @@ class _NativeAbstraction(torch.autograd.Function):
     """
 
     @staticmethod
-    def _packed(abstraction: SetAbstraction) -> tuple[torch.Tensor, torch.Tensor, float]:
-        """The kernels' widths (layers + 1) and packed parameters (per layer W^T, W, bias, gamma, beta), and eps."""
-        layers = list(abstraction.mlp)
-        linears, norms = layers[0::3], layers[1::3]
-        widths = torch.tensor([linears[0].in_features, *(linear.out_features for linear in linears)], dtype=torch.int32)
-        params = torch.cat([torch.cat([linear.weight.t().reshape(-1), linear.weight.reshape(-1), linear.bias,
-                                       norm.weight, norm.bias]) for linear, norm in zip(linears, norms, strict=True)])
-        return widths, params.detach().float().contiguous(), norms[0].eps
-
-    @staticmethod
     def forward(ctx, lib, abstraction, xyz, features, centroids, groups, *parameters):
-        widths, params, eps = _NativeAbstraction._packed(abstraction)
+        widths, params, eps = _packed(abstraction)
         xyz = native.as_f32(xyz)
         features = None if features is None else native.as_f32(features.detach())
         centroids, groups = centroids.long().contiguous(), groups.long().contiguous()

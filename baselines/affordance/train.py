@@ -33,6 +33,7 @@ from baselines.affordance.config import MODEL_KINDS, TrainConfig
 from baselines.affordance.dataset import PoseDataset, WithStructure, split_objects, to_batch
 from baselines.affordance.metrics import roc_auc
 from baselines.affordance.network import AffordanceNetwork, losses, network_from_config
+from baselines.affordance.pointnet2 import fused_levels
 
 # what runs from before a setting did, where that is not its default
 BEFORE_SETTING = {"validation_loss": "natural"}
@@ -267,7 +268,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         network.train()
         trained = _epoch(kind, network, loader, optimizer, generator)
         network.eval()
-        with torch.no_grad():
+        with torch.no_grad(), fused_levels():
             checked = _epoch(kind, network, checking, None, torch.Generator().manual_seed(config.seed),
                              balanced=config.validation_loss == "balanced")
         epoch += 1

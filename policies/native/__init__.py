@@ -231,19 +231,20 @@ def abstraction_saved_floats(lib: ctypes.CDLL, groups_shape: tuple[int, int, int
 
 def abstraction_forward(lib: ctypes.CDLL, xyz: torch.Tensor, features: torch.Tensor | None, centroids: torch.Tensor,
                         groups: torch.Tensor, radius: float, widths: torch.Tensor, params: torch.Tensor,
-                        eps: float, saved: torch.Tensor) -> torch.Tensor:
+                        eps: float, saved: torch.Tensor | None) -> torch.Tensor:
     """``kernels.c: abstraction_forward``: the pooled features (B, S, O) of one set-abstraction level; into ``saved``
-    (:func:`abstraction_saved_floats` floats) each row's activations, which its backward pass reads.
+    (:func:`abstraction_saved_floats` floats) each row's activations, which its backward pass reads, unless None
+    (no backward pass follows).
 
     xyz (B, N, 3) and features (B, N, C) or None float32; centroids (B, S) and groups (B, S, K) int64; widths
     (layers + 1) int32 and params (packed as the kernel reads them) float32; all contiguous CPU tensors.
     """
     arguments = _abstraction_arguments(xyz, features, centroids, groups, radius, widths, params)
     batch, s_count, _ = groups.shape
-    if saved.numel() < abstraction_saved_floats(lib, groups.shape, widths):
+    if saved is not None and saved.numel() < abstraction_saved_floats(lib, groups.shape, widths):
         raise ValueError("abstraction_forward: saved holds fewer floats than abstraction_saved_floats")
     pooled = torch.empty(batch, s_count, int(widths[-1]), dtype=torch.float32)
-    if not lib.abstraction_forward(*arguments, float(eps), pointer(saved), pointer(pooled)):
+    if not lib.abstraction_forward(*arguments, float(eps), None if saved is None else pointer(saved), pointer(pooled)):
         raise MemoryError("abstraction_forward: no memory for its scratch rows")
     return pooled
 

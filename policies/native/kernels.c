@@ -1164,19 +1164,24 @@ static float *saved_at(const Abstraction *a, int l, int part, size_t row) {
     return part == 2 ? p + 2 * a->total * out + row : p + part * a->total * out + row * out;
 }
 
-/* returns 0 where its scratch could not be allocated */
+/* saved NULL: the activations of one tile at a time, in the scratch (a forward pass without a backward one);
+ * returns 0 where its scratch could not be allocated */
 static int abstraction_setup(Abstraction *a, int batch, int s_count, int layers, int k, const int *widths,
                              const float *params, float eps, float *saved) {
-    a->layers = layers, a->k = k, a->widths = widths, a->params = params, a->eps = eps, a->saved = saved;
+    a->layers = layers, a->k = k, a->widths = widths, a->params = params, a->eps = eps;
     a->tile = k < TILE_ROWS ? TILE_ROWS / k : 1;
-    a->total = (size_t)batch * s_count * k;
-    size_t rows = (size_t)a->tile * k;
+    size_t rows = (size_t)a->tile * k, per_row = 0;
+    a->total = saved ? (size_t)batch * s_count * k : rows;
     int widest = widths[0];
-    for (int l = 0; l < layers; l++) widest = widths[l + 1] > widest ? widths[l + 1] : widest;
-    a->rows = malloc(sizeof(float) * (rows * widths[0] + 2 * rows * widest));
+    for (int l = 0; l < layers; l++) {
+        widest = widths[l + 1] > widest ? widths[l + 1] : widest;
+        per_row += 2 * (size_t)widths[l + 1] + 1;
+    }
+    a->rows = malloc(sizeof(float) * (rows * widths[0] + 2 * rows * widest + (saved ? 0 : rows * per_row)));
     if (!a->rows) return 0;
     a->dy = a->rows + rows * widths[0];
     a->dv = a->dy + rows * widest;
+    a->saved = saved ? saved : a->dv + rows * widest;
     return 1;
 }
 
@@ -1222,13 +1227,14 @@ static void run_rows(const Abstraction *a, size_t row, int rows) {
     }
 }
 
-/* saved: abstraction_saved_floats floats, which abstraction_backward reads */
+/* how many floats abstraction_forward saves for abstraction_backward */
 size_t abstraction_saved_floats(int batch, int s_count, int k, int layers, const int *widths) {
     size_t per_row = 0;
     for (int l = 0; l < layers; l++) per_row += 2 * (size_t)widths[l + 1] + 1;
     return (size_t)batch * s_count * k * per_row;
 }
 
+/* saved: abstraction_saved_floats floats for abstraction_backward, or NULL where none runs */
 int abstraction_forward(int batch, int n, int s_count, int k, int c_feat, const float *xyz, const float *features,
                         const long long *centroids, const long long *groups, float inv_radius, int layers,
                         const int *widths, const float *params, float eps, float *saved, float *pooled) {
@@ -1238,11 +1244,12 @@ int abstraction_forward(int batch, int n, int s_count, int k, int c_feat, const 
     size_t centroids_count = (size_t)batch * s_count;
     for (size_t first = 0; first < centroids_count; first += a.tile) {
         int count = centroids_count - first < (size_t)a.tile ? (int)(centroids_count - first) : a.tile;
+        size_t row = saved ? first * k : 0;  /* without a backward pass each tile reuses the scratch */
         build_rows(&a, n, s_count, c_feat, xyz, features, centroids, groups, inv_radius, first, count);
-        run_rows(&a, first * k, count * k);
+        run_rows(&a, row, count * k);
         for (int t = 0; t < count; t++) {
             float *o = pooled + (first + t) * out;
-            const float *top = saved_at(&a, layers - 1, 0, (first + t) * k);
+            const float *top = saved_at(&a, layers - 1, 0, row + (size_t)t * k);
             memcpy(o, top, sizeof(float) * out);
             for (int r = 1; r < k; r++)
                 for (int c = 0; c < out; c++) o[c] = greater(o[c], top[(size_t)r * out + c]);
