@@ -255,13 +255,14 @@ def test_native_set_abstraction_reuses_its_saved_buffer_and_runs_backward_once()
 
     level, xyz, features, centroids, groups = _abstraction_case(24, seed=7)
     features.requires_grad_(True)
+    size = native.abstraction_saved_floats(native.library(), groups.shape, pointnet2._packed(level)[0])
     _, pooled = level(xyz, features, centroids, groups)
     pooled.sum().backward(retain_graph=True)
-    size = next(iter(pointnet2._SAVED.free))
-    kept = pointnet2._SAVED.free[size][-1]
+    kept = pointnet2._SAVED.free[size][-1]  # given back by the backward pass
     _, again = level(xyz, features, centroids, groups)
-    assert pointnet2._SAVED.free[size] == [] or kept not in pointnet2._SAVED.free[size]  # taken again, not fresh
+    assert all(buffer is not kept for buffer in pointnet2._SAVED.free[size])  # taken again, not made anew
     again.sum().backward()
+    assert any(buffer is kept for buffer in pointnet2._SAVED.free[size])
     with pytest.raises(RuntimeError, match="runs once"):
         pooled.sum().backward()
 
