@@ -1164,19 +1164,23 @@ static float *saved_at(const Abstraction *a, int l, int part, size_t row) {
     return part == 2 ? p + 2 * a->total * out + row : p + part * a->total * out + row * out;
 }
 
+/* the floats each row saves: per layer its outputs, its normalized values and its rstd */
+static size_t saved_per_row(int layers, const int *widths) {
+    size_t per_row = 0;
+    for (int l = 0; l < layers; l++) per_row += 2 * (size_t)widths[l + 1] + 1;
+    return per_row;
+}
+
 /* saved NULL: the activations of one tile at a time, in the scratch (a forward pass without a backward one);
  * returns 0 where its scratch could not be allocated */
 static int abstraction_setup(Abstraction *a, int batch, int s_count, int layers, int k, const int *widths,
                              const float *params, float eps, float *saved) {
     a->layers = layers, a->k = k, a->widths = widths, a->params = params, a->eps = eps;
     a->tile = k < TILE_ROWS ? TILE_ROWS / k : 1;
-    size_t rows = (size_t)a->tile * k, per_row = 0;
+    size_t rows = (size_t)a->tile * k, per_row = saved_per_row(layers, widths);
     a->total = saved ? (size_t)batch * s_count * k : rows;
     int widest = widths[0];
-    for (int l = 0; l < layers; l++) {
-        widest = widths[l + 1] > widest ? widths[l + 1] : widest;
-        per_row += 2 * (size_t)widths[l + 1] + 1;
-    }
+    for (int l = 0; l < layers; l++) widest = widths[l + 1] > widest ? widths[l + 1] : widest;
     a->rows = malloc(sizeof(float) * (rows * widths[0] + 2 * rows * widest + (saved ? 0 : rows * per_row)));
     if (!a->rows) return 0;
     a->dy = a->rows + rows * widths[0];
@@ -1229,9 +1233,7 @@ static void run_rows(const Abstraction *a, size_t row, int rows) {
 
 /* how many floats abstraction_forward saves for abstraction_backward */
 size_t abstraction_saved_floats(int batch, int s_count, int k, int layers, const int *widths) {
-    size_t per_row = 0;
-    for (int l = 0; l < layers; l++) per_row += 2 * (size_t)widths[l + 1] + 1;
-    return (size_t)batch * s_count * k * per_row;
+    return (size_t)batch * s_count * k * saved_per_row(layers, widths);
 }
 
 /* saved: abstraction_saved_floats floats for abstraction_backward, or NULL where none runs */
