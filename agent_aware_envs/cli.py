@@ -266,8 +266,13 @@ def bench_perception(env_id: str, steps: int, seed: int) -> dict:
     return result
 
 
+BENCH_ENV_BLOCK = 25
+"""Control steps per block of :func:`bench_env`: it alternates a block of ``env.step`` with the same number of raw
+sub-steps, so that a machine's drift within the run falls on both alike."""
+
+
 def bench_env(env_id: str, steps: int, seed: int) -> dict:
-    """Time raw ``sapien.Scene.step()`` and ``env.step()`` on the same scene, side by side."""
+    """Time raw ``sapien.Scene.step()`` and ``env.step()`` on the same scene, side by side, in alternating blocks."""
     import gymnasium as gym
 
     from agent_aware_envs.profiling import SpeedLine
@@ -280,24 +285,28 @@ def bench_env(env_id: str, steps: int, seed: int) -> dict:
     substeps = base.sim_freq // base.control_freq
     for _ in range(20):
         env.step(action)
-    # replay the controller's last joint torques so the robot stays awake and held, as under env.step
-    roots = [link for link in sapien_scene.physx_system.get_articulation_link_components() if link.is_root]
-    articulations = [(link.articulation, link.articulation.qf.copy()) for link in roots]
-    start = time.perf_counter()
-    for _ in range(steps * substeps):
-        for art, qf in articulations:
-            art.set_qf(qf)
-        sapien_scene.step()
-    raw = steps * substeps / (time.perf_counter() - start)
-    env.reset(seed=seed)
-    start = time.perf_counter()
-    for _ in range(steps):
-        env.step(action)
-    stepped = steps / (time.perf_counter() - start)
+    roots = [link.articulation for link in sapien_scene.physx_system.get_articulation_link_components() if link.is_root]
+    raw_s = env_s = 0.0
+    for block in range(math.ceil(steps / BENCH_ENV_BLOCK)):
+        n = min(BENCH_ENV_BLOCK, steps - block * BENCH_ENV_BLOCK)
+        start = time.perf_counter()
+        for _ in range(n):
+            env.step(action)
+        env_s += time.perf_counter() - start
+        # the controller's last joint torques replayed, so the robot stays awake and held, as under env.step
+        articulations = [(art, art.qf.copy()) for art in roots]
+        start = time.perf_counter()
+        for _ in range(n * substeps):
+            for art, qf in articulations:
+                art.set_qf(qf)
+            sapien_scene.step()
+        raw_s += time.perf_counter() - start
     env.close()
+    raw, stepped = steps * substeps / raw_s, steps / env_s
     result = dict(scene_steps_per_s=raw, env_steps_per_s=stepped, substeps=substeps,
                   env_sim_steps_per_s=stepped * substeps, ratio=raw / (stepped * substeps))
-    print(f"{env_id}, {steps} env steps ({substeps} physics sub-steps of {1e3 / base.sim_freq:.1f} ms each)")
+    print(f"{env_id}, {steps} env steps ({substeps} physics sub-steps of {1e3 / base.sim_freq:.1f} ms each), "
+          f"in blocks of {BENCH_ENV_BLOCK} beside as many raw steps")
     print(f"  raw sapien scene.step():  {raw:10,.0f} steps/s")
     print(f"  env.step():               {stepped:10,.0f} steps/s  = {stepped * substeps:,.0f} physics steps/s")
     print(f"  real-time factor env.step: {stepped / base.control_freq:8.1f}x")

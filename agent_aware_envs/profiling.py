@@ -49,10 +49,12 @@ class SpeedLine:
 
     @property
     def bound(self) -> float:
+        """The line's bound on its ratio."""
         return SPEED_BOUNDS[self.name]
 
     @property
     def ratio(self) -> float:
+        """Measured over reference time."""
         return self.measured_s / self.reference_s
 
     def text(self) -> str:

@@ -122,6 +122,9 @@ def test_bench_affordance_prints_throughput_beside_the_papers_and_latency(capsys
     for name in ("collection episode / its physics, mobile_panda_finger",
                  "collection episode / its physics, floating_finger", "pose inference / env.step"):
         assert f"speed line, {name}: " in out, name
+    for robot in ("mobile_panda_finger", "floating_finger"):  # the episode's wall time holds its physics time
+        ratio = re.search(rf"speed line, collection episode / its physics, {robot}: ([\d.]+)x", out).group(1)
+        assert 1.0 <= float(ratio) < 100.0, robot
 
 
 def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_path):

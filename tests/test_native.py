@@ -236,7 +236,8 @@ def test_native_set_abstraction_trains_as_the_torch_modules(monkeypatch, feature
     """Values and every gradient against the torch modules in double precision, as the torch float code does.
 
     A ReLU input within rounding of zero may pass its gradient in one and not the other, so the gradients are held
-    by their norm, the values entry by entry."""
+    by their norm, the values entry by entry.
+    """
     case = _abstraction_case(features, seed=6)
     ours = _abstraction_gradients(*case, torch.float32)
     monkeypatch.setattr(native, "library", lambda: None)  # the torch modules

@@ -10,7 +10,7 @@ import pytest
 from conftest import make, run_substeps_with, zero_action
 
 from agent_aware_envs.objects.calibration import measure_joint_response
-from agent_aware_envs.objects.physics import HOLD_BAND, JOINT_PHYSICS_PRESETS, preset
+from agent_aware_envs.objects.physics import HOLD_BAND, JOINT_PHYSICS_PRESETS, dragged_anchor, dragged_anchor32, preset
 from agent_aware_envs.objects.procedural import CATEGORIES
 from agent_aware_envs.robots import ROBOT_UIDS
 from agent_aware_envs.tasks.registration import env_id
@@ -222,3 +222,16 @@ def test_noisy_full_range_commands_never_destabilize_the_robot():
         assert bool(info["physics_ok"][0])
         fastest = max(fastest, float(base.agent.robot.get_qvel().abs().max()))
     assert fastest < 5.0, fastest
+
+
+def test_the_scalar_anchor_drag_gives_the_array_one_to_the_bit():
+    """The one-CPU-env sub-step's float32 scalar form against the array form, on random and edge values."""
+    rng = np.random.default_rng(0)
+    special = np.array([0.0, -0.0, 1e-3, -1e-3, 1e-30, np.nan, np.inf, -np.inf, 1.5707964], dtype=np.float32)
+    anchors = np.concatenate([rng.uniform(-2, 2, 3000), rng.choice(special, 500)]).astype(np.float32)
+    qs = np.concatenate([anchors[:3000] + rng.normal(0, 2e-3, 3000), rng.choice(special, 500)]).astype(np.float32)
+    band = np.float32(HOLD_BAND["revolute"])
+    with np.errstate(invalid="ignore"):  # infinity minus infinity, on purpose
+        expected = dragged_anchor(anchors, qs, band)
+        got = np.array([dragged_anchor32(a, q, band) for a, q in zip(anchors, qs, strict=True)], dtype=np.float32)
+    assert got.view(np.uint32).tolist() == expected.view(np.uint32).tolist()

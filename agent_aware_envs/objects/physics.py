@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 HOLD_BAND = {"revolute": 1e-3, "prismatic": 1e-3}
 """How far (rad or m) a held joint may deflect before it slips: the holding spring's stiffness is friction / band."""
 HOLD_TIME_S = 0.3
@@ -149,3 +151,20 @@ def dragged_anchor(anchor, q, band: float):
     Works on NumPy arrays, NumPy scalars and torch tensors alike.
     """
     return anchor + ((q - band) - anchor).clip(min=0) - (anchor - (q + band)).clip(min=0)
+
+
+_ZERO32 = np.float32(0.0)
+
+
+def _positive_part32(x: np.float32) -> np.float32:
+    """``max(x, 0)`` as NumPy's ``clip(min=0)`` gives it: NaN stays NaN, -0.0 becomes +0.0."""
+    return _ZERO32 if x <= _ZERO32 else x
+
+
+def dragged_anchor32(anchor: np.float32, q: np.float32, band: np.float32) -> np.float32:
+    """:func:`dragged_anchor` of float32 scalars, the same operations in the same order (so the same bits).
+
+    The one-CPU-env sub-step runs it ten times a control step, where the array calls of :func:`dragged_anchor`
+    cost a fifth of the physics step beside them.
+    """
+    return (anchor + _positive_part32((q - band) - anchor)) - _positive_part32(anchor - (q + band))

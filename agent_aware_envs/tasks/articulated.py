@@ -42,6 +42,7 @@ from agent_aware_envs.objects.physics import (
     HOLD_BAND,
     JointPhysics,
     dragged_anchor,
+    dragged_anchor32,
     resolve_joint_physics,
 )
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
@@ -356,6 +357,7 @@ class ArticulatedObjectEnv(BaseEnv):
         # one CPU env (ManiSkill's CPU backend has one): the sub-steps drive its PhysX articulation directly
         self._cpu_part = None if self.scene.gpu_sim_enabled else objects[0]._objs[0]
         self._cpu_joint = None if self._cpu_part is None else self._cpu_part.get_active_joints()[0]
+        self._qf_np = np.zeros(1, dtype=np.float32)  # the damping force the CPU sub-step writes and applies
 
     def _with_joint_physics(self, spec: ObjectSpec) -> ObjectSpec:
         """``spec`` under the env's ``joint_physics=`` (a loaded model keeps its own without one), recorded in its params."""
@@ -454,11 +456,11 @@ class ArticulatedObjectEnv(BaseEnv):
     def _before_simulation_step(self):
         # the holding friction's anchor follows a slipping joint; viscous damping as a joint force
         part = self._cpu_part
-        if part is not None:
-            qpos = part.qpos
-            self._anchor_np = dragged_anchor(self._anchor_np, qpos, self._hold_band_np)
-            self._cpu_joint.set_drive_target(self._anchor_np)
-            part.set_qf(self._negative_damping_np * part.qvel)
+        if part is not None:  # on float32 scalars: the array calls cost a fifth of the physics step beside them
+            anchor = self._anchor_np[0] = dragged_anchor32(self._anchor_np[0], part.qpos[0], self._hold_band_np)
+            self._cpu_joint.set_drive_target(float(anchor))  # float32 -> float -> PhysX's float32: exact
+            self._qf_np[0] = self._negative_damping_np * part.qvel[0]
+            part.set_qf(self._qf_np)
             return
         self._anchor = dragged_anchor(self._anchor, self.object.get_qpos(), self._hold_band)
         self.object.set_joint_drive_targets(self._anchor, joints=self.object.active_joints)

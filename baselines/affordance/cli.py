@@ -354,6 +354,8 @@ def _timed_collection(robot: str, episodes: int) -> tuple[float, float]:
     One untimed episode per category comes first: a process's first env (the robot's files, the render device, the
     kernels' builds) takes seconds once, which a collection of thousands of episodes never sees again.
     """
+    from mani_skill.envs.scene import ManiSkillScene
+
     from agent_aware_envs.profiling import SectionTimer
     from baselines.affordance.collect import run_collection_episode
 
@@ -362,8 +364,7 @@ def _timed_collection(robot: str, episodes: int) -> tuple[float, float]:
     for episode in range(len(config.categories)):
         run_collection_episode(config, episode, envs)
     timer = SectionTimer()
-    for env in envs.values():
-        timer.wrap(env.unwrapped.scene, "step", "physics")
+    timer.wrap(ManiSkillScene, "step", "physics")  # the class's: an episode's reset builds its scene anew
     start = time.perf_counter()
     for episode in range(episodes):
         run_collection_episode(config, episode, envs)

@@ -119,8 +119,10 @@ class PoseDataset(torch.utils.data.Dataset):
                      reward=float(reward))]
 
     def subset(self, objects: set[str] | None, balance: str | None, seed: int, cap: int = 0) -> PoseDataset:
-        """The same loaded episodes, selected anew (no file is read again); ``cap``: at most this many, balanced
-        ones only (half of each class), 0 for no cap."""
+        """The same loaded episodes, selected anew (no file is read again).
+
+        ``cap``: at most this many, balanced ones only (half of each class), 0 for no cap.
+        """
         other = copy.copy(self)
         other._select(self.points, objects, balance, seed, cap)
         return other

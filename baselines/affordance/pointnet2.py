@@ -171,8 +171,10 @@ def _packed(abstraction: SetAbstraction) -> tuple[torch.Tensor, torch.Tensor, fl
 
 
 class _Buffers:
-    """Float buffers by size, reused: a training step's saved activations (hundreds of MB) would otherwise be fresh
-    memory every step, and the kernel's first touch of fresh pages costs as much as the work in them.
+    """Float buffers by size, reused from one training step to the next.
+
+    A training step's saved activations (hundreds of MB) would otherwise be fresh memory every step, and the kernel's
+    first touch of fresh pages costs as much as the work in them.
 
     A buffer is taken for one forward pass and given back by its backward pass; one whose backward never runs is
     freed with its graph.

@@ -232,9 +232,10 @@ def abstraction_saved_floats(lib: ctypes.CDLL, groups_shape: tuple[int, int, int
 def abstraction_forward(lib: ctypes.CDLL, xyz: torch.Tensor, features: torch.Tensor | None, centroids: torch.Tensor,
                         groups: torch.Tensor, radius: float, widths: torch.Tensor, params: torch.Tensor,
                         eps: float, saved: torch.Tensor | None) -> torch.Tensor:
-    """``kernels.c: abstraction_forward``: the pooled features (B, S, O) of one set-abstraction level; into ``saved``
-    (:func:`abstraction_saved_floats` floats) each row's activations, which its backward pass reads, unless None
-    (no backward pass follows).
+    """``kernels.c: abstraction_forward``: the pooled features (B, S, O) of one set-abstraction level.
+
+    Into ``saved`` (:func:`abstraction_saved_floats` floats) go each row's activations, which its backward pass
+    reads, unless None (no backward pass follows).
 
     xyz (B, N, 3) and features (B, N, C) or None float32; centroids (B, S) and groups (B, S, K) int64; widths
     (layers + 1) int32 and params (packed as the kernel reads them) float32; all contiguous CPU tensors.
@@ -253,9 +254,10 @@ def abstraction_backward(lib: ctypes.CDLL, xyz: torch.Tensor, features: torch.Te
                          groups: torch.Tensor, radius: float, widths: torch.Tensor, params: torch.Tensor, eps: float,
                          saved: torch.Tensor, dpooled: torch.Tensor, grads: torch.Tensor,
                          dfeatures: torch.Tensor | None) -> None:
-    """``kernels.c: abstraction_backward``: accumulates the packed parameter gradients into ``grads`` and, unless
-    None, the features' gradient (B, N, C) into ``dfeatures``, from the pooled features' gradient ``dpooled`` and
-    what :func:`abstraction_forward` saved.
+    """``kernels.c: abstraction_backward``: the gradients of one set-abstraction level, accumulated.
+
+    The packed parameter gradients go into ``grads`` and, unless None, the features' gradient (B, N, C) into
+    ``dfeatures``, from the pooled features' gradient ``dpooled`` and what :func:`abstraction_forward` saved.
     """
     arguments = _abstraction_arguments(xyz, features, centroids, groups, radius, widths, params)
     if not lib.abstraction_backward(*arguments, float(eps), pointer(saved), pointer(as_f32(dpooled)), pointer(grads),

@@ -33,6 +33,7 @@ LOSSES = ("train_affordance", "train_orientation", "train_actionability", "train
 
 
 def cpu_model() -> str:
+    """The CPU's model name, from /proc/cpuinfo."""
     for line in Path("/proc/cpuinfo").read_text().splitlines():
         if line.startswith("model name"):
             return line.split(":", 1)[1].strip()
@@ -48,12 +49,14 @@ def run(tree: Path, out: Path) -> list[dict]:
 
 
 def samples(tree: Path, out: Path) -> int:
+    """The training samples a run in ``out`` went through, from its last checkpoint."""
     import torch
 
     return int(torch.load(out / "last.pt", weights_only=True)["samples"]["training"])
 
 
 def main() -> None:
+    """Run the pairs and print each pair's rates and losses."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference", type=Path, required=True, help="a checkout of the reference commit")
     parser.add_argument("--pairs", type=int, default=2)
