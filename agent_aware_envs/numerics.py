@@ -25,15 +25,36 @@ from importlib.metadata import PackageNotFoundError, version
 NUMERICS_FORMAT = 1
 """The schema version of a :class:`Numerics` record."""
 
-NUMPY_DISPATCH = ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR")
-"""numpy's dispatched x86 extensions (its baseline is X86_V2): with all of them off, numpy runs its baseline loops."""
+NUMPY_V2_FEATURES = ("SSSE3", "SSE41", "POPCNT", "SSE42")
+"""The x86-64-v2 extensions, which every x86-64 CPU that runs numpy 2.4's baseline has: numpy 2.3 dispatches them
+(its baseline is SSE3), numpy 2.4 builds its baseline with them."""
+NUMPY_DISPATCH = {
+    "2.3": ("AVX", "F16C", "FMA3", "AVX2", "AVX512F", "AVX512CD", "AVX512_KNL", "AVX512_KNM", "AVX512_SKX",
+            "AVX512_CLX", "AVX512_CNL", "AVX512_ICL", "AVX512_SPR"),
+    "2.4": ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR"),
+}
+"""By numpy release, its dispatched x86 extensions beyond x86-64-v2, by the names it reads from
+``NPY_DISABLE_CPU_FEATURES`` (2.4 groups them by level; a name it does not dispatch makes it warn at import).
+With all of them off, either runs the same x86-64-v2 loops: this suite's part digests come out the same under numpy
+2.3.5 and 2.4.6 so pinned."""
+
+
+def _numpy_dispatch() -> tuple[str, ...]:
+    """:data:`NUMPY_DISPATCH` of the installed numpy, read from its metadata (numpy is not imported)."""
+    try:
+        major, minor = (int(part) for part in version("numpy").split(".")[:2])
+    except (PackageNotFoundError, ValueError):
+        major, minor = 2, 4
+    return NUMPY_DISPATCH["2.4" if (major, minor) >= (2, 4) else "2.3"]
+
+
 PINNED_PATHS = {
     # torch's vectorized kernels (sums, transcendental functions): the build's baseline loops, not AVX2/AVX-512
     "ATEN_CPU_CAPABILITY": "default",
     # MKL, torch's BLAS: its conditional numerical reproducibility branch that gives the same results on every CPU
     "MKL_CBWR": "COMPATIBLE",
-    # numpy: its baseline loops only
-    "NPY_DISABLE_CPU_FEATURES": " ".join(NUMPY_DISPATCH),
+    # numpy: its x86-64-v2 loops only
+    "NPY_DISABLE_CPU_FEATURES": " ".join(_numpy_dispatch()),
     # numpy's OpenBLAS: the SSE4.2 kernels, which every CPU that runs numpy's baseline runs
     "OPENBLAS_CORETYPE": "Nehalem",
 }
@@ -68,7 +89,7 @@ class Numerics:
         mkl: MKL's version and its ``MKL_CBWR`` branch ("AUTO": chosen for this CPU) as the environment sets it
             (MKL reports no branch; it reads the variable at its first call).
         onednn: oneDNN's version and ``ONEDNN_MAX_CPU_ISA`` ("ALL": the best this CPU has).
-        numpy_simd: numpy's dispatched extensions in use (none: its baseline loops only).
+        numpy_simd: numpy's dispatched extensions beyond x86-64-v2 in use (none: the x86-64-v2 loops only).
         openblas: the kernels numpy's OpenBLAS runs (its core type).
         embree: the kernels Open3D's Embree runs (Open3D does not report it: the best of :data:`EMBREE_KERNELS`
             that this CPU has).
@@ -198,7 +219,8 @@ def numerics() -> Numerics:
     cpu, flags = _cpuinfo()
     capability = torch.backends.cpu.get_cpu_capability()
     mkl, onednn = _torch_builds()
-    simd = tuple(feature for feature in __cpu_dispatch__ if __cpu_features__.get(feature))
+    simd = tuple(feature for feature in __cpu_dispatch__
+                 if __cpu_features__.get(feature) and feature not in NUMPY_V2_FEATURES)
     openblas, blas_threads = _openblas()
     embree = next((isa for isa in EMBREE_KERNELS if isa == "sse2" or isa in flags), "sse2")
     keys = (*PINNED_PATHS, "ONEDNN_MAX_CPU_ISA", NATIVE)

@@ -10,7 +10,15 @@ import sys
 import numpy as np
 import pytest
 
-from agent_aware_envs.numerics import NATIVE, NUMERICS_FORMAT, PINNED_PATHS, Numerics, numerics, pin_paths
+from agent_aware_envs.numerics import (
+    NATIVE,
+    NUMERICS_FORMAT,
+    NUMPY_V2_FEATURES,
+    PINNED_PATHS,
+    Numerics,
+    numerics,
+    pin_paths,
+)
 from leaderboard.parts import PARTS, PartDigests, compare, digest, run_parts
 
 CLEAN = {k: v for k, v in os.environ.items() if k not in (*PINNED_PATHS, NATIVE, "ONEDNN_MAX_CPU_ISA")}
@@ -80,3 +88,10 @@ def test_the_parts_run_again_give_the_same_digests_and_compare_part_by_part(tmp_
     assert "same ['physics', 'pose_network']; different none" in lines[1]
     assert "same ['pose_network']; different ['physics']" in lines[2]
     assert set(PARTS) >= set(names)
+
+
+def test_the_numpy_pin_names_what_the_installed_numpy_dispatches_beyond_x86_64_v2():
+    """Every such extension off (numpy 2.3 and 2.4 name them differently), and no name numpy would warn about."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__
+
+    assert set(PINNED_PATHS["NPY_DISABLE_CPU_FEATURES"].split()) == set(__cpu_dispatch__) - set(NUMPY_V2_FEATURES)

@@ -1,4 +1,4 @@
-"""``render_mode="rgb_array"``: SAPIEN's shaded image with a render device, else ray-cast images.
+"""``render_mode="rgb_array"``: SAPIEN's shaded image with a render device, else ray-cast images; ``"sensors"``.
 
 Without one the images are ray-cast and shaded by segmentation (``render_backend="none"`` here, and a hidden device in
 a subprocess).
@@ -130,3 +130,19 @@ def test_gymnasium_record_video_writes_an_mp4(tmp_path):
     env.close()
     (video,) = (tmp_path / "videos").glob("*.mp4")
     assert imageio.get_reader(video).count_frames() == 16  # the reset frame and one per step
+
+
+@pytest.mark.parametrize("render_backend", ["auto", "none"])
+def test_sensors_render_mode_shows_the_robot_cameras_picture(render_backend):
+    """ManiSkill's ``render_mode="sensors"``: the depth camera's view, with a render device and without.
+
+    ``auto`` takes the SAPIEN camera where a render device exists; ``none`` ray-casts.
+    """
+    env, _ = make("AgentAware/OpenOven-v0", render_mode="sensors", render_backend=render_backend)
+    env.reset(seed=0)
+    image = env.render().numpy()
+    config = env.unwrapped.sensor.config
+    assert image.shape == (1, config.height, config.width, 3) and image.dtype == np.uint8
+    seen = (image[0] != np.array(BACKGROUND, dtype=np.uint8)).any(-1)
+    assert seen.mean() > 0.1  # the object and the floor, not an empty frame
+    env.close()

@@ -228,10 +228,10 @@ class ArticulatedObjectEnv(BaseEnv):
         if render_backend == "none" and camera_backend == "sapien":
             raise RuntimeError("camera_backend='sapien' needs a SAPIEN render device (Vulkan) and none was found; "
                                "camera_backend='raycast' (or 'auto') ray-casts the collision geometry instead")
-        if render_backend == "none" and kwargs.get("render_mode") not in (None, "rgb_array"):
+        if render_backend == "none" and kwargs.get("render_mode") not in (None, "rgb_array", "sensors"):
             raise RuntimeError(
                 f"render_mode={kwargs['render_mode']!r} needs a SAPIEN render device (Vulkan) and none was found; "
-                "render_mode='rgb_array' works without one (ray-cast images)"
+                "render_mode='rgb_array' and 'sensors' work without one (ray-cast images)"
             )
         if reconfiguration_freq is None:
             # one new object per episode; on the GPU backend the parallel scenes keep theirs
@@ -758,6 +758,16 @@ class ArticulatedObjectEnv(BaseEnv):
         if self._view is None:
             self._view = RaycastCamera(VIEW_CAMERA, component_bodies(task_bodies(self)))
         image = shade(self._view.capture(look_at(VIEW_EYE, VIEW_TARGET)), VIEW_CAMERA)
+        return torch.from_numpy(image)[None].to(self.device)
+
+    def render_sensors(self):
+        """``render_mode="sensors"``: the robot's depth camera's picture, a (1, H, W, 3) uint8 image.
+
+        Its returns (either camera backend) shaded by segmentation as :meth:`render`'s ray-cast images are: this
+        suite's camera is not one of ManiSkill's sensors, so ManiSkill's own tiling has nothing to show.
+        """
+        sensor = self.sensor
+        image = shade(sensor.camera.capture(sensor.camera_pose()), sensor.config)
         return torch.from_numpy(image)[None].to(self.device)
 
     def step(self, action):
