@@ -93,7 +93,9 @@ def _finish(spec: ObjectSpec, joint, links) -> None:
     stiffness = physics.friction / band
     joint.set_drive_properties(stiffness=stiffness, damping=stiffness * HOLD_TIME_S, force_limit=physics.friction,
                                mode="force")
-    joint.set_drive_velocity_target(np.zeros(1))
+    # SAPIEN's joint takes a float (given an array, numpy 2.3 converts it with a deprecation warning); ManiSkill's
+    # handle an array
+    joint.set_drive_velocity_target(0.0 if isinstance(joint, physx.PhysxArticulationJoint) else np.zeros(1))
     for link in links:
         if link.name == "movable":
             link.disable_gravity = physics.counterbalanced
