@@ -176,3 +176,43 @@ def test_drop_floor_puts_every_point_on_the_robot_or_the_object(backend):
     ground = SEGMENTATION_IDS["ground"]
     assert np.mean(clouds[False][0] == ground) > 0.5
     assert not np.any(clouds[True][0] == ground) and clouds[True][1].sum() > 3 * clouds[False][1].sum()
+
+
+def _maniskill_style_consumer(obs: dict) -> dict:
+    """What code written for ManiSkill's ``pointcloud`` observations reads, in its keys and shapes."""
+    cloud = obs["pointcloud"]
+    xyzw = cloud["xyzw"][0]
+    points = xyzw[xyzw[:, 3] > 0, :3]  # ManiSkill marks the points that are returns with w = 1
+    camera = next(iter(obs["sensor_param"].values()))
+    homogeneous = torch.cat([points, torch.ones(len(points), 1)], dim=1)
+    in_camera = homogeneous @ camera["extrinsic_cv"][0].T
+    pixels = in_camera @ camera["intrinsic_cv"][0].T
+    return dict(points=points, depth=in_camera[:, 2], pixels=pixels[:, :2] / pixels[:, 2:],
+                rgb=cloud["rgb"][0], segmentation=cloud["segmentation"][0, :, 0], qpos=obs["agent"]["qpos"][0],
+                cam2world_gl=camera["cam2world_gl"][0], extrinsic_cv=camera["extrinsic_cv"][0])
+
+
+def test_code_written_for_maniskills_pointcloud_layout_runs_on_the_maniskill_layout():
+    """The same cloud as the suite's layout, in ManiSkill's keys; the camera's parameters project it into its image."""
+    env, base = make("AgentAware/CloseSafe-v0", obs_mode="pointcloud", pointcloud_layout="maniskill")
+    obs, _ = env.reset(seed=2)
+    read = _maniskill_style_consumer(obs)
+    suite_env, _ = make("AgentAware/CloseSafe-v0", obs_mode="pointcloud")
+    suite, _ = suite_env.reset(seed=2)
+    assert torch.equal(read["points"], suite["xyz"][0]) and torch.equal(read["segmentation"].int(), suite["segmentation"][0])
+    config = base.camera_config
+    assert bool((read["depth"] > 0).all())
+    inside = (read["pixels"] >= 0) & (read["pixels"] <= torch.tensor([config.width, config.height]))
+    assert bool(inside.all())  # every point seen through this camera, each at a pixel's centre
+    assert float((read["pixels"] - 0.5 - (read["pixels"] - 0.5).round()).abs().max()) < 0.01
+    to_gl = torch.diag(torch.tensor([1.0, -1.0, -1.0, 1.0]))
+    world_to_camera = torch.linalg.inv(read["cam2world_gl"] @ to_gl)[:3]
+    assert torch.allclose(world_to_camera, read["extrinsic_cv"], atol=1e-5)
+    assert read["rgb"].dtype == torch.uint8 and read["qpos"].shape == (base.agent.robot.dof[0],)
+    assert env.observation_space.contains({key: _numpy(value) for key, value in obs.items()})
+    env.close()
+    suite_env.close()
+
+
+def _numpy(value):
+    return {key: _numpy(entry) for key, entry in value.items()} if isinstance(value, dict) else value.numpy()

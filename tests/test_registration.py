@@ -36,12 +36,14 @@ def test_ten_ids_registered_with_gymnasium_and_maniskill():
 
 OBSERVATIONS = {"state": {"obs_mode": "state"},
                 "pointcloud-raycast": {"obs_mode": "pointcloud", "camera_backend": "raycast"},
-                "pointcloud-sapien": {"obs_mode": "pointcloud", "camera_backend": "sapien"}}
+                "pointcloud-sapien": {"obs_mode": "pointcloud", "camera_backend": "sapien"},
+                "pointcloud-maniskill": {"obs_mode": "pointcloud", "pointcloud_layout": "maniskill"}}
 """Observation modes and camera backends; every id in every mode runs under ``-m slow``. By default: state mode on
-one id per category (open and close in turn), and each point-cloud backend on one task."""
+one id per category (open and close in turn), and each point-cloud backend and ManiSkill's layout on one task."""
 DEFAULT_CHECKS = ("AgentAware/OpenOven-v0-state", "AgentAware/CloseDishwasher-v0-state", "AgentAware/OpenSafe-v0-state",
                   "AgentAware/CloseTable-v0-state", "AgentAware/OpenWashingMachine-v0-state",
-                  "AgentAware/OpenTable-v0-pointcloud-sapien", "AgentAware/CloseWashingMachine-v0-pointcloud-raycast")
+                  "AgentAware/OpenTable-v0-pointcloud-sapien", "AgentAware/CloseWashingMachine-v0-pointcloud-raycast",
+                  "AgentAware/CloseSafe-v0-pointcloud-maniskill")
 
 
 def _check_cases():
@@ -61,7 +63,11 @@ def test_gymnasium_and_sb3_check_env(env_id, observation):
         warnings.simplefilter("ignore")
         gym_check_env(env, skip_render_check=True)
         sb3_check_env(env, warn=False)
-    if obs_mode == "pointcloud":
+    if observation == "pointcloud-maniskill":
+        space, (obs, _) = env.observation_space, env.reset(seed=0)
+        assert list(space.keys()) == ["agent", "extra", "pointcloud", "sensor_param"] and space.contains(obs)
+        assert space["pointcloud"]["xyzw"].shape == (10000, 4) and space["pointcloud"]["rgb"].dtype == np.uint8
+    elif obs_mode == "pointcloud":
         # the space describes the cloud exactly: its shapes, dtypes and bounds
         space, (obs, _) = env.observation_space, env.reset(seed=0)
         assert list(space.keys()) == ["state", "xyz", "normal", "segmentation", "movable_mask"]

@@ -17,8 +17,14 @@ import sapien.physx as physx
 from gymnasium import spaces
 
 from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
+from agent_aware_envs.sensors.render import SEGMENT_COLOURS
 
 CLOUD_KEYS = ("xyz", "normal", "segmentation", "movable_mask")
+POINTCLOUD_LAYOUTS = ("suite", "maniskill")
+"""``pointcloud_layout=`` values: this suite's flat keys, or ManiSkill's nested ``pointcloud`` / ``sensor_param``."""
+MANISKILL_CAMERA = "camera"
+"""The robot's depth camera's name under ``sensor_param`` in ManiSkill's layout."""
+_OPENCV_TO_OPENGL = np.diag([1.0, -1.0, -1.0, 1.0])  # x right, y down, z forward -> x right, y up, z backward
 
 
 def cloud_spaces(num_points: int) -> dict[str, spaces.Box]:
@@ -29,6 +35,43 @@ def cloud_spaces(num_points: int) -> dict[str, spaces.Box]:
         segmentation=spaces.Box(0, max(SEGMENTATION_IDS.values()), shape=(num_points,), dtype=np.int32),
         movable_mask=spaces.Box(0, 1, shape=(num_points,), dtype=np.bool_),
     )
+
+
+def maniskill_layout(cloud: dict[str, np.ndarray], camera_pose: np.ndarray,
+                     config: DepthCameraConfig) -> dict[str, dict[str, np.ndarray]]:
+    """One cloud of :meth:`PointCloudSensor.observe` in ManiSkill's ``pointcloud`` layout, this suite's extras added.
+
+    ``pointcloud``: ``xyzw`` (N, 4) float32, world frame, w = 1 (every point is a return); ``rgb`` (N, 3) uint8, the
+    point's segment colour (the camera measures depth, not colour); ``segmentation`` (N, 1) int16, the ids of
+    :data:`SEGMENTATION_IDS` (ManiSkill's are per actor); and ``normal`` (N, 3), ``movable_mask`` (N,).
+    ``sensor_param[MANISKILL_CAMERA]``: ``extrinsic_cv`` (3, 4), ``cam2world_gl`` (4, 4), ``intrinsic_cv`` (3, 3),
+    float32, from ``camera_pose`` (4, 4, OpenCV axes, camera -> world).
+    """
+    palette = np.zeros((max(SEGMENT_COLOURS) + 1, 3), dtype=np.uint8)
+    for segment, colour in SEGMENT_COLOURS.items():
+        palette[segment] = colour
+    xyz = cloud["xyz"].astype(np.float32)
+    points = dict(xyzw=np.concatenate([xyz, np.ones((len(xyz), 1), dtype=np.float32)], axis=1),
+                  rgb=palette[cloud["segmentation"]], segmentation=cloud["segmentation"].astype(np.int16)[:, None],
+                  normal=cloud["normal"], movable_mask=cloud["movable_mask"])
+    camera = dict(extrinsic_cv=np.linalg.inv(camera_pose)[:3].astype(np.float32),
+                  cam2world_gl=(camera_pose @ _OPENCV_TO_OPENGL).astype(np.float32),
+                  intrinsic_cv=config.intrinsic.astype(np.float32))
+    return dict(pointcloud=points, sensor_param={MANISKILL_CAMERA: camera})
+
+
+def maniskill_cloud_spaces(num_points: int) -> dict[str, spaces.Dict]:
+    """The exact spaces of :func:`maniskill_layout`'s arrays (no batch dimension)."""
+    flat = cloud_spaces(num_points)
+    ids = max(SEGMENTATION_IDS.values())
+    points = spaces.Dict(
+        xyzw=spaces.Box(-np.inf, np.inf, shape=(num_points, 4), dtype=np.float32),
+        rgb=spaces.Box(0, 255, shape=(num_points, 3), dtype=np.uint8),
+        segmentation=spaces.Box(0, ids, shape=(num_points, 1), dtype=np.int16),
+        normal=flat["normal"], movable_mask=flat["movable_mask"])
+    camera = spaces.Dict({name: spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
+                          for name, shape in (("extrinsic_cv", (3, 4)), ("cam2world_gl", (4, 4)), ("intrinsic_cv", (3, 3)))})
+    return dict(pointcloud=points, sensor_param=spaces.Dict({MANISKILL_CAMERA: camera}))
 
 
 def task_bodies(task) -> list[tuple[physx.PhysxRigidBaseComponent, int]]:

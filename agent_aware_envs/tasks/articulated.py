@@ -50,12 +50,15 @@ from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_de
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
 from agent_aware_envs.sensors import (
     CLOUD_KEYS,
+    POINTCLOUD_LAYOUTS,
     DepthCameraConfig,
     PointCloudSensor,
     RaycastCamera,
     SapienDepthCamera,
     cloud_spaces,
     component_bodies,
+    maniskill_cloud_spaces,
+    maniskill_layout,
     task_bodies,
 )
 from agent_aware_envs.sensors.render import VIEW_CAMERA, VIEW_EYE, VIEW_TARGET, look_at, shade
@@ -121,6 +124,13 @@ def _split_like(vector: torch.Tensor, template: dict) -> dict:
     return out
 
 
+def _batched(value, device):
+    """``value`` (an array, or dicts of them) as tensors with a leading num_envs dim of 1, on ``device``."""
+    if isinstance(value, dict):
+        return {key: _batched(entry, device) for key, entry in value.items()}
+    return torch.from_numpy(np.ascontiguousarray(value))[None].to(device)
+
+
 def _flat_state(state: dict) -> torch.Tensor:
     """The state observation (``agent`` and ``extra`` dicts of (N, d) float tensors) as (N, D).
 
@@ -184,6 +194,7 @@ class ArticulatedObjectEnv(BaseEnv):
         joint_physics: str | JointPhysics | None = None,
         camera: DepthCameraConfig | None = None,
         camera_backend: str = "auto",
+        pointcloud_layout: str = "suite",
         robot_uids: str = "mobile_panda_finger",
         obs_mode: str | None = None,
         control_mode: str | None = None,
@@ -216,6 +227,9 @@ class ArticulatedObjectEnv(BaseEnv):
         if camera_backend not in CAMERA_BACKENDS:
             raise ValueError(f"unknown camera_backend {camera_backend!r}; valid camera backends: {list(CAMERA_BACKENDS)}")
         self._camera_backend = camera_backend
+        if pointcloud_layout not in POINTCLOUD_LAYOUTS:
+            raise ValueError(f"unknown pointcloud_layout {pointcloud_layout!r}; valid: {list(POINTCLOUD_LAYOUTS)}")
+        self._pointcloud_layout = pointcloud_layout
         self._sensor: PointCloudSensor | None = None
         self._view: RaycastCamera | None = None
         if num_envs > 1 and not torch.cuda.is_available():
@@ -594,18 +608,23 @@ class ArticulatedObjectEnv(BaseEnv):
                                        {body.entity.per_scene_id: segment for body, segment in bodies})
         return PointCloudSensor(self.camera_config, camera, mount)
 
-    def _observe_cloud(self) -> dict[str, torch.Tensor]:
+    def _observe_cloud(self) -> dict:
+        """The cloud's entries of the observation, each with a leading num_envs dim, in the env's layout."""
         # seeded by episode and step: the same seed gives the same clouds
         rng = np.random.default_rng([int(self._episode_seed[0]), int(self.elapsed_steps[0]), 2])
-        cloud = self.sensor.observe(rng)
-        return {key: torch.from_numpy(cloud[key])[None].to(self.device) for key in CLOUD_KEYS}
+        sensor = self.sensor
+        cloud = sensor.observe(rng)
+        if self._pointcloud_layout == "suite":
+            return {key: torch.from_numpy(cloud[key])[None].to(self.device) for key in CLOUD_KEYS}
+        return _batched(maniskill_layout(cloud, sensor.camera_pose(), sensor.config), self.device)
 
     def get_obs(self, info: dict | None = None, unflattened: bool = False):
         """The observation; other modes than ``pointcloud`` are ManiSkill's.
 
-        In ``pointcloud`` mode: ``state`` (the ``state`` mode's vector; with ``unflattened``, its ``agent`` /
-        ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and ``movable_mask`` (see
-        ``agent_aware_envs.sensors``), each with a leading num_envs dim.
+        In ``pointcloud`` mode, layout ``suite``: ``state`` (the ``state`` mode's vector; with ``unflattened``, its
+        ``agent`` / ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and ``movable_mask`` (see
+        ``agent_aware_envs.sensors``), each with a leading num_envs dim. Layout ``maniskill``: ManiSkill's
+        ``agent``, ``extra``, ``sensor_param`` and ``pointcloud`` dicts (:func:`~agent_aware_envs.sensors.maniskill_layout`).
         """
         if self._obs_mode != "pointcloud":
             return super().get_obs(info, unflattened)
@@ -615,8 +634,8 @@ class ArticulatedObjectEnv(BaseEnv):
     def _flatten_raw_obs(self, obs: Any):
         if self._obs_mode == "state":
             return _flat_state(obs)
-        if self._obs_mode != "pointcloud":
-            return super()._flatten_raw_obs(obs)
+        if self._obs_mode != "pointcloud" or self._pointcloud_layout == "maniskill":
+            return super()._flatten_raw_obs(obs)  # ManiSkill keeps a point-cloud observation's dicts
         state = dict(agent=obs.pop("agent"), extra=obs.pop("extra"))
         return {"state": _flat_state(state), **obs}
 
@@ -624,8 +643,11 @@ class ArticulatedObjectEnv(BaseEnv):
     def single_observation_space(self):
         """ManiSkill's observation space of one sub-scene, with the exact point-cloud spaces in ``pointcloud`` mode."""
         space = BaseEnv.single_observation_space.func(self)
-        if self._obs_mode == "pointcloud":
+        if self._obs_mode == "pointcloud" and self._pointcloud_layout == "suite":
             for key, exact in cloud_spaces(self.camera_config.num_points).items():
+                space[key] = exact
+        elif self._obs_mode == "pointcloud":
+            for key, exact in maniskill_cloud_spaces(self.camera_config.num_points).items():
                 space[key] = exact
         return space
 
