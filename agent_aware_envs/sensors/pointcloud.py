@@ -17,7 +17,7 @@ import sapien.physx as physx
 from gymnasium import spaces
 
 from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
-from agent_aware_envs.sensors.render import SEGMENT_COLOURS
+from agent_aware_envs.sensors.render import segment_palette
 
 CLOUD_KEYS = ("xyz", "normal", "segmentation", "movable_mask")
 POINTCLOUD_LAYOUTS = ("suite", "maniskill")
@@ -47,12 +47,9 @@ def maniskill_layout(cloud: dict[str, np.ndarray], camera_pose: np.ndarray,
     ``sensor_param[MANISKILL_CAMERA]``: ``extrinsic_cv`` (3, 4), ``cam2world_gl`` (4, 4), ``intrinsic_cv`` (3, 3),
     float32, from ``camera_pose`` (4, 4, OpenCV axes, camera -> world).
     """
-    palette = np.zeros((max(SEGMENT_COLOURS) + 1, 3), dtype=np.uint8)
-    for segment, colour in SEGMENT_COLOURS.items():
-        palette[segment] = colour
     xyz = cloud["xyz"].astype(np.float32)
     points = dict(xyzw=np.concatenate([xyz, np.ones((len(xyz), 1), dtype=np.float32)], axis=1),
-                  rgb=palette[cloud["segmentation"]], segmentation=cloud["segmentation"].astype(np.int16)[:, None],
+                  rgb=segment_palette()[cloud["segmentation"]], segmentation=cloud["segmentation"].astype(np.int16)[:, None],
                   normal=cloud["normal"], movable_mask=cloud["movable_mask"])
     camera = dict(extrinsic_cv=np.linalg.inv(camera_pose)[:3].astype(np.float32),
                   cam2world_gl=(camera_pose @ _OPENCV_TO_OPENGL).astype(np.float32),

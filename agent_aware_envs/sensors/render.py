@@ -41,6 +41,14 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return pose
 
 
+def segment_palette() -> np.ndarray:
+    """(segments, 3) uint8: row i the colour of segmentation id i (:data:`SEGMENT_COLOURS`)."""
+    palette = np.zeros((max(SEGMENT_COLOURS) + 1, 3), dtype=np.uint8)
+    for segment, colour in SEGMENT_COLOURS.items():
+        palette[segment] = colour
+    return palette
+
+
 def shade(hits: DepthReturns, config: DepthCameraConfig) -> np.ndarray:
     """An (H, W, 3) uint8 image of ray-cast returns.
 
@@ -54,8 +62,5 @@ def shade(hits: DepthReturns, config: DepthCameraConfig) -> np.ndarray:
         points = hits.points(pixels)
         rays = hits.directions[pixels] / np.linalg.norm(hits.directions[pixels], axis=1, keepdims=True)
         light = 0.35 + 0.65 * np.abs((points["normal"] * rays).sum(-1))
-        palette = np.zeros((max(SEGMENT_COLOURS) + 1, 3), dtype=np.float32)
-        for segment, colour in SEGMENT_COLOURS.items():
-            palette[segment] = colour
-        image[pixels] = palette[points["segmentation"]] * light[:, None]
+        image[pixels] = segment_palette()[points["segmentation"]] * light[:, None]
     return image.clip(0, 255).astype(np.uint8).reshape(config.height, config.width, 3)

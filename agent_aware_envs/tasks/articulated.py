@@ -615,7 +615,7 @@ class ArticulatedObjectEnv(BaseEnv):
         sensor = self.sensor
         cloud = sensor.observe(rng)
         if self._pointcloud_layout == "suite":
-            return {key: torch.from_numpy(cloud[key])[None].to(self.device) for key in CLOUD_KEYS}
+            return _batched({key: cloud[key] for key in CLOUD_KEYS}, self.device)
         return _batched(maniskill_layout(cloud, sensor.camera_pose(), sensor.config), self.device)
 
     def get_obs(self, info: dict | None = None, unflattened: bool = False):
