@@ -79,7 +79,7 @@ def test_unknown_kwarg_is_rejected():
 
 
 def test_a_viewer_without_render_device_is_a_clear_error():
-    with pytest.raises(RuntimeError, match="needs a SAPIEN render device.*'rgb_array' works without one"):
+    with pytest.raises(RuntimeError, match="needs a SAPIEN render device.*'rgb_array' and 'sensors' work without one"):
         gym.make("AgentAware/OpenOven-v0", render_mode="human", render_backend="none")
 
 
