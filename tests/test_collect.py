@@ -90,6 +90,25 @@ def test_the_clouds_are_regenerated_from_the_records_and_checked(tmp_path):
         regenerate_clouds(collection, [0], write=False)
 
 
+def test_an_unfinished_shard_keeps_its_references_for_another_cpu(tmp_path):
+    from baselines.affordance.collect import regenerate_clouds, run_collection_episode
+    from baselines.affordance.references import load_references
+
+    config = CollectConfig(task="open", robot="floating_finger", episodes=2, shard_size=2, seed=30)
+    collection = Collection.create(tmp_path, config)
+    envs: dict = {}
+    collection.save_episode(0, 0, run_collection_episode(config, 0, envs))
+    for env in envs.values():
+        env.close()
+    assert list(load_references(collection.references_path(0))) == [0]
+    # handed over before the shard finished: the records and references only, on a CPU that rounds differently
+    shutil.rmtree(tmp_path / "clouds")
+    records = collection.records_path(0)
+    records.write_text(json.dumps({**json.loads(records.read_text()), "cloud_sha256": "0" * 64}) + "\n")
+    done = regenerate_clouds(collection, [0], write=False)
+    assert (done.identical, done.within_tolerance) == (0, 1)
+
+
 def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
     command = [sys.executable, "-m", "aae", "collect", "--task", "open", "--robot", "floating_finger",
                "--episodes", "2", "--shard-size", "1", "--out", str(tmp_path)]

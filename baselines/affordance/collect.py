@@ -17,7 +17,7 @@ episodes are grouped into shards of ``shard_size``. A run's folder is a dataset:
   ``records/shard-K.jsonl`` (one JSON line per episode: seeds, task, pose, start, target,
   reward, reach flag, the feasibility check's verdict, and the SHA-256 of its cloud),
   ``reference/shard-K.npz`` (what its clouds are checked against on another CPU,
-  :mod:`baselines.affordance.references`) and ``manifest.json`` (per finished shard, its
+  :mod:`baselines.affordance.references`; written with each episode, so an unfinished shard has them too) and ``manifest.json`` (per finished shard, its
   records' SHA-256, counts, and the CPU and code paths it was collected on,
   :mod:`agent_aware_envs.numerics`);
 - what is regenerated from the seeds: ``clouds/`` (each episode's camera cloud, which
@@ -423,10 +423,17 @@ class Collection:
         return [i for i in self.shard_episodes(shard) if i not in have]
 
     def save_episode(self, shard: int, episode: int, record: dict) -> None:
-        """Write ``record`` of episode ``episode``: its cloud into the cache, then its line, flushed to disk."""
+        """Write ``record`` of episode ``episode``: its cloud into the cache, its reference, then its line, flushed.
+
+        The reference goes beside the records before the line does: a shard left unfinished by a handover keeps
+        them, and another CPU then checks its clouds as it checks a finished shard's.
+        """
         staging = self.directory / "clouds" / f"shard-{shard:05d}"
         staging.mkdir(parents=True, exist_ok=True)
-        _atomic_save(staging / f"ep-{episode:07d}.npz", {key: record[key] for key in CLOUD_KEYS})
+        cloud = {key: record[key] for key in CLOUD_KEYS}
+        _atomic_save(staging / f"ep-{episode:07d}.npz", cloud)
+        references = {**load_references(self.references_path(shard)), episode: CloudReference.of(cloud)}
+        save_references(self.references_path(shard), sorted(references), [references[k] for k in sorted(references)])
         append_json_line(self.records_path(shard), record_line(record))
 
     def finish_shard(self, shard: int) -> None:

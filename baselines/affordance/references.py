@@ -3,7 +3,7 @@
 A record keeps its cloud's SHA-256 (float16 bytes): a cloud regenerated on the machine that collected it has
 the same bytes. On another CPU the ray caster's inputs may round differently in their last bits, and one
 float16 value in thousands may then round to its neighbour: the bytes differ, the cloud does not, for training.
-So each finished shard also keeps, per episode, a :class:`CloudReference` (``reference/shard-K.npz``, committed
+So each shard also keeps, per episode, a :class:`CloudReference` (``reference/shard-K.npz``, committed
 beside the records): the cloud's point count, its movable count, the mean of its points, and
 :data:`REFERENCE_SAMPLES` of its points with their normals, evenly spaced through the cloud. A regenerated cloud
 whose bytes differ is accepted when it matches its reference within :class:`CloudTolerance`; otherwise the error
