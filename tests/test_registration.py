@@ -15,6 +15,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import agent_aware_envs
 from agent_aware_envs.objects.physics import JointPhysics, resolve_joint_physics
+from agent_aware_envs.sensors import DepthCameraConfig
 from agent_aware_envs.tasks.envs import ProtocolTimeLimit
 from agent_aware_envs.wrappers import NumpyGymWrapper, make_numpy_env
 
@@ -34,16 +35,23 @@ def test_ten_ids_registered_with_gymnasium_and_maniskill():
         assert REGISTERED_ENVS[env_id].asset_download_ids == []
 
 
+IMAGE_MODES = ("rgbd", "rgb", "depth", "segmentation", "position", "rgb+depth+segmentation+position", "sensor_data",
+               "rgb+state", "depth+state_dict")
+"""The image modes checked: each named one, each texture alone, all four, and each way of adding the state."""
+IMAGE_CAMERA = DepthCameraConfig(width=80, height=72)
 OBSERVATIONS = {"state": {"obs_mode": "state"},
                 "pointcloud-raycast": {"obs_mode": "pointcloud", "camera_backend": "raycast"},
                 "pointcloud-sapien": {"obs_mode": "pointcloud", "camera_backend": "sapien"},
-                "pointcloud-maniskill": {"obs_mode": "pointcloud", "pointcloud_layout": "maniskill"}}
+                "pointcloud-maniskill": {"obs_mode": "pointcloud", "pointcloud_layout": "maniskill"},
+                **{f"images-{mode}": {"obs_mode": mode, "camera": IMAGE_CAMERA} for mode in IMAGE_MODES}}
 """Observation modes and camera backends; every id in every mode runs under ``-m slow``. By default: state mode on
-one id per category (open and close in turn), and each point-cloud backend and ManiSkill's layout on one task."""
+one id per category (open and close in turn), each point-cloud backend and ManiSkill's layout on one task, and three
+image modes on one task each."""
 DEFAULT_CHECKS = ("AgentAware/OpenOven-v0-state", "AgentAware/CloseDishwasher-v0-state", "AgentAware/OpenSafe-v0-state",
                   "AgentAware/CloseTable-v0-state", "AgentAware/OpenWashingMachine-v0-state",
                   "AgentAware/OpenTable-v0-pointcloud-sapien", "AgentAware/CloseWashingMachine-v0-pointcloud-raycast",
-                  "AgentAware/CloseSafe-v0-pointcloud-maniskill")
+                  "AgentAware/CloseSafe-v0-pointcloud-maniskill", "AgentAware/OpenDishwasher-v0-images-rgbd",
+                  "AgentAware/CloseOven-v0-images-sensor_data", "AgentAware/OpenWashingMachine-v0-images-rgb+state")
 
 
 def _check_cases():
@@ -67,6 +75,9 @@ def test_gymnasium_and_sb3_check_env(env_id, observation):
         space, (obs, _) = env.observation_space, env.reset(seed=0)
         assert list(space.keys()) == ["agent", "extra", "pointcloud", "sensor_param"] and space.contains(obs)
         assert space["pointcloud"]["xyzw"].shape == (10000, 4) and space["pointcloud"]["rgb"].dtype == np.uint8
+    elif observation.startswith("images"):
+        space, (obs, _) = env.observation_space, env.reset(seed=0)
+        assert set(space["sensor_data"]["camera"].keys()) == set(obs["sensor_data"]["camera"]) and space.contains(obs)
     elif obs_mode == "pointcloud":
         # the space describes the cloud exactly: its shapes, dtypes and bounds
         space, (obs, _) = env.observation_space, env.reset(seed=0)

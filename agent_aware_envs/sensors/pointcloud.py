@@ -16,7 +16,7 @@ import numpy as np
 import sapien.physx as physx
 from gymnasium import spaces
 
-from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig
+from agent_aware_envs.sensors.camera import SEGMENTATION_IDS, DepthCameraConfig, DepthReturns
 from agent_aware_envs.sensors.render import segment_palette
 
 CLOUD_KEYS = ("xyz", "normal", "segmentation", "movable_mask")
@@ -51,10 +51,25 @@ def maniskill_layout(cloud: dict[str, np.ndarray], camera_pose: np.ndarray,
     points = dict(xyzw=np.concatenate([xyz, np.ones((len(xyz), 1), dtype=np.float32)], axis=1),
                   rgb=segment_palette()[cloud["segmentation"]], segmentation=cloud["segmentation"].astype(np.int16)[:, None],
                   normal=cloud["normal"], movable_mask=cloud["movable_mask"])
+    return dict(pointcloud=points, sensor_param=camera_parameters(camera_pose, config))
+
+
+def camera_parameters(camera_pose: np.ndarray, config: DepthCameraConfig) -> dict[str, dict[str, np.ndarray]]:
+    """ManiSkill's ``sensor_param`` of the robot's camera at ``camera_pose`` (4, 4, OpenCV axes, camera -> world).
+
+    ``{MANISKILL_CAMERA: {extrinsic_cv (3, 4), cam2world_gl (4, 4), intrinsic_cv (3, 3)}}``, float32.
+    """
     camera = dict(extrinsic_cv=np.linalg.inv(camera_pose)[:3].astype(np.float32),
                   cam2world_gl=(camera_pose @ _OPENCV_TO_OPENGL).astype(np.float32),
                   intrinsic_cv=config.intrinsic.astype(np.float32))
-    return dict(pointcloud=points, sensor_param={MANISKILL_CAMERA: camera})
+    return {MANISKILL_CAMERA: camera}
+
+
+def camera_parameter_spaces() -> spaces.Dict:
+    """The exact space of :func:`camera_parameters` (no batch dimension)."""
+    camera = spaces.Dict({name: spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
+                          for name, shape in (("extrinsic_cv", (3, 4)), ("cam2world_gl", (4, 4)), ("intrinsic_cv", (3, 3)))})
+    return spaces.Dict({MANISKILL_CAMERA: camera})
 
 
 def maniskill_cloud_spaces(num_points: int) -> dict[str, spaces.Dict]:
@@ -66,9 +81,7 @@ def maniskill_cloud_spaces(num_points: int) -> dict[str, spaces.Dict]:
         rgb=spaces.Box(0, 255, shape=(num_points, 3), dtype=np.uint8),
         segmentation=spaces.Box(0, ids, shape=(num_points, 1), dtype=np.int16),
         normal=flat["normal"], movable_mask=flat["movable_mask"])
-    camera = spaces.Dict({name: spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
-                          for name, shape in (("extrinsic_cv", (3, 4)), ("cam2world_gl", (4, 4)), ("intrinsic_cv", (3, 3)))})
-    return dict(pointcloud=points, sensor_param=spaces.Dict({MANISKILL_CAMERA: camera}))
+    return dict(pointcloud=points, sensor_param=camera_parameter_spaces())
 
 
 def task_bodies(task) -> list[tuple[physx.PhysxRigidBaseComponent, int]]:
@@ -109,6 +122,11 @@ class PointCloudSensor:
         """(4, 4) camera frame (OpenCV axes) -> world, now."""
         return self._mount() @ self._mount_pose
 
+    def capture(self, rng: np.random.Generator) -> DepthReturns:
+        """One depth image's returns from where the camera is now, with the config's ``depth_noise`` drawn by ``rng``."""
+        hits = self.camera.capture(self.camera_pose())
+        return hits if self.config.depth_noise is None else self.config.depth_noise.apply(hits, rng)
+
     def observe(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """One cloud of N points, as arrays keyed by name.
 
@@ -117,9 +135,7 @@ class PointCloudSensor:
         depth range.
         """
         config = self.config
-        hits = self.camera.capture(self.camera_pose())
-        if config.depth_noise is not None:
-            hits = config.depth_noise.apply(hits, rng)
+        hits = self.capture(rng)
         returned = hits.valid & (hits.segmentation != SEGMENTATION_IDS["ground"]) if config.drop_floor else hits.valid
         valid = np.flatnonzero(returned)
         if len(valid) == 0:

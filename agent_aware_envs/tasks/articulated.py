@@ -15,6 +15,7 @@ import numpy as np
 import sapien
 import sapien.physx as physx
 import torch
+from gymnasium import spaces
 from gymnasium.utils import seeding
 from mani_skill.agents.base_agent import BaseAgent
 from mani_skill.envs.sapien_env import BaseEnv
@@ -50,13 +51,21 @@ from agent_aware_envs.protocols import get_protocol, moved_toward_target, per_de
 from agent_aware_envs.robots.agents import ARM_REST, ROBOTS
 from agent_aware_envs.sensors import (
     CLOUD_KEYS,
+    MANISKILL_CAMERA,
     POINTCLOUD_LAYOUTS,
+    STATE_PARTS,
+    TEXTURES,
     DepthCameraConfig,
     PointCloudSensor,
     RaycastCamera,
     SapienDepthCamera,
+    camera_images,
+    camera_parameter_spaces,
+    camera_parameters,
     cloud_spaces,
     component_bodies,
+    image_mode_textures,
+    image_spaces,
     maniskill_cloud_spaces,
     maniskill_layout,
     task_bodies,
@@ -131,6 +140,24 @@ def _batched(value, device):
     return torch.from_numpy(np.ascontiguousarray(value))[None].to(device)
 
 
+OBS_MODES = ("state", "state_dict", "none", "pointcloud", "sensor_data", "rgbd")
+"""The obs modes by name; the image modes join :data:`~agent_aware_envs.sensors.TEXTURES` with ``+`` besides."""
+MAX_IMAGE_DEPTH_M = np.iinfo(np.int16).max / 1000
+"""The farthest depth an image mode's int16 millimetres hold (m)."""
+
+
+def _image_textures(obs_mode: str) -> tuple[str, ...] | None:
+    """The textures of an image obs mode, None for the other modes; ``ValueError`` naming the valid modes."""
+    if obs_mode in ("state", "state_dict", "none", "pointcloud"):
+        return None
+    textures = image_mode_textures(obs_mode)
+    if textures is None:
+        raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {list(OBS_MODES)}, or the camera's "
+                         f"textures {list(TEXTURES)} joined by '+' (e.g. 'rgb+depth'), optionally with one of "
+                         f"{list(STATE_PARTS)}")
+    return textures
+
+
 def _flat_state(state: dict) -> torch.Tensor:
     """The state observation (``agent`` and ``extra`` dicts of (N, d) float tensors) as (N, D).
 
@@ -176,7 +203,9 @@ class ArticulatedObjectEnv(BaseEnv):
     """
 
     SUPPORTED_ROBOTS = list(ROBOTS)
-    SUPPORTED_OBS_MODES = ["state", "state_dict", "pointcloud"]
+    SUPPORTED_OBS_MODES = ["state", "state_dict", "none", "sensor_data", "any_textures", "pointcloud"]
+    """ManiSkill's: ``any_textures`` stands for the image modes, textures of :data:`~agent_aware_envs.sensors.TEXTURES`
+    joined by ``+`` (``rgbd`` is ``rgb+depth``; see :mod:`agent_aware_envs.sensors.images`)."""
     SUPPORTED_REWARD_MODES = ["normalized_dense", "dense", "sparse", "none"]
     CATEGORY: str = "oven"
     TASK: str = "open"
@@ -212,18 +241,21 @@ class ArticulatedObjectEnv(BaseEnv):
         modes = ROBOTS[robot_uids].control_modes()
         if control_mode is not None and control_mode not in modes:
             raise ValueError(f"unknown control mode {control_mode!r} for {robot_uids}; valid control modes: {modes}")
-        if obs_mode is not None and obs_mode not in self.SUPPORTED_OBS_MODES:
-            raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {self.SUPPORTED_OBS_MODES}")
+        self._image_textures = None if obs_mode is None else _image_textures(obs_mode)
         self._asset_options = (asset_joint, asset_front, asset_convex_threshold)
         if joint_physics is not None:
             resolve_joint_physics(joint_physics, "revolute")  # a bad name fails here, naming the valid ones
         self._joint_physics = joint_physics
         self._models = self._asset_models(asset_source, asset_ids, asset_path)
-        if obs_mode == "pointcloud" and num_envs > 1:
-            raise ValueError("obs_mode='pointcloud' ray-casts one scene; use num_envs=1 and worker processes for more")
+        if (obs_mode == "pointcloud" or self._image_textures is not None) and num_envs > 1:
+            raise ValueError(f"obs_mode={obs_mode!r} captures the robot's camera in one scene; use num_envs=1 and "
+                             "worker processes for more")
         self.camera_config = DepthCameraConfig() if camera is None else camera
         if not isinstance(self.camera_config, DepthCameraConfig):
             raise TypeError(f"camera must be a DepthCameraConfig, got {type(camera).__name__}")
+        if self._image_textures is not None and self.camera_config.far > MAX_IMAGE_DEPTH_M:
+            raise ValueError(f"obs_mode={obs_mode!r} gives depth in int16 millimetres, up to {MAX_IMAGE_DEPTH_M} m; "
+                             f"the camera's far is {self.camera_config.far} m")
         if camera_backend not in CAMERA_BACKENDS:
             raise ValueError(f"unknown camera_backend {camera_backend!r}; valid camera backends: {list(CAMERA_BACKENDS)}")
         self._camera_backend = camera_backend
@@ -619,17 +651,34 @@ class ArticulatedObjectEnv(BaseEnv):
         return _batched(maniskill_layout(cloud, sensor.camera_pose(), sensor.config), self.device)
 
     def get_obs(self, info: dict | None = None, unflattened: bool = False):
-        """The observation; other modes than ``pointcloud`` are ManiSkill's.
+        """The observation; the ``state``, ``state_dict`` and ``none`` modes are ManiSkill's.
 
         In ``pointcloud`` mode, layout ``suite``: ``state`` (the ``state`` mode's vector; with ``unflattened``, its
         ``agent`` / ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and ``movable_mask`` (see
         ``agent_aware_envs.sensors``), each with a leading num_envs dim. Layout ``maniskill``: ManiSkill's
         ``agent``, ``extra``, ``sensor_param`` and ``pointcloud`` dicts (:func:`~agent_aware_envs.sensors.maniskill_layout`).
+        The image modes: ManiSkill's ``agent`` and ``extra`` (or ``state``), ``sensor_param`` and ``sensor_data`` dicts of
+        the robot's camera (:mod:`agent_aware_envs.sensors.images`).
         """
-        if self._obs_mode != "pointcloud":
+        if self._image_textures is not None:
+            obs = {**self._get_obs_state_dict(self.get_info() if info is None else info), **self._observe_images()}
+        elif self._obs_mode == "pointcloud":
+            obs = {**self._get_obs_state_dict(self.get_info() if info is None else info), **self._observe_cloud()}
+        else:
             return super().get_obs(info, unflattened)
-        obs = {**self._get_obs_state_dict(self.get_info() if info is None else info), **self._observe_cloud()}
         return obs if unflattened else self._flatten_raw_obs(obs)
+
+    def _observe_images(self) -> dict:
+        """ManiSkill's ``sensor_param`` and ``sensor_data`` of the robot's camera, each with a leading num_envs dim.
+
+        The images are :func:`~agent_aware_envs.sensors.camera_images` of one capture, its depth noise drawn as the
+        clouds' is.
+        """
+        rng = np.random.default_rng([int(self._episode_seed[0]), int(self.elapsed_steps[0]), 2])
+        sensor = self.sensor
+        images = camera_images(sensor.capture(rng), sensor.config, self._image_textures)
+        parameters = camera_parameters(sensor.camera_pose(), sensor.config)
+        return _batched(dict(sensor_param=parameters, sensor_data={MANISKILL_CAMERA: images}), self.device)
 
     def _flatten_raw_obs(self, obs: Any):
         if self._obs_mode == "state":
@@ -641,14 +690,24 @@ class ArticulatedObjectEnv(BaseEnv):
 
     @functools.cached_property
     def single_observation_space(self):
-        """ManiSkill's observation space of one sub-scene, with the exact point-cloud spaces in ``pointcloud`` mode."""
+        """ManiSkill's observation space of one sub-scene, with the camera's exact spaces in ``pointcloud`` and image modes.
+
+        Each exact space replaces the inferred one of its key where the observation holds the key (a wrapper that
+        changed the observation calls ManiSkill's ``update_obs_space``, and the keys it dropped stay out).
+        """
         space = BaseEnv.single_observation_space.func(self)
         if self._obs_mode == "pointcloud" and self._pointcloud_layout == "suite":
-            for key, exact in cloud_spaces(self.camera_config.num_points).items():
-                space[key] = exact
+            exact = cloud_spaces(self.camera_config.num_points)
         elif self._obs_mode == "pointcloud":
-            for key, exact in maniskill_cloud_spaces(self.camera_config.num_points).items():
-                space[key] = exact
+            exact = maniskill_cloud_spaces(self.camera_config.num_points)
+        elif self._image_textures is not None:
+            exact = dict(sensor_param=camera_parameter_spaces(), sensor_data=spaces.Dict(
+                {MANISKILL_CAMERA: image_spaces(self.camera_config, self._image_textures)}))
+        else:
+            exact = {}
+        for key, key_space in exact.items():
+            if key in space.spaces:
+                space[key] = key_space
         return space
 
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
