@@ -48,7 +48,7 @@ def test_torch_and_batched_actions_are_accepted(oven):
         (dict(protocol="fast"), ["'fast'", "sample", "full", "vatmart"]),
         (dict(robot_uids="ur5"), ["'ur5'", "mobile_panda_finger", "floating_finger"]),
         (dict(control_mode="pd_ee_pose"), ["'pd_ee_pose'", "pi_joint_vel", "pi_joint_vel_normalized"]),
-        (dict(obs_mode="rgbd"), ["'rgbd'", "state", "state_dict"]),
+        (dict(obs_mode="rgb+normals"), ["'rgb+normals'", "state", "state_dict", "pointcloud", "rgbd", "depth"]),
         (dict(joint_physics="heavy"), ["'heavy'", "calibrated", "paper", "paper-balanced", "damping-weighted"]),
         (dict(joint_physics=3.0), ["float", "paper", "JointPhysics"]),
     ],

@@ -46,8 +46,8 @@ RAW_TEXTURES = ("Color", "PositionSegmentation")
 def image_mode_textures(obs_mode: str) -> tuple[str, ...] | None:
     """The textures an image obs mode asks for, in :data:`TEXTURES` order (``()``: ``sensor_data``'s raw ones).
 
-    None for a mode that is not an image mode (``state``, ``pointcloud``, ...). Raises ``ValueError`` naming the
-    valid textures for one this camera does not give.
+    None for a mode that is not an image mode (``state``, ``pointcloud``, ...). Raises ``ValueError`` naming a part
+    that is no texture, and the valid textures for one this camera does not give.
     """
     parts = obs_mode.split("+")
     if obs_mode in NAMED_MODES:
@@ -60,8 +60,7 @@ def image_mode_textures(obs_mode: str) -> tuple[str, ...] | None:
             raise ValueError(f"obs_mode {obs_mode!r}: the robot's camera has no {part!r} texture "
                              f"({REFUSED_TEXTURES[part]}); its textures: {list(TEXTURES)}")
         if part not in TEXTURES and part not in STATE_PARTS and part != "rgbd":
-            raise ValueError(f"obs_mode {obs_mode!r}: unknown part {part!r}; join textures {list(TEXTURES)} with '+', "
-                             f"optionally with one of {list(STATE_PARTS)}")
+            raise ValueError(f"obs_mode {obs_mode!r}: unknown part {part!r}")
         textures |= set(NAMED_MODES.get(part, (part,)))
     return tuple(texture for texture in TEXTURES if texture in textures)
 

@@ -150,11 +150,14 @@ def _image_textures(obs_mode: str) -> tuple[str, ...] | None:
     """The textures of an image obs mode, None for the other modes; ``ValueError`` naming the valid modes."""
     if obs_mode in ("state", "state_dict", "none", "pointcloud"):
         return None
-    textures = image_mode_textures(obs_mode)
+    valid = (f"valid obs modes: {list(OBS_MODES)}, or the camera's textures {list(TEXTURES)} joined by '+' "
+             f"(e.g. 'rgb+depth'), optionally with one of {list(STATE_PARTS)}")
+    try:
+        textures = image_mode_textures(obs_mode)
+    except ValueError as error:
+        raise ValueError(f"{error}; {valid}") from None
     if textures is None:
-        raise ValueError(f"unknown obs_mode {obs_mode!r}; valid obs modes: {list(OBS_MODES)}, or the camera's "
-                         f"textures {list(TEXTURES)} joined by '+' (e.g. 'rgb+depth'), optionally with one of "
-                         f"{list(STATE_PARTS)}")
+        raise ValueError(f"unknown obs_mode {obs_mode!r}; {valid}")
     return textures
 
 
