@@ -1,7 +1,7 @@
 """Visual RL on this suite: Stable-Baselines3's PPO learns from the robot camera's images, on the CPU.
 
-The floating finger (6 joint velocities) must close a table's drawer. The state holds the finger's joints and the
-drawer's opening, not where the table stands (it is placed anew each episode), so the policy finds it in the
+The floating finger (6 joint velocities) must close a table's door or drawer. The state holds the finger's joints and
+the part's opening, not where the table stands (it is placed anew each episode), so the policy finds it in the
 picture: ``obs_mode="rgb"`` of a small camera, flattened by ManiSkill's ``FlattenRGBDObservationWrapper`` (as its
 own PPO baseline on RGB does) into ``rgb`` (H, W, 3) uint8 for a CNN and ``state`` for an MLP. Training reward: the
 env's ``normalized_dense`` (progress toward the target, plus 1 on success, halved) plus a reaching term
@@ -10,7 +10,7 @@ env's ``normalized_dense`` (progress toward the target, plus 1 on success, halve
 At the end the trained policy (deterministic) and a random policy run the same unseen episodes, and ManiSkill's
 ``RecordEpisode`` saves the trained policy's first ones as videos with the reward and success on each frame::
 
-    .venv/bin/python examples/visual_ppo.py --steps 200000 --out results/visual_ppo
+    .venv/bin/python examples/visual_ppo.py --steps 250000 --out results/visual_ppo
 
 writes ``results/visual_ppo/results.json`` (both policies' success rates and returns, the settings, the CPU),
 ``model.zip`` and ``video/*.mp4``.
@@ -48,57 +48,61 @@ class VisualPPOConfig:
         steps: environment steps of training.
         n_steps, batch_size, epochs, learning_rate: PPO's rollout length, minibatch, epochs per rollout, step size.
         evaluation_episodes: unseen episodes each policy runs at the end; video_episodes of them are recorded.
-        reach_weight, reach_scale_m: :class:`ReachShaping`'s weight and distance scale (m) in training (the
-            evaluation counts the env's success only).
+        reach_weight: :class:`ReachShaping`'s weight, per metre, in training (the evaluation counts the env's
+            success only).
         seed: PPO's and the training env's seed.
     """
 
     env_id: str = "AgentAware/CloseTable-v0"
     robot: str = "floating_finger"
     image_size: int = 64
-    episode_steps: int = 250
-    steps: int = 200_000
+    episode_steps: int = 400
+    steps: int = 250_000
     n_steps: int = 1000
     batch_size: int = 250
     epochs: int = 4
     learning_rate: float = 3e-4
     evaluation_episodes: int = 50
     video_episodes: int = 3
-    reach_weight: float = 0.5
-    reach_scale_m: float = 1.0
+    reach_weight: float = 1.0
     seed: int = 0
 
 
 class ReachShaping(gym.Wrapper):
-    """Adds ``weight * (1 - tanh(d / scale))`` to the reward, d the finger tip's distance (m) to the movable part.
+    """Adds ``weight * (d_before - d_after)`` to each step's reward, d the finger tip's distance (m) to the movable part.
 
-    The env's own reward pays only once the part moves, which random actions seldom make it do; as ManiSkill's
-    dense rewards do, this one pays for reaching first (its scale is the finger's start, 1.3 to 2.9 m away, not
-    ManiSkill's table-top 0.2 m). The part is the camera's cloud of it at reset, carried along
-    with the part's link. Privileged, for training only: the policy still sees the images and the state.
+    The env's own reward pays only once the part moves, which random actions seldom make it do. This term pays for
+    coming nearer, the same per metre at any distance (the finger starts 1.3 to 2.9 m away), and sums over an
+    episode to the distance covered: a potential-based shaping, which leaves the best policy of the env's reward the
+    best (Ng, Harada and Russell, 1999). The part is the camera's cloud of it at reset, carried along with the
+    part's link. Privileged, for training only: the policy still sees the images and the state.
     """
 
-    def __init__(self, env: gym.Env, weight: float = 0.5, scale: float = 1.0):
+    def __init__(self, env: gym.Env, weight: float = 1.0):
         super().__init__(env)
-        self.weight, self.scale = weight, scale
+        self.weight = weight
 
     def reset(self, **kwargs):
         """The env's reset; the movable part's points as the camera sees them now."""
         obs, info = self.env.reset(**kwargs)
-        base = self.env.unwrapped
-        cloud = base.sensor.observe(np.random.default_rng(0))
+        cloud = self.env.unwrapped.sensor.observe(np.random.default_rng(0))
         self._points = cloud["xyz"][cloud["movable_mask"]].astype(np.float64)
         self._start = self._link_pose()
+        self._distance = self.distance()
         return obs, info
 
     def step(self, action):
         """The env's step, the reaching term added to its reward."""
         obs, reward, terminated, truncated, info = self.env.step(action)
+        before, self._distance = self._distance, self.distance()
+        return obs, reward + self.weight * (before - self._distance), terminated, truncated, info
+
+    def distance(self) -> float:
+        """The finger tip's distance (m) to the nearest point of the movable part, now."""
         moved = self._link_pose() @ np.linalg.inv(self._start)
         points = self._points @ moved[:3, :3].T + moved[:3, 3]
         tip = self.env.unwrapped.agent.ee_link.pose.p[0].numpy().astype(np.float64)
-        distance = float(np.min(np.linalg.norm(points - tip, axis=1))) if len(points) else 0.0
-        return obs, reward + self.weight * (1.0 - np.tanh(distance / self.scale)), terminated, truncated, info
+        return float(np.min(np.linalg.norm(points - tip, axis=1))) if len(points) else 0.0
 
     def _link_pose(self) -> np.ndarray:
         return self.env.unwrapped.object.links_map["movable"].pose.to_transformation_matrix()[0].numpy().astype(np.float64)
@@ -117,7 +121,7 @@ def make_env(config: VisualPPOConfig, video_dir: Path | None = None, shaped: boo
                    control_mode="pi_joint_vel_normalized", reward_mode="normalized_dense",
                    max_episode_steps=config.episode_steps, render_mode="rgb_array" if video_dir else None)
     if shaped:
-        env = ReachShaping(env, config.reach_weight, config.reach_scale_m)
+        env = ReachShaping(env, config.reach_weight)
     env = FlattenRGBDObservationWrapper(env, rgb=True, depth=False, state=True)
     if video_dir is not None:
         env = RecordEpisode(env, str(video_dir), save_trajectory=False, info_on_video=True,

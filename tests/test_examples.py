@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
@@ -32,20 +33,36 @@ def test_visual_ppo_trains_evaluates_and_films_the_policy(tmp_path):
     env.close()
 
 
-def test_the_reaching_term_pays_more_the_nearer_the_finger_is_to_the_part():
+def test_the_reaching_term_pays_the_distance_the_finger_comes_nearer_to_the_part():
     config = visual_ppo.VisualPPOConfig(episode_steps=200)
     shaped, plain = visual_ppo.make_env(config, shaped=True), visual_ppo.make_env(config)
-    terms = []
     for env in (shaped, plain):
         env.reset(seed=4)
-    for _ in range(150):  # straight at the object: the finger starts pointing at the world origin
-        base = plain.unwrapped
-        heading = -np.asarray(base.agent.robot.get_qpos()[0, :2].numpy(), dtype=np.float64)
+    task = shaped.unwrapped
+    shaping = next(wrapper for wrapper in _stack(shaped) if isinstance(wrapper, visual_ppo.ReachShaping))
+    start, terms = shaping.distance(), []
+    for _ in range(120):  # straight at the object: the finger starts pointing at the world origin
+        heading = -np.asarray(task.agent.robot.get_qpos()[0, :2].numpy(), dtype=np.float64)
         action = np.zeros(6, np.float32)
         action[:2] = heading / np.linalg.norm(heading)
         (_, shaped_reward, *_), (_, reward, *_) = shaped.step(action), plain.step(action)
         terms.append(shaped_reward - reward)
-    assert all(0.0 < term <= config.reach_weight for term in terms)
-    assert terms[-1] > 2 * terms[0]
+    assert shaping.distance() < start - 0.5
+    assert sum(terms) == pytest.approx(config.reach_weight * (start - shaping.distance()), abs=1e-4)
+    nearest, back = shaping.distance(), []
+    for _ in range(40):  # and away again: it pays back what it was paid
+        (_, shaped_reward, *_), (_, reward, *_) = shaped.step(-action), plain.step(-action)
+        back.append(shaped_reward - reward)
+    assert sum(back) == pytest.approx(config.reach_weight * (nearest - shaping.distance()), abs=1e-4)
+    assert sum(back) < -0.2
     shaped.close()
     plain.close()
+
+
+def _stack(env):
+    """The wrappers of ``env``'s stack, outermost first."""
+    import gymnasium as gym
+
+    while isinstance(env, gym.Wrapper):
+        yield env
+        env = env.env
