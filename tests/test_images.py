@@ -124,6 +124,8 @@ def test_modes_the_camera_cannot_give_are_clear_errors():
         make(obs_mode="rgbx")
     with pytest.raises(ValueError, match="unknown part 'pointcloud'"):
         make(obs_mode="rgb+pointcloud")
+    with pytest.raises(ValueError, match="unknown part 'rgbd'"):  # a name of its own, as in ManiSkill
+        make(obs_mode="rgbd+segmentation")
     with pytest.raises(ValueError, match="int16 millimetres, up to 32.767 m; the camera's far is 40"):
         make(obs_mode="depth", camera=DepthCameraConfig(far=40.0))
 

@@ -52,23 +52,16 @@ def image_mode_textures(obs_mode: str) -> tuple[str, ...] | None:
     parts = obs_mode.split("+")
     if obs_mode in NAMED_MODES:
         return NAMED_MODES[obs_mode]
-    if not set(parts) & (set(TEXTURES) | set(REFUSED_TEXTURES) | {"rgbd"}):
+    if not set(parts) & (set(TEXTURES) | set(REFUSED_TEXTURES)):
         return None
-    textures = set()
+    textures = {part for part in parts if part in TEXTURES}
     for part in parts:
         if part in REFUSED_TEXTURES:
             raise ValueError(f"obs_mode {obs_mode!r}: the robot's camera has no {part!r} texture "
                              f"({REFUSED_TEXTURES[part]}); its textures: {list(TEXTURES)}")
-        if part not in TEXTURES and part not in STATE_PARTS and part != "rgbd":
+        if part not in TEXTURES and part not in STATE_PARTS:
             raise ValueError(f"obs_mode {obs_mode!r}: unknown part {part!r}")
-        textures |= set(NAMED_MODES.get(part, (part,)))
     return tuple(texture for texture in TEXTURES if texture in textures)
-
-
-def state_part(obs_mode: str) -> str | None:
-    """Which state an image obs mode adds: ``"state"``, ``"state_dict"`` or None (``agent`` and ``extra`` dicts)."""
-    found = [part for part in obs_mode.split("+") if part in STATE_PARTS]
-    return found[0] if found else None
 
 
 def camera_images(hits: DepthReturns, config: DepthCameraConfig, textures: tuple[str, ...]) -> dict[str, np.ndarray]:
