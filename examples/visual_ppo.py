@@ -12,7 +12,8 @@ At the end the trained policy (deterministic) and a random policy run the same u
 
     .venv/bin/python examples/visual_ppo.py --steps 250000 --out results/visual_ppo
 
-writes ``results/visual_ppo/results.json`` (both policies' success rates and returns, the settings, the CPU),
+writes ``results/visual_ppo/results.json`` (both policies' success rates and returns, the settings, the CPU and
+its code paths),
 ``model.zip`` and ``video/*.mp4``.
 """
 
@@ -175,11 +176,12 @@ def train(config: VisualPPOConfig, out: Path) -> dict:
     trained = summary((first[0] + rest[0], first[1] + rest[1]))
     generator = np.random.default_rng(config.seed)
     space = plain.action_space
-    random = summary(evaluate(plain, lambda obs: generator.uniform(space.low, space.high).astype(space.dtype), seeds))
+    uniform = summary(evaluate(plain, lambda obs: generator.uniform(space.low, space.high).astype(space.dtype), seeds))
     filmed.close()
     plain.close()
-    results = dict(config=dataclasses.asdict(config), trained=trained, random=random, training_seconds=seconds,
-                   cpu=numerics().cpu)
+    machine = numerics()
+    results = dict(config=dataclasses.asdict(config), trained=trained, random=uniform, training_seconds=seconds,
+                   cpu=machine.cpu, numerics=machine.summary())
     (out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     return results
 
