@@ -10,11 +10,17 @@ Each package adds the commands that drive it, with the code that runs them:
 
 Building the parser imports neither the simulator nor torch, so ``aae --help`` is quick;
 ``aae COMMAND --help`` describes each command.
+
+A bad input (an unknown name, a missing file, a model the loader cannot read: a ``ValueError`` or an
+``OSError``) ends the command with one line, ``aae COMMAND: error: what to do``, and exit status 1 (argparse
+ends a bad argument with its usage, one such line and status 2). ``AAE_TRACEBACK=1`` shows the whole traceback
+instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 
 from agent_aware_envs import cli as env_commands
 from baselines import cli as agent_commands
@@ -39,10 +45,28 @@ def build_parser() -> argparse.ArgumentParser:
         dest="bench", required=True, metavar="BENCH")
     for module in BENCH_MODULES:
         module.add_benches(benches)
+    _name_commands(parser)
     return parser
 
 
+def _name_commands(parser: argparse.ArgumentParser) -> None:
+    """Give each subcommand's parsed arguments its full name (``aae leaderboard run``) as ``command_name``."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for command in action.choices.values():
+                command.set_defaults(command_name=command.prog)
+                _name_commands(command)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Parse ``argv`` (default: the process's arguments) and run the command."""
-    args = build_parser().parse_args(argv)
-    args.func(args)
+    """Parse ``argv`` (default: the process's arguments) and run the command; a bad input ends it in one line."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (ValueError, OSError) as error:
+        if os.environ.get("AAE_TRACEBACK"):
+            raise
+        # an OSError of the system ("[Errno 2] No such file or directory: 'x'") reads better as "x: No such ..."
+        message = f"{error.filename}: {error.strerror}" if isinstance(error, OSError) and error.filename else error
+        raise SystemExit(f"{args.command_name}: error: {message}") from None

@@ -34,6 +34,17 @@ from agent_aware_envs.reports import joint_text, text_table
 from agent_aware_envs.tasks.registration import ENV_IDS
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: a count of one or more (episodes, steps, workers)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not 1 or more")
+    return value
+
+
 def add_commands(commands: argparse._SubParsersAction) -> None:
     """Add ``tasks`` and ``assets`` to the ``aae`` subcommands."""
     p_tasks = commands.add_parser("tasks", help="build and roll every task, print a table")
@@ -45,7 +56,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     assets = p_assets.add_subparsers(dest="assets_command", required=True)
     p_export = assets.add_parser("export", help="write procedural objects in the PartNet-Mobility layout")
     p_export.add_argument("--category", required=True, choices=list(CATEGORIES))
-    p_export.add_argument("--n", type=int, default=5)
+    p_export.add_argument("--n", type=positive_int, default=5)
     p_export.add_argument("--seed", type=int, default=0)
     p_export.add_argument("--out", required=True)
     p_export.set_defaults(func=lambda args: assets_export(args.category, args.n, args.seed, args.out))
@@ -69,7 +80,7 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     """Add the benches ``env``, ``joints`` and ``perception`` to ``aae bench``."""
     p_env = benches.add_parser("env", help="raw SAPIEN scene.step() rate beside env.step() on the same scene")
     p_env.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(ENV_IDS))
-    p_env.add_argument("--steps", type=int, default=500)
+    p_env.add_argument("--steps", type=positive_int, default=500)
     p_env.add_argument("--seed", type=int, default=0)
     p_env.set_defaults(func=lambda args: bench_env(args.env, args.steps, args.seed))
     p_joints = benches.add_parser("joints", help="the object-joint calibration (the calibrated preset): door and drawer "
@@ -78,7 +89,7 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     p_perception = benches.add_parser("perception", help="one point-cloud observation per camera backend beside "
                                                          "one env.step")
     p_perception.add_argument("--env", default="AgentAware/OpenOven-v0", choices=list(ENV_IDS))
-    p_perception.add_argument("--steps", type=int, default=100)
+    p_perception.add_argument("--steps", type=positive_int, default=100)
     p_perception.add_argument("--seed", type=int, default=0)
     p_perception.set_defaults(func=lambda args: bench_perception(args.env, args.steps, args.seed))
 
@@ -163,7 +174,7 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
     """
     import gymnasium as gym
 
-    from agent_aware_envs.objects.convex import COACD_THRESHOLD, THIN_PANEL
+    from agent_aware_envs.objects.convex import COACD_THRESHOLD, SMALL_PART, SMALL_PART_THRESHOLD, THIN_PANEL
     from agent_aware_envs.objects.partnet import load_object, read_category
     from agent_aware_envs.protocols import per_degree
     from agent_aware_envs.tasks.registration import env_id
@@ -180,10 +191,14 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
     print(f"  front: {asset['front']} ({'given' if asset['front_given'] else 'the side the part opens toward'}), "
           "turned to face the robot (+x)")
     hook = ", ".join(f"{v:g}" for v in spec.hook_direction)
-    print(f"  handle: {asset['handle']}" + (f"; {asset['handle_gap'] * 100:.1f} cm of room behind its bar, the hook "
-                                            f"point entered along ({hook})" if asset["handle"] != "none" else
+    scale = spec.params["scale"]
+    own = f" ({asset['handle_gap'] / scale * 100:.1f} cm at the model's own scale)" if abs(scale - 1) > 1e-6 else ""
+    print(f"  handle: {asset['handle']}" + (f"; {asset['handle_gap'] * 100:.1f} cm of room behind its bar{own}, the "
+                                            f"hook point entered along ({hook})" if asset["handle"] != "none" else
                                             "; the oracle pushes the part's front"))
-    cut = (f"{asset['convex_decomposed']} cut by CoACD (threshold {threshold:g}) in {asset['convex_seconds']:.1f} s"
+    finer = (f", parts under {SMALL_PART:g} across at {SMALL_PART_THRESHOLD:g}" if threshold > SMALL_PART_THRESHOLD
+             else "")
+    cut = (f"{asset['convex_decomposed']} cut by CoACD (threshold {threshold:g}{finer}) in {asset['convex_seconds']:.1f} s"
            + (" when first cut, cached since" if asset["convex_cached"] else "") if asset["convex_decomposed"]
            else "none needed cutting")
     print(f"  collision: {asset['convex_meshes']} shapes, {asset['convex_components']} connected pieces; {cut}; "

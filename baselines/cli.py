@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+from agent_aware_envs.cli import positive_int
 from agent_aware_envs.protocols import PROTOCOLS, TASKS
 from agent_aware_envs.reports import joint_text, text_table
 from agent_aware_envs.tasks.registration import ENV_IDS
@@ -49,7 +50,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_run = commands.add_parser("run", help="run an agent with the MPPI controller for some episodes")
     p_run.add_argument("--agent", required=True)
     p_run.add_argument("--env", required=True, choices=list(ENV_IDS))
-    p_run.add_argument("--episodes", type=int, default=1)
+    p_run.add_argument("--episodes", type=positive_int, default=1)
     p_run.add_argument("--seed", type=int, default=0)
     p_run.add_argument("--protocol", choices=list(PROTOCOLS), default="sample")
     p_run.add_argument("--fixed-pose", action="store_true", help="never re-query the agent (open loop)")
@@ -66,7 +67,7 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
                               help="cap on the episode's simulated seconds (default: the whole episode)")
     p_controller.add_argument("--window", type=float, default=1.0,
                               help="wall seconds over which each iteration rate is counted")
-    p_controller.add_argument("--samples", type=int, nargs="+", default=[12, 256],
+    p_controller.add_argument("--samples", type=positive_int, nargs="+", default=[12, 256],
                               help="the sample counts K whose iteration rates are measured")
     p_controller.set_defaults(func=lambda args: bench_controller(args.seconds, args.seed, args.window,
                                                                  tuple(args.samples)))

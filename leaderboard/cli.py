@@ -31,6 +31,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from agent_aware_envs.cli import positive_int
+
 
 def add_commands(commands: argparse._SubParsersAction) -> None:
     """Add ``leaderboard`` and its subcommands to the ``aae`` subcommands."""
@@ -39,8 +41,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_run = board.add_parser("run", help="run an agent on a suite (resumes; one JSON line per episode)")
     p_run.add_argument("--agent", required=True)
     p_run.add_argument("--suite", required=True)
-    p_run.add_argument("--limit", type=int, default=None, help="only the suite's first N episodes")
-    p_run.add_argument("--workers", type=int, default=1)
+    p_run.add_argument("--limit", type=positive_int, default=None, help="only the suite's first N episodes")
+    p_run.add_argument("--workers", type=positive_int, default=1)
     p_run.add_argument("--backend", default="local", choices=["local", "ray"])
     p_run.add_argument("--out", default="results/leaderboard")
     p_run.add_argument("--joint-physics", default=None,
@@ -77,9 +79,9 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_readme.set_defaults(func=readme)
     p_replay = board.add_parser("replay", help="rerun a result file's episodes here and compare each with its line")
     p_replay.add_argument("file")
-    p_replay.add_argument("--episodes", type=int, default=20,
+    p_replay.add_argument("--episodes", type=positive_int, default=20,
                           help="the first N of the suite's episodes that the file holds (default 20)")
-    p_replay.add_argument("--workers", type=int, default=1)
+    p_replay.add_argument("--workers", type=positive_int, default=1)
     p_replay.set_defaults(func=replay)
     _add_numerics_commands(commands)
 
@@ -102,7 +104,7 @@ def _add_numerics_commands(commands: argparse._SubParsersAction) -> None:
     p_sweep.set_defaults(func=sweep)
     p_time = numerics.add_parser("time", help="each part's median time in this process (aae bench numerics runs it)")
     p_time.add_argument("--parts", nargs="+", choices=list(PARTS), required=True)
-    p_time.add_argument("--repeat", type=int, default=3)
+    p_time.add_argument("--repeat", type=positive_int, default=3)
     p_time.add_argument("--out", required=True)
     p_time.set_defaults(func=time_parts)
     p_compare = numerics.add_parser("compare", help="this machine's digests against committed ones")
@@ -274,8 +276,8 @@ BENCH_PARTS = ("physics", "pi_controller", "raycast", "rollouts", "pose_network"
 def add_benches(benches: argparse._SubParsersAction) -> None:
     """Add the bench ``numerics`` to ``aae bench``."""
     p_numerics = benches.add_parser("numerics", help="the speed cost of the pinned code paths, paired in one run")
-    p_numerics.add_argument("--rounds", type=int, default=3)
-    p_numerics.add_argument("--repeat", type=int, default=3, help="timed runs of each part per process")
+    p_numerics.add_argument("--rounds", type=positive_int, default=3)
+    p_numerics.add_argument("--repeat", type=positive_int, default=3, help="timed runs of each part per process")
     p_numerics.add_argument("--parts", nargs="+", default=list(BENCH_PARTS))
     p_numerics.set_defaults(func=bench_numerics)
 

@@ -149,6 +149,8 @@ def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None, env_ov
 
 def read_result_file(path: str | Path) -> tuple[dict, list[dict]]:
     """(header, episode lines) of a result file; a last line cut off mid-write is ignored."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{path}: no such result file (aae leaderboard run writes them)")
     text = Path(path).read_text()
     lines = text.split("\n")
     complete = lines[:-1]  # after the last newline: empty, or a cut-off line

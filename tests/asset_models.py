@@ -9,7 +9,13 @@ Each is a model directory (``mobility.urdf``, ``meta.json``, meshes) that also l
   panel (a single quad), an empty ``world`` and ``base`` above a chain of turned fixed joints
   that leaves the front at -y and the bottom hinge's axis at +x, joint ``<dynamics>``, and a
   door mesh whose bar handle has no name (it is found as what stands off the door);
-- ``basket_dishwasher``: a door and two sliding baskets (three movable joints), front -y.
+- ``basket_dishwasher``: a door and two sliding baskets (three movable joints), front -y;
+- ``bar_oven_40``, ``bar_oven_50``, ``bar_oven_70``: a bottom-hinged door whose handle is one watertight,
+  non-convex mesh, a bar on two posts standing 4, 5 and 7 cm off the door (:data:`BAR_HANDLES`): a bent
+  round rod named ``handle`` on the door link, a square-section bar on a link of its own named
+  ``door_handle``, and a bent rod without a name;
+- ``handle_link_oven``: the door and its bar one watertight mesh on a link named ``handle_link`` (the door is
+  its own handle), with an empty link beside it.
 
 Run as a script to write them: ``python tests/asset_models.py DIR``.
 """
@@ -26,10 +32,21 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-MODELS = ("primitive_oven", "cavity_oven", "basket_dishwasher")
-CATEGORY = {"primitive_oven": "oven", "cavity_oven": "oven", "basket_dishwasher": "dishwasher"}
+MODELS = ("primitive_oven", "cavity_oven", "basket_dishwasher", "bar_oven_40", "bar_oven_50", "bar_oven_70",
+          "handle_link_oven")
+CATEGORY = {"primitive_oven": "oven", "cavity_oven": "oven", "basket_dishwasher": "dishwasher", "bar_oven_40": "oven",
+            "bar_oven_50": "oven", "bar_oven_70": "oven", "handle_link_oven": "oven"}
 GAP = 0.002
 """Between a closed door and its body (m)."""
+BAR_THICKNESS = 0.015
+"""A one-piece handle's bar and posts, across (m): a rod's diameter, a square bar's side."""
+BAR_HANDLES = {"bar_oven_40": ("rod", 0.04, "handle"), "bar_oven_50": ("square", 0.05, "door_handle link"),
+               "bar_oven_70": ("rod", 0.07, "no name")}
+"""The one-piece bar handles: (section, depth from the door's face to the bar's front (m), how it is named)."""
+HANDLE_ROOM = {"primitive_oven": 0.038, "cavity_oven": 0.035, "basket_dishwasher": 0.035,
+               **{name: depth - BAR_THICKNESS for name, (_, depth, _) in BAR_HANDLES.items()},
+               "handle_link_oven": 0.03}
+"""The room each model was built with between its door's face and the back of its handle's bar (m)."""
 
 
 def cell_mesh(xs, ys, zs, filled) -> trimesh.Trimesh:
@@ -65,6 +82,56 @@ def cell_mesh(xs, ys, zs, filled) -> trimesh.Trimesh:
     mesh = trimesh.Trimesh(np.array(vertices, float), np.array(faces), process=True)
     mesh.merge_vertices()
     return mesh
+
+
+def tube_mesh(path, radius: float, sides: int = 16) -> trimesh.Trimesh:
+    """A closed tube of ``radius`` along the polyline ``path`` (N, 3), capped at both ends: a bent rod."""
+    path = np.asarray(path, float)
+    tangents = np.gradient(path, axis=0)
+    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    normal = np.cross(tangents[0], [0.0, 0.0, 1.0])
+    if np.linalg.norm(normal) < 1e-6:
+        normal = np.cross(tangents[0], [0.0, 1.0, 0.0])
+    angles = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    rings = []
+    for point, tangent in zip(path, tangents, strict=True):
+        # the ring's frame carried along the path, so the tube does not twist
+        normal = normal - np.dot(normal, tangent) * tangent
+        normal /= np.linalg.norm(normal)
+        binormal = np.cross(tangent, normal)
+        rings.append(point + radius * (np.cos(angles)[:, None] * normal + np.sin(angles)[:, None] * binormal))
+    n = len(path)
+    faces = []
+    for k, s in itertools.product(range(n - 1), range(sides)):
+        a, b, c, d = k * sides + s, k * sides + (s + 1) % sides, (k + 1) * sides + s, (k + 1) * sides + (s + 1) % sides
+        faces += [[a, b, d], [a, d, c]]
+    start, end = n * sides, n * sides + 1
+    for s in range(sides):
+        faces += [[start, (s + 1) % sides, s], [end, (n - 1) * sides + s, (n - 1) * sides + (s + 1) % sides]]
+    mesh = trimesh.Trimesh(np.concatenate([*rings, path[:1], path[-1:]]), np.array(faces), process=True)
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh
+
+
+def bar_handle_mesh(section: str, depth: float, length: float, face_x: float, z: float) -> trimesh.Trimesh:
+    """A one-piece handle: a bar along y on two posts standing ``depth`` off the face at x = ``face_x``.
+
+    ``section`` "rod": a round rod bent into the shape; "square": square bars (the union of grid cells).
+    """
+    t = BAR_THICKNESS
+    if section == "square":
+        xs = [face_x, face_x + depth - t, face_x + depth]
+        ys = [-length / 2, -length / 2 + t, length / 2 - t, length / 2]
+        return cell_mesh(xs, ys, [z - t / 2, z + t / 2], lambda i, j, k: i == 1 or j != 1)
+    r, bend = t / 2, t
+    bar_x = face_x + depth - r
+    corners = [(bar_x - bend + bend * math.sin(a), sign * (length / 2 - bend + bend * math.cos(a)), z)
+               for sign in (-1, 1) for a in np.linspace(0, math.pi / 2, 7)]
+    left, right = corners[:7], corners[7:][::-1]
+    path = [(x, -length / 2, z) for x in np.linspace(face_x, bar_x - bend, 4)[:-1]] + left + right + \
+        [(x, length / 2, z) for x in np.linspace(bar_x - bend, face_x, 4)[1:]]
+    return tube_mesh(path, r)
 
 
 def box_mesh(centre, size) -> trimesh.Trimesh:
@@ -202,6 +269,58 @@ def basket_dishwasher(directory: Path) -> None:
     # a positive turn about +x swings the door's top out toward -y
     urdf.joint("door_hinge", "revolute", "tub", "door", xyz=(0, -depth / 2 - GAP, -height / 2), axis=(1, 0, 0),
                limits=(0, 1.5707963))
+    urdf.write(directory / "mobility.urdf")
+
+
+def _bottom_hinged_oven(urdf: Urdf, width: float, depth: float, height: float) -> None:
+    """The body of an oven whose door hinges at the front's lower edge (front +x), as boxes around a cavity."""
+    urdf.link("body", *[_box(size, centre, f"wall_{k}") for k, (size, centre) in
+                        enumerate(_shell(width, depth, height, 0.02, "+x"))])
+
+
+def _bar_oven(directory: Path) -> None:
+    section, depth, naming = BAR_HANDLES[directory.name]
+    width, body_depth, height, door_t = 0.6, 0.5, 0.45, 0.02
+    meshes = directory / "meshes"
+    meshes.mkdir(exist_ok=True)
+    box_mesh((door_t / 2, 0, height / 2), (door_t, width - 0.004, height - 0.004)).export(meshes / "door.obj")
+    bar_handle_mesh(section, depth, 0.3, door_t, height - 0.06).export(meshes / "handle.obj")
+    urdf = Urdf(directory.name)
+    _bottom_hinged_oven(urdf, width, body_depth, height)
+    door = [_mesh("meshes/door.obj", name="door_panel")]
+    if naming == "door_handle link":
+        urdf.link("door", *door)
+        urdf.link("door_handle", _mesh("meshes/handle.obj", name="grip"))
+        urdf.joint("handle_mount", "fixed", "door", "door_handle")
+    else:
+        urdf.link("door", *door, _mesh("meshes/handle.obj", name="handle" if naming == "handle" else ""))
+    # a positive turn about +y swings the door's top out toward the front
+    urdf.joint("hinge", "revolute", "body", "door", xyz=(body_depth / 2 + GAP, 0, -height / 2), axis=(0, 1, 0),
+               limits=(0, 1.5707963))
+    urdf.write(directory / "mobility.urdf")
+
+
+bar_oven_40 = bar_oven_50 = bar_oven_70 = _bar_oven
+
+
+def handle_link_oven(directory: Path) -> None:
+    width, body_depth, height, door_t = 0.6, 0.5, 0.45, 0.02
+    room, t, length = HANDLE_ROOM["handle_link_oven"], 0.02, 0.3
+    meshes = directory / "meshes"
+    meshes.mkdir(exist_ok=True)
+    # the door panel and a square bar on two posts, one closed mesh (the posts grow out of the panel)
+    xs = [0.0, door_t, door_t + room, door_t + room + t]
+    ys = [-width / 2 + 0.002, -length / 2, -length / 2 + t, length / 2 - t, length / 2, width / 2 - 0.002]
+    zs = [0.002, height - 0.07, height - 0.05, height - 0.002]
+    cell_mesh(xs, ys, zs, lambda i, j, k: i == 0 or (k == 1 and (i == 2 and 1 <= j <= 3 or j in (1, 3)))
+              ).export(meshes / "door.obj")
+    urdf = Urdf("handle_link_oven")
+    _bottom_hinged_oven(urdf, width, body_depth, height)
+    urdf.link("handle_link", _mesh("meshes/door.obj"))
+    urdf.link("handle_link_child")
+    urdf.joint("hinge", "revolute", "body", "handle_link", xyz=(body_depth / 2 + GAP, 0, -height / 2), axis=(0, 1, 0),
+               limits=(0, 1.5707963))
+    urdf.joint("handle_link_fixed", "fixed", "handle_link", "handle_link_child")
     urdf.write(directory / "mobility.urdf")
 
 

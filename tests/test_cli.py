@@ -245,7 +245,7 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert "| before: the paper's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated
     assert "| this data's (check `ik`, reward `interaction`) | 3 | 33.3% |" in gated
     gate.write_text(gate.read_text().replace(digest, "0" * 64))
-    with pytest.raises(ValueError, match="is not a gate run of"):
+    with pytest.raises(SystemExit, match="aae release: error: .* is not a gate run of"):
         main(["release", "--run", str(run), "--name", "agent_aware-open", "--dir", str(tmp_path / "gated"), "--gate",
               str(gate)])
     # the recipe's flags: the run keeps them, its card names each change, and a resume under others fails

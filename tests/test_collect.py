@@ -240,7 +240,7 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
           "floating_finger", "--objects", "3", "--out", str(tmp_path / "gate.jsonl")])
     again = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
     assert again[:2] == rows and [row["seed"] for row in again] == [1000000, 1000001, 1000002]
-    with pytest.raises(ValueError, match="holds another gate run"):
+    with pytest.raises(SystemExit, match="aae gate: error: .*holds another gate run"):
         main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "close", "--robot",
               "floating_finger", "--objects", "3", "--out", str(tmp_path / "gate.jsonl")])
     # another checkpoint's gate takes the random pose's outcome from this one where the drawn pose is the same, and
@@ -257,7 +257,7 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     for row, before in zip(other, again[:2], strict=True):
         assert row["random_pose_sha256"] == before["random_pose_sha256"]
         assert (row["random"], row["random_reached"]) == (before["random"], before["random_reached"])
-    with pytest.raises(ValueError, match="holds no gate row of these settings"):
+    with pytest.raises(SystemExit, match="aae gate: error: .*holds no gate row of these settings"):
         main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-open.pt"), "--task", "open", "--robot",
               "floating_finger", "--objects", "1", "--random-from", str(earlier)])
 

@@ -114,7 +114,7 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     # a file of another version of the agent is not resumed
     older = tmp_path / "smoke" / "random.jsonl"
     older.write_text(older.read_text().replace(f'"agent_version": "{header["agent_version"]}"', '"agent_version": "0"', 1))
-    with pytest.raises(ValueError, match="agent_version='0', not"):
+    with pytest.raises(SystemExit, match="aae leaderboard run: error: .*agent_version='0', not"):
         main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
 
 
@@ -369,6 +369,6 @@ def test_a_run_under_another_joint_physics_is_recorded_as_a_variant_and_never_mi
         _open_result_file(path, make_header("random", {}, suite, 2))
     with pytest.raises(ValueError, match="a variant of the suite, not one of its results"):
         validate(path, complete=False)
-    with pytest.raises(ValueError, match="unknown joint_physics 'heavy'; valid presets"):
+    with pytest.raises(SystemExit, match="aae leaderboard run: error: unknown joint_physics 'heavy'; valid presets"):
         main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--joint-physics", "heavy",
               "--out", str(tmp_path)])

@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
-from asset_models import CATEGORY, MODELS, cell_mesh, write_models
+from asset_models import CATEGORY, HANDLE_ROOM, MODELS, cell_mesh, write_models
 from conftest import make, run_substeps_with
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from test_physics import _push_at_handle
@@ -32,6 +32,10 @@ UNDERSTOOD = {  # what the loader must make of each model
     "basket_dishwasher": dict(front="-y", handle="by name", convex_decomposed=0, convex_flat=0,
                               frozen=["basket_0_slide", "basket_1_slide"], physics="calibrated defaults",
                               joint="door_hinge"),
+    **{name: dict(front="+x", handle=handle, convex_decomposed=1, convex_flat=0, frozen=[], physics="calibrated defaults",
+                  joint="hinge") for name, handle in (
+        ("bar_oven_40", "by name"), ("bar_oven_50", "by name"), ("bar_oven_70", "standing off the face"),
+        ("handle_link_oven", "standing off the face (the moving part is named as its own handle)"))},
 }
 
 
@@ -55,9 +59,10 @@ def test_each_model_loads_from_its_directory_and_as_a_bare_urdf(models, name):
         # turned to face the robot: the door opens toward +x, as the procedural objects' do
         centre = np.mean([p.pose[:3, 3] for p in spec.movable_parts], axis=0)
         assert np.cross(spec.joint.axis, centre - spec.joint.origin)[0] > 0
-        # the hook point is free space between the door's face and the handle's bar, entered across the bar
-        assert asset["handle_gap"] >= 0.025 and not any(_inside(p, spec.hook_point) for p in
-                                                        spec.movable_parts + spec.handle_parts + spec.base_parts)
+        # the hook point is free space between the door's face and the handle's bar, entered across the bar, and
+        # the room there is the room the model was built with
+        assert asset["handle_gap"] / spec.params["scale"] == pytest.approx(HANDLE_ROOM[name], abs=0.005)
+        assert not any(_inside(p, spec.hook_point) for p in spec.movable_parts + spec.handle_parts + spec.base_parts)
         assert spec.hook_point[0] > max(p.corners()[:, 0].max() for p in spec.movable_parts)
     physics = load_object(models["cavity_oven"], "oven").physics
     assert (physics.friction, physics.damping) == (0.8, 1.5)
@@ -170,7 +175,7 @@ def test_aae_assets_check_says_what_was_understood(models, capsys):
     out = capsys.readouterr().out
     assert "joint: door_hinge, revolute, 0.0deg to 90.0deg (the only candidate); frozen: none" in out
     assert "front: -y (the side the part opens toward)" in out and "handle: standing off the face" in out
-    assert "1 cut by CoACD (threshold 0.05) in " in out and "1 flat made 4 mm boxes" in out
+    assert "1 cut by CoACD (threshold 0.05, parts under 0.4 across at 0.02) in " in out and "1 flat made 4 mm boxes" in out
     assert "joint physics (URDF <dynamics>): friction 0.8 N m, damping 1.5 N m s/rad" in out
     assert re.search(r"untouched for 2 s, it moved from closed \d+\.\d\d deg, from open \d+\.\d\d deg: stands still "
                      r"\(limit 0\.50 deg\)", out)
@@ -179,6 +184,18 @@ def test_aae_assets_check_says_what_was_understood(models, capsys):
     out = capsys.readouterr().out
     assert "joint: basket_0_slide, prismatic, 0.0cm to 35.0cm (named by asset_joint=); frozen: basket_1_slide, " \
            "door_hinge" in out
+
+
+@pytest.mark.parametrize("name", [name for name in MODELS if name.startswith(("bar_oven", "handle_link"))])
+def test_aae_assets_check_reports_the_room_the_handle_was_built_with(models, name, capsys):
+    from aae.cli import main
+
+    main(["assets", "check", str(models[name] / "mobility.urdf"), "--category", CATEGORY[name], "--seconds", "0.5"])
+    bare = re.search(r"; (\d+\.\d) cm of room behind its bar, the hook point", capsys.readouterr().out)
+    main(["assets", "check", str(models[name]), "--seconds", "0.5"])
+    own = re.search(r" cm of room behind its bar \((\d+\.\d) cm at the model's own scale\)", capsys.readouterr().out)
+    for found in (bare, own):
+        assert float(found.group(1)) / 100 == pytest.approx(HANDLE_ROOM[name], abs=0.005)
 
 
 def test_an_upward_opening_lid_needs_its_front_named(models, tmp_path):

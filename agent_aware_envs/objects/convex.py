@@ -8,9 +8,10 @@ convex pieces:
 2. a component that is flat (thinner than :data:`FLAT_BELOW`, a panel) becomes a box
    :data:`THIN_PANEL` thick, so it still blocks;
 3. a component that is convex as it is (:func:`_convex`) becomes its hull;
-4. any other component (a body with a cavity) is cut into convex pieces
-   by CoACD (``pip install coacd``, ManiSkill's choice for PartNet-Mobility), at a
-   concavity ``threshold``.
+4. any other component (a body with a cavity, a bar on two posts) is cut
+   into convex pieces by CoACD (``pip install coacd``, ManiSkill's choice for PartNet-Mobility), at a
+   concavity ``threshold``; a small part (a handle, a knob: under :data:`SMALL_PART` across) at the
+   finer of that and :data:`SMALL_PART_THRESHOLD`, so the room a finger hooks into stays empty.
 
 The pieces are written as one OBJ file each under :func:`cache_dir`, keyed by the
 mesh's content and the threshold, with how long CoACD took: a model is cut once per
@@ -34,13 +35,19 @@ COACD_THRESHOLD = 0.05
 CONVEX_TOLERANCE = 0.02
 """A closed component whose convex hull exceeds its volume by at most this share is convex; an open one whose
 vertices lie no deeper inside its hull than this share of the hull's size."""
+SMALL_PART = 0.4
+"""A component whose bounds' diagonal is under this (m) is a small part, cut finer."""
+SMALL_PART_THRESHOLD = 0.02
+"""CoACD's threshold for a small part at most: CoACD measures concavity relative to the part's size, and at its
+default 0.05 a bent-rod handle 4 cm deep kept 2.3 of its 2.5 cm of room (at 0.02: all of it, in 2.2 s;
+``docs/experiments/2026-12-24-handle-room.md``)."""
 FLAT_BELOW = 0.001
 """A component thinner than this (m) along its thinnest direction is a flat panel."""
 THIN_PANEL = 0.004
 """Thickness (m) of the box a flat panel becomes."""
 CACHE_ENV = "AAE_CACHE_DIR"
 """Names the cache folder; default ``~/.cache/agent-aware-envs``."""
-_LAYOUT = "2"
+_LAYOUT = "3"
 """Part of every cache key: a change to how pieces are made makes new entries."""
 
 
@@ -157,7 +164,8 @@ def convex_pieces(mesh: trimesh.Trimesh, threshold: float = COACD_THRESHOLD) -> 
             solids.append(hull)
             continue
         start = time.perf_counter()
-        cut = _cut(component, threshold)
+        small = float(np.linalg.norm(np.ptp(points, axis=0))) < SMALL_PART
+        cut = _cut(component, min(threshold, SMALL_PART_THRESHOLD) if small else threshold)
         seconds += time.perf_counter() - start
         decomposed += 1
         for vertices in cut:

@@ -42,6 +42,7 @@ from agent_aware_envs.objects.geometry import (
     rpy_matrix,
     transform,
 )
+from agent_aware_envs.objects.handle import handle_room
 from agent_aware_envs.objects.physics import JointPhysics
 from agent_aware_envs.objects.procedural import (
     CATEGORIES,
@@ -361,9 +362,15 @@ def find_urdf(directory: str | Path) -> Path:
 
 def read_category(directory: str | Path) -> str:
     """Our category of a model directory, from its ``meta.json`` ``model_cat``."""
-    path = Path(directory) / "meta.json"
+    directory = Path(directory)
+    give = f"give one of {', '.join(CATEGORIES)} (--category, or category= in Python)"
+    if not directory.exists():
+        raise AssetError(f"{directory}: no such model directory or URDF file")
+    if directory.is_file():
+        raise AssetError(f"{directory}: a bare URDF names no category; {give}")
+    path = directory / "meta.json"
     if not path.is_file():
-        raise AssetError(f"{path}: missing (it names the model's category)")
+        raise AssetError(f"{path}: missing (it names the model's category); {give}")
     try:
         name = json.loads(path.read_text()).get("model_cat")
     except json.JSONDecodeError as error:
@@ -485,7 +492,8 @@ def _handle(parts: dict[str, list[Primitive]], named: bool) -> dict:
     """The handle's front point and normal, and the hook point and entry direction behind it (front at +x, closed).
 
     The handle is the named one or, where none is named, what stands off the movable part's face; without one, the
-    front of the movable part's middle. Moves stand-off parts from ``parts["movable"]`` to ``parts["handle"]``.
+    front of the movable part's middle. Moves stand-off parts from ``parts["movable"]`` to ``parts["handle"]``. The
+    room behind the handle is measured on the shapes the controller sees (:func:`~agent_aware_envs.objects.handle.handle_room`).
     """
     movable = parts["movable"]
     panel = max(movable or parts["handle"], key=lambda p: np.prod(np.ptp(p.corners(), axis=0)))
@@ -498,15 +506,9 @@ def _handle(parts: dict[str, list[Primitive]], named: bool) -> dict:
         low, high = bounds(parts["movable"])
         point = np.array([high[0], (low[1] + high[1]) / 2, (low[2] + high[2]) / 2])
         return dict(found="none", point=point, normal=(1.0, 0.0, 0.0), hook=point, entry=(0.0, 0.0, -1.0), gap=0.0)
-    bar = max(parts["handle"], key=lambda p: p.corners()[:, 0].max())
-    low, high = bar.corners().min(0), bar.corners().max(0)
-    middle = (low + high) / 2
-    gap = float(low[0] - face)
-    # the gap between face and bar opens across the bar: from above for a horizontal bar, from the side otherwise
-    entry = (0.0, 0.0, -1.0) if high[1] - low[1] >= high[2] - low[2] else (0.0, -1.0, 0.0)
-    hook = np.array([face + gap / 2, middle[1], middle[2]]) if gap > 0 else np.array([high[0], middle[1], middle[2]])
-    return dict(found="by name" if named else "standing off the face", point=np.array([high[0], middle[1], middle[2]]),
-                normal=(1.0, 0.0, 0.0), hook=hook, entry=entry, gap=gap)
+    room = handle_room([primitive_mesh(p)[0].astype(float) for p in parts["handle"]], face)
+    return dict(found="by name" if named else "standing off the face", point=room.front, normal=(1.0, 0.0, 0.0),
+                hook=room.hook, entry=room.entry, gap=room.gap)
 
 
 def load_object(source: str | Path, category: str | None = None, *, joint: str | None = None,
@@ -619,10 +621,15 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     scaling = np.diag([scale, scale, scale, 1.0])
     placed = scaling @ turn
     parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
+    # a part whose every piece is named a handle (a door link called "handle_link") is its own handle: its bar is
+    # found from the geometry
+    own_handle = all(named for _, _, link, named in pieces if roles[link] == "movable")
     for vertices, name, link, named_handle in pieces:
-        role = "handle" if named_handle and roles[link] == "movable" else roles[link]
+        role = "handle" if named_handle and not own_handle and roles[link] == "movable" else roles[link]
         parts[role].append(_fit(vertices @ placed[:3, :3].T, name or role))
     handle = _handle(parts, named=bool(parts["handle"]))
+    if own_handle:
+        handle["found"] += " (the moving part is named as its own handle)"
 
     def scaled(file, world, mesh_scale, part):
         return MeshFile(str(file), placed @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale),

@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from agent_aware_envs.cli import positive_int
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.robots import ROBOT_UIDS
 from baselines.affordance.config import (
@@ -56,10 +57,10 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_collect = commands.add_parser("collect", help="collect pose-module training data (resumable)")
     p_collect.add_argument("--task", required=True, choices=list(TASKS))
     p_collect.add_argument("--robot", default=defaults.robot, choices=list(ROBOT_UIDS))
-    p_collect.add_argument("--episodes", type=int, required=True)
-    p_collect.add_argument("--workers", type=int, default=1)
+    p_collect.add_argument("--episodes", type=positive_int, required=True)
+    p_collect.add_argument("--workers", type=positive_int, default=1)
     p_collect.add_argument("--seed", type=int, default=defaults.seed)
-    p_collect.add_argument("--shard-size", type=int, default=defaults.shard_size)
+    p_collect.add_argument("--shard-size", type=positive_int, default=defaults.shard_size)
     p_collect.add_argument("--precheck", default=defaults.precheck, choices=sorted(PRECHECKS),
                            help="the full robot's feasibility check of each drawn pose (a refused pose is a failure)")
     p_collect.add_argument("--reward", default=defaults.reward, choices=sorted(REWARDS),
@@ -83,18 +84,18 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_verify = datasets.add_parser("verify", help="check the records' checksums and regenerate the first episodes' "
                                                   "clouds against theirs")
     p_verify.add_argument("dirs", nargs="*", help=f"default: every dataset in {DATASETS_HELP}")
-    p_verify.add_argument("--episodes", type=int, default=50, help="episodes per dataset whose clouds are rebuilt")
+    p_verify.add_argument("--episodes", type=positive_int, default=50, help="episodes per dataset whose clouds are rebuilt")
     p_verify.set_defaults(func=lambda args: verify_datasets(args.dirs, args.episodes))
     p_regenerate = datasets.add_parser("regenerate", help="rebuild every cloud of a dataset from its seeds, checked")
     p_regenerate.add_argument("dir")
-    p_regenerate.add_argument("--workers", type=int, default=1)
+    p_regenerate.add_argument("--workers", type=positive_int, default=1)
     p_regenerate.set_defaults(func=lambda args: regenerate_dataset(args.dir, args.workers))
     p_train = commands.add_parser("train", help="train the pose module on collected data (resumable)")
     p_train.add_argument("--data", nargs="+", required=True)
     p_train.add_argument("--out", required=True)
-    p_train.add_argument("--epochs", type=int, default=TrainConfig.max_epochs,
+    p_train.add_argument("--epochs", type=positive_int, default=TrainConfig.max_epochs,
                          help="at most this many (early stopping may end sooner)")
-    p_train.add_argument("--points", type=int, default=TrainConfig.points)
+    p_train.add_argument("--points", type=positive_int, default=TrainConfig.points)
     choices = dict(balance_by=sorted(BALANCING), validation_loss=sorted(VALIDATION_LOSSES), label=sorted(LABELS))
     for key, text in RECIPE_FLAGS.items():
         default = TrainConfig.__dataclass_fields__[key].default
@@ -109,8 +110,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_gate.add_argument("--checkpoint", required=True)
     p_gate.add_argument("--task", required=True, choices=list(TASKS))
     p_gate.add_argument("--robot", default=defaults.robot, choices=list(ROBOT_UIDS))
-    p_gate.add_argument("--objects", type=int, default=200)
-    p_gate.add_argument("--workers", type=int, default=1)
+    p_gate.add_argument("--objects", type=positive_int, default=200)
+    p_gate.add_argument("--workers", type=positive_int, default=1)
     p_gate.add_argument("--out", default=None, help="append each object's outcomes here as it ends (JSON lines); "
                                                       "the same file resumes the run")
     p_gate.add_argument("--random-from", nargs="+", default=(), metavar="FILE",
@@ -135,14 +136,14 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
 def add_benches(benches: argparse._SubParsersAction) -> None:
     """Add the benches ``affordance`` and ``labels`` to ``aae bench``."""
     p_affordance = benches.add_parser("affordance", help="collection throughput per core and one cloud's inference")
-    p_affordance.add_argument("--episodes", type=int, default=6, help="episodes per robot")
+    p_affordance.add_argument("--episodes", type=positive_int, default=6, help="episodes per robot")
     p_affordance.set_defaults(func=lambda args: bench_affordance(args.episodes))
     p_labels = benches.add_parser("labels", help="collection poses run twice: how far their rewards agree")
     p_labels.add_argument("--task", default="close", choices=list(TASKS))
     p_labels.add_argument("--robot", default=CollectConfig.robot, choices=list(ROBOT_UIDS))
-    p_labels.add_argument("--episodes", type=int, default=6, help="poses, each run twice")
+    p_labels.add_argument("--episodes", type=positive_int, default=6, help="poses, each run twice")
     p_labels.add_argument("--seed", type=int, default=LABEL_BENCH_SEED)
-    p_labels.add_argument("--workers", type=int, default=1)
+    p_labels.add_argument("--workers", type=positive_int, default=1)
     p_labels.add_argument("--out", default=None, help="write each pose's two runs here (JSON lines)")
     p_labels.add_argument("--interact-s", type=float, default=CollectConfig.interact_s,
                           help="the collection's interaction window (s)")
