@@ -45,7 +45,7 @@ BAR_HANDLES = {"bar_oven_40": ("rod", 0.04, "handle"), "bar_oven_50": ("square",
 """The one-piece bar handles: (section, depth from the door's face to the bar's front (m), how it is named)."""
 HANDLE_ROOM = {"primitive_oven": 0.038, "cavity_oven": 0.035, "basket_dishwasher": 0.035,
                **{name: depth - BAR_THICKNESS for name, (_, depth, _) in BAR_HANDLES.items()},
-               "handle_link_oven": 0.03}
+               "handle_link_oven": 0.035}
 """The room each model was built with between its door's face and the back of its handle's bar (m)."""
 
 
@@ -305,7 +305,7 @@ bar_oven_40 = bar_oven_50 = bar_oven_70 = _bar_oven
 
 def handle_link_oven(directory: Path) -> None:
     width, body_depth, height, door_t = 0.6, 0.5, 0.45, 0.02
-    room, t, length = HANDLE_ROOM["handle_link_oven"], 0.02, 0.3
+    room, t, length = HANDLE_ROOM["handle_link_oven"], BAR_THICKNESS, 0.3
     meshes = directory / "meshes"
     meshes.mkdir(exist_ok=True)
     # the door panel and a square bar on two posts, one closed mesh (the posts grow out of the panel)

@@ -628,7 +628,7 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
         role = "handle" if named_handle and not own_handle and roles[link] == "movable" else roles[link]
         parts[role].append(_fit(vertices @ placed[:3, :3].T, name or role))
     handle = _handle(parts, named=bool(parts["handle"]))
-    if own_handle:
+    if own_handle and handle["found"] != "none":
         handle["found"] += " (the moving part is named as its own handle)"
 
     def scaled(file, world, mesh_scale, part):
