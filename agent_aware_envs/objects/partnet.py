@@ -23,7 +23,9 @@ import json
 import math
 import os
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import trimesh
@@ -89,14 +91,6 @@ class AssetError(ValueError):
 
 
 # ---------------------------------------------------------------------------- export
-
-
-def _rpy(rotation: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw of a rotation matrix (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    pitch = math.asin(-max(-1.0, min(1.0, rotation[2, 0])))
-    if abs(math.cos(pitch)) > 1e-9:
-        return math.atan2(rotation[2, 1], rotation[2, 2]), pitch, math.atan2(rotation[1, 0], rotation[0, 0])
-    return math.atan2(-rotation[1, 2], rotation[1, 1]), pitch, 0.0
 
 
 def _numbers(values) -> str:
@@ -227,6 +221,71 @@ def models_of_split(split: str, category: str) -> list[Path]:
 # ---------------------------------------------------------------------------- load
 
 
+@dataclass(frozen=True)
+class UrdfJoint:
+    """A URDF ``<joint>`` as the loader reads it.
+
+    Attributes:
+        name: the joint's name.
+        type: URDF's ``type``: ``revolute``, ``continuous``, ``prismatic``, ``fixed``...
+        parent, child: the links it joins.
+        origin: (4, 4) the child's frame in the parent's with the joint at zero.
+        axis: (3,) the joint's axis in that frame (URDF's default ``1 0 0`` where absent).
+        limits: (lower, upper) of ``<limit>``, or None without one.
+        dynamics: (damping, friction) of ``<dynamics>``, or None without one.
+    """
+
+    SCHEMA: ClassVar[int] = 1
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: np.ndarray
+    axis: np.ndarray
+    limits: tuple[float, float] | None = None
+    dynamics: tuple[float, float] | None = None
+
+    @property
+    def movable(self) -> bool:
+        """Whether the joint moves its child (revolute, continuous or prismatic)."""
+        return self.type in ("revolute", "continuous", "prismatic")
+
+    @property
+    def kind(self) -> str:
+        """The task's kind of joint: ``prismatic`` (a drawer) or ``revolute`` (a door; continuous joints too)."""
+        return "prismatic" if self.type == "prismatic" else "revolute"
+
+    def to_json(self) -> dict:
+        """A JSON-ready dict, with the schema version."""
+        return dict(schema=self.SCHEMA, name=self.name, type=self.type, parent=self.parent, child=self.child,
+                    origin=np.asarray(self.origin).tolist(), axis=np.asarray(self.axis).tolist(),
+                    limits=None if self.limits is None else list(self.limits),
+                    dynamics=None if self.dynamics is None else list(self.dynamics))
+
+    @classmethod
+    def from_json(cls, data: dict) -> UrdfJoint:
+        """The joint :meth:`to_json` wrote."""
+        if data.get("schema") != cls.SCHEMA:
+            raise ValueError(f"a URDF joint of schema {data.get('schema')!r}; this version reads {cls.SCHEMA}")
+        return cls(data["name"], data["type"], data["parent"], data["child"], np.array(data["origin"], dtype=float),
+                   np.array(data["axis"], dtype=float), None if data["limits"] is None else tuple(data["limits"]),
+                   None if data["dynamics"] is None else tuple(data["dynamics"]))
+
+
+def _joint(path: Path, joint) -> UrdfJoint:
+    """A ``<joint>`` element as a :class:`UrdfJoint`."""
+    parent, child = joint.find("parent"), joint.find("child")
+    if parent is None or child is None:
+        raise AssetError(f"{path}: joint {joint.get('name')!r} lacks a <parent> or <child>")
+    axis, limit, dynamics = joint.find("axis"), joint.find("limit"), joint.find("dynamics")
+    return UrdfJoint(
+        name=joint.get("name"), type=joint.get("type"), parent=parent.get("link"), child=child.get("link"),
+        origin=_origin(joint), axis=np.array([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]),
+        limits=None if limit is None or limit.get("lower") is None else (float(limit.get("lower")), float(limit.get("upper"))),
+        dynamics=None if dynamics is None else (float(dynamics.get("damping", 0.0)), float(dynamics.get("friction", 0.0))),
+    )
+
+
 def _origin(element) -> np.ndarray:
     origin = element.find("origin") if element is not None else None
     if origin is None:
@@ -289,13 +348,12 @@ def _geometry_mesh(path: Path, link, element) -> tuple[trimesh.Trimesh, np.ndarr
                      "<cylinder>, <sphere> or <mesh>")
 
 
-def _read_urdf(path: Path):
+def _read_urdf(path: Path) -> tuple[dict, dict, list[UrdfJoint]]:
     """The collision geometry, visual meshes and joints of a URDF, as (links, visuals, joints).
 
     ``links`` is {name: [(mesh in the element's frame, (4, 4) pose in the link, element name, mesh file name)]}
     of collision geometry (boxes, cylinders and spheres as meshes), ``visuals`` is {name: [(mesh path, pose,
-    scale)]} of visual meshes, and ``joints`` is [dict], with ``dynamics`` (damping, friction) where the joint
-    has a ``<dynamics>``.
+    scale)]} of visual meshes, and ``joints`` is [:class:`UrdfJoint`].
     """
     try:
         root = ET.parse(path).getroot()
@@ -317,20 +375,7 @@ def _read_urdf(path: Path):
             name = collision.get("name") or (visual_names.get(source.get("filename"), "") if source is not None else "")
             geometry.append((mesh, pose, name, file_name))
         links[link.get("name")] = geometry
-    joints = []
-    for joint in root.iter("joint"):
-        parent, child = joint.find("parent"), joint.find("child")
-        if parent is None or child is None:
-            raise AssetError(f"{path}: joint {joint.get('name')!r} lacks a <parent> or <child>")
-        axis = joint.find("axis")
-        limit = joint.find("limit")
-        dynamics = joint.find("dynamics")
-        joints.append(dict(
-            name=joint.get("name"), type=joint.get("type"), parent=parent.get("link"), child=child.get("link"),
-            origin=_origin(joint), axis=np.array([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]),
-            limits=None if limit is None or limit.get("lower") is None else (float(limit.get("lower")), float(limit.get("upper"))),
-            dynamics=None if dynamics is None else (float(dynamics.get("damping", 0.0)), float(dynamics.get("friction", 0.0))),
-        ))
+    joints = [_joint(path, joint) for joint in root.iter("joint")]
     return links, visuals, joints
 
 
@@ -381,12 +426,8 @@ def read_category(directory: str | Path) -> str:
     return ours[name]
 
 
-def _kind(joint: dict) -> str:
-    return "prismatic" if joint["type"] == "prismatic" else "revolute"
-
-
-def _pick_joint(path: Path, movable: list[dict], labels, category: str, joint_name: str | None,
-                sizes: dict[str, float]) -> tuple[dict, str]:
+def _pick_joint(path: Path, movable: list[UrdfJoint], labels, category: str, joint_name: str | None,
+                sizes: dict[str, float]) -> tuple[UrdfJoint, str]:
     """The joint the task moves, and why it was chosen.
 
     ``sizes``: each movable joint's moving geometry (the volume of its bounds). Where several joints may move, the
@@ -394,24 +435,24 @@ def _pick_joint(path: Path, movable: list[dict], labels, category: str, joint_na
     then the largest moving part.
     """
     if joint_name is not None:
-        chosen = [j for j in movable if j["name"] == joint_name]
+        chosen = [j for j in movable if j.name == joint_name]
         if not chosen:
-            raise AssetError(f"{path}: no movable joint {joint_name!r}; movable joints: {[j['name'] for j in movable]}")
+            raise AssetError(f"{path}: no movable joint {joint_name!r}; movable joints: {[j.name for j in movable]}")
         return chosen[0], "named by asset_joint="
     if not movable:
         raise AssetError(f"{path}: no movable (revolute, continuous or prismatic) joint")
     wanted = DOOR_OR_DRAWER if category == "table" else ("revolute",)
-    candidates = [j for j in movable if _kind(j) in wanted]
+    candidates = [j for j in movable if j.kind in wanted]
     if not candidates:
         raise AssetError(f"{path}: a {category} moves a door (a revolute joint); movable joints: "
-                         f"{[(j['name'], j['type']) for j in movable]}; name another with asset_joint=")
-    labelled = [j for j in candidates if labels.get(j["child"], ("", ""))[1] in MOVABLE_LABELS[_kind(j)]]
+                         f"{[(j.name, j.type) for j in movable]}; name another with asset_joint=")
+    labelled = [j for j in candidates if labels.get(j.child, ("", ""))[1] in MOVABLE_LABELS[j.kind]]
     candidates = labelled or candidates
     if len(candidates) == 1:
         return candidates[0], "the only candidate" if len(movable) == 1 else f"the only {'/'.join(wanted)} joint"
-    ranked = sorted(candidates, key=lambda j: -sizes[j["name"]])
-    if math.isclose(sizes[ranked[0]["name"]], sizes[ranked[1]["name"]], rel_tol=0.01):
-        raise AssetError(f"{path}: joints {[j['name'] for j in ranked[:2]]} move parts of the same size; choose one "
+    ranked = sorted(candidates, key=lambda j: -sizes[j.name])
+    if math.isclose(sizes[ranked[0].name], sizes[ranked[1].name], rel_tol=0.01):
+        raise AssetError(f"{path}: joints {[j.name for j in ranked[:2]]} move parts of the same size; choose one "
                          "with asset_joint=")
     return ranked[0], f"the largest moving part of {len(candidates)} {'/'.join(wanted)} joints"
 
@@ -511,6 +552,225 @@ def _handle(parts: dict[str, list[Primitive]], named: bool) -> dict:
                 hook=room.hook, entry=room.entry, gap=room.gap)
 
 
+@dataclass(frozen=True)
+class _Source:
+    """What a model is read from: its URDF, category, exporter's extras (``aae.json``) and part labels."""
+
+    path: Path
+    urdf: Path
+    directory: Path
+    category: str
+    extra: dict
+    labels: dict
+
+
+def _source(source: str | Path, category: str | None) -> _Source:
+    """The URDF and category of a model directory or a bare URDF, checked."""
+    source = Path(source)
+    if source.is_dir():
+        urdf, directory = find_urdf(source), source
+        category = read_category(source) if category is None else category
+    elif source.is_file():
+        urdf, directory = source, source.parent
+        if category is None:
+            raise AssetError(f"{source}: a bare URDF needs category= (one of {list(CATEGORIES)})")
+    else:
+        raise AssetError(f"{source}: no such model directory or URDF file")
+    if category not in CATEGORIES:
+        raise AssetError(f"{source}: unknown category {category!r}; valid categories: {list(CATEGORIES)}")
+    extra_path = directory / "aae.json"
+    extra = json.loads(extra_path.read_text()) if source.is_dir() and extra_path.is_file() else {}
+    return _Source(source, urdf, directory, category, extra, _semantics(directory) if source.is_dir() else {})
+
+
+@dataclass(frozen=True)
+class _LinkTree:
+    """Each link's pose in the root frame with every joint at zero, and the joint each link hangs from."""
+
+    poses: dict[str, np.ndarray]
+    parents: dict[str, UrdfJoint]
+
+    def below(self, link: str, joint: UrdfJoint) -> bool:
+        """Whether ``link`` moves with ``joint``."""
+        while link in self.parents:
+            if self.parents[link] is joint:
+                return True
+            link = self.parents[link].parent
+        return False
+
+
+def _link_tree(urdf: Path, links: dict, joints: list[UrdfJoint]) -> _LinkTree:
+    """The links' poses at zero (all frozen there but the chosen joint, whose zero is "closed"), from the one root."""
+    children = {j.child for j in joints}
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1:
+        raise AssetError(f"{urdf}: expected one root link, found {roots}")
+    poses, parents = {roots[0]: np.eye(4)}, {}
+    pending = list(joints)
+    while pending:
+        ready = [j for j in pending if j.parent in poses]
+        if not ready:
+            raise AssetError(f"{urdf}: joints {[j.name for j in pending]} hang off no link of the tree")
+        for j in ready:
+            poses[j.child], parents[j.child] = poses[j.parent] @ j.origin, j
+            pending.remove(j)
+    return _LinkTree(poses, parents)
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """One convex piece of a model's collision geometry: its vertices (V, 3) in the root frame, where it came from."""
+
+    vertices: np.ndarray
+    name: str
+    link: str
+    named_handle: bool
+    file: Path
+    pose: np.ndarray
+
+
+def _convex_parts(links: dict, tree: _LinkTree, extra: dict, threshold: float) -> tuple[list[_Piece], dict]:
+    """Every collision element cut into convex pieces (:func:`convex_pieces`), and counts of what was made."""
+    handle_files = set(extra.get("handle_objs", ()))
+    pieces, made = [], dict(components=0, decomposed=0, flat=0, seconds=0.0, cached=0, meshes=0)
+    for link, geometry in links.items():
+        for mesh, pose, name, file_name in geometry:
+            world = tree.poses[link] @ pose
+            convex = convex_pieces(mesh, threshold)
+            made["meshes"] += 1
+            made["cached"] += convex.cached
+            for key in ("components", "decomposed", "flat", "seconds"):
+                made[key] += getattr(convex, key)
+            # PartNet-Mobility names a handle's meshes "handle-<id>"; the exporter lists its own; others name the link
+            named_handle = file_name in handle_files or "handle" in name.lower() or "handle" in link.lower()
+            pieces += [_Piece(vertices @ world[:3, :3].T + world[:3, 3], name, link, named_handle, file, world)
+                       for file, vertices in zip(convex.files, convex.vertices, strict=True)]
+    return pieces, made
+
+
+def _chosen_joint(model: _Source, links: dict, joints: list[UrdfJoint], tree: _LinkTree, pieces: list[_Piece],
+                  joint: str | None) -> tuple[UrdfJoint, str, dict[str, str]]:
+    """The joint the task moves, why (:func:`_pick_joint`), and each link's role (``movable`` or ``base``)."""
+    movable = [j for j in joints if j.movable]
+    sizes = {}
+    for j in movable:
+        points = [p.vertices for p in pieces if tree.below(p.link, j)]
+        sizes[j.name] = float(np.prod(np.ptp(np.concatenate(points), axis=0))) if points else 0.0
+    chosen, why = _pick_joint(model.urdf, movable, model.labels, model.category, joint, sizes)
+    roles = {link: "movable" if tree.below(link, chosen) else "base" for link in links}
+    if not any(roles[p.link] == "movable" for p in pieces):
+        raise AssetError(f"{model.urdf}: the moving joint {chosen.name!r} carries no collision geometry")
+    if not any(roles[p.link] == "base" for p in pieces):
+        raise AssetError(f"{model.urdf}: nothing stays fixed (no collision geometry off the moving joint {chosen.name!r})")
+    return chosen, why, roles
+
+
+def _joint_frame(urdf: Path, chosen: UrdfJoint, tree: _LinkTree) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The chosen joint's (4, 4) frame and (3,) axis in the root frame and its (lower, upper), opening positive."""
+    frame = tree.poses[chosen.parent] @ chosen.origin
+    axis = frame[:3, :3] @ (chosen.axis / np.linalg.norm(chosen.axis))
+    if chosen.limits is None and chosen.kind == "prismatic":
+        raise AssetError(f"{urdf}: prismatic joint {chosen.name!r} has no <limit lower= upper=>: its travel is unknown")
+    lower, upper = chosen.limits if chosen.limits is not None else (0.0, REVOLUTE_RANGE)
+    if abs(lower) > abs(upper):  # the part opens toward negative values: turn the axis so opening is positive
+        axis, lower, upper = -axis, -upper, -lower
+    return frame, axis, lower, upper
+
+
+@dataclass(frozen=True)
+class _Placement:
+    """How a model is placed: turned about z to face +x (``turn``), then scaled (``scale``)."""
+
+    facing: str
+    turn: np.ndarray
+    scale: float
+    jitter: tuple[float, float] | None
+    scale_from: str
+
+    @property
+    def scaling(self) -> np.ndarray:
+        return np.diag([self.scale, self.scale, self.scale, 1.0])
+
+    @property
+    def placed(self) -> np.ndarray:
+        """(4, 4) the root frame to the placed one."""
+        return self.scaling @ self.turn
+
+
+def _placement(model: _Source, chosen: UrdfJoint, frame: np.ndarray, axis: np.ndarray, pieces: list[_Piece],
+               roles: dict[str, str], scale: float | None, front: str | None) -> _Placement:
+    """The turn that brings the front (found or given) to +x, as the generators' objects face, and the scale."""
+    moving = np.concatenate([p.vertices for p in pieces if roles[p.link] == "movable"])
+    facing, yaw = _front(model.urdf, chosen.name, _opening(chosen.kind, frame[:3, 3], axis, moving), front)
+    turn = transform(rotation=rotation_about(np.array([0.0, 0.0, 1.0]), yaw))
+    jitter, scale_from = None, "given"
+    if scale is None:
+        if "scale" in model.extra or not model.path.is_dir():
+            scale = float(model.extra.get("scale", 1.0))
+            scale_from = "aae.json" if "scale" in model.extra else "life-size, as a bare URDF is taken"
+        else:
+            everything = np.concatenate([p.vertices for p in pieces])
+            scale = PAPER_SCALE[model.category] / _sphere_radius(everything)
+            jitter = PAPER_SCALE_JITTER.get(model.category)
+            scale_from = f"the paper's: a {PAPER_SCALE[model.category]:g} m bounding sphere"
+    return _Placement(facing, turn, scale, jitter, scale_from)
+
+
+def _fitted_parts(pieces: list[_Piece], roles: dict[str, str], placed: np.ndarray) -> tuple[dict, dict]:
+    """The controller's boxes and cylinders, by role (base, movable, handle), and the handle (:func:`_handle`)."""
+    parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
+    # a part whose every piece is named a handle (a door link called "handle_link") is its own handle: its bar is
+    # found from the geometry
+    own_handle = all(p.named_handle for p in pieces if roles[p.link] == "movable")
+    for p in pieces:
+        role = "handle" if p.named_handle and not own_handle and roles[p.link] == "movable" else roles[p.link]
+        parts[role].append(_fit(p.vertices @ placed[:3, :3].T, p.name or role))
+    handle = _handle(parts, named=bool(parts["handle"]))
+    if own_handle and handle["found"] != "none":
+        handle["found"] += " (the moving part is named as its own handle)"
+    return parts, handle
+
+
+def _mesh_files(pieces: list[_Piece], visuals: dict, tree: _LinkTree, roles: dict[str, str],
+                placement: _Placement) -> tuple[list[MeshFile], list[MeshFile]]:
+    """The simulator's collision pieces and visual meshes, placed."""
+    placed, unscaled = placement.placed, np.linalg.inv(placement.scaling)
+
+    def scaled(file, world, mesh_scale, part):
+        return MeshFile(str(file), placed @ world @ unscaled, tuple(float(v) for v in mesh_scale * placement.scale), part)
+
+    collision = [scaled(p.file, p.pose, np.ones(3), roles[p.link]) for p in pieces]
+    visual = [scaled(file, tree.poses[link] @ pose, mesh_scale, roles[link])
+              for link, meshes in visuals.items() for file, pose, mesh_scale in meshes]
+    return collision, visual
+
+
+def _centred(parts: dict, collision: list[MeshFile], visual: list[MeshFile], frame: np.ndarray, handle: dict):
+    """Everything moved so the object frame is the middle of the bounds, as the generators' is."""
+    centre = np.mean(bounds(parts["base"] + parts["movable"] + parts["handle"]), axis=0)
+    shift = transform(-centre)
+    parts = {role: [p.moved(shift) for p in items] for role, items in parts.items()}
+    handle = dict(handle, point=handle["point"] - centre, hook=handle["hook"] - centre)
+    return parts, [m.moved(shift) for m in collision], [m.moved(shift) for m in visual], shift @ frame, handle
+
+
+def _joint_spec(kind: str, frame: np.ndarray, axis: np.ndarray, lower: float, upper: float, scale: float) -> JointSpec:
+    """The task's joint: a door's range the paper's 90 degrees at most, a drawer's travel scaled."""
+    if kind == "revolute" and upper - lower > REVOLUTE_RANGE - 1e-3:
+        upper = lower + REVOLUTE_RANGE  # the paper's 90 deg range (a URDF's "1.5708" counts as 90 deg)
+    elif kind == "prismatic":
+        lower, upper = lower * scale, upper * scale
+    return JointSpec(kind, frame[:3, 3], axis, (float(lower), float(upper)))
+
+
+def _ordered(parts: dict, kind: str) -> dict:
+    """The movable pieces in the oracle's order: a door's largest piece first, a drawer's front-most one."""
+    movable = sorted(parts["movable"], key=lambda p: -np.prod(np.ptp(p.corners(), axis=0)))
+    if kind == "prismatic":
+        movable.sort(key=lambda p: p.corners()[:, 0].max())
+    return dict(parts, movable=movable)
+
+
 def load_object(source: str | Path, category: str | None = None, *, joint: str | None = None,
                 scale: float | None = None, front: str | None = None, threshold: float = COACD_THRESHOLD) -> ObjectSpec:
     """An :class:`ObjectSpec` from a model directory (PartNet-Mobility layout) or a single URDF file.
@@ -530,178 +790,69 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
     ``params["asset"]`` says what was understood: the joint and why, the frozen joints, the front, the handle,
     the convex pieces and the time their decomposition took, and where the joint physics came from.
     """
-    source = Path(source)
-    if source.is_dir():
-        urdf, directory = find_urdf(source), source
-        category = read_category(source) if category is None else category
-    elif source.is_file():
-        urdf, directory = source, source.parent
-        if category is None:
-            raise AssetError(f"{source}: a bare URDF needs category= (one of {list(CATEGORIES)})")
-    else:
-        raise AssetError(f"{source}: no such model directory or URDF file")
-    if category not in CATEGORIES:
-        raise AssetError(f"{source}: unknown category {category!r}; valid categories: {list(CATEGORIES)}")
-    extra_path = directory / "aae.json"
-    extra = json.loads(extra_path.read_text()) if source.is_dir() and extra_path.is_file() else {}
-    links, visuals, joints = _read_urdf(urdf)
-    labels = _semantics(directory) if source.is_dir() else {}
-    # link poses with every joint at zero (all frozen there but the chosen one, whose zero is "closed")
-    by_child = {j["child"]: j for j in joints}
-    roots = [name for name in links if name not in by_child]
-    if len(roots) != 1:
-        raise AssetError(f"{urdf}: expected one root link, found {roots}")
-    poses, parents = {roots[0]: np.eye(4)}, {}
-    pending = list(joints)
-    while pending:
-        ready = [j for j in pending if j["parent"] in poses]
-        if not ready:
-            raise AssetError(f"{urdf}: joints {[j['name'] for j in pending]} hang off no link of the tree")
-        for j in ready:
-            poses[j["child"]], parents[j["child"]] = poses[j["parent"]] @ j["origin"], j
-            pending.remove(j)
-
-    def below(link: str, j: dict) -> bool:
-        """Whether ``link`` moves with joint ``j``."""
-        while link in parents:
-            if parents[link] is j:
-                return True
-            link = parents[link]["parent"]
-        return False
-
-    handle_files = set(extra.get("handle_objs", ()))
-    pieces = []  # (vertices in the root frame, name, link, whether it is named a handle), one per convex piece
-    files = []  # (convex piece file, pose in the root frame, link)
-    made = dict(components=0, decomposed=0, flat=0, seconds=0.0, cached=0, meshes=0)
-    for link, geometry in links.items():
-        for mesh, pose, name, file_name in geometry:
-            world = poses[link] @ pose
-            convex = convex_pieces(mesh, threshold)
-            made["meshes"] += 1
-            made["cached"] += convex.cached
-            for key in ("components", "decomposed", "flat", "seconds"):
-                made[key] += getattr(convex, key)
-            # PartNet-Mobility names a handle's meshes "handle-<id>"; the exporter lists its own; others name the link
-            named_handle = file_name in handle_files or "handle" in name.lower() or "handle" in link.lower()
-            for file, vertices in zip(convex.files, convex.vertices, strict=True):
-                pieces.append((vertices @ world[:3, :3].T + world[:3, 3], name, link, named_handle))
-                files.append((file, world, link))
-    movable = [j for j in joints if j["type"] in ("revolute", "continuous", "prismatic")]
-    sizes = {}
-    for j in movable:
-        points = [v for v, _, link, _ in pieces if below(link, j)]
-        sizes[j["name"]] = float(np.prod(np.ptp(np.concatenate(points), axis=0))) if points else 0.0
-    chosen, why = _pick_joint(urdf, movable, labels, category, joint, sizes)
-    kind = _kind(chosen)
-    roles = {link: "movable" if below(link, chosen) else "base" for link in links}
-    if not any(roles[link] == "movable" for _, _, link, _ in pieces):
-        raise AssetError(f"{urdf}: the moving joint {chosen['name']!r} carries no collision geometry")
-    if not any(roles[link] == "base" for _, _, link, _ in pieces):
-        raise AssetError(f"{urdf}: nothing stays fixed (no collision geometry off the moving joint {chosen['name']!r})")
-    frame = poses[chosen["parent"]] @ chosen["origin"]
-    axis = frame[:3, :3] @ (chosen["axis"] / np.linalg.norm(chosen["axis"]))
-    if chosen["limits"] is None and kind == "prismatic":
-        raise AssetError(f"{urdf}: prismatic joint {chosen['name']!r} has no <limit lower= upper=>: its travel is unknown")
-    lower, upper = chosen["limits"] if chosen["limits"] is not None else (0.0, REVOLUTE_RANGE)
-    if abs(lower) > abs(upper):  # the part opens toward negative values: turn the axis so opening is positive
-        axis, lower, upper = -axis, -upper, -lower
-    everything = np.concatenate([v for v, *_ in pieces])
-    moving = np.concatenate([v for v, _, link, _ in pieces if roles[link] == "movable"])
-    facing, yaw = _front(urdf, chosen["name"], _opening(kind, frame[:3, 3], axis, moving), front)
-    # turned so the front faces +x, as the generators' objects do
-    turn = transform(rotation=rotation_about(np.array([0.0, 0.0, 1.0]), yaw))
-    jitter, scale_from = None, "given"
-    if scale is None:
-        if "scale" in extra or not source.is_dir():
-            scale = float(extra.get("scale", 1.0))
-            scale_from = "aae.json" if "scale" in extra else "life-size, as a bare URDF is taken"
-        else:
-            scale, jitter = PAPER_SCALE[category] / _sphere_radius(everything), PAPER_SCALE_JITTER.get(category)
-            scale_from = f"the paper's: a {PAPER_SCALE[category]:g} m bounding sphere"
-    scaling = np.diag([scale, scale, scale, 1.0])
-    placed = scaling @ turn
-    parts: dict[str, list[Primitive]] = {"base": [], "movable": [], "handle": []}
-    # a part whose every piece is named a handle (a door link called "handle_link") is its own handle: its bar is
-    # found from the geometry
-    own_handle = all(named for _, _, link, named in pieces if roles[link] == "movable")
-    for vertices, name, link, named_handle in pieces:
-        role = "handle" if named_handle and not own_handle and roles[link] == "movable" else roles[link]
-        parts[role].append(_fit(vertices @ placed[:3, :3].T, name or role))
-    handle = _handle(parts, named=bool(parts["handle"]))
-    if own_handle and handle["found"] != "none":
-        handle["found"] += " (the moving part is named as its own handle)"
-
-    def scaled(file, world, mesh_scale, part):
-        return MeshFile(str(file), placed @ world @ np.linalg.inv(scaling), tuple(float(v) for v in mesh_scale * scale),
-                        part)
-
-    collision = [scaled(file, world, np.ones(3), roles[link]) for file, world, link in files]
-    visual = [scaled(file, poses[link] @ pose, mesh_scale, roles[link])
-              for link, meshes in visuals.items() for file, pose, mesh_scale in meshes]
-    frame = placed @ frame
-    axis = turn[:3, :3] @ axis
-    if not extra:
-        # a model of unknown origin: the object frame goes to the middle of its bounds, as the generators' is
-        centre = np.mean(bounds(parts["base"] + parts["movable"] + parts["handle"]), axis=0)
-        shift = transform(-centre)
-        parts = {role: [p.moved(shift) for p in items] for role, items in parts.items()}
-        collision = [mesh.moved(shift) for mesh in collision]
-        visual = [mesh.moved(shift) for mesh in visual]
-        frame = shift @ frame
-        for key in ("point", "hook"):
-            handle[key] = handle[key] - centre
-    if kind == "revolute" and upper - lower > REVOLUTE_RANGE - 1e-3:
-        upper = lower + REVOLUTE_RANGE  # the paper's 90 deg range (a URDF's "1.5708" counts as 90 deg)
-    elif kind == "prismatic":
-        lower, upper = lower * scale, upper * scale
-    joint_spec = JointSpec(kind, frame[:3, 3], axis, (float(lower), float(upper)))
-    # the oracle pushes a door's largest piece, a drawer's front-most one
-    parts["movable"].sort(key=lambda p: -np.prod(np.ptp(p.corners(), axis=0)))
-    if kind == "prismatic":
-        parts["movable"].sort(key=lambda p: p.corners()[:, 0].max())
-    low, high = bounds(parts["base"] + parts["movable"] + parts["handle"])
-    floor = (high[2] - low[2]) / 2
-    physics, physics_from = _physics(kind, chosen, extra)
-    frozen = [j["name"] for j in movable if j is not chosen]
-    asset = dict(scale_from=scale_from, joint=chosen["name"], joint_type=kind, joint_choice=why, frozen=frozen, front=facing,
+    model = _source(source, category)
+    links, visuals, joints = _read_urdf(model.urdf)
+    tree = _link_tree(model.urdf, links, joints)
+    pieces, made = _convex_parts(links, tree, model.extra, threshold)
+    chosen, why, roles = _chosen_joint(model, links, joints, tree, pieces, joint)
+    frame, axis, lower, upper = _joint_frame(model.urdf, chosen, tree)
+    placement = _placement(model, chosen, frame, axis, pieces, roles, scale, front)
+    parts, handle = _fitted_parts(pieces, roles, placement.placed)
+    collision, visual = _mesh_files(pieces, visuals, tree, roles, placement)
+    frame, axis = placement.placed @ frame, placement.turn[:3, :3] @ axis
+    if not model.extra:  # a model of unknown origin
+        parts, collision, visual, frame, handle = _centred(parts, collision, visual, frame, handle)
+    joint_spec = _joint_spec(chosen.kind, frame, axis, lower, upper, placement.scale)
+    parts = _ordered(parts, chosen.kind)
+    physics, physics_from = _physics(chosen, model.extra)
+    asset = dict(scale_from=placement.scale_from, joint=chosen.name, joint_type=chosen.kind, joint_choice=why,
+                 frozen=[j.name for j in joints if j.movable and j is not chosen], front=placement.facing,
                  front_given=front is not None, handle=handle["found"], handle_gap=handle["gap"],
                  pieces={role: len(items) for role, items in parts.items()}, physics=physics_from,
                  **{f"convex_{key}": value for key, value in made.items()}, convex_threshold=threshold)
+    return _spec(model, parts, handle, joint_spec, physics, collision, visual, dict(
+        model.extra.get("params", {}), source=str(model.path), scale=placement.scale, scale_jitter=placement.jitter,
+        asset=asset))
+
+
+def _spec(model: _Source, parts: dict, handle: dict, joint: JointSpec, physics: JointPhysics,
+          collision: list[MeshFile], visual: list[MeshFile], params: dict) -> ObjectSpec:
+    """The :class:`ObjectSpec`, validated; the exporter's extras override the found handle and placement."""
+    extra = model.extra
+    low, high = bounds(parts["base"] + parts["movable"] + parts["handle"])
+    floor = (high[2] - low[2]) / 2
     spec = ObjectSpec(
-        category=category, params=dict(extra.get("params", {}), source=str(source), scale=scale, scale_jitter=jitter,
-                                       asset=asset),
+        category=model.category, params=params,
         base_parts=tuple(parts["base"]), movable_parts=tuple(parts["movable"]), handle_parts=tuple(parts["handle"]),
         handle_point=np.asarray(extra.get("handle_point", handle["point"]), dtype=float),
         handle_normal=np.asarray(extra.get("handle_normal", handle["normal"]), dtype=float),
         hook_point=np.asarray(extra.get("hook_point", handle["hook"]), dtype=float),
         hook_direction=np.asarray(extra.get("hook_direction", handle["entry"]), dtype=float),
-        joint=joint_spec,
-        physics=physics,
-        center_z_range=tuple(extra.get("center_z_range", CENTER_Z.get(category, (floor, floor)))),
-        collision_meshes=tuple(collision),
-        visual_meshes=tuple(visual),
+        joint=joint, physics=physics,
+        center_z_range=tuple(extra.get("center_z_range", CENTER_Z.get(model.category, (floor, floor)))),
+        collision_meshes=tuple(collision), visual_meshes=tuple(visual),
     )
     try:
         spec.validate()
     except ValueError as error:
-        raise AssetError(f"{source}: {error}") from None
+        raise AssetError(f"{model.path}: {error}") from None
     return spec
 
 
-def _physics(kind: str, joint: dict, extra: dict) -> tuple[JointPhysics, str]:
+def _physics(joint: UrdfJoint, extra: dict) -> tuple[JointPhysics, str]:
     """The joint's resistance, and where it came from: the exporter's, the URDF's ``<dynamics>``, or the defaults.
 
     A URDF's ``damping`` (N m s/rad, or N s/m for a slider) and ``friction`` (N m, or N) are this suite's viscous
     damping and Coulomb friction as they are; whether the part is counterbalanced is the default preset's.
     """
-    default = REVOLUTE_PHYSICS if kind == "revolute" else PRISMATIC_PHYSICS
+    default = REVOLUTE_PHYSICS if joint.kind == "revolute" else PRISMATIC_PHYSICS
     if "physics" in extra:
         return JointPhysics.from_json(extra["physics"]), "aae.json"
-    if joint["dynamics"] is None:
+    if joint.dynamics is None:
         return default, "calibrated defaults"
-    damping, friction = joint["dynamics"]
+    damping, friction = joint.dynamics
     if damping < 0 or friction < 0:
-        raise AssetError(f"joint {joint['name']!r}: <dynamics damping={damping} friction={friction}> must not be negative")
+        raise AssetError(f"joint {joint.name!r}: <dynamics damping={damping} friction={friction}> must not be negative")
     return JointPhysics(friction, damping, default.counterbalanced), "URDF <dynamics>"
 
 
