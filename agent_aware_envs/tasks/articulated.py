@@ -433,6 +433,8 @@ class ArticulatedObjectEnv(BaseEnv):
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         n = len(env_idx)
         starts, targets, object_poses, robot_qpos = [], [], [], []
+        if not hasattr(self, "_start_bases"):
+            self._start_bases = np.tile(np.eye(4), (self.num_envs, 1, 1))  # (num_envs, 4, 4), one per sub-env
         for env in env_idx.tolist():
             spec = self._specs[env]
             rng = np.random.default_rng([int(self._episode_seed[env]), 1])
@@ -444,9 +446,9 @@ class ArticulatedObjectEnv(BaseEnv):
             distance = rng.uniform(*ROBOT_DISTANCE)
             bearing = math.radians(rng.uniform(-ROBOT_BEARING_DEG, ROBOT_BEARING_DEG))
             xy = [distance * math.cos(bearing), distance * math.sin(bearing)]
-            self._start_base = np.eye(4)  # the mobile base's start frame: on the floor, facing the origin
-            self._start_base[:2, 3], yaw = xy, bearing + math.pi
-            self._start_base[:2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
+            self._start_bases[env] = np.eye(4)  # the mobile base's start frame: on the floor, facing the origin
+            self._start_bases[env, :2, 3], yaw = xy, bearing + math.pi
+            self._start_bases[env, :2, :2] = [[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]
             if self.robot_uids == "mobile_panda_finger":
                 robot_qpos.append([*xy, bearing + math.pi, *ARM_REST])
             else:
@@ -631,8 +633,9 @@ class ArticulatedObjectEnv(BaseEnv):
         def mount() -> np.ndarray:
             if component is None:
                 # a robot without that link (the floating finger): the camera stands where a mobile base
-                # would have started this episode, so both robots' data see the object alike
-                return self._start_base
+                # would have started this episode (in sub-env 0, the scene it observes), so both robots' data see
+                # the object alike
+                return self._start_bases[0]
             return component.entity_pose.to_transformation_matrix()
 
         bodies = task_bodies(self)
