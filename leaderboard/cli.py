@@ -124,8 +124,8 @@ def run(args: argparse.Namespace) -> Path:
     overrides = {} if args.joint_physics is None else dict(joint_physics=args.joint_physics)
     path = run_suite(args.agent, args.suite, args.limit, args.workers, args.backend, args.out, env_overrides=overrides)
     _, episodes = read_result_file(path)
-    successes = sum(bool(e["success"]) for e in episodes)
-    errors = sum(e.get("error") is not None for e in episodes)
+    successes = sum(bool(e.success) for e in episodes)
+    errors = sum(e.error is not None for e in episodes)
     print(f"{path}: {len(episodes)} episodes, {successes} successes, {errors} errors")
     return path
 

@@ -171,10 +171,10 @@ def episode() -> dict[str, np.ndarray]:
 
     spec = dataclasses.asdict(load_suite("smoke").episodes[0])
     line = run_episode_spec(spec, "oracle", {})
-    if line["error"]:
-        raise RuntimeError(line["error"])
-    return dict(outcome=np.array([line["success"], line["start"], line["target"], line["final"],
-                                  line["interactions"], line["motions"], line["sim_s"]], np.float64))
+    if line.error:
+        raise RuntimeError(line.error)
+    return dict(outcome=np.array([line.success, line.start, line.target, line.final, line.interactions, line.motions,
+                                  line.sim_s], np.float64))
 
 
 PARTS: dict[str, Callable[[], dict[str, np.ndarray] | str]] = dict(

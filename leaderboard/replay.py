@@ -1,6 +1,6 @@
 """Rerun episodes of a result file on this machine and compare each with its recorded line.
 
-Per episode the verdict is ``identical`` (every field that depends on the episode alone, :data:`OUTCOME_KEYS`,
+Per episode the verdict is ``identical`` (every field that depends on the episode alone, :data:`~leaderboard.outcome.OUTCOME_KEYS`,
 is the same to the last digit), ``same outcome`` (success or failure as recorded; the time, the final value or
 the reason for stopping may differ) or ``different``. The file's header says what ran it: its commit, and from format 2 on the CPU and the code path
 each numeric library took (:mod:`agent_aware_envs.numerics`); a replay runs the agent of this checkout, which
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from agent_aware_envs.numerics import Numerics, numerics
+from leaderboard.outcome import EpisodeOutcome
 from leaderboard.runner import _git_commit, _run_local, episode_kwargs, outcomes, read_result_file
 from leaderboard.suites import load_suite
 
@@ -60,11 +61,11 @@ def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -
     chosen = [episode_id for episode_id in specs if episode_id in recorded][:episodes]
     done: dict[str, Replayed] = {}
 
-    def record(line: dict) -> None:
-        again = outcomes([line])[line["id"]]
-        done[line["id"]] = Replayed(line["id"], verdict(recorded[line["id"]], again), recorded[line["id"]], again)
+    def record(line: EpisodeOutcome) -> None:
+        again = line.outcome
+        done[line.id] = Replayed(line.id, verdict(recorded[line.id], again), recorded[line.id], again)
         if on_episode is not None:
-            on_episode(done[line["id"]])
+            on_episode(done[line.id])
 
     _run_local([episode_kwargs(specs[i], header.get("env_overrides", {})) for i in chosen], agent, header["agent_kwargs"],
                workers, record)

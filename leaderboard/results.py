@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from leaderboard.outcome import EpisodeOutcome
 from leaderboard.runner import READABLE_FORMATS, read_result_file
 from leaderboard.suites import SUITE_VERSION, load_suite
 
@@ -19,9 +20,6 @@ older version's in ``vN/SUITE/``, :func:`results_dir`)."""
 UNDER_WAY_DIR = Path(__file__).with_name("under_way")
 """Committed runs still going (``aae leaderboard run --out leaderboard/under_way``): committed as they grow, so that
 a run ended on one machine resumes on another; a finished file moves to :data:`COMMITTED_DIR`."""
-
-EPISODE_KEYS = ("id", "success", "wall_s", "error")
-
 
 def results_dir(version: int | None = None, base: Path = COMMITTED_DIR) -> Path:
     """Where the committed results of suite version ``version`` (default: the current) live under ``base``."""
@@ -42,7 +40,7 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[f
     return max(0.0, min(rate, centre - half)), min(1.0, max(rate, centre + half))
 
 
-def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]:
+def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[EpisodeOutcome]]:
     """Check the result file at ``path`` (see the module docstring); returns (header, episodes).
 
     Otherwise it raises ValueError naming every problem found. ``complete=False`` accepts a run still under way
@@ -60,11 +58,8 @@ def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[dict]]
                         f"suite's {suite.hash!r}")
     expected = [e.id for e in suite.limited(header.get("limit"))]
     seen: dict[str, int] = {}
-    for episode in episodes:
-        missing_keys = [k for k in EPISODE_KEYS if k not in episode]
-        if missing_keys:
-            problems.append(f"episode {episode.get('id')!r} lacks {missing_keys}")
-        seen[episode.get("id")] = seen.get(episode.get("id"), 0) + 1
+    for episode in episodes:  # each well formed, or read_result_file said which is not
+        seen[episode.id] = seen.get(episode.id, 0) + 1
     duplicates = sorted(i for i, n in seen.items() if n > 1)
     missing = [i for i in expected if i not in seen]
     foreign = sorted(i for i in seen if i not in set(expected))

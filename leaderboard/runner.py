@@ -28,26 +28,25 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 from agent_aware_envs.numerics import package_versions
+from leaderboard.outcome import EpisodeOutcome
 from leaderboard.suites import load_suite
 
 RUN_DIR = Path("results/leaderboard")
 """Default output folder of runs (the committed results are in ``leaderboard/results``)."""
 
-RESULT_FORMAT = 3
+RESULT_FORMAT = EpisodeOutcome.SCHEMA
 """The header's schema version: 2 adds ``numerics`` (and ``resumed_numerics``, below); 3 adds ``env_overrides`` and
 ``joint_physics``."""
-READABLE_FORMATS = (1, 2, 3)
+READABLE_FORMATS = EpisodeOutcome.READABLE_SCHEMAS
 """Formats a result file may have: a format 1 file is valid without its numerics, 1 and 2 without joint physics (they
 ran on the ``calibrated-balanced`` preset, then the only one)."""
 PACKAGES = ("agent-aware-envs", "sapien", "mani-skill", "torch", "numpy", "gymnasium")
-OUTCOME_KEYS = ("success", "start", "target", "final", "interactions", "motions", "reached", "reason", "sim_s")
-"""The per-episode fields that depend on the episode alone (wall time and errors aside)."""
 
 _ENVS: dict = {}  # per process: one env per (id, kwargs), reused across episodes
 
 
-def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> dict:
-    """Run one episode (``spec``: an :class:`EpisodeSpec` as a dict) and return its result line's fields.
+def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> EpisodeOutcome:
+    """Run one episode (``spec``: an :class:`EpisodeSpec` as a dict) and return its outcome.
 
     An exception becomes a failed episode with its error.
     """
@@ -69,17 +68,15 @@ def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> dict:
         policy = MPPIPolicy(baselines.make_agent(agent, **agent_kwargs), env, closed_loop=spec["closed_loop"],
                             seed=spec["seed"])
         result = run_episode(env, policy, spec["seed"], agent, max_time_s=spec["max_time_s"])
-        outcome = dict(success=result.success, start=result.start, target=result.target, final=result.final,
-                       interactions=result.interactions, motions=result.motions, reached=result.reached,
-                       reason=result.reason, sim_s=result.time_s)
-        error = None
+        return EpisodeOutcome(spec["id"], result.success, time.perf_counter() - start, None, result.start, result.target,
+                              result.final, result.interactions, result.motions, result.reached, result.reason,
+                              result.time_s)
     except Exception as exception:  # the episode fails; the run goes on
-        outcome, error = dict(success=False), f"{type(exception).__name__}: {exception}"
-    return dict(id=spec["id"], **outcome, wall_s=time.perf_counter() - start, error=error)
+        return EpisodeOutcome(spec["id"], False, time.perf_counter() - start, f"{type(exception).__name__}: {exception}")
 
 
-def _failed(spec: dict, error: str) -> dict:
-    return dict(id=spec["id"], success=False, wall_s=0.0, error=error)
+def _failed(spec: dict, error: str) -> EpisodeOutcome:
+    return EpisodeOutcome(spec["id"], False, 0.0, error)
 
 
 # ---------------------------------------------------------------------------- the result file
@@ -147,7 +144,7 @@ def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None, env_ov
                 numerics=worker_numerics(), started=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
 
-def read_result_file(path: str | Path) -> tuple[dict, list[dict]]:
+def read_result_file(path: str | Path) -> tuple[dict, list[EpisodeOutcome]]:
     """(header, episode lines) of a result file; a last line cut off mid-write is ignored."""
     if not Path(path).is_file():
         raise FileNotFoundError(f"{path}: no such result file (aae leaderboard run writes them)")
@@ -158,10 +155,14 @@ def read_result_file(path: str | Path) -> tuple[dict, list[dict]]:
         raise ValueError(f"{path}: no header line")
     try:
         header = json.loads(complete[0])["header"]
-        episodes = [json.loads(line)["episode"] for line in complete[1:]]
+        lines = [json.loads(line)["episode"] for line in complete[1:]]
     except (json.JSONDecodeError, KeyError, TypeError) as error:
         raise ValueError(f"{path}: not a leaderboard result file ({error})") from error
-    return header, episodes
+    schema = header.get("format") if header.get("format") in READABLE_FORMATS else RESULT_FORMAT  # validate says which
+    try:
+        return header, [EpisodeOutcome.from_json(line, schema) for line in lines]
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{path}: {error}") from error
 
 
 def _write_atomically(path: Path, text: str) -> None:
@@ -202,12 +203,12 @@ def _open_result_file(path: Path, header: dict) -> set[str]:
     elif whole != text:
         with open(path, "r+") as handle:
             handle.truncate(len(whole.encode()))
-    return {e["id"] for e in episodes}
+    return {e.id for e in episodes}
 
 
-def _append(path: Path, line: dict) -> None:
+def _append(path: Path, line: EpisodeOutcome) -> None:
     with open(path, "a") as handle:
-        handle.write(json.dumps(dict(episode=line)) + "\n")
+        handle.write(json.dumps(dict(episode=line.to_json())) + "\n")
         handle.flush()
         os.fsync(handle.fileno())
 
@@ -275,7 +276,7 @@ def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, r
             process.kill()
 
 
-def _ray_episode(spec: dict, agent: str, agent_kwargs: dict) -> dict:
+def _ray_episode(spec: dict, agent: str, agent_kwargs: dict) -> EpisodeOutcome:
     return run_episode_spec(spec, agent, agent_kwargs)
 
 
@@ -349,7 +350,7 @@ def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: in
 
     with tqdm(total=len(suite.limited(limit)), initial=len(suite.limited(limit)) - len(todo), disable=quiet,
               desc=f"{agent} on {suite.name}", unit="episode") as progress:
-        def record(line: dict) -> None:
+        def record(line: EpisodeOutcome) -> None:
             _append(path, line)
             progress.update(1)
 
@@ -357,6 +358,6 @@ def run_suite(agent: str, suite_name: str, limit: int | None = None, workers: in
     return path
 
 
-def outcomes(episodes: list[dict]) -> dict[str, dict]:
+def outcomes(episodes: list[EpisodeOutcome]) -> dict[str, dict]:
     """Episode id -> the fields that depend on the episode alone (for comparing runs)."""
-    return {e["id"]: {k: e.get(k) for k in OUTCOME_KEYS + ("error",)} for e in episodes}
+    return {e.id: e.outcome for e in episodes}

@@ -18,6 +18,7 @@ import numpy as np
 
 from agent_aware_envs.protocols import TASKS
 from agent_aware_envs.reports import text_table
+from leaderboard.outcome import EpisodeOutcome
 from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, results_dir, validate, wilson_interval
 from leaderboard.runner import RUN_DIR
 from leaderboard.suites import SUITE_VERSION, load_suite, suite_versions
@@ -97,7 +98,7 @@ class ResultSet:
 
     label: str
     header: dict
-    episodes: list[dict]
+    episodes: list[EpisodeOutcome]
     specs: dict
 
     @property
@@ -105,9 +106,9 @@ class ResultSet:
         """The agent named in the result file's header."""
         return self.header["agent"]
 
-    def select(self, **where) -> list[dict]:
+    def select(self, **where) -> list[EpisodeOutcome]:
         """Episodes whose spec matches every ``where`` field (task, closed_loop, joint_type, ...)."""
-        return [e for e in self.episodes if all(getattr(self.specs[e["id"]], k) == v for k, v in where.items())]
+        return [e for e in self.episodes if all(getattr(self.specs[e.id], k) == v for k, v in where.items())]
 
 
 def _rate(k: int, trials: int) -> str:
@@ -117,21 +118,21 @@ def _rate(k: int, trials: int) -> str:
     return f"{100 * k / trials:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
 
 
-def successes(episodes: list[dict]) -> tuple[int, int]:
+def successes(episodes: list[EpisodeOutcome]) -> tuple[int, int]:
     """(task successes, episodes)."""
-    return sum(bool(e["success"]) for e in episodes), len(episodes)
+    return sum(bool(e.success) for e in episodes), len(episodes)
 
 
-def table_one_successes(episodes: list[dict]) -> tuple[int, int]:
+def table_one_successes(episodes: list[EpisodeOutcome]) -> tuple[int, int]:
     """(Table I's sample successes, episodes): the pose was reached and the object moved >= 5 deg toward the target.
 
     The env's ``sample`` success alone also counts a door the robot knocked while still reaching.
     """
-    return sum(bool(e["success"]) and any(e.get("reached") or []) for e in episodes), len(episodes)
+    return sum(bool(e.success) and any(e.reached or []) for e in episodes), len(episodes)
 
 
-def _reaches(episodes: list[dict]) -> tuple[int, int]:
-    reached = [r for e in episodes for r in e.get("reached") or []]
+def _reaches(episodes: list[EpisodeOutcome]) -> tuple[int, int]:
+    reached = [r for e in episodes for r in e.reached or []]
     return sum(reached), len(reached)
 
 
@@ -157,9 +158,9 @@ def _overall(title: str):
         for s in sets:
             k, n = successes(s.episodes)
             reached = _reaches(s.episodes)
-            errors = sum(e.get("error") is not None for e in s.episodes)
+            errors = sum(e.error is not None for e in s.episodes)
             rows.append([s.label, _rate(k, n), _rate(*reached), str(errors), str(n),
-                         _mean_std([e["sim_s"] for e in s.episodes if "sim_s" in e])])
+                         _mean_std([e.sim_s for e in s.episodes if e.sim_s is not None])])
             bars.append(_bar("all", s.label, (k, n)))
         return Table(title, ["agent", "success", "reach rate", "errors", "episodes", "sim time (s)"], rows, bars)
 
@@ -247,9 +248,10 @@ def _table4(sets: list[ResultSet]) -> Table:
         for task in TASKS:
             episodes = s.select(task=task)
             counts = successes(episodes)
-            done = [e for e in episodes if e["success"]]
+            done = [e for e in episodes if e.success]
             row += [f"{_rate(*counts)} (n={counts[1]})",
-                    *(_mean_std([e[key] for e in done if key in e]) for key in ("sim_s", "interactions", "motions"))]
+                    *(_mean_std([getattr(e, key) for e in done if getattr(e, key) is not None])
+                      for key in ("sim_s", "interactions", "motions"))]
             reported = PAPER_TABLE4[task][0] if PAPER_NAMES.get(s.agent) == "Agent-aware" else math.nan
             bars.append(_bar(task, s.label, counts, reported))
         rows.append(row)

@@ -17,6 +17,7 @@ import baselines
 from aae.cli import main
 from agent_aware_envs.objects.physics import preset
 from leaderboard import tables
+from leaderboard.outcome import EpisodeOutcome
 from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR, results_dir, validate, wilson_interval
 from leaderboard.runner import _run_local, outcomes, read_result_file
 from leaderboard.suites import (
@@ -102,7 +103,7 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert header["suite_version"] == SUITE_VERSION and header["env_overrides"] == {}
     assert header["joint_physics"] == {preset(SUITE_JOINT_PHYSICS).name: {
         joint: preset(SUITE_JOINT_PHYSICS).for_joint(joint).as_json() for joint in ("revolute", "prismatic")}}
-    assert len(episodes) == 2 and all(e["error"] is None and e["sim_s"] <= 12.0 + 1e-6 for e in episodes)
+    assert len(episodes) == 2 and all(e.error is None and e.sim_s <= 12.0 + 1e-6 for e in episodes)
     main(["leaderboard", "table", "--suite", "smoke", "--results", str(smoke_run.parent.parent)])
     out = capsys.readouterr().out
     assert f"random v{header['agent_version']} (" in out and "first 2" in out and "%" in out
@@ -128,9 +129,9 @@ def test_a_replay_on_the_same_machine_is_identical_and_says_what_ran_each(smoke_
     old = tmp_path / "old.jsonl"
     old_header = {k: v for k, v in header.items() if k != "numerics"} | {"format": 1}
     old.write_text("".join(json.dumps(line) + "\n" for line in [dict(header=old_header),
-                                                                 *(dict(episode=e) for e in episodes)]))
+                                                                 *(dict(episode=e.to_json()) for e in episodes)]))
     validate(old)
-    first = next(e for e in episodes if e["id"] == "smoke/00000")  # a replay takes the suite's first episodes
+    first = next(e.to_json() for e in episodes if e.id == "smoke/00000")  # a replay takes the suite's first episodes
     other = dict(first, success=not first["success"], reason="time out")
     old.write_text(old.read_text().replace(json.dumps(dict(episode=first)), json.dumps(dict(episode=other))))
     main(["leaderboard", "replay", str(old), "--episodes", "1"])
@@ -143,7 +144,7 @@ def test_a_run_resumed_under_other_numerics_adds_them_to_its_header(smoke_run, t
     copy.parent.mkdir()
     header, episodes = read_result_file(smoke_run)
     elsewhere = dict(header["numerics"], cpu="another CPU")
-    lines = [dict(header=dict(header, numerics=elsewhere)), *(dict(episode=e) for e in episodes[:1])]
+    lines = [dict(header=dict(header, numerics=elsewhere)), *(dict(episode=e.to_json()) for e in episodes[:1])]
     copy.write_text("".join(json.dumps(line) + "\n" for line in lines))
     from leaderboard.runner import _open_result_file, make_header
 
@@ -151,7 +152,7 @@ def test_a_run_resumed_under_other_numerics_adds_them_to_its_header(smoke_run, t
     finished = _open_result_file(copy, make_header("random", {}, load_suite("smoke"), header["limit"]))
     resumed, again = validate(copy, complete=False)
     assert resumed["numerics"]["cpu"] == "another CPU" and resumed["resumed_numerics"] == [header["numerics"]]
-    assert finished == {episodes[0]["id"]} and again == episodes[:1]
+    assert finished == {episodes[0].id} and again == episodes[:1]
 
 
 @pytest.mark.slow
@@ -179,14 +180,14 @@ def test_killed_mid_way_and_restarted_holds_every_episode_once(tmp_path):
         handle.write('{"episode": {"id": "smoke/0000')
     subprocess.run(command, check=True, timeout=600, capture_output=True)
     header, episodes = validate(path)
-    assert header["limit"] == 2 and sorted(e["id"] for e in episodes) == [f"smoke/{i:05d}" for i in range(2)]
+    assert header["limit"] == 2 and sorted(e.id for e in episodes) == [f"smoke/{i:05d}" for i in range(2)]
 
 
-def crash_on_second(spec: dict, agent: str, agent_kwargs: dict) -> dict:
+def crash_on_second(spec: dict, agent: str, agent_kwargs: dict) -> EpisodeOutcome:
     """An episode function whose worker process dies on smoke/00001 (a segfault, say)."""
     if spec["id"] == "smoke/00001":
         os._exit(3)
-    return dict(id=spec["id"], success=True, wall_s=0.0, error=None)
+    return EpisodeOutcome(spec["id"], True, 0.0)
 
 
 def test_a_crashed_worker_fails_its_episode_and_the_run_goes_on():
@@ -195,10 +196,10 @@ def test_a_crashed_worker_fails_its_episode_and_the_run_goes_on():
     todo = [asdict(e) for e in load_suite("smoke").limited(4)]
     lines = []
     _run_local(todo, "random", {}, 2, lines.append, episode=crash_on_second)
-    by_id = {line["id"]: line for line in lines}
+    by_id = {line.id: line for line in lines}
     assert sorted(by_id) == [f"smoke/{i:05d}" for i in range(4)]
-    assert by_id["smoke/00001"]["error"] == "worker crashed (exit code 3)" and not by_id["smoke/00001"]["success"]
-    assert all(by_id[f"smoke/{i:05d}"]["success"] for i in (0, 2, 3))
+    assert by_id["smoke/00001"].error == "worker crashed (exit code 3)" and not by_id["smoke/00001"].success
+    assert all(by_id[f"smoke/{i:05d}"].success for i in (0, 2, 3))
 
 
 def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite_hash=None, agent="random") -> Path:
@@ -222,6 +223,10 @@ def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episod
         "1 duplicate episodes": dict(episodes=[_episode(0, True), _episode(0, True), _episode(1, True), _episode(2, True)]),
         "1 missing episodes: ['paper-table2/00002']": dict(episodes=[_episode(0, True), _episode(1, True)]),
         "1 episodes not in the suite's first 3": dict(episodes=[_episode(i, True) for i in (0, 1, 2, 7)]),
+        "episode 'paper-table2/00001' lacks ['wall_s']": dict(episodes=[
+            _episode(0, True), {k: v for k, v in _episode(1, True).items() if k != "wall_s"}, _episode(2, True)]),
+        "episode 'paper-table2/00002' has unknown fields ['colour']": dict(episodes=[
+            _episode(0, True), _episode(1, True), dict(_episode(2, True), colour="red")]),
     }
     for message, case in cases.items():
         path = _result_file(tmp_path / "b.jsonl", "paper-table2", case["episodes"], 3, case.get("suite_hash"))
@@ -318,8 +323,8 @@ def test_an_entry_point_agent_is_listed_and_runs_on_smoke(tmp_path, capsys):
           "--out", str(tmp_path)])
     header, episodes = validate(tmp_path / "smoke" / "centre_push.jsonl")
     assert header["agent_version"] == expected
-    assert len(episodes) == 1 and all(e["error"] is None for e in episodes)
-    assert all(len(e["reached"]) >= 1 for e in episodes)  # it proposed poses, the controller went for them
+    assert len(episodes) == 1 and all(e.error is None for e in episodes)
+    assert all(len(e.reached) >= 1 for e in episodes)  # it proposed poses, the controller went for them
 
 
 def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch):
@@ -372,3 +377,17 @@ def test_a_run_under_another_joint_physics_is_recorded_as_a_variant_and_never_mi
     with pytest.raises(SystemExit, match="aae leaderboard run: error: unknown joint_physics 'heavy'; valid presets"):
         main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--joint-physics", "heavy",
               "--out", str(tmp_path)])
+
+
+def test_every_committed_result_file_reads_as_typed_outcomes_that_write_back_its_lines():
+    from leaderboard.results import COMMITTED_DIR, UNDER_WAY_DIR
+
+    files = sorted(COMMITTED_DIR.rglob("*.jsonl")) + sorted(UNDER_WAY_DIR.rglob("*.jsonl"))
+    formats = set()
+    for path in files:
+        header, episodes = read_result_file(path)
+        formats.add(header["format"])
+        lines = [json.loads(line)["episode"] for line in path.read_text().splitlines()[1:]]
+        # every line is an EpisodeOutcome, and writes back as it was read (format 1, 2 and 3 alike)
+        assert [e.to_json() for e in episodes] == lines, path
+    assert len(files) >= 20 and formats >= {2, 3}

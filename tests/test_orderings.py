@@ -8,6 +8,7 @@ import pytest
 
 from aae.cli import main
 from leaderboard.orderings import ORDERINGS, Ordering, Side, check, difference_interval, suite_orderings
+from leaderboard.outcome import EpisodeOutcome
 from leaderboard.suites import load_suite
 from leaderboard.tables import ResultSet
 
@@ -21,7 +22,7 @@ def test_the_difference_interval_is_newcombes_hybrid_score_interval():
 def _result(agent: str, outcomes: dict[str, tuple[bool, bool]]) -> ResultSet:
     """A result set of ``agent``: episode id -> (success, reached)."""
     specs = {e.id: e for e in load_suite("paper-table1").episodes}
-    episodes = [dict(id=i, success=s, reached=[r]) for i, (s, r) in outcomes.items()]
+    episodes = [EpisodeOutcome(i, s, 0.0, reached=[r]) for i, (s, r) in outcomes.items()]
     return ResultSet(f"{agent} v1 (test)", dict(agent=agent), episodes, specs)
 
 

@@ -90,7 +90,7 @@ def main(out):
     """Judge each of the 200 first poses by the three rules; one JSON line per episode into ``out``."""
     torch.set_num_threads(1)
     specs = load_suite("paper-table1").episodes[:200]
-    _, episodes = read_result_file("leaderboard/results/paper-table1/ee_aware.jsonl")
+    episodes = [e.to_json() for e in read_result_file("leaderboard/results/paper-table1/ee_aware.jsonl")[1]]
     reached = {e["id"]: bool(e["reached"] and e["reached"][0]) for e in episodes}
     envs = {}
     suite_solver = ik._solve_round

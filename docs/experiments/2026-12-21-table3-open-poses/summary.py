@@ -21,7 +21,7 @@ STRAIGHT_IN_DEG = 150.0
 
 def committed(agent: str) -> dict[str, dict]:
     """The committed run's episodes of ``agent`` by id."""
-    return {episode["id"]: episode for episode in read_result_file(RESULTS / f"{agent}.jsonl")[1]}
+    return {episode.id: episode.to_json() for episode in read_result_file(RESULTS / f"{agent}.jsonl")[1]}
 
 
 def opened(posed: list[dict], episodes: dict[str, dict], keep) -> str:

@@ -76,7 +76,8 @@ def main(count: int, files: list[str]) -> None:
             handle.write(json.dumps(done[spec["id"]]) + "\n")
             handle.flush()
     for file in files:
-        header, lines = read_result_file(file)
+        header, outcomes = read_result_file(file)
+        lines = [e.to_json() for e in outcomes]
         if header["agent"] != "random":
             raise SystemExit(f"{file}: a {header['agent']} run; the poses classified here are the random agent's")
         success = {e["id"]: bool(e["success"]) for e in lines}

@@ -39,7 +39,7 @@ for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
         path = RUNS / preset / "paper-table1" / f"{agent}.jsonl"
         if not path.exists():
             continue
-        _, episodes = read_result_file(path)
+        episodes = [e.to_json() for e in read_result_file(path)[1]]
         (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, tasks) for t in ("open", "close"))
         gap = abs(open_rate - PAPER_RANDOM["open"]) + abs(close_rate - PAPER_RANDOM["close"])
         print(f"| {preset} | {agent} | {open_text} | {close_text} | {100 * gap:.1f} |" if agent == "random" else
@@ -56,7 +56,7 @@ for preset in sorted(p.name for p in RUNS.iterdir() if p.is_dir()):
     path = RUNS / preset / "paper-table2" / "oracle.jsonl"
     if not path.exists():
         continue
-    _, episodes = read_result_file(path)
+    episodes = [e.to_json() for e in read_result_file(path)[1]]
     (open_text, open_rate), (close_text, close_rate) = (cell(episodes, t, gate_tasks, successes)
                                                          for t in ("open", "close"))
     passed = "yes" if min(open_rate, close_rate) >= 0.9 else "no"

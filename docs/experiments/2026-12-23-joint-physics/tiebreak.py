@@ -44,7 +44,7 @@ print("| joint physics (first 400, v2) | random open | random close | gap sum | 
 print("|---|---|---|---|---|")
 tasks_v2 = {e.id: e.task for e in load_suite("paper-table1").episodes}
 for name, path in RUNS_400.items():
-    print(rule_row(name, read_result_file(path)[1], tasks_v2))
+    print(rule_row(name, [e.to_json() for e in read_result_file(path)[1]], tasks_v2))
 
 print()
 print("| joint physics (first 200, v1 seeds) | random open | random close | gap sum | open episodes self-opened |")
@@ -53,4 +53,4 @@ tasks_v1 = {e.id: e.task for e in load_suite("paper-table1", version=1).episodes
 for preset in sorted(p.name for p in (HERE / "runs").iterdir() if p.is_dir()):
     path = HERE / "runs" / preset / "paper-table1" / "random.jsonl"
     if path.exists():
-        print(rule_row(preset, read_result_file(path)[1], tasks_v1))
+        print(rule_row(preset, [e.to_json() for e in read_result_file(path)[1]], tasks_v1))
