@@ -68,3 +68,47 @@ def test_a_malformed_action_is_rejected_with_what_is_wrong():
     with pytest.raises(ValueError, match=r"non-finite entries at \[\[2\]\]"):
         env.step(action)
     env.close()
+
+
+def test_the_cpu_shortcuts_were_written_against_the_installed_maniskill():
+    from agent_aware_envs.tasks import articulated
+
+    articulated.maniskill_unchanged.cache_clear()
+    changed = [name for name in articulated.MANISKILL_SOURCES if not articulated.maniskill_unchanged(name)]
+    assert not changed, (f"ManiSkill's {changed} changed: check ArticulatedObjectEnv._step_action's sub-step loop and "
+                         "_clear's deferred collection against them, then record their new hashes")
+
+
+def _rollout(steps: int = 15) -> list:
+    env, base = make("AgentAware/OpenOven-v0", obs_mode="state", reward_mode="dense")
+    rng = np.random.default_rng(0)
+    outputs = [env.reset(seed=3)[0]]
+    for _ in range(2):  # a reset to a new scene clears the old one (the _clear shortcut)
+        for _ in range(steps):
+            action = rng.uniform(-1, 1, base.single_action_space.shape).astype(np.float32)
+            outputs.append(env.step(action)[:4])
+        outputs.append(env.reset(seed=4)[0])
+    env.close()
+    return outputs
+
+
+def test_where_maniskill_changed_its_own_step_and_clear_run_and_give_the_same_steps(monkeypatch):
+    from agent_aware_envs.tasks import articulated
+
+    articulated.maniskill_unchanged.cache_clear()
+    shortcut = _rollout()
+    monkeypatch.setattr(articulated, "MANISKILL_SOURCES", dict.fromkeys(articulated.MANISKILL_SOURCES, "0" * 64))
+    articulated.maniskill_unchanged.cache_clear()
+    try:
+        with pytest.warns(UserWarning, match=r"mani-skill 3\.0\.1's BaseEnv\._step_action is not the one"):
+            maniskills = _rollout()
+    finally:
+        articulated.maniskill_unchanged.cache_clear()
+    assert len(shortcut) == len(maniskills)
+    for ours, theirs in zip(shortcut, maniskills, strict=True):
+        for a, b in zip(ours if isinstance(ours, tuple) else (ours,), theirs if isinstance(theirs, tuple) else (theirs,),
+                        strict=True):
+            if isinstance(a, dict):
+                assert a.keys() == b.keys() and all(torch.equal(torch.as_tensor(a[k]), torch.as_tensor(b[k])) for k in a)
+            else:
+                assert torch.equal(torch.as_tensor(a), torch.as_tensor(b))

@@ -5,8 +5,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import gc
+import hashlib
+import inspect
 import logging
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -167,6 +170,31 @@ def _flat_state(state: dict) -> torch.Tensor:
     The same vector as ManiSkill's ``flatten_state_dict`` in one concatenation.
     """
     return torch.cat([leaf for part in state.values() for leaf in part.values()], dim=-1)
+
+
+MANISKILL_SOURCES = {
+    "BaseEnv._step_action": "d4c4b61095cfaf36742ad010168f37d37291011611a6f1003bd8c41cfbd9cbb2",
+    "BaseEnv._clear": "c200de69719ed3507ad42cbab8e028b3260759689c276e402f5914d628b8ef19",
+    "BaseAgent.before_simulation_step": "b523d154e6c2e974a8d014953538cfbe0be566cb25f66ace52641361f508c246",
+}
+"""SHA-256 of the source of the ManiSkill methods (mani-skill 3.0.1) that this env's two CPU shortcuts stand in for or
+lean on: ``_step_action``'s sub-step loop and ``_clear``'s deferred garbage collection. Where the installed ManiSkill's
+differ, the shortcut is off and ManiSkill's own code runs (:func:`maniskill_unchanged`)."""
+
+
+@functools.cache
+def maniskill_unchanged(name: str) -> bool:
+    """Whether ManiSkill's method ``name`` (a key of :data:`MANISKILL_SOURCES`) is the one the shortcuts lean on.
+
+    Warns once where it is not.
+    """
+    owner, method = name.split(".")
+    source = inspect.getsource(getattr({"BaseEnv": BaseEnv, "BaseAgent": BaseAgent}[owner], method))
+    if hashlib.sha256(source.encode()).hexdigest() == MANISKILL_SOURCES[name]:
+        return True
+    warnings.warn(f"mani-skill {mani_skill.__version__}'s {name} is not the one this env's CPU shortcut was written "
+                  "against (mani-skill 3.0.1): the shortcut is off and ManiSkill's own code runs", stacklevel=2)
+    return False
 
 
 FULL_COLLECTION_EVERY = 20
@@ -473,7 +501,8 @@ class ArticulatedObjectEnv(BaseEnv):
         # so a CPU env still runs it, every FULL_COLLECTION_EVERY-th clear in the process.
         global _clears_without_collection
         _clears_without_collection += 1
-        if self.backend.sim_backend == "physx_cuda" or _clears_without_collection >= FULL_COLLECTION_EVERY:
+        if self.backend.sim_backend == "physx_cuda" or _clears_without_collection >= FULL_COLLECTION_EVERY or \
+                not maniskill_unchanged("BaseEnv._clear"):
             _clears_without_collection = 0
             super()._clear()
             return
@@ -870,7 +899,8 @@ class ArticulatedObjectEnv(BaseEnv):
         up once per control step rather than dispatched anew at every sub-step; the array goes to the agent as a
         tensor without ManiSkill's copy through ``torch.tensor``.
         """
-        if self.gpu_sim_enabled or not isinstance(action, np.ndarray) or self.agent is None:
+        if self.gpu_sim_enabled or not isinstance(action, np.ndarray) or self.agent is None or not (
+                maniskill_unchanged("BaseEnv._step_action") and maniskill_unchanged("BaseAgent.before_simulation_step")):
             return super()._step_action(action)
         action = torch.from_numpy(np.array(action, dtype=np.float32))  # a copy, float32 as ManiSkill's tensor is
         if action.shape == self._orig_single_action_space.shape:
