@@ -689,6 +689,7 @@ class _Placement:
 
     @property
     def scaling(self) -> np.ndarray:
+        """(4, 4) the scale alone."""
         return np.diag([self.scale, self.scale, self.scale, 1.0])
 
     @property
