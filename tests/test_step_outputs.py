@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -97,13 +99,15 @@ def test_where_maniskill_changed_its_own_step_and_clear_run_and_give_the_same_st
 
     articulated.maniskill_unchanged.cache_clear()
     shortcut = _rollout()
-    monkeypatch.setattr(articulated, "MANISKILL_SOURCES", dict.fromkeys(articulated.MANISKILL_SOURCES, "0" * 64))
-    articulated.maniskill_unchanged.cache_clear()
-    try:
-        with pytest.warns(UserWarning, match=r"mani-skill 3\.0\.1's BaseEnv\._step_action is not the one"):
-            maniskills = _rollout()
-    finally:
+    with monkeypatch.context() as patched, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        patched.setattr(articulated, "MANISKILL_SOURCES", dict.fromkeys(articulated.MANISKILL_SOURCES, "0" * 64))
         articulated.maniskill_unchanged.cache_clear()
+        maniskills = _rollout()
+        gc.collect()  # a closed env's scenes are cleared as they go
+    articulated.maniskill_unchanged.cache_clear()
+    said = " ".join(str(w.message) for w in caught)
+    assert "BaseEnv._step_action is not the one" in said and "BaseEnv._clear is not the one" in said
     assert len(shortcut) == len(maniskills)
     for ours, theirs in zip(shortcut, maniskills, strict=True):
         for a, b in zip(ours if isinstance(ours, tuple) else (ours,), theirs if isinstance(theirs, tuple) else (theirs,),
