@@ -675,12 +675,14 @@ class ArticulatedObjectEnv(BaseEnv):
                                        {body.entity.per_scene_id: segment for body, segment in bodies})
         return PointCloudSensor(self.camera_config, camera, mount)
 
+    def _observation_rng(self) -> np.random.Generator:
+        """The camera's noise generator of this step, seeded by episode and step: the same seed, the same clouds."""
+        return np.random.default_rng([int(self._episode_seed[0]), int(self.elapsed_steps[0]), 2])
+
     def _observe_cloud(self) -> dict:
         """The cloud's entries of the observation, each with a leading num_envs dim, in the env's layout."""
-        # seeded by episode and step: the same seed gives the same clouds
-        rng = np.random.default_rng([int(self._episode_seed[0]), int(self.elapsed_steps[0]), 2])
         sensor = self.sensor
-        cloud = sensor.observe(rng)
+        cloud = sensor.observe(self._observation_rng())
         if self._pointcloud_layout == "suite":
             return _batched({key: cloud[key] for key in CLOUD_KEYS}, self.device)
         return _batched(maniskill_layout(cloud, sensor.camera_pose(), sensor.config), self.device)
@@ -709,9 +711,8 @@ class ArticulatedObjectEnv(BaseEnv):
         The images are :func:`~agent_aware_envs.sensors.camera_images` of one capture, its depth noise drawn as the
         clouds' is.
         """
-        rng = np.random.default_rng([int(self._episode_seed[0]), int(self.elapsed_steps[0]), 2])
         sensor = self.sensor
-        images = camera_images(sensor.capture(rng), sensor.config, self._image_textures)
+        images = camera_images(sensor.capture(self._observation_rng()), sensor.config, self._image_textures)
         parameters = camera_parameters(sensor.camera_pose(), sensor.config)
         return _batched(dict(sensor_param=parameters, sensor_data={MANISKILL_CAMERA: images}), self.device)
 
