@@ -109,9 +109,10 @@ def handle_room(handle: list[np.ndarray], face: float) -> HandleRoom:
         found = _station(shapes, face, across)
         if found is not None:
             stations.append((a, *found))
+    entry = (0.0, 0.0, -1.0) if long_axis == 1 else (0.0, -1.0, 0.0)
     if not stations:  # no line met the handle (a sliver thinner than the lines' spacing): its front, no room
         front = np.array([high[0], *((low[1:] + high[1:]) / 2)])
-        return HandleRoom(0.0, front, front, (0.0, 0.0, -1.0) if long_axis == 1 else (0.0, -1.0, 0.0))
+        return HandleRoom(0.0, front, front, entry)
     best = max(room for _, room, _, _ in stations)
     middle = (low[long_axis] + high[long_axis]) / 2
     _, room, front_x, point = min((s for s in stations if s[1] >= best - ROOM_SLACK), key=lambda s: abs(s[0] - middle))
@@ -119,5 +120,4 @@ def handle_room(handle: list[np.ndarray], face: float) -> HandleRoom:
     hook[0] = face + room / 2 if room > 0 else front_x
     front = point.copy()
     front[0] = front_x
-    entry = (0.0, 0.0, -1.0) if long_axis == 1 else (0.0, -1.0, 0.0)
     return HandleRoom(float(room), hook, front, entry)
