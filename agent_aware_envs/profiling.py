@@ -108,3 +108,23 @@ class SectionTimer:
     def total(self) -> float:
         """Wall time (s) spent in wrapped calls."""
         return sum(self.seconds.values())
+
+
+def env_sections(env) -> list[tuple[object, str, str]]:
+    """A task env's parts of a control step, to time with :meth:`SectionTimer.wrap`: (owner, attribute, section).
+
+    ``env`` is the gym env (its wrappers' ``step`` is the rest of ``env.step``).
+    """
+    base = env.unwrapped
+    controller = "low-level controller (PI, inverse dynamics)"
+    return [
+        (base.scene, "step", "physics (scene.step)"),
+        (base.agent, "set_action", controller),
+        (base.agent, "before_simulation_step", controller),
+        (base, "_before_simulation_step", "object joint damping"),
+        (base, "evaluate", "evaluation"),
+        (base, "get_obs", "observation"),
+        (base, "get_reward", "reward"),
+        (env, "step", "env.step, rest"),
+        (base.sensor, "observe", "camera cloud for the agent"),
+    ]

@@ -164,6 +164,7 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
     from baselines.registry import make_agent
     from policies.episode import run_episode
     from policies.policy import MPPIPolicy
+    from policies.task_view import task_views
 
     torch.set_num_threads(1)
     os.makedirs(output, exist_ok=True)
@@ -178,17 +179,18 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
         agent_name, options = default_demo_agent(task_name) if agent is None else (agent, {})
         print(f"{env_id}: agent {agent_name} (closed loop)")
         env = gym.make(env_id, protocol="full", render_mode=None if writer is None else "rgb_array")
-        base = env.unwrapped
+        views = task_views(env)
         _, info = env.reset(seed=seed)  # the start the episode below resets to: the cloud the robot sees first
-        cloud = base.sensor.observe(np.random.default_rng(seed))
+        view = views()
+        cloud = view.observe_cloud(np.random.default_rng(seed))
 
-        def record(env=env, base=base):
-            if writer is not None and int(base.elapsed_steps[0]) % (base.control_freq // DEMO_VIDEO_FPS) == 0:
+        def record(env=env, view=view):
+            if writer is not None and view.elapsed_steps() % (view.control_freq // DEMO_VIDEO_FPS) == 0:
                 writer.append_data(env.render()[0].cpu().numpy())
 
         proposer = make_agent(agent_name, **options)
         if isinstance(proposer, AffordanceAgent):
-            task = float((info["target_qpos"][0] - info["object_qpos"][0]) / base.object_spec.joint.range)
+            task = float((info["target_qpos"][0] - info["object_qpos"][0]) / view.object_model.spec.joint.range)
             print(f"  actionability of the first cloud: {_plot_actionability(cloud, proposer.model_for(task), task, output, env_id, seed)}")
         policy = MPPIPolicy(proposer, env, closed_loop=True, seed=seed)
         result = run_episode(env, policy, seed, agent_name, max_time_s=max_time_s, on_step=record)
@@ -197,7 +199,7 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
         print(_episode_line(result), flush=True)
         phases: dict[str, float] = {}
         for step in result.history:
-            phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / env.unwrapped.control_freq
+            phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / view.control_freq
         print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
         if policy.tried and agent_name == "oracle":
             print(f"  observed cloud, oracle's first pose: {_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
@@ -296,7 +298,7 @@ def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sa
     at_handle = ResolvedRatePrior(policy.robot).solve(start_state.q, pose[None], duration_s=8.0)[0, -1]
     states = {"start pose": start_state, "at the handle": State(at_handle, start_state.object_q)}
     step_s = MPPIConfig().step_s
-    model = env.unwrapped.object_model
+    model = policy.view.object_model
     rates = {}
     for name in DYNAMICS:
         for samples in sample_counts:
@@ -344,18 +346,12 @@ def _install_profile(timer, env, policy) -> None:
 
     Call it after ``policy.reset``, which builds the rollout model and the costs anew.
     """
-    base = env.unwrapped
+    from agent_aware_envs.profiling import env_sections
+
+    for owner, name, section in env_sections(env):
+        timer.wrap(owner, name, section)
     for owner, name, section in (
-        (base.scene, "step", "physics (scene.step)"),
-        (base.agent, "set_action", "low-level controller (PI, inverse dynamics)"),
-        (base.agent, "before_simulation_step", "low-level controller (PI, inverse dynamics)"),
-        (base, "_before_simulation_step", "object joint damping"),
-        (base, "evaluate", "evaluation"),
-        (base, "get_obs", "observation"),
-        (base, "get_reward", "reward"),
-        (env, "step", "env.step, rest"),
         (policy.proposer, "propose", "agent (propose)"),
-        (base.sensor, "observe", "camera cloud for the agent"),
         (policy.scheduler, "update", "scheduler"),
         (policy.mppi, "sample", "MPPI sampling"),
         (policy.mppi, "optimize", "MPPI weights and update"),

@@ -90,8 +90,8 @@ def run_policy(env, policy, obs, info, seed: int, agent: str = "", max_time_s: f
         on_step: called now and after every step (e.g. to record video frames).
         stop: called after every step with the simulated time (s); a reason it returns ends the episode.
     """
-    base = env.unwrapped
     policy.reset(obs, info)
+    view = policy.view
     if on_step is not None:
         on_step()
     start_wall = time.perf_counter()
@@ -99,7 +99,7 @@ def run_policy(env, policy, obs, info, seed: int, agent: str = "", max_time_s: f
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         if on_step is not None:
             on_step()
-        time_s = float(base.elapsed_steps[0]) / base.control_freq
+        time_s = float(view.elapsed_steps()) / view.control_freq
         capped = max_time_s is not None and time_s >= max_time_s
         stopped = None if stop is None else stop(time_s)
         if bool(terminated[0]) or bool(truncated[0]) or capped or stopped or policy.scheduler.phase is Phase.DONE:
@@ -112,9 +112,8 @@ def run_policy(env, policy, obs, info, seed: int, agent: str = "", max_time_s: f
     policy.scheduler.finish(time_s, final, reason)
     report = policy.report
     return EpisodeResult(
-        env_id=base.spec.id if base.spec is not None else type(base).__name__, seed=seed,
-        protocol=base.protocol.name, agent=agent, success=bool(info["success"][0]),
-        joint_type=base.object_spec.joint.type,
+        env_id=view.env_id, seed=seed, protocol=view.protocol, agent=agent, success=bool(info["success"][0]),
+        joint_type=view.object_model.spec.joint.type,
         start=float(info["start_qpos"][0]), target=float(info["target_qpos"][0]), final=final,
         interactions=report.interactions, motions=report.motions, reached=list(report.reached),
         time_s=time_s, wall_s=time.perf_counter() - start_wall, reason=report.reason, history=list(policy.history),

@@ -4,8 +4,9 @@ Every control step: the scheduler reads time, object value and whether the
 reference pose is reached; when it needs a pose the proposer gives one; the
 controller mode picks the cost (reaching / interacting, or reaching a retreat
 pose while backing off); one MPPI iteration over the rollout model gives the
-joint-velocity command. The policy sees only the observation and the env's
-a-priori models (robot URDF, ``object_model``), never hidden simulator state.
+joint-velocity command. The policy sees only the observation and the task's
+view (``policies.task_view.TaskView``: the robot's description, the a-priori
+``object_model``, start, target, clock, camera), never hidden simulator state.
 
 A proposal that gives no pose (``NoPoseError`` or an empty list) never ends the
 episode by an exception: the robot moves in joint space, the arm to its pose at
@@ -44,6 +45,7 @@ from policies.physx_dynamics import PhysxDynamics
 from policies.poses import InteractionPose, NoPoseError, PoseProposer, ProposalContext
 from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig, TaskScheduler
+from policies.task_view import TaskView, task_views
 
 DYNAMICS = ("kinematic", "physx")
 
@@ -163,7 +165,8 @@ class MPPIPolicy:
 
     Args:
         proposer: a :class:`~policies.poses.PoseProposer` (an agent from ``baselines.make_agent``).
-        env: the gym env it acts in (read for its models, its clock and its robot's camera only).
+        task: the task env it acts in (through its gym wrappers), or any :class:`~policies.task_view.TaskSource`;
+            read through its :class:`~policies.task_view.TaskView` only, anew after each reset.
         closed_loop: re-plan after stalls (True) or keep the first pose; None takes
             ``config.scheduler.closed_loop``. Given with a ``config`` that says otherwise, it is an error.
         dynamics: the rollout model, one of ``DYNAMICS``.
@@ -171,7 +174,7 @@ class MPPIPolicy:
         seed: seeds MPPI sampling and the proposer's generator.
     """
 
-    def __init__(self, proposer: PoseProposer, env, *, closed_loop: bool | None = None, dynamics: str = "kinematic",
+    def __init__(self, proposer: PoseProposer, task, *, closed_loop: bool | None = None, dynamics: str = "kinematic",
                  config: ControllerConfig | None = None, seed: int = 0):
         if dynamics not in DYNAMICS:
             raise ValueError(f"unknown dynamics {dynamics!r}; valid: {list(DYNAMICS)}")
@@ -183,40 +186,36 @@ class MPPIPolicy:
                              f"{config.scheduler.closed_loop}; give one of them")
         self.proposer = proposer
         self.dynamics_name = dynamics
-        self.env = env
-        self.base = env.unwrapped
+        self._views = task_views(task)
+        self.view: TaskView = self._views()
         self.config = config
         self.seed = seed
-        self.robot = RobotModel.from_agent(self.base.agent)
+        self.robot = RobotModel.from_description(self.view.robot)
         self.mppi = MPPI(self.config.mppi, self.robot.velocity_lower, self.robot.velocity_upper)
         self.guide = None if self.config.guide is None else ResolvedRatePrior(self.robot, self.config.guide)
         law = self.config.pull_law
         self.pull_law = None if law is None else ResolvedRatePrior(
             self.robot, replace(self.config.guide or ResolvedRateConfig(), gain=law.gain))
         self.scheduler = TaskScheduler(self.config.scheduler)
-        self.control_dt = 1.0 / self.base.control_freq
+        self.control_dt = 1.0 / self.view.control_freq
         self.history: list[dict] = []
-        # the simulator's contact check, for agents that filter poses by it (one CPU env has one)
-        single_cpu = self.base.num_envs == 1 and not self.base.gpu_sim_enabled
-        self._contact_check = getattr(self.base, "robot_contacts_at", None) if single_cpu else None
 
     # ------------------------------------------------------------------ episode
 
     def reset(self, obs=None, info=None) -> None:
-        """Start an episode (call after ``env.reset``)."""
-        model = self.base.object_model
+        """Start an episode (call after ``env.reset``): read the task's view anew."""
+        self.view = view = self._views()
+        model = view.object_model
         self.part = ObjectGeometry(model)  # where interaction poses attached to the part move to
         self._model = model
         self._closed_inverse = np.linalg.inv(model.movable_transform(0.0))
         self.dynamics = make_dynamics(self.dynamics_name, self.robot, model, self.mppi.config.num_samples)
         self.rng = np.random.default_rng(self.seed)
         self.mppi.reset(self.seed)
-        start, target = float(self.base.start_qpos[0]), float(self.base.target_qpos[0])
-        joint = self.base.object_spec.joint
-        unit = per_degree(joint.type, joint.range)
+        joint = model.spec.joint
+        self.degree = per_degree(joint.type, joint.range)  # one degree of the joint, in its unit
         # the scheduler stops where the env's protocol counts the task done, not earlier (vatmart: 15% of the task)
-        self.scheduler.reset(target, self.base.protocol.target_tolerance(start, target, unit), 0.0,
-                             motion_threshold=MOVED_THRESHOLD_DEG * unit)
+        self.scheduler.reset(view.target, view.tolerance, 0.0, motion_threshold=MOVED_THRESHOLD_DEG * self.degree)
         self.pose: InteractionPose | None = None
         self.pose_object_q = 0.0
         self.tried: list[InteractionPose] = []
@@ -294,13 +293,13 @@ class MPPIPolicy:
         q, object_q = state.q, state.object_q
         if self.start_q is None:
             self.start_q = q.clone()
-        time_s = float(self.base.elapsed_steps[0]) * self.control_dt
+        time_s = float(self.view.elapsed_steps()) * self.control_dt
         reached = self.pose is not None and self._within(*self._errors(q, self.pose.matrix))
         phase = self.scheduler.update(time_s, object_q, reached)
         if self.scheduler.needs_pose:
-            context = ProposalContext(self.base.object_model, self.scheduler.target, self.base.task_direction, self.rng,
-                                      robot_q=q.numpy(), tried=tuple(self.tried), robot=self.robot,
-                                      observe_cloud=self._cloud_observer(), robot_contacts=self._contact_check)
+            context = ProposalContext.from_view(self.view, self.scheduler.target, self.rng, robot_q=q.numpy(),
+                                                tried=tuple(self.tried), robot=self.robot,
+                                                observe_cloud=self._cloud_observer())
             try:
                 poses, why = self.proposer.propose(obs, context), "the agent proposed no pose"
             except NoPoseError as error:
@@ -347,7 +346,7 @@ class MPPIPolicy:
         return self.scheduler.phase
 
     def _cloud_observer(self) -> Callable[[], dict[str, np.ndarray]]:
-        """One proposal's ``observe_cloud``: the env camera's cloud.
+        """One proposal's ``observe_cloud``: the task's camera cloud.
 
         The cloud is captured on the first call (with the proposer's generator) and kept for the calls after it.
         """
@@ -356,7 +355,7 @@ class MPPIPolicy:
         def observe_cloud() -> dict[str, np.ndarray]:
             if "cloud" not in captured:
                 try:
-                    captured["cloud"] = self.base.sensor.observe(self.rng)
+                    captured["cloud"] = self.view.observe_cloud(self.rng)
                 except EmptyCloudError as error:
                     raise NoPoseError(str(error)) from error
             return captured["cloud"]
@@ -373,7 +372,7 @@ class MPPIPolicy:
         if self.robot.base_index is not None:
             ix, iy, iyaw = self.robot.base_index
             if self.scheduler.missing_poses == 0:
-                centre = self.base.object_model.pose[:2, 3]
+                centre = self.view.object_model.pose[:2, 3]
                 target[ix], target[iy] = q[ix], q[iy]
                 target[iyaw] = math.atan2(centre[1] - float(q[iy]), centre[0] - float(q[ix]))
             target[iyaw] = q[iyaw] + math.remainder(float(target[iyaw] - q[iyaw]), math.tau)  # the short way round
@@ -401,16 +400,14 @@ class MPPIPolicy:
         if self.pose.waypoints:
             return False
         pose = self._attached_pose(state.object_q)
-        joint = self.base.object_spec.joint
-        step = math.copysign(per_degree(joint.type, joint.range), self.scheduler.target - state.object_q)
+        step = math.copysign(self.degree, self.scheduler.target - state.object_q)
         path = (self._part_motion(step) @ pose)[:3, 3] - pose[:3, 3]  # the contact's path one degree on
         return float(path @ pose[:3, 2]) < 0.0
 
     def _pull_command(self, state: State) -> torch.Tensor:
         """The :class:`PullLawConfig` command (n,): the tip toward the attached pose, led along the part's path."""
         pose = self._attached_pose(state.object_q)
-        joint = self.base.object_spec.joint
-        lead = self.config.pull_law.lead_deg * per_degree(joint.type, joint.range)
+        lead = self.config.pull_law.lead_deg * self.degree
         aim = self._part_motion(min(max(self.scheduler.target - state.object_q, -lead), lead)) @ pose
         return self.pull_law.velocity(state.q, torch.from_numpy(aim.astype(np.float32)))
 
@@ -437,8 +434,7 @@ class MPPIPolicy:
                                          Reference(target, pose), self.part)
         guide_pose = pose
         if interacting:
-            joint = self.base.object_spec.joint
-            reach = self.config.interacting_guide_step_deg * per_degree(joint.type, joint.range)
+            reach = self.config.interacting_guide_step_deg * self.degree
             towards = min(max(target - state.object_q, -reach), reach)
             guide_pose = torch.from_numpy((self._part_motion(towards) @ pose.numpy()).astype(np.float32))
         for _ in range(self.config.iterations_per_step):

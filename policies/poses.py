@@ -20,6 +20,7 @@ from agent_aware_envs.objects.model import ObjectModel
 
 if TYPE_CHECKING:
     from policies.robot_model import RobotModel
+    from policies.task_view import TaskView
 
 
 class NoPoseError(Exception):
@@ -113,6 +114,15 @@ class ProposalContext:
     robot: RobotModel | None = None
     observe_cloud: Callable[[], dict[str, np.ndarray]] = no_camera
     robot_contacts: Callable[[np.ndarray], list[tuple[str, str, float]]] | None = None
+
+    @classmethod
+    def from_view(cls, view: TaskView, target: float, rng: np.random.Generator, **rest) -> ProposalContext:
+        """The context of a proposal in the task of ``view``: its object model now, direction and contact check.
+
+        ``target`` is o*, ``rest`` the fields the view does not give (``robot_q``, ``tried``, ``robot``,
+        ``observe_cloud``).
+        """
+        return cls(view.object_model, target, view.task_direction, rng, robot_contacts=view.contacts, **rest)
 
 
 @runtime_checkable

@@ -19,6 +19,7 @@ import trimesh
 from scipy.cluster.vq import kmeans2
 
 from agent_aware_envs.objects.geometry import rpy_matrix
+from agent_aware_envs.robots import RobotDescription
 from agent_aware_envs.robots.urdf import FINGER_LENGTH, FINGER_MOUNT_RADIUS, FINGER_MOUNT_THICKNESS, FINGER_RADIUS
 from policies import native
 from policies.kinematics import KinematicChain, link_pose, link_rotation_and_position
@@ -172,17 +173,19 @@ class RobotModel:
         self.posture_mask = torch.tensor([name in posture_joints for name in joint_names], dtype=dtype)
 
     @classmethod
+    def from_description(cls, robot: RobotDescription, dtype=torch.float32, use_native: bool = True) -> RobotModel:
+        """The model of a robot as its agent describes it (``agent.description``, a task view's ``robot``)."""
+        return cls(
+            robot.urdf_path, list(robot.joint_names), robot.velocity_lower, robot.velocity_upper,
+            base_frame_joints=None if robot.base_frame_joints is None else list(robot.base_frame_joints),
+            shoulder_link=robot.shoulder_link, acceleration_limit=robot.acceleration_limit, rest=robot.rest,
+            posture_joints=robot.posture_joints, dtype=dtype, use_native=use_native,
+        )
+
+    @classmethod
     def from_agent(cls, agent, dtype=torch.float32, use_native: bool = True) -> RobotModel:
         """The model of a ``mobile_panda_finger`` / ``floating_finger`` agent of a task env."""
-        mobile = agent.uid == "mobile_panda_finger"
-        return cls(
-            agent.urdf_path, agent.joint_names, agent.velocity_lower, agent.velocity_upper,
-            base_frame_joints=agent.joint_names[:3] if mobile else None,
-            shoulder_link="panda_link2" if mobile else None,
-            acceleration_limit=agent._controller_configs["pi_joint_vel"].acceleration_limit,
-            rest=agent.keyframes["rest"].qpos if mobile else None,
-            posture_joints=agent.joint_names[3:] if mobile else (), dtype=dtype, use_native=use_native,
-        )
+        return cls.from_description(agent.description, dtype, use_native)
 
     def _fit_spheres(self, urdf_path: str) -> Spheres:
         index, centres, radii = _fitted_spheres(urdf_path, os.stat(urdf_path).st_mtime_ns, tuple(self.chain.link_names))

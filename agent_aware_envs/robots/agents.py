@@ -23,7 +23,7 @@ from mani_skill.agents.base_agent import BaseAgent, Keyframe
 from mani_skill.agents.controllers import PDJointPosControllerConfig
 from mani_skill.agents.registration import register_agent
 
-from agent_aware_envs.robots import FLOATING_FINGER, MOBILE_PANDA_FINGER, urdf
+from agent_aware_envs.robots import FLOATING_FINGER, MOBILE_PANDA_FINGER, RobotDescription, urdf
 from agent_aware_envs.robots.pi_controller import PIJointVelController, PIJointVelControllerConfig
 
 ARM_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
@@ -127,6 +127,17 @@ class _FingerAgent(BaseAgent):
     def n_q(self) -> int:
         return len(self.joint_names)
 
+    @property
+    def description(self) -> RobotDescription:
+        """This robot as its kinematic model needs it (:class:`RobotDescription`)."""
+        return RobotDescription(
+            self.uid, self.urdf_path, tuple(self.joint_names), self.velocity_lower, self.velocity_upper,
+            self._controller_configs["pi_joint_vel"].acceleration_limit, **self._posture_parts())
+
+    def _posture_parts(self) -> dict:
+        """:class:`RobotDescription`'s base, shoulder and posture fields (none for a robot without a base)."""
+        return {}
+
 
 @register_agent()
 class MobilePandaFinger(_FingerAgent):
@@ -142,6 +153,10 @@ class MobilePandaFinger(_FingerAgent):
 
     velocity_lower = -np.concatenate([BASE_VELOCITY_LIMIT, ARM_VELOCITY_LIMIT])
     velocity_upper = np.concatenate([BASE_VELOCITY_LIMIT, ARM_VELOCITY_LIMIT])
+
+    def _posture_parts(self) -> dict:
+        return dict(base_frame_joints=tuple(BASE_JOINTS), shoulder_link="panda_link2",
+                    rest=self.keyframes["rest"].qpos, posture_joints=tuple(ARM_JOINTS))
 
     @property
     def _controller_configs(self):

@@ -74,6 +74,7 @@ from agent_aware_envs.sensors import (
     task_bodies,
 )
 from agent_aware_envs.sensors.render import VIEW_CAMERA, VIEW_EYE, VIEW_TARGET, look_at, shade
+from agent_aware_envs.tasks.view import EnvTaskView
 
 SIM_FREQ = 500
 CONTROL_FREQ = 50
@@ -549,6 +550,13 @@ class ArticulatedObjectEnv(BaseEnv):
         self.scene.px.gpu_apply_articulation_qf()
 
     # ------------------------------------------------------------------ model and evaluation
+
+    def task_view(self) -> EnvTaskView:
+        """What the controller and the agents get of this task (the first sub-env's) since the last reset.
+
+        Its members are ``policies.task_view.TaskView``'s.
+        """
+        return EnvTaskView(self)
 
     @property
     def object_spec(self) -> ObjectSpec:
