@@ -46,7 +46,6 @@ from agent_aware_envs.objects.physics import (
     HOLD_BAND,
     JointPhysics,
     dragged_anchor,
-    dragged_anchor32,
     resolve_joint_physics,
 )
 from agent_aware_envs.objects.procedural import CATEGORIES, ObjectSpec, sample_object
@@ -74,6 +73,7 @@ from agent_aware_envs.sensors import (
     task_bodies,
 )
 from agent_aware_envs.sensors.render import VIEW_CAMERA, VIEW_EYE, VIEW_TARGET, look_at, shade
+from agent_aware_envs.tasks.cpu_shortcut import CpuShortcut
 from agent_aware_envs.tasks.view import EnvTaskView
 
 SIM_FREQ = 500
@@ -263,9 +263,11 @@ class ArticulatedObjectEnv(BaseEnv):
         sim_backend: str = "auto",
         render_backend: str = "auto",
         reconfiguration_freq: int | None = None,
+        cpu_shortcut: bool = True,
         **kwargs,
     ):
         self.protocol = get_protocol(protocol)
+        self._cpu_shortcut = cpu_shortcut
         if self.CATEGORY not in CATEGORIES:
             raise ValueError(f"unknown object category {self.CATEGORY!r}; valid categories: {list(CATEGORIES)}")
         if robot_uids not in ROBOTS:
@@ -421,21 +423,14 @@ class ArticulatedObjectEnv(BaseEnv):
         self._per_degree = tensor([per_degree(s.joint.type, s.joint.range) for s in specs])
         slack = 0.1 * (self._joint_upper - self._joint_lower)
         self._joint_bounds = (self._joint_lower - slack, self._joint_upper + slack)
-        # one CPU env's as NumPy float32 scalars: evaluate's arithmetic on them costs a tenth of that on arrays
-        self._joint_bounds_np = tuple(np.float32(float(bound[0])) for bound in self._joint_bounds)
-        self._per_degree_np = np.float32(float(self._per_degree[0]))
         self._damping = tensor([[s.physics.damping] for s in specs])
-        self._negative_damping_np = np.float32(-specs[0].physics.damping)
         self._hold_band = tensor([[HOLD_BAND[s.joint.type]] for s in specs])
-        self._hold_band_np = np.float32(HOLD_BAND[specs[0].joint.type])
         if self.num_envs == 1:
             self.object = objects[0]
         else:
             self.object = Articulation.merge(objects, name="object")
-        # one CPU env (ManiSkill's CPU backend has one): the sub-steps drive its PhysX articulation directly
-        self._cpu_part = None if self.scene.gpu_sim_enabled else objects[0]._objs[0]
-        self._cpu_joint = None if self._cpu_part is None else self._cpu_part.get_active_joints()[0]
-        self._qf_np = np.zeros(1, dtype=np.float32)  # the damping force the CPU sub-step writes and applies
+        # one CPU env (ManiSkill's CPU backend has one): its hooks on NumPy scalars and PhysX's arrays
+        self._shortcut = CpuShortcut(self) if self._cpu_shortcut and not self.scene.gpu_sim_enabled else None
 
     def _with_joint_physics(self, spec: ObjectSpec) -> ObjectSpec:
         """``spec`` under the env's ``joint_physics=`` (a loaded model keeps its own without one), recorded in its params."""
@@ -516,8 +511,8 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _reset_anchors(self, env_idx: torch.Tensor, qpos: torch.Tensor) -> None:
         """Anchor the holding friction of the sub-scenes ``env_idx`` at their joint values ``qpos`` (n, 1)."""
-        if self._cpu_part is not None:
-            self._anchor_np = qpos[0].numpy().astype(np.float32)
+        if self._shortcut is not None:
+            self._shortcut.reset_anchor(qpos)
             return
         if not hasattr(self, "_anchor"):
             self._anchor = torch.zeros(self.num_envs, 1, device=self.device)
@@ -536,18 +531,16 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _before_simulation_step(self):
         # the holding friction's anchor follows a slipping joint; viscous damping as a joint force
-        part = self._cpu_part
-        if part is not None:  # on float32 scalars: the array calls cost a fifth of the physics step beside them
-            anchor = self._anchor_np[0] = dragged_anchor32(self._anchor_np[0], part.qpos[0], self._hold_band_np)
-            self._cpu_joint.set_drive_target(float(anchor))  # float32 -> float -> PhysX's float32: exact
-            self._qf_np[0] = self._negative_damping_np * part.qvel[0]
-            part.set_qf(self._qf_np)
+        if self._shortcut is not None:
+            self._shortcut.before_simulation_step()
             return
         self._anchor = dragged_anchor(self._anchor, self.object.get_qpos(), self._hold_band)
         self.object.set_joint_drive_targets(self._anchor, joints=self.object.active_joints)
-        self.scene.px.gpu_apply_articulation_target_position()
+        if self.gpu_sim_enabled:
+            self.scene.px.gpu_apply_articulation_target_position()
         self.object.set_qf(-self._damping * self.object.get_qvel())
-        self.scene.px.gpu_apply_articulation_qf()
+        if self.gpu_sim_enabled:
+            self.scene.px.gpu_apply_articulation_qf()
 
     # ------------------------------------------------------------------ model and evaluation
 
@@ -579,18 +572,13 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def evaluate(self) -> dict:
         """Success, fail (= not physics_ok), physics_ok, joint values, progress and moved_toward_target (num_envs,)."""
-        if self.gpu_sim_enabled:
-            robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
-            qpos, qvel = self.object.get_qpos()[:, 0], self.object.get_qvel()[:, 0]
-            values = self._evaluation(qpos, qvel, robot_q, robot_qd, self._joint_bounds, self._per_degree,
-                                      self.start_qpos, self.target_qpos)
-            return {key: value.clone() if key in ("start_qpos", "target_qpos") else value for key, value in values.items()}
-        # one CPU env: the same formulas in NumPy, where tiny torch calls would cost more: the robot's on the PhysX
-        # arrays, the object's on float32 scalars; each value is made a (1,) array at the end
-        robot, part = self.agent.robot._objs[0], self._cpu_part
-        values = self._evaluation(part.qpos[0], part.qvel[0], robot.qpos, robot.qvel, self._joint_bounds_np,
-                                  self._per_degree_np, self.start_qpos.numpy()[0], self.target_qpos.numpy()[0])
-        return {key: torch.from_numpy(value.reshape(1)) for key, value in values.items()}
+        if self._shortcut is not None:
+            return self._shortcut.evaluate()
+        robot_q, robot_qd = self.agent.robot.get_qpos(), self.agent.robot.get_qvel()
+        qpos, qvel = self.object.get_qpos()[:, 0], self.object.get_qvel()[:, 0]
+        values = self._evaluation(qpos, qvel, robot_q, robot_qd, self._joint_bounds, self._per_degree,
+                                  self.start_qpos, self.target_qpos)
+        return {key: value.clone() if key in ("start_qpos", "target_qpos") else value for key, value in values.items()}
 
     def _evaluation(self, qpos, qvel, robot_q, robot_qd, bounds, unit, start, target) -> dict:
         """:meth:`evaluate`'s formulas on torch tensors or NumPy arrays alike (operators and ``all`` only)."""
@@ -614,20 +602,13 @@ class ArticulatedObjectEnv(BaseEnv):
     # observations are copies: views of simulator or task buffers would change under the caller's feet
     # (one CPU env reads the PhysX arrays, which are copies already)
     def _get_obs_agent(self):
-        if self.gpu_sim_enabled:
-            return dict(qpos=self.agent.robot.get_qpos().clone(), qvel=self.agent.robot.get_qvel().clone())
-        robot = self.agent.robot._objs[0]
-        return dict(qpos=torch.from_numpy(robot.qpos[None]), qvel=torch.from_numpy(robot.qvel[None]))
+        if self._shortcut is not None:
+            return self._shortcut.obs_agent()
+        return dict(qpos=self.agent.robot.get_qpos().clone(), qvel=self.agent.robot.get_qvel().clone())
 
     def _get_obs_extra(self, info: dict):
-        part = self._cpu_part
-        if part is not None:  # one CPU env: NumPy copies made tensors, where each torch call would cost more
-            return dict(
-                object_qpos=torch.from_numpy(part.qpos.reshape(1, 1)),
-                object_qvel=torch.from_numpy(part.qvel.reshape(1, 1)),
-                target_qpos=torch.from_numpy(self.target_qpos.numpy().reshape(1, 1).copy()),
-                task_direction=torch.from_numpy(np.full((1, 1), self.task_direction, dtype=np.float32)),
-            )
+        if self._shortcut is not None:
+            return self._shortcut.obs_extra()
         n = self.num_envs
         return dict(
             object_qpos=self.object.get_qpos().reshape(n, 1).clone(),
@@ -764,10 +745,9 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _dense_reward(self, info: dict, divisor: float) -> torch.Tensor:
         """(clamp(progress, 0, 1) + success) / divisor (num_envs,), float32 (the division by 1 is exact)."""
-        progress, success = info["progress"], info["success"]
-        if progress.is_cpu:  # the same float32 arithmetic in NumPy, where each small torch call would cost more
-            return torch.from_numpy((np.minimum(np.maximum(progress.numpy(), 0.0), 1.0) + success.numpy()) / divisor)
-        return (progress.clamp(0.0, 1.0) + success.float()) / divisor
+        if self._shortcut is not None:
+            return self._shortcut.dense_reward(info, divisor)
+        return (info["progress"].clamp(0.0, 1.0) + info["success"].float()) / divisor
 
     def robot_contacts_at(self, qpos, touching: float = 0.0,
                           exempt: tuple[str, ...] = ("finger",)) -> list[tuple[str, str, float]]:
@@ -832,8 +812,8 @@ class ArticulatedObjectEnv(BaseEnv):
 
     def _anchors(self) -> torch.Tensor:
         """The holding friction's anchors (num_envs, 1), a copy."""
-        if self._cpu_part is not None:
-            return torch.from_numpy(self._anchor_np.copy())[None]
+        if self._shortcut is not None:
+            return self._shortcut.anchors()
         return self._anchor.clone()
 
     def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
@@ -902,33 +882,11 @@ class ArticulatedObjectEnv(BaseEnv):
         return super().step(action)
 
     def _step_action(self, action):
-        """ManiSkill's, with one CPU env's array action set and its sub-steps run in a tight loop.
-
-        The same hooks run in the same order (the agent's, this env's, the scene's step, the after-step hook), looked
-        up once per control step rather than dispatched anew at every sub-step; the array goes to the agent as a
-        tensor without ManiSkill's copy through ``torch.tensor``.
-        """
-        if self.gpu_sim_enabled or not isinstance(action, np.ndarray) or self.agent is None or not (
+        """ManiSkill's; one CPU env's array action through its shortcut's tight sub-step loop."""
+        if self._shortcut is None or not isinstance(action, np.ndarray) or self.agent is None or not (
                 maniskill_unchanged("BaseEnv._step_action") and maniskill_unchanged("BaseAgent.before_simulation_step")):
             return super()._step_action(action)
-        action = torch.from_numpy(np.array(action, dtype=np.float32))  # a copy, float32 as ManiSkill's tensor is
-        if action.shape == self._orig_single_action_space.shape:
-            action = action[None]
-        self.agent.set_action(action)
-        agent_sub_step = self.agent.before_simulation_step
-        if getattr(agent_sub_step, "__func__", None) is BaseAgent.before_simulation_step:
-            # ManiSkill's own agent hook only calls the controller's: bound here, a call less at every sub-step
-            agent_sub_step = self.agent.controller.before_simulation_step
-        env_sub_step = self._before_simulation_step
-        physics_step, after_sub_step = self.scene.step, self._after_simulation_step
-        self._before_control_step()
-        for _ in range(self._sim_steps_per_control):
-            agent_sub_step()
-            env_sub_step()
-            physics_step()
-            after_sub_step()
-        self._after_control_step()
-        return action
+        return self._shortcut.step_action(action)
 
     def _validated_action(self, action) -> np.ndarray:
         """Reject malformed actions before anything is applied, so the state stays unchanged."""

@@ -62,7 +62,7 @@ def main() -> None:
 
     def record():
         part, robot = base.object._objs[0], base.agent.robot._objs[0]
-        torque = float(stiffness * (part.qpos[0] - base._anchor_np[0]))
+        torque = float(stiffness * (part.qpos[0] - float(base._anchors()[0, 0])))
         rows.append((float(base.elapsed_steps[0]) / base.control_freq, torque, robot.qvel[WRIST].copy(),
                      commands.get("last", np.zeros(10))[WRIST]))
 
