@@ -83,8 +83,8 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     p_env.add_argument("--steps", type=positive_int, default=500)
     p_env.add_argument("--seed", type=int, default=0)
     p_env.set_defaults(func=lambda args: bench_env(args.env, args.steps, args.seed))
-    p_joints = benches.add_parser("joints", help="the object-joint calibration (the calibrated preset): door and drawer "
-                                                 "speeds under pushes")
+    p_joints = benches.add_parser("joints", help="the object-joint calibration (the calibrated preset): "
+                                                 "door and drawer speeds under pushes")
     p_joints.set_defaults(func=lambda args: bench_joints())
     p_perception = benches.add_parser("perception", help="one point-cloud observation per camera backend beside "
                                                          "one env.step")
@@ -156,7 +156,8 @@ def assets_list() -> list:
 
     print("looking in: " + ", ".join(str(root) + ("" if root.is_dir() else " (absent)") for root in asset_roots()))
     models = list_models()
-    print(text_table(["asset id", "category", "directory"], [[asset_id, category, str(path)] for asset_id, category, path in models])
+    print(text_table(["asset id", "category", "directory"],
+                     [[asset_id, category, str(path)] for asset_id, category, path in models])
           if models else "no model directories found")
     return models
 
@@ -187,7 +188,8 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
     print(f"{path}: {category}, scaled x{spec.params['scale']:.3f} ({asset['scale_from']}), "
           f"{' x '.join(f'{v:.2f}' for v in spec.size)} m")
     print(f"  joint: {asset['joint']}, {joint_spec.type}, {joint_text(lo, joint_spec.type)} to "
-          f"{joint_text(hi, joint_spec.type)} ({asset['joint_choice']}); frozen: {', '.join(asset['frozen']) or 'none'}")
+          f"{joint_text(hi, joint_spec.type)} ({asset['joint_choice']}); "
+          f"frozen: {', '.join(asset['frozen']) or 'none'}")
     print(f"  front: {asset['front']} ({'given' if asset['front_given'] else 'the side the part opens toward'}), "
           "turned to face the robot (+x)")
     hook = ", ".join(f"{v:g}" for v in spec.hook_direction)
@@ -198,7 +200,8 @@ def assets_check(path: str, category: str | None, joint: str | None, front: str 
                                             "; the oracle pushes the part's front"))
     finer = (f", parts under {SMALL_PART:g} across at {SMALL_PART_THRESHOLD:g}" if threshold > SMALL_PART_THRESHOLD
              else "")
-    cut = (f"{asset['convex_decomposed']} cut by CoACD (threshold {threshold:g}{finer}) in {asset['convex_seconds']:.1f} s"
+    cut = (f"{asset['convex_decomposed']} cut by CoACD (threshold {threshold:g}{finer}) "
+           f"in {asset['convex_seconds']:.1f} s"
            + (" when first cut, cached since" if asset["convex_cached"] else "") if asset["convex_decomposed"]
            else "none needed cutting")
     print(f"  collision: {asset['convex_meshes']} shapes, {asset['convex_components']} connected pieces; {cut}; "

@@ -163,7 +163,8 @@ def _cpuinfo() -> tuple[str, tuple[str, ...]]:
     flags = set(fields.get("flags", "").split())
     model = fields.get("model name", platform.processor() or platform.machine())
     if "cpu family" in fields:  # a hypervisor may show a bare "AMD EPYC": the family and model tell generations apart
-        model += f" (family {fields['cpu family']}, model {fields.get('model', '?')}, stepping {fields.get('stepping', '?')})"
+        model += (f" (family {fields['cpu family']}, model {fields.get('model', '?')}, "
+                  f"stepping {fields.get('stepping', '?')})")
     return model, tuple(f for f in CPU_FLAGS if f in flags)
 
 
@@ -232,7 +233,8 @@ def numerics() -> Numerics:
         format=NUMERICS_FORMAT, cpu=cpu, cpu_flags=flags, torch_capability=capability, mkl=f"{mkl} ({cbwr})",
         onednn=f"{onednn} ({os.environ.get('ONEDNN_MAX_CPU_ISA', 'ALL')})", numpy_simd=simd, openblas=openblas,
         embree=embree, render_device=default_render_backend(),
-        threads=dict(torch=torch.get_num_threads(), torch_interop=torch.get_num_interop_threads(), openblas=blas_threads),
+        threads=dict(torch=torch.get_num_threads(), torch_interop=torch.get_num_interop_threads(),
+                     openblas=blas_threads),
         versions={**package_versions(PACKAGES), "libc": " ".join(platform.libc_ver()) or "unknown"},
         environment=environment, pinned=pinned)
 

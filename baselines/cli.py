@@ -45,7 +45,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_demo.add_argument("--video", default=None, help="record both episodes to this MP4 file")
     p_demo.add_argument("--agent", default=None,
                         help="default, per task: agent_aware when its shipped checkpoint is present, else oracle")
-    p_demo.add_argument("--max-time", type=float, default=None, help="end each episode after this many simulated seconds")
+    p_demo.add_argument("--max-time", type=float, default=None,
+                        help="end each episode after this many simulated seconds")
     p_demo.set_defaults(func=lambda args: demo(args.seed, args.output, args.video, args.agent, args.max_time))
     p_run = commands.add_parser("run", help="run an agent with the MPPI controller for some episodes")
     p_run.add_argument("--agent", required=True)
@@ -78,7 +79,8 @@ def add_benches(benches: argparse._SubParsersAction) -> None:
     p_profile.add_argument("--protocol", choices=list(PROTOCOLS), default="full")
     p_profile.add_argument("--seconds", type=float, default=None,
                            help="cap on the episode's simulated seconds (default: the whole episode)")
-    p_profile.set_defaults(func=lambda args: bench_profile(args.env, args.agent, args.seed, args.protocol, args.seconds))
+    p_profile.set_defaults(func=lambda args: bench_profile(args.env, args.agent, args.seed, args.protocol,
+                                                           args.seconds))
 
 
 def _episode_line(result) -> str:
@@ -87,7 +89,8 @@ def _episode_line(result) -> str:
 
     return (f"{result.env_id} seed {result.seed}: success={result.success} "
             f"start {text(result.start)} -> target {text(result.target)}, final {text(result.final)}; "
-            f"interactions {result.interactions}, motions {result.motions}, reached {sum(result.reached)}/{len(result.reached)}; "
+            f"interactions {result.interactions}, motions {result.motions}, "
+            f"reached {sum(result.reached)}/{len(result.reached)}; "
             f"{result.time_s:.1f} s simulated in {result.wall_s:.1f} s ({result.reason})")
 
 
@@ -118,10 +121,12 @@ def run(agent: str, env_id: str, episodes: int, seed: int, protocol: str, fixed_
     successes = sum(r.success for r in results)
     proposals = sum(len(r.reached) for r in results)
     reached = sum(sum(r.reached) for r in results)
-    print(f"\n{agent} on {env_id} ({protocol}, {'fixed pose' if fixed_pose else 'closed loop'}), seeds {seed}..{seed + episodes - 1}: "
+    print(f"\n{agent} on {env_id} ({protocol}, {'fixed pose' if fixed_pose else 'closed loop'}), "
+          f"seeds {seed}..{seed + episodes - 1}: "
           f"success {successes}/{episodes} = {successes / episodes:.1%}, reach rate {reached}/{proposals} = "
           f"{reached / max(proposals, 1):.1%}, mean interactions {np.mean([r.interactions for r in results]):.2f}, "
-          f"mean motions {np.mean([r.motions for r in results]):.2f}, mean time {np.mean([r.time_s for r in results]):.1f} s")
+          f"mean motions {np.mean([r.motions for r in results]):.2f}, "
+          f"mean time {np.mean([r.time_s for r in results]):.1f} s")
     return results
 
 
@@ -191,7 +196,8 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
         proposer = make_agent(agent_name, **options)
         if isinstance(proposer, AffordanceAgent):
             task = float((info["target_qpos"][0] - info["object_qpos"][0]) / view.object_model.spec.joint.range)
-            print(f"  actionability of the first cloud: {_plot_actionability(cloud, proposer.model_for(task), task, output, env_id, seed)}")
+            print("  actionability of the first cloud: "
+                  f"{_plot_actionability(cloud, proposer.model_for(task), task, output, env_id, seed)}")
         policy = MPPIPolicy(proposer, env, closed_loop=True, seed=seed)
         result = run_episode(env, policy, seed, agent_name, max_time_s=max_time_s, on_step=record)
         results.append(result)
@@ -202,7 +208,8 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
             phases[step["phase"]] = phases.get(step["phase"], 0.0) + 1.0 / view.control_freq
         print("  time per phase: " + ", ".join(f"{name} {seconds:.1f} s" for name, seconds in phases.items()))
         if policy.tried and agent_name == "oracle":
-            print(f"  observed cloud, oracle's first pose: {_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
+            print("  observed cloud, oracle's first pose: "
+                  f"{_plot_cloud(cloud, policy.tried[0].point, output, env_id, seed)}")
     if writer is not None:
         writer.close()
         print(f"  video: {video}")
@@ -224,7 +231,8 @@ def demo(seed: int, output: str, video: str | None = None, agent: str | None = N
     figure.tight_layout()
     figure.savefig(path)
     plt.close(figure)
-    print(f"\nopen: {'success' if results[0].success else 'failure'}, close: {'success' if results[1].success else 'failure'}; "
+    print(f"\nopen: {'success' if results[0].success else 'failure'}, "
+          f"close: {'success' if results[1].success else 'failure'}; "
           f"plot: {path}")
     return results
 
@@ -320,11 +328,13 @@ def bench_controller(seconds: float | None, seed: int, window_s: float = 1.0, sa
                     rates[(name, samples, where, mode)] = count / (time.perf_counter() - start)
             print(f"{name:9s} rollout model, K = {samples:3d}, one core, 1 s horizon at 0.015 s (67 steps), it/s "
                   "reaching / interacting: " + ", ".join(
-                      f"{where} {rates[(name, samples, where, REACHING)]:6.1f} / {rates[(name, samples, where, INTERACTING)]:6.1f}"
+                      f"{where} {rates[(name, samples, where, REACHING)]:6.1f} / "
+                      f"{rates[(name, samples, where, INTERACTING)]:6.1f}"
                       for where in states) + "   (paper's loop: 66.7 Hz)", flush=True)
     result = run_episode(env, policy, seed, "oracle", max_time_s=seconds)
     factor = result.time_s / result.wall_s
-    print(f"one full-open episode, oracle MPPI policy (kinematic, K = 12), OpenOven seed {seed}: success={result.success}, "
+    print(f"one full-open episode, oracle MPPI policy (kinematic, K = 12), OpenOven seed {seed}: "
+          f"success={result.success}, "
           f"{result.time_s:.1f} s simulated in {result.wall_s:.1f} s = real-time factor {factor:.2f}")
     env.close()
     return dict(rates=rates, real_time_factor=factor)
@@ -363,7 +373,8 @@ def _install_profile(timer, env, policy) -> None:
         timer.wrap(owner, name, section)
     if policy.guide is not None:
         timer.wrap(policy.guide, "sequence", "IK candidate")
-    for name, section in (("fused_cost", "rollout and costs (one native call)"), ("frame_clearance", "rollout: clearance"),
+    for name, section in (("fused_cost", "rollout and costs (one native call)"),
+                          ("frame_clearance", "rollout: clearance"),
                           ("_native_push", "rollout: push model"), ("push", "rollout: push model")):
         if hasattr(policy.dynamics, name):
             timer.wrap(policy.dynamics, name, section)

@@ -125,6 +125,9 @@ class EndEffectorAwareIKProposer(FilteredAffordanceAgent):
 
 @register_agent("ee_aware_ik_collision")
 class EndEffectorAwareIKCollisionProposer(FilteredAffordanceAgent):
-    """EE-aware + IK + collision check (paper Table I): as ``ee_aware_ik``, and the robot at rest there touches nothing."""
+    """EE-aware + IK + collision check (paper Table I).
+
+    As ``ee_aware_ik``, and the robot at rest there touches nothing.
+    """
 
     collision_check = True

@@ -57,7 +57,8 @@ class RandomProposer:
         self.candidates = candidates
 
     @staticmethod
-    def draw(cloud: dict[str, np.ndarray], movable_mask: np.ndarray, rng: np.random.Generator) -> tuple[int, InteractionPose]:
+    def draw(cloud: dict[str, np.ndarray], movable_mask: np.ndarray,
+             rng: np.random.Generator) -> tuple[int, InteractionPose]:
         """One random pose on ``cloud`` (``xyz`` (N, 3), ``normal`` (N, 3)) among the points of ``movable_mask`` (N,).
 
         Returns the drawn point's index and the pose, the tip one finger radius off the surface.
@@ -86,7 +87,8 @@ class OracleProposer:
         self.push_fraction = push_fraction
 
     @staticmethod
-    def rank_by_reach(candidates: list[InteractionPose], model, robot: RobotModel, q: np.ndarray) -> list[InteractionPose]:
+    def rank_by_reach(candidates: list[InteractionPose], model, robot: RobotModel,
+                      q: np.ndarray) -> list[InteractionPose]:
         """Candidates re-scored by a resolved-rate reach on the ``robot`` model, best first.
 
         Each is reached from ``q`` (n,) via its approach point and then slid in along
@@ -131,7 +133,8 @@ class OracleProposer:
         radii = np.append(finger_radii, WRIST_RADIUS)
         candidates = []
         for entry, tilt, lean in itertools.product((model.hook_direction, -model.hook_direction),
-                                                   np.radians([0.0, 20.0, 35.0, 50.0, 65.0]), np.radians([-25.0, 0.0, 25.0])):
+                                                   np.radians([0.0, 20.0, 35.0, 50.0, 65.0]),
+                                                   np.radians([-25.0, 0.0, 25.0])):
             side = np.cross(entry, normal)
             direction = np.cos(tilt) * entry - np.sin(tilt) * normal
             direction = np.cos(lean) * direction + np.sin(lean) * side
@@ -194,5 +197,6 @@ class OracleProposer:
 
 def times_tried(pose: InteractionPose, tried) -> int:
     """How many of ``tried`` lie within 2 cm and 10 degrees of ``pose``."""
-    return sum(np.linalg.norm(pose.point - other.point) < 0.02 and pose.direction @ other.direction > np.cos(np.radians(10.0))
+    return sum(np.linalg.norm(pose.point - other.point) < 0.02
+               and pose.direction @ other.direction > np.cos(np.radians(10.0))
                for other in tried)

@@ -70,7 +70,9 @@ class VisualPPOConfig:
 
 
 class ReachShaping(gym.Wrapper):
-    """Adds ``weight * (d_before - d_after)`` to each step's reward, d the finger tip's distance (m) to the movable part.
+    """Adds ``weight * (d_before - d_after)`` to each step's reward.
+
+    d: the finger tip's distance (m) to the movable part.
 
     The env's own reward pays only once the part moves, which random actions seldom make it do. This term pays for
     coming nearer, the same per metre at any distance (the finger starts 1.3 to 2.9 m away), and sums over an
@@ -106,7 +108,8 @@ class ReachShaping(gym.Wrapper):
         return float(np.min(np.linalg.norm(points - tip, axis=1))) if len(points) else 0.0
 
     def _link_pose(self) -> np.ndarray:
-        return self.env.unwrapped.object.links_map["movable"].pose.to_transformation_matrix()[0].numpy().astype(np.float64)
+        return (self.env.unwrapped.object.links_map["movable"].pose.to_transformation_matrix()[0].numpy()
+                .astype(np.float64))
 
 
 def make_env(config: VisualPPOConfig, video_dir: Path | None = None, shaped: bool = False) -> gym.Env:

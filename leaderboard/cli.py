@@ -17,8 +17,8 @@
         regenerate the leaderboard tables of PATH (default README.md in the current directory) from the
         committed results (leaderboard/results).
     aae leaderboard replay FILE [--episodes N] [--workers N]
-        rerun the first N of the suite's episodes that a result file holds, here: per episode identical, same outcome or different, with this
-        machine's CPU and code paths beside the file's.
+        rerun the first N of the suite's episodes that a result file holds, here: per episode identical, same
+        outcome or different, with this machine's CPU and code paths beside the file's.
     aae numerics show | digests [--parts P ...] [--out FILE] | sweep [--parts P ...] [--out FILE] | compare [FILE ...]
         what decides this process's floating-point results; each part's digest (leaderboard/parts.py); the parts
         under each forced code path; this machine's digests against committed ones (leaderboard/digests).

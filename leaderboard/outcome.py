@@ -64,11 +64,15 @@ class EpisodeOutcome:
         """The episode line's fields, in the order result files have always held them."""
         if not self.ran:
             return dict(id=self.id, success=self.success, wall_s=self.wall_s, error=self.error)
-        return dict(id=self.id, **{key: getattr(self, key) for key in OUTCOME_KEYS}, wall_s=self.wall_s, error=self.error)
+        return dict(id=self.id, **{key: getattr(self, key) for key in OUTCOME_KEYS}, wall_s=self.wall_s,
+                    error=self.error)
 
     @classmethod
     def from_json(cls, line: dict, schema: int = SCHEMA) -> EpisodeOutcome:
-        """The episode of a line of a result file of format ``schema``; a ValueError names a missing or unknown field."""
+        """The episode of a line of a result file of format ``schema``.
+
+        A ValueError names a missing or unknown field.
+        """
         if schema not in cls.READABLE_SCHEMAS:
             raise ValueError(f"result file format {schema!r}; this version reads {list(cls.READABLE_SCHEMAS)}")
         missing = [key for key in REQUIRED_KEYS if key not in line]

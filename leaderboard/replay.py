@@ -1,10 +1,10 @@
 """Rerun episodes of a result file on this machine and compare each with its recorded line.
 
-Per episode the verdict is ``identical`` (every field that depends on the episode alone, :data:`~leaderboard.outcome.OUTCOME_KEYS`,
-is the same to the last digit), ``same outcome`` (success or failure as recorded; the time, the final value or
-the reason for stopping may differ) or ``different``. The file's header says what ran it: its commit, and from format 2 on the CPU and the code path
-each numeric library took (:mod:`agent_aware_envs.numerics`); a replay runs the agent of this checkout, which
-must have the file's agent version.
+Per episode the verdict is ``identical`` (every field that depends on the episode alone,
+:data:`~leaderboard.outcome.OUTCOME_KEYS`, is the same to the last digit), ``same outcome`` (success or failure as
+recorded; the time, the final value or the reason for stopping may differ) or ``different``. The file's header says
+what ran it: its commit, and from format 2 on the CPU and the code path each numeric library took
+(:mod:`agent_aware_envs.numerics`); a replay runs the agent of this checkout, which must have the file's agent version.
 """
 
 from __future__ import annotations
@@ -57,7 +57,8 @@ def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -
     if episodes < 1:
         raise ValueError(f"--episodes must be positive, got {episodes}")
     recorded = outcomes(lines)
-    specs = {spec["id"]: spec for spec in load_suite(header["suite"], version=header.get("suite_version", 1)).run_specs()}
+    specs = {spec["id"]: spec
+             for spec in load_suite(header["suite"], version=header.get("suite_version", 1)).run_specs()}
     chosen = [episode_id for episode_id in specs if episode_id in recorded][:episodes]
     done: dict[str, Replayed] = {}
 
@@ -67,8 +68,8 @@ def replay(path: str | Path, episodes: int, workers: int = 1, on_episode=None) -
         if on_episode is not None:
             on_episode(done[line.id])
 
-    _run_local([episode_kwargs(specs[i], header.get("env_overrides", {})) for i in chosen], agent, header["agent_kwargs"],
-               workers, record)
+    _run_local([episode_kwargs(specs[i], header.get("env_overrides", {})) for i in chosen], agent,
+               header["agent_kwargs"], workers, record)
     return header, [done[i] for i in chosen]
 
 

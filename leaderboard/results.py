@@ -51,7 +51,8 @@ def validate(path: str | Path, complete: bool = True) -> tuple[dict, list[Episod
     if header.get("format") not in READABLE_FORMATS:
         problems.append(f"format {header.get('format')!r}, expected one of {list(READABLE_FORMATS)}")
     if header.get("env_overrides"):
-        problems.append(f"run with env overrides {header['env_overrides']}: a variant of the suite, not one of its results")
+        problems.append(f"run with env overrides {header['env_overrides']}: "
+                        "a variant of the suite, not one of its results")
     suite = load_suite(header["suite"], version=header.get("suite_version", 1))
     if header.get("suite_hash") != suite.hash:
         problems.append(f"suite hash {header.get('suite_hash')!r} differs from the committed {header['suite']} "

@@ -4,10 +4,11 @@ The result file ``OUT/SUITE/AGENT.jsonl`` opens with a header line (agent and ve
 its kwargs, the suite and its hash, the episode limit, package versions, git commit,
 machine, and from format 2 on the CPU and the numeric libraries' code paths the
 episodes ran on, :mod:`agent_aware_envs.numerics`) and then holds one line per finished
-episode, appended whole and flushed to disk as it finishes. Running again with the same agent and suite skips the episodes
-already there, so an interrupted run loses at most the episodes in flight and never
-holds one twice; a line cut off by a kill is dropped on the next start. An episode
-that raises, or whose worker process dies, is recorded failed with its error.
+episode, appended whole and flushed to disk as it finishes. Running again with the same
+agent and suite skips the episodes already there, so an interrupted run loses at most the
+episodes in flight and never holds one twice; a line cut off by a kill is dropped on the
+next start. An episode that raises, or whose worker process dies, is recorded failed with
+its error.
 
 Backends: ``local`` runs the episodes in ``workers`` spawned processes; ``ray`` runs
 each as a Ray task (``pip install ray``; a local Ray instance with ``workers`` CPUs,
@@ -68,11 +69,12 @@ def run_episode_spec(spec: dict, agent: str, agent_kwargs: dict) -> EpisodeOutco
         policy = MPPIPolicy(baselines.make_agent(agent, **agent_kwargs), env, closed_loop=spec["closed_loop"],
                             seed=spec["seed"])
         result = run_episode(env, policy, spec["seed"], agent, max_time_s=spec["max_time_s"])
-        return EpisodeOutcome(spec["id"], result.success, time.perf_counter() - start, None, result.start, result.target,
-                              result.final, result.interactions, result.motions, result.reached, result.reason,
-                              result.time_s)
+        return EpisodeOutcome(spec["id"], result.success, time.perf_counter() - start, None, result.start,
+                              result.target, result.final, result.interactions, result.motions, result.reached,
+                              result.reason, result.time_s)
     except Exception as exception:  # the episode fails; the run goes on
-        return EpisodeOutcome(spec["id"], False, time.perf_counter() - start, f"{type(exception).__name__}: {exception}")
+        return EpisodeOutcome(spec["id"], False, time.perf_counter() - start,
+                              f"{type(exception).__name__}: {exception}")
 
 
 def _failed(spec: dict, error: str) -> EpisodeOutcome:
@@ -86,7 +88,8 @@ def _git_commit() -> str | None:
     """The commit (``-dirty`` with uncommitted changes) of the checkout this package runs from; None outside one."""
     root = Path(__file__).resolve().parent  # git finds the checkout from inside it
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                check=True).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True,
                                text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
@@ -136,8 +139,9 @@ def make_header(agent: str, agent_kwargs: dict, suite, limit: int | None, env_ov
 
     env_overrides = {} if env_overrides is None else env_overrides
     episodes = [episode_kwargs(e, env_overrides) for e in suite.run_specs(limit)]
-    return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent), agent_kwargs=agent_kwargs,
-                suite=suite.name, suite_version=suite.version, suite_hash=suite.hash, limit=limit, env_overrides=env_overrides,
+    return dict(format=RESULT_FORMAT, agent=agent, agent_version=baselines.agent_version(agent),
+                agent_kwargs=agent_kwargs, suite=suite.name, suite_version=suite.version, suite_hash=suite.hash,
+                limit=limit, env_overrides=env_overrides,
                 joint_physics=joint_physics_record(episodes), packages=package_versions(PACKAGES), commit=_git_commit(),
                 machine=dict(node=platform.node(), system=platform.system(), machine=platform.machine(),
                              cpus=os.cpu_count(), python=platform.python_version()),
@@ -221,7 +225,8 @@ def _worker(connection, episode, agent: str, agent_kwargs: dict) -> None:
         connection.send(episode(spec, agent, agent_kwargs))
 
 
-def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record, episode=run_episode_spec) -> None:
+def _run_local(todo: list[dict], agent: str, agent_kwargs: dict, workers: int, record,
+               episode=run_episode_spec) -> None:
     """Episodes (``episode(spec, agent, agent_kwargs)``, a module-level function) in ``workers`` spawned processes.
 
     Each process is fed one spec at a time; a dead worker's episode is recorded failed and a new worker takes its

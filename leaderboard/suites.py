@@ -159,7 +159,8 @@ def paper_table1() -> Suite:
     seeds = _Seeds(FIRST_SEED + 100_000)
     cells = [_by_category(task, ("oven", "dishwasher"), 500, seeds, closed_loop=False) for task in TASKS]
     return Suite("paper-table1", "Table I: one interaction per episode (sample protocol), open and close, ovens and "
-                 "dishwashers, 500 episodes per task; sample success and reach rate", _episodes("paper-table1", cells, "sample"))
+                 "dishwashers, 500 episodes per task; sample success and reach rate",
+                 _episodes("paper-table1", cells, "sample"))
 
 
 def paper_table2() -> Suite:
@@ -167,8 +168,8 @@ def paper_table2() -> Suite:
     seeds = _Seeds(FIRST_SEED + 200_000)
     cells = [_by_category(task, ("oven", "dishwasher"), 250, seeds, closed_loop=closed) for closed in (True, False)
              for task in TASKS]
-    return Suite("paper-table2", "Table II: fully open (0 -> 90 deg) and fully close, ovens and dishwashers, closed loop "
-                 "and fixed pose, 250 episodes per cell (1000 in all); task success rate",
+    return Suite("paper-table2", "Table II: fully open (0 -> 90 deg) and fully close, ovens and dishwashers, "
+                 "closed loop and fixed pose, 250 episodes per cell (1000 in all); task success rate",
                  _episodes("paper-table2", cells, "full"))
 
 
@@ -193,9 +194,9 @@ def paper_table3() -> Suite:
     seeds = _Seeds(FIRST_SEED + 300_000)
     cells = [_vatmart_cell(task, joint, closed, 100, seeds) for closed in (True, False)
              for joint in ("revolute", "prismatic") for task in ("close", "open")]
-    return Suite("paper-table3", "Table III: VAT-Mart protocol on the unseen categories (safe, table, washing machine), "
-                 "doors (revolute) and drawers (prismatic), closed loop and fixed pose, 100 episodes per cell; task "
-                 "success within 15% of the task", _episodes("paper-table3", cells, "vatmart"))
+    return Suite("paper-table3", "Table III: VAT-Mart protocol on the unseen categories (safe, table, washing "
+                 "machine), doors (revolute) and drawers (prismatic), closed loop and fixed pose, 100 episodes per "
+                 "cell; task success within 15% of the task", _episodes("paper-table3", cells, "vatmart"))
 
 
 def paper_table4() -> Suite:
@@ -203,7 +204,8 @@ def paper_table4() -> Suite:
     seeds = _Seeds(FIRST_SEED + 400_000)
     cells = [_by_category(task, ("oven",), 100, seeds, closed_loop=True) for task in TASKS]
     return Suite("paper-table4", "Table IV (simulation rows): fully open and fully close an oven, closed loop, 100 "
-                 "episodes per task; task success, time, interactions, motions", _episodes("paper-table4", cells, "full"))
+                 "episodes per task; task success, time, interactions, motions",
+                 _episodes("paper-table4", cells, "full"))
 
 
 def behaviour() -> Suite:

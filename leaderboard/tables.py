@@ -189,7 +189,8 @@ def _table1(sets: list[ResultSet]) -> Table:
     for name in dict.fromkeys(name for task in TASKS for name in PAPER_TABLE1[task]):
         if name not in shown:
             reported = [PAPER_TABLE1[task].get(name) for task in TASKS]
-            rows.append([f"(paper) {name}", *[c for r in reported for c in ("-", _paper(r and r[0]), "-", _paper(r and r[1]))]])
+            rows.append([f"(paper) {name}",
+                         *[c for r in reported for c in ("-", _paper(r and r[0]), "-", _paper(r and r[1]))]])
     return Table("Table I: sample success rate (pose reached, object moved >= 5 deg toward the target) and sample "
                  "reach rate (full robot, one interaction per episode)", header, rows, bars)
 
@@ -295,7 +296,8 @@ def load_results(suite_name: str, directories: list[tuple[str, Path]] | None = N
     return sets
 
 
-def suite_table(suite_name: str, directories: list[tuple[str, Path]] | None = None, version: int | None = None) -> Table:
+def suite_table(suite_name: str, directories: list[tuple[str, Path]] | None = None,
+                version: int | None = None) -> Table:
     """The filled table of ``suite_name`` (its current version, or ``version``; see :func:`load_results`)."""
     if suite_name not in BUILDERS:
         raise ValueError(f"unknown suite {suite_name!r}; valid suites: {sorted(BUILDERS)}")
@@ -305,7 +307,8 @@ def suite_table(suite_name: str, directories: list[tuple[str, Path]] | None = No
 
 def _versioned(table: Table, suite) -> Table:
     """``table`` titled with its suite's version and joint physics."""
-    return dataclasses.replace(table, title=f"{table.title} (suite v{suite.version}: joint physics {suite.joint_physics})")
+    return dataclasses.replace(table,
+                               title=f"{table.title} (suite v{suite.version}: joint physics {suite.joint_physics})")
 
 
 def _plot(table: Table, path: Path) -> Path:

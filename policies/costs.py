@@ -166,7 +166,8 @@ class CollisionCost:
     def __call__(self, rollout: Rollout, reference: Reference) -> torch.Tensor:
         """Stage costs (K, T) from the rollout's clearance; raises ValueError for a rollout without clearance."""
         if rollout.clearance is None:
-            raise ValueError("the collision cost needs a rollout with clearance (a reaching rollout, interacting=False)")
+            raise ValueError("the collision cost needs a rollout with clearance "
+                             "(a reaching rollout, interacting=False)")
         depth = (-rollout.clearance - self.tolerance).clamp_min(0.0)
         return torch.where(depth > 0, self.weight + self.depth_weight * depth, torch.zeros_like(depth))
 
@@ -236,7 +237,8 @@ def mode_cost(mode: int, *, object_cost: ObjectCost, pose: PoseReachCost, collis
         return CostFunction([collision, limits, reach, pose])
     if mode == INTERACTING:
         return CostFunction([object_cost, limits, reach, pose])
-    raise ValueError(f"unknown controller mode {mode!r}; valid modes: {REACHING} (reaching), {INTERACTING} (interacting)")
+    raise ValueError(f"unknown controller mode {mode!r}; "
+                     f"valid modes: {REACHING} (reaching), {INTERACTING} (interacting)")
 
 
 def mode_cost_parameters(cost: CostFunction, object_target: float) -> tuple[int, torch.Tensor, JointLimitCost] | None:

@@ -123,7 +123,8 @@ class ObjectGeometry:
         self.boxes = []
         for parts in (spec.base_parts, movable):
             lower, upper = bounds(parts)
-            self.boxes.append((torch.tensor((upper + lower) / 2, dtype=dtype), torch.tensor((upper - lower) / 2, dtype=dtype)))
+            self.boxes.append((torch.tensor((upper + lower) / 2, dtype=dtype),
+                               torch.tensor((upper - lower) / 2, dtype=dtype)))
 
     def part_motion(self, change: torch.Tensor) -> torch.Tensor:
         """World transforms (..., 4, 4) that carry the movable part through a joint change (...) (rad or m).
@@ -192,7 +193,8 @@ class ObjectGeometry:
         base_box, movable_box = self.boxes
         return torch.minimum(self._gap(object_points, base_box), self._gap(closed_points, movable_box))
 
-    def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor, exact_within) -> torch.Tensor:
+    def distance_in_frames(self, object_points: torch.Tensor, closed_points: torch.Tensor,
+                           exact_within) -> torch.Tensor:
         """Signed distance (..., P) to the whole object of points given in two frames.
 
         The points are given in the object frame (..., P, 3) and in the movable part's closed placement
@@ -205,7 +207,8 @@ class ObjectGeometry:
         """
         base_box, movable_box = self.boxes
         parts = []
-        for points, box, primitives in ((object_points, base_box, self.base), (closed_points, movable_box, self.movable)):
+        for points, box, primitives in ((object_points, base_box, self.base),
+                                        (closed_points, movable_box, self.movable)):
             coarse = self._gap(points, box)
             near = coarse < exact_within
             if bool(near.any()):
@@ -259,7 +262,8 @@ class KinematicDynamics:
         self._native_boxes = torch.cat([torch.cat(box) for box in geometry.boxes]).to(f32).reshape(2, 6).contiguous()
         self._native_links = torch.tensor([link for link, *_ in self._sphere_links], dtype=torch.int32)
         self._native_spheres = (
-            torch.cat([torch.full((len(radii),), i, dtype=torch.int32) for i, (_, _, radii, _, _) in enumerate(self._sphere_links)]),
+            torch.cat([torch.full((len(radii),), i, dtype=torch.int32)
+                       for i, (_, _, radii, _, _) in enumerate(self._sphere_links)]),
             torch.cat([local for _, local, _, _, _ in self._sphere_links]).to(f32).contiguous(),
             torch.cat([radii for _, _, radii, _, _ in self._sphere_links]).to(f32).contiguous(),
         )
@@ -270,7 +274,8 @@ class KinematicDynamics:
         self._native_world = tuple(x.to(f32).contiguous() for x in (geometry.world_rotation, geometry.world_offset,
                                                                      geometry.world_axis, geometry.world_origin))
         self._native_finger = self._finger_local.to(f32).contiguous()
-        self._native_acceleration = None if robot.acceleration_limit is None else robot.acceleration_limit.to(f32).contiguous()
+        self._native_acceleration = (None if robot.acceleration_limit is None
+                                     else robot.acceleration_limit.to(f32).contiguous())
         ptr = native.pointer
         world_rotation, world_offset, world_axis, world_origin = self._native_world
         spheres = self._native_spheres
@@ -297,7 +302,8 @@ class KinematicDynamics:
         gradients, a :func:`~policies.costs.mode_cost` cost of the matching mode (its own joint limits are used),
         one (4, 4) reference pose, and a robot of at most ``native.MAX_INTEGRATED_JOINTS`` joints.
         """
-        if self._native is None or inputs.dtype != torch.float32 or inputs.requires_grad or reference.pose.shape != (4, 4):
+        if (self._native is None or inputs.dtype != torch.float32 or inputs.requires_grad
+                or reference.pose.shape != (4, 4)):
             return None
         packed = mode_cost_parameters(cost, reference.object_target)
         if packed is None or packed[0] != (INTERACTING if interacting else REACHING):
@@ -361,7 +367,8 @@ class KinematicDynamics:
         value = torch.full((K,), float(state.object_q), dtype=inputs.dtype)
         object_q = value.expand(len(index), K).T.clone()
         if interacting:
-            finger = self.object.to_object_frame(link_points(frames, self._finger_link, self._finger_local))  # (K, T', P, 3)
+            finger = self.object.to_object_frame(link_points(frames, self._finger_link,
+                                                             self._finger_local))  # (K, T', P, 3)
             start_frames = self.robot.chain.frames(state.q.to(inputs.dtype))
             start = self.object.to_object_frame(link_points(start_frames, self._finger_link, self._finger_local))
             motion = torch.diff(finger.mean(-2), dim=1, prepend=start.mean(-2).expand(K, 1, 3))  # (K, T', 3)
@@ -389,7 +396,8 @@ class KinematicDynamics:
                            finger_radius=self.finger_radius, iterations=self.push_iterations,
                            movable=self._native_movable, box=box)
 
-    def frame_clearance(self, frames, object_q: torch.Tensor, exact_within: float = CLEARANCE_EXACT_WITHIN) -> torch.Tensor:
+    def frame_clearance(self, frames, object_q: torch.Tensor,
+                        exact_within: float = CLEARANCE_EXACT_WITHIN) -> torch.Tensor:
         """Clearance (...) from chain frames (``KinematicChain.frames`` of (...) joint values) and object values.
 
         The object values are broadcast to (...). The clearance is exact below ``exact_within`` (m), elsewhere a

@@ -201,14 +201,18 @@ class ResolvedRatePrior:
         return inputs, gate
 
     def sequence(self, q: torch.Tensor, pose: torch.Tensor, num_steps: int) -> torch.Tensor:
-        """The candidate (1, T, n): the resolved-rate input for ``q`` (n,) and ``pose`` (4, 4), held over the horizon."""
+        """The candidate (1, T, n).
+
+        The resolved-rate input for ``q`` (n,) and ``pose`` (4, 4), held over the horizon.
+        """
         return self.velocity(q, pose).expand(1, num_steps, -1).clone()
 
-    def solve(self, q: torch.Tensor, poses: torch.Tensor, duration_s: float = 6.0, step_s: float = 0.05) -> torch.Tensor:
-        """Joint paths (B, S, n) of the resolved-rate law run on the model from ``q`` (n,) to each of ``poses`` (B, 4, 4).
+    def solve(self, q: torch.Tensor, poses: torch.Tensor, duration_s: float = 6.0,
+              step_s: float = 0.05) -> torch.Tensor:
+        """Joint paths (B, S, n) of the resolved-rate law run on the model.
 
-        Velocities are integrated directly (no acceleration limit): the path a
-        proposer checks for reach and collision before it commits to a pose.
+        From ``q`` (n,) to each of ``poses`` (B, 4, 4). Velocities are integrated directly (no acceleration
+        limit): the path a proposer checks for reach and collision before it commits to a pose.
         """
         current = q.expand(poses.shape[0], -1).clone()
         path = []

@@ -72,7 +72,8 @@ class KinematicChain:
             matrix[:3, :3] = rpy_matrix(*rpy)
             matrix[:3, 3] = xyz
             axis_element = element.find("axis")
-            axis = np.array([float(v) for v in axis_element.get("xyz").split()]) if axis_element is not None else np.array([1.0, 0, 0])
+            axis = (np.array([float(v) for v in axis_element.get("xyz").split()]) if axis_element is not None
+                    else np.array([1.0, 0, 0]))
             kind = element.get("type")
             kind = "revolute" if kind == "continuous" else kind
             child = element.find("child").get("link")
@@ -105,7 +106,8 @@ class KinematicChain:
         self._native_chain = (
             torch.tensor([types[j.type] for j in self.joints], dtype=torch.int32),
             torch.tensor(np.stack([j.axis for j in self.joints]), dtype=torch.float32),
-            torch.tensor(np.stack([np.concatenate([j.origin[:3, :3].reshape(9), j.origin[:3, 3]]) for j in self.joints]),
+            torch.tensor(np.stack([np.concatenate([j.origin[:3, :3].reshape(9), j.origin[:3, 3]])
+                                   for j in self.joints]),
                          dtype=torch.float32),
             torch.tensor(self._has_turn, dtype=torch.int32),
         )

@@ -104,7 +104,8 @@ class MPPI:
         paper = [0.05] * 3 + [0.25] * (self.n_u - 3)
         variance = torch.as_tensor(paper if config.noise_variance is None else config.noise_variance, dtype=dtype)
         if variance.numel() not in (1, self.n_u) or bool((variance < 0).any()):
-            raise ValueError(f"noise_variance must be one value or {self.n_u} non-negative values, got {config.noise_variance}")
+            raise ValueError(f"noise_variance must be one value or {self.n_u} non-negative values, "
+                             f"got {config.noise_variance}")
         self.noise_std = variance.expand(self.n_u).sqrt().contiguous()
         if config.weight_spread not in WEIGHT_SPREADS:
             raise ValueError(f"unknown weight_spread {config.weight_spread!r}; valid: {list(WEIGHT_SPREADS)}")
@@ -134,7 +135,8 @@ class MPPI:
         self._native = native.library() if use_native and dtype == torch.float32 else None
         # the sampling kernel's per-element rows (T, n_u): its loops run over whole sequences
         self._native_rows = None if self._native is None else [
-            row.expand(self.config.num_steps, self.n_u).contiguous() for row in (self.noise_std, self.lower, self.upper)]
+            row.expand(self.config.num_steps, self.n_u).contiguous()
+            for row in (self.noise_std, self.lower, self.upper)]
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:

@@ -70,7 +70,8 @@ class PhysxDynamics:
         loader.fix_root_link = True
         builders, actors, _ = loader.parse(robot.urdf_path)
         if len(builders) != 1 or actors:
-            raise ValueError(f"{robot.urdf_path}: expected one articulation, got {len(builders)} and {len(actors)} actors")
+            raise ValueError(f"{robot.urdf_path}: expected one articulation, "
+                             f"got {len(builders)} and {len(actors)} actors")
         for link in builders[0].link_builders:
             link.visual_records = []  # collision-only copies: this scene has no render system to hold visuals
         self.robots, self.objects = [], []

@@ -438,7 +438,8 @@ class MPPIPolicy:
             towards = min(max(target - state.object_q, -reach), reach)
             guide_pose = torch.from_numpy((self._part_motion(towards) @ pose.numpy()).astype(np.float32))
         for _ in range(self.config.iterations_per_step):
-            guided = None if self.guide is None else self.guide.sequence(state.q, guide_pose, self.mppi.config.num_steps)
+            guided = (None if self.guide is None
+                      else self.guide.sequence(state.q, guide_pose, self.mppi.config.num_steps))
             self.mppi.optimize(rollout_cost, guided)
         command = self.mppi.command.clone()
         self.mppi.advance(self.control_dt)

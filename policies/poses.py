@@ -65,7 +65,10 @@ class InteractionPose:
 
 
 def frame_along(direction: np.ndarray, roll_hint: np.ndarray | None = None) -> np.ndarray:
-    """A rotation (3, 3) whose z column is ``direction``; x is as close to ``roll_hint`` (default world z) as possible."""
+    """A rotation (3, 3) whose z column is ``direction``.
+
+    Its x is as close to ``roll_hint`` (default world z) as possible.
+    """
     z = np.asarray(direction, dtype=float)
     z = z / np.linalg.norm(z)
     hint = np.array([0.0, 0.0, 1.0]) if roll_hint is None else np.asarray(roll_hint, dtype=float)

@@ -154,7 +154,8 @@ class RobotModel:
         self.chain = KinematicChain(urdf_path, ee_link, dtype=dtype, use_native=use_native)
         self._native = native.library() if use_native else None
         if list(joint_names) != self.chain.active_joint_names:
-            raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain {self.chain.active_joint_names}")
+            raise ValueError(f"joint order {list(joint_names)} differs from the URDF chain "
+                             f"{self.chain.active_joint_names}")
         self.dtype = dtype
         self.n = self.chain.n
         self.velocity_lower = torch.as_tensor(np.asarray(velocity_lower), dtype=dtype)
@@ -189,10 +190,12 @@ class RobotModel:
 
     def _fit_spheres(self, urdf_path: str) -> Spheres:
         index, centres, radii = _fitted_spheres(urdf_path, os.stat(urdf_path).st_mtime_ns, tuple(self.chain.link_names))
-        spheres = Spheres(torch.tensor(index), torch.tensor(centres, dtype=self.dtype), torch.tensor(radii, dtype=self.dtype))
+        spheres = Spheres(torch.tensor(index), torch.tensor(centres, dtype=self.dtype),
+                          torch.tensor(radii, dtype=self.dtype))
         # per link with spheres, in chain order: (link index, centres (P, 3), radii (P,)); the spheres are stored
         # grouped so, so per-link results concatenate in sphere order
-        self.sphere_groups = [(link, spheres.centres[spheres.link_index == link], spheres.radii[spheres.link_index == link])
+        self.sphere_groups = [(link, spheres.centres[spheres.link_index == link],
+                               spheres.radii[spheres.link_index == link])
                               for link in sorted(set(index))]
         return spheres
 
@@ -262,5 +265,8 @@ class RobotModel:
         return (tip - frames[self.shoulder_index][1]).norm(dim=-1)
 
     def ee_pose(self, frames) -> torch.Tensor:
-        """End-effector poses (..., 4, 4) from ``KinematicChain.frames`` output (shared with them: do not change in place)."""
+        """End-effector poses (..., 4, 4) from ``KinematicChain.frames`` output.
+
+        Shared with them: do not change in place.
+        """
         return link_pose(frames, self.ee_index)

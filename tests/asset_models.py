@@ -187,8 +187,9 @@ def _shell(width, depth, height, wall, open_side: str):
     """Five boxes around a cavity open on ``open_side`` ("+x" or "-y"): (size, centre) of each."""
     w, d, h, t = width, depth, height, wall
     if open_side == "+x":  # x is depth, y width
-        return [((t, w, h), (-d / 2 + t / 2, 0, 0)), ((d, w, t), (0, 0, h / 2 - t / 2)), ((d, w, t), (0, 0, -h / 2 + t / 2)),
-                ((d, t, h), (0, w / 2 - t / 2, 0)), ((d, t, h), (0, -w / 2 + t / 2, 0))]
+        return [((t, w, h), (-d / 2 + t / 2, 0, 0)), ((d, w, t), (0, 0, h / 2 - t / 2)),
+                ((d, w, t), (0, 0, -h / 2 + t / 2)), ((d, t, h), (0, w / 2 - t / 2, 0)),
+                ((d, t, h), (0, -w / 2 + t / 2, 0))]
     return [((w, t, h), (0, d / 2 - t / 2, 0)), ((w, d, t), (0, 0, h / 2 - t / 2)), ((w, d, t), (0, 0, -h / 2 + t / 2)),
             ((t, d, h), (w / 2 - t / 2, 0, 0)), ((t, d, h), (-w / 2 + t / 2, 0, 0))]
 
@@ -196,7 +197,8 @@ def _shell(width, depth, height, wall, open_side: str):
 def primitive_oven(directory: Path) -> None:
     width, depth, height, wall = 0.6, 0.5, 0.45, 0.02
     urdf = Urdf("primitive_oven")
-    body = [_box(size, centre, f"wall_{k}") for k, (size, centre) in enumerate(_shell(width, depth, height, wall, "+x"))]
+    body = [_box(size, centre, f"wall_{k}")
+            for k, (size, centre) in enumerate(_shell(width, depth, height, wall, "+x"))]
     body.append(("knob", "sphere", dict(radius="0.02"), (depth / 2 - 0.05, 0.2, height / 2 + 0.02), (0, 0, 0)))
     urdf.link("body", *body)
     door_t = 0.02
@@ -225,7 +227,8 @@ def cavity_oven(directory: Path) -> None:
     cell_mesh(xs, ys, zs, lambda i, j, k: not (i == 1 and j == 1 and k == 1)).export(meshes / "body.obj")
     # a control panel on the top, one quad: no thickness at all
     top = height / 2 + 0.001
-    quad = np.array([[-depth / 2, -width / 2, top], [0.0, -width / 2, top], [0.0, width / 2, top], [-depth / 2, width / 2, top]])
+    quad = np.array([[-depth / 2, -width / 2, top], [0.0, -width / 2, top], [0.0, width / 2, top],
+                     [-depth / 2, width / 2, top]])
     trimesh.Trimesh(quad, [[0, 1, 2], [0, 2, 3]], process=False).export(meshes / "panel.obj")
     door_t = 0.02
     bar_x, bar_z, bar_length = door_t + 0.045, height - 0.06, 0.35
@@ -332,8 +335,8 @@ def write_models(root: Path) -> dict[str, Path]:
         directory.mkdir(parents=True, exist_ok=True)
         globals()[name](directory)
         category = CATEGORY[name]
-        (directory / "meta.json").write_text(json.dumps({"model_cat": {"oven": "Oven", "dishwasher": "Dishwasher"}[category],
-                                                         "model_id": name}))
+        (directory / "meta.json").write_text(json.dumps(
+            {"model_cat": {"oven": "Oven", "dishwasher": "Dishwasher"}[category], "model_id": name}))
         made[name] = directory
     return made
 

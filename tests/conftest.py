@@ -90,20 +90,28 @@ def synthetic_collection(directory, rewards, reached=None, sample_success=None) 
     every pose reached unless ``reached`` says otherwise; records carry ``sample_success`` only where it is given
     (as records written before it was kept).
     """
-    import json
+    import dataclasses
 
-    from baselines.affordance.collect import Collection
+    from baselines.affordance.collect import CollectedEpisode, Collection, cloud_checksum
     from baselines.affordance.config import CollectConfig
+    from baselines.affordance.record import EpisodeRecord, PoseOutcome
 
     collection = Collection.create(directory, CollectConfig(task="open", robot="floating_finger", episodes=len(rewards),
                                                             shard_size=len(rewards)))
     rng = np.random.default_rng(0)
     for i, reward in enumerate(rewards):
-        collection.save_episode(0, i, dict(
-            xyz=rng.uniform(-0.3, 0.3, (200, 3)).astype(np.float16), normal=np.tile(np.float16([1, 0, 0]), (200, 1)),
-            movable=np.arange(200) < 100, point=np.int32(i), rotation=np.eye(3, dtype=np.float32), reward=np.int8(reward),
-            reached=np.bool_(True if reached is None else reached[i]), task=np.float32(0.5),
-            start_object=np.float32(0), target=np.float32(1), start_robot=np.zeros(6, np.float32), episode=np.int64(i),
-            seed=np.int64(i), params=np.array(json.dumps({"width": 0.5 + i / 100, "category": "oven"})),
-            wall_s=np.float32(2.0), **({} if sample_success is None else dict(sample_success=np.bool_(sample_success[i])))))
+        cloud = dict(xyz=rng.uniform(-0.3, 0.3, (200, 3)).astype(np.float16),
+                     normal=np.tile(np.float16([1, 0, 0]), (200, 1)), movable=np.arange(200) < 100)
+        outcome = PoseOutcome(reward=int(reward), reached=True if reached is None else bool(reached[i]), moved_deg=0.0,
+                              reach_moved_deg=0.0, sample_success=False if sample_success is None else
+                              bool(sample_success[i]))
+        record = EpisodeRecord.of(
+            outcome, point=i, rotation=np.eye(3, dtype=np.float32), task=np.float32(0.5), start_object=0.0,
+            target=1.0, start_robot=np.zeros(6, np.float32), episode=i, seed=i,
+            params={"width": 0.5 + i / 100, "category": "oven"}, wall_s=2.0, cloud_points=200,
+            cloud_sha256=cloud_checksum(cloud))
+        # no motions, and the sample success only where given (as records written before it was kept)
+        record = dataclasses.replace(record, moved_deg=None, reach_moved_deg=None,
+                                     sample_success=None if sample_success is None else record.sample_success)
+        collection.save_episode(0, i, CollectedEpisode(cloud, record))
     collection.finish_shard(0)

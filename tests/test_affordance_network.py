@@ -81,7 +81,8 @@ def test_a_kept_structure_serves_every_epoch_of_a_training_set():
     batch = to_batch(torch.utils.data.default_collate([kept[i] for i in range(4)]))
     assert batch.structure["groups0"].dtype == torch.int32 and batch.structure["nearest1"].shape == (4, 1, 3)
     assert kept[2] is kept[2]  # computed once
-    assert torch.equal(encoder(batch.xyz, batch.structure, batch.point[:, None]), encoder(clouds, at=torch.zeros(4, 1, dtype=torch.long)))
+    assert torch.equal(encoder(batch.xyz, batch.structure, batch.point[:, None]),
+                       encoder(clouds, at=torch.zeros(4, 1, dtype=torch.long)))
 
 
 def _fixed_batch(count: int = 6, points: int = 256) -> Batch:

@@ -113,7 +113,8 @@ def test_a_sample_is_labelled_by_its_recorded_reward_or_by_table_ones_sample_suc
     assert (summary["successes"], summary["reached_successes"]) == (2, 2)
     synthetic_collection(tmp_path / "old", [1, 0])
     old = PoseDataset([tmp_path / "old"], points=64, balance=None)
-    assert release._collection_summary(tmp_path / "old", old.provenance[str(tmp_path / "old")])["reached_successes"] is None
+    assert release._collection_summary(tmp_path / "old",
+                                       old.provenance[str(tmp_path / "old")])["reached_successes"] is None
     with pytest.raises(ValueError, match="before the sample success was kept"):
         PoseDataset([tmp_path / "old"], points=64, balance=None, label="reached_success")
     with pytest.raises(ValueError, match="label is one of"):
@@ -127,7 +128,8 @@ def test_collect_then_train_then_resume(tmp_path):
     collect(CollectConfig(task="open", robot="floating_finger", episodes=9, shard_size=3), data, quiet=True)
     # the collection as it stood after its first two shards: the run starts on those 6 episodes
     whole = (data / "manifest.json").read_text()
-    (data / "manifest.json").write_text(json.dumps({k: v for k, v in json.loads(whole).items() if k != "shard-00002.jsonl"}))
+    (data / "manifest.json").write_text(json.dumps({k: v for k, v in json.loads(whole).items()
+                                                    if k != "shard-00002.jsonl"}))
     dataset = PoseDataset([data], points=128, balance=None)
     assert len(dataset) == 6 and len(dataset.objects) == 6  # every episode a new procedural object
     sample = dataset[0]
@@ -163,7 +165,8 @@ def test_collect_then_train_then_resume(tmp_path):
     resumed = torch.load(out / "last.pt", weights_only=True)
     assert resumed["samples"] == state["samples"] and resumed["provenance"][str(data.resolve())]["episodes"] == 6
     with pytest.raises(ValueError, match="resume it with its own --data"):
-        train([data, tmp_path / "other"], out, TrainConfig(**{**settings.__dict__, "max_epochs": 4}), network, quiet=True)
+        train([data, tmp_path / "other"], out, TrainConfig(**{**settings.__dict__, "max_epochs": 4}), network,
+              quiet=True)
 
 
 @pytest.mark.parametrize("validation_loss", sorted(VALIDATION_LOSSES))

@@ -125,7 +125,8 @@ def test_the_scheduler_stops_where_the_protocol_counts_success():
         policy = MPPIPolicy(baselines.make_agent("oracle"), env, seed=0)
         policy.reset(obs, info)
         # not the 5 degrees of "full" under vatmart: the task would stop short of its 15%-of-task success
-        assert policy.scheduler.tolerance == pytest.approx(rule(float(info["start_qpos"][0]), float(info["target_qpos"][0])))
+        assert policy.scheduler.tolerance == pytest.approx(rule(float(info["start_qpos"][0]),
+                                                                float(info["target_qpos"][0])))
         env.close()
 
 
@@ -275,10 +276,12 @@ def test_the_policy_uses_the_callers_config_as_given(oven):
     env, _ = oven
     oracle = baselines.make_agent("oracle")
     paper = MPPIPolicy(oracle, env)
-    assert torch.allclose(paper.mppi.noise_std ** 2, torch.tensor([0.05] * 3 + [0.25] * 7, dtype=paper.mppi.noise_std.dtype))
+    assert torch.allclose(paper.mppi.noise_std ** 2,
+                          torch.tensor([0.05] * 3 + [0.25] * 7, dtype=paper.mppi.noise_std.dtype))
     chosen = MPPIPolicy(oracle, env, config=ControllerConfig(mppi=MPPIConfig(noise_variance=0.1)))
     assert torch.allclose(chosen.mppi.noise_std ** 2, torch.full((10,), 0.1, dtype=chosen.mppi.noise_std.dtype))
-    assert paper.scheduler.config.closed_loop and not MPPIPolicy(oracle, env, closed_loop=False).scheduler.config.closed_loop
+    assert (paper.scheduler.config.closed_loop
+            and not MPPIPolicy(oracle, env, closed_loop=False).scheduler.config.closed_loop)
     fixed = ControllerConfig(scheduler=SchedulerConfig(closed_loop=False))
     assert not MPPIPolicy(oracle, env, config=fixed).scheduler.config.closed_loop
     with pytest.raises(ValueError, match="closed_loop=True contradicts config.scheduler.closed_loop=False"):

@@ -45,7 +45,8 @@ def test_exported_objects_load_back_as_they_were(exported):
             assert np.allclose(back.handle_point, spec.handle_point) and back.physics == spec.physics
 
 
-@pytest.mark.parametrize("category", [c if c == "oven" else pytest.param(c, marks=pytest.mark.slow) for c in CATEGORIES])
+@pytest.mark.parametrize("category",
+                         [c if c == "oven" else pytest.param(c, marks=pytest.mark.slow) for c in CATEGORIES])
 def test_exported_objects_pass_check_env_in_every_task(exported, category):
     for task in ("open", "close"):
         env = make_numpy_env(env_id(task, category), asset_path=str(exported[category][0][1]))
@@ -78,7 +79,8 @@ def test_models_are_found_by_id_under_the_asset_dir(exported, monkeypatch):
 # a cabinet with a bottom-hinged door, written by hand: meshes, link names and frames of its own
 def _box_obj(centre, half) -> str:
     corners = [[centre[i] + s[i] * half[i] for i in range(3)]
-               for s in [(-1, -1, -1), (1, -1, -1), (1, 1, -1), (-1, 1, -1), (-1, -1, 1), (1, -1, 1), (1, 1, 1), (-1, 1, 1)]]
+               for s in [(-1, -1, -1), (1, -1, -1), (1, 1, -1), (-1, 1, -1),
+                         (-1, -1, 1), (1, -1, 1), (1, 1, 1), (-1, 1, 1)]]
     faces = [(1, 3, 2), (1, 4, 3), (5, 6, 7), (5, 7, 8), (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6), (3, 4, 8),
              (3, 8, 7), (4, 1, 5), (4, 5, 8)]
     return "".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "".join(f"f {a} {b} {c}\n" for a, b, c in faces)
@@ -95,7 +97,8 @@ HAND_URDF = """<?xml version="1.0"?>
   </link>
   <link name="front_door">
     <collision><origin xyz="0.015 0 0.2"/><geometry><mesh filename="meshes/door.obj"/></geometry></collision>
-    <collision><origin xyz="0.07 0 0.33"/><geometry><mesh filename="meshes/bar.obj" scale="1 1 1"/></geometry></collision>
+    <collision><origin xyz="0.07 0 0.33"/><geometry><mesh filename="meshes/bar.obj" scale="1 1 1"/>\
+</geometry></collision>
   </link>
   <joint name="door_hinge" type="revolute">
     <origin xyz="0.25 0 -0.2" rpy="0 0 0"/>
@@ -215,8 +218,10 @@ PARTNET_URDF = """<?xml version="1.0"?>
     <child link="link_2"/><parent link="base"/>
   </joint>
   <link name="link_0">
-    <visual name="door-3"><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-3.obj"/></geometry></visual>
-    <visual name="handle-5"><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-5.obj"/></geometry></visual>
+    <visual name="door-3"><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-3.obj"/>\
+</geometry></visual>
+    <visual name="handle-5"><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-5.obj"/>\
+</geometry></visual>
     <collision><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-3.obj"/></geometry></collision>
     <collision><origin xyz="0 0.6 0.8"/><geometry><mesh filename="textured_objs/original-5.obj"/></geometry></collision>
   </link>
@@ -242,12 +247,15 @@ def test_a_partnet_style_model_loads_with_the_papers_scale(tmp_path):
     (model / "textured_objs").mkdir(parents=True)
     # mesh frame: y up, the front (door, knob) toward -z; a unit-ish body 1.6 x 1.2 x 1.6
     body = {"0": ((0, 0, 0.7), (0.8, 0.6, 0.1)), "1": ((0, 0.5, 0), (0.8, 0.1, 0.8)),
-            "2": ((0, -0.5, 0), (0.8, 0.1, 0.8)), "4": ((0.7, 0, 0), (0.1, 0.6, 0.8)), "6": ((-0.7, 0, 0), (0.1, 0.6, 0.8))}
+            "2": ((0, -0.5, 0), (0.8, 0.1, 0.8)), "4": ((0.7, 0, 0), (0.1, 0.6, 0.8)),
+            "6": ((-0.7, 0, 0), (0.1, 0.6, 0.8))}
     visuals = []
     for key, (centre, half) in body.items():
         (model / "textured_objs" / f"original-{key}.obj").write_text(_box_obj(centre, half))
-        visuals.append(f'<visual name="body-{key}"><geometry><mesh filename="textured_objs/original-{key}.obj"/></geometry></visual>'
-                       f'<collision><geometry><mesh filename="textured_objs/original-{key}.obj"/></geometry></collision>')
+        visuals.append(f'<visual name="body-{key}"><geometry><mesh filename="textured_objs/original-{key}.obj"/>'
+                       '</geometry></visual>'
+                       f'<collision><geometry><mesh filename="textured_objs/original-{key}.obj"/>'
+                       '</geometry></collision>')
     (model / "textured_objs" / "original-3.obj").write_text(_box_obj((0, 0, -0.84), (0.79, 0.6, 0.04)))
     (model / "textured_objs" / "original-5.obj").write_text(_box_obj((0, 0.45, -0.95), (0.5, 0.03, 0.03)))
     (model / "textured_objs" / "original-7.obj").write_text(_box_obj((0.6, 0.55, -0.84), (0.05, 0.05, 0.05)))
@@ -305,7 +313,8 @@ def test_a_models_own_visual_meshes_and_materials_are_what_sapien_draws(hand_mad
     meshes = hand_made.parent / "meshes"
     (meshes / "red.mtl").write_text("newmtl red\nKd 1.0 0.0 0.0\n")
     (meshes / "door_visual.obj").write_text("mtllib red.mtl\nusemtl red\n" + _box_obj((0, 0, 0), (0.015, 0.248, 0.2)))
-    visual = '<visual><origin xyz="0.015 0 0.2"/><geometry><mesh filename="meshes/door_visual.obj"/></geometry></visual>'
+    visual = ('<visual><origin xyz="0.015 0 0.2"/><geometry><mesh filename="meshes/door_visual.obj"/>'
+              '</geometry></visual>')
     hand_made.write_text(HAND_URDF.replace('<link name="front_door">', f'<link name="front_door">\n    {visual}'))
     spec = load_object(hand_made, "oven")
     assert [(Path(m.path).name, m.part) for m in spec.visual_meshes] == [("door_visual.obj", "movable")]
@@ -316,5 +325,6 @@ def test_a_models_own_visual_meshes_and_materials_are_what_sapien_draws(hand_mad
         env.reset(seed=0)
         images[backend] = env.render()[0].numpy().astype(int)
         env.close()
-    red = lambda image: (image[..., 0] > 100) & (image[..., 0] > 3 * image[..., 1]) & (image[..., 0] > 3 * image[..., 2])  # noqa: E731
+    red = lambda image: ((image[..., 0] > 100) & (image[..., 0] > 3 * image[..., 1])  # noqa: E731
+                         & (image[..., 0] > 3 * image[..., 2]))
     assert red(images["auto"]).sum() > 500 and red(images["none"]).sum() == 0

@@ -56,7 +56,8 @@ def test_run_prints_episodes_and_a_summary_and_repeats_itself(capsys, tmp_path):
     assert first["reason"] == "target reached"  # the env ended it on success
 
 
-@pytest.mark.parametrize("max_time", [pytest.param(3.0, id="first-3-s"), pytest.param(None, id="whole", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("max_time", [pytest.param(3.0, id="first-3-s"),
+                                      pytest.param(None, id="whole", marks=pytest.mark.slow)])
 def test_demo_opens_and_closes_the_oven_plots_it_and_records_it(capsys, tmp_path, max_time):
     import imageio.v2 as imageio
 
@@ -131,7 +132,8 @@ def test_bench_labels_runs_each_pose_twice_and_prints_the_ceiling(capsys, tmp_pa
     main(["bench", "labels", "--robot", "floating_finger", "--episodes", "2", "--seed", "5",
           "--out", str(tmp_path / "pairs.jsonl")])
     out = capsys.readouterr().out
-    assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919; 5 s of interaction; reward interaction)"
+    assert ("labels, close, floating_finger: 2 poses run twice (env seeds 5..6, controller seeds +0 and +7919; "
+            "5 s of interaction; reward interaction)"
             in out)
     assert "collection check none: 0.0% of the poses refused" in out and "the two runs disagree on" in out
     assert "ceiling on any predictor's ROC-AUC against one run" in out and "collection check ik" not in out
@@ -203,13 +205,14 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     assert (f"aae collect --task open --robot floating_finger --episodes 8 --seed 0 --shard-size 8 --precheck ik "
             f"--reward interaction --interact-s 5 --interaction pose --joint-physics {DEFAULT_JOINT_PHYSICS} "
             f"--out {tmp_path / 'data'}") in card
-    assert card.startswith("# Pose-module checkpoint `agent_aware-open`\n\nTrained here") and "## Shipping gate" not in card
+    assert (card.startswith("# Pose-module checkpoint `agent_aware-open`\n\nTrained here")
+            and "## Shipping gate" not in card)
     assert f"aae dataset regenerate {tmp_path / 'data'}" in card
     assert card.count("aae train ") == 1
     assert (f"aae train --data {tmp_path / 'data'} --out {run} --epochs 2 --points 64  # ran 2 times, resuming from "
             "last.pt") in card
-    assert ("episodes: 8; successes 4 (50.0%) as recorded; poses reached 8 (100.0%); refused by the feasibility check 0 "
-            "(0.0%)" in card)
+    assert ("episodes: 8; successes 4 (50.0%) as recorded; poses reached 8 (100.0%); "
+            "refused by the feasibility check 0 (0.0%)" in card)
     assert "\n\n## Data\n\n" in card and card.endswith(".\n") and "\n\n\n" not in card
     assert "0.00 h wall time for the 8 episodes timed (1800 episodes/h per worker process)" in card
     assert "| affordance_auc |" in card and "2 epochs (stopped by the 2-epoch cap)" in card
@@ -252,7 +255,8 @@ def test_train_then_release_then_the_demo_runs_the_agent_aware_agent(capsys, tmp
     # before its command is recorded
     tuned = tmp_path / "tuned"
     main(["train", "--data", str(tmp_path / "data"), "--out", str(tuned), "--epochs", "1", "--points", "64",
-          "--learning-rate", "0.001", "--stop-patience", "3", "--balance-by", "repeating", "--validation-loss", "natural"])
+          "--learning-rate", "0.001", "--stop-patience", "3", "--balance-by", "repeating",
+          "--validation-loss", "natural"])
     assert torch.load(tuned / "last.pt", weights_only=True)["training"] | dict(
         learning_rate=1e-4, stop_patience=12, balance_by="dropping", validation_loss="balanced") == dataclasses.asdict(
         TrainConfig(max_epochs=1, points=64))

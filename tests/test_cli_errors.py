@@ -14,7 +14,8 @@ from aae.cli import main
 BAD_INPUTS = {  # name: (arguments, with {tmp} and {models} filled in; what the one line must say)
     "unknown agent for run": (["run", "--agent", "nosuch", "--env", "AgentAware/OpenOven-v0"],
                               "aae run: error: unknown agent 'nosuch'; valid agents: ['agent_aware'"),
-    "unknown agent for leaderboard run": (["leaderboard", "run", "--agent", "nosuch", "--suite", "smoke", "--out", "{tmp}"],
+    "unknown agent for leaderboard run": (["leaderboard", "run", "--agent", "nosuch", "--suite", "smoke",
+                                           "--out", "{tmp}"],
                                           "aae leaderboard run: error: unknown agent 'nosuch'; valid agents:"),
     "unknown suite": (["leaderboard", "run", "--agent", "random", "--suite", "nosuch", "--out", "{tmp}"],
                       "aae leaderboard run: error: unknown suite 'nosuch'; valid suites: ['behaviour'"),
@@ -33,10 +34,12 @@ BAD_INPUTS = {  # name: (arguments, with {tmp} and {models} filled in; what the 
     "missing model": (["assets", "check", "{tmp}/nosuch"],
                       "aae assets check: error: {tmp}/nosuch: no such model directory or URDF file"),
     "bare URDF without a category": (["assets", "check", "{models}/bar_oven_40/mobility.urdf"],
-                                     "aae assets check: error: {models}/bar_oven_40/mobility.urdf: a bare URDF names no "
-                                     "category; give one of oven, dishwasher, safe, table, washing_machine (--category"),
+                                     "aae assets check: error: {models}/bar_oven_40/mobility.urdf: "
+                                     "a bare URDF names no category; "
+                                     "give one of oven, dishwasher, safe, table, washing_machine (--category"),
     "unknown joint of a model": (["assets", "check", "{models}/bar_oven_40", "--joint", "nosuch"],
-                                 "aae assets check: error: {models}/bar_oven_40/mobility.urdf: no movable joint 'nosuch'"),
+                                 "aae assets check: error: {models}/bar_oven_40/mobility.urdf: "
+                                 "no movable joint 'nosuch'"),
     "unknown env id": (["run", "--agent", "random", "--env", "AgentAware/OpenFridge-v0"],
                        "aae run: error: argument --env: invalid choice: 'AgentAware/OpenFridge-v0'"),
     "no episodes": (["run", "--agent", "random", "--env", "AgentAware/OpenOven-v0", "--episodes", "0"],
@@ -70,6 +73,7 @@ def test_the_installed_command_prints_no_traceback_and_aae_traceback_shows_one(t
     env = {k: v for k, v in os.environ.items() if k != "AAE_TRACEBACK"}
     ended = subprocess.run(command, capture_output=True, text=True, env=env)
     assert ended.returncode == 1 and ended.stderr.strip().splitlines() == [
-        f"aae leaderboard validate: error: {tmp_path}/nosuch.jsonl: no such result file (aae leaderboard run writes them)"]
+        f"aae leaderboard validate: error: {tmp_path}/nosuch.jsonl: "
+        "no such result file (aae leaderboard run writes them)"]
     shown = subprocess.run(command, capture_output=True, text=True, env=dict(env, AAE_TRACEBACK="1"))
     assert shown.returncode == 1 and "Traceback" in shown.stderr and "FileNotFoundError" in shown.stderr

@@ -13,13 +13,14 @@ import time
 import numpy as np
 import pytest
 
-from baselines.affordance.collect import Collection, collect
+from baselines.affordance.collect import CollectedEpisode, Collection, cloud_checksum, collect
 from baselines.affordance.config import CollectConfig
+from baselines.affordance.record import EpisodeRecord
 
 
 def _episodes(directory) -> list[int]:
     collection = Collection.open(directory)
-    return [line["episode"] for shard in collection.finished_shards() for line in collection.records(shard)]
+    return [record.episode for shard in collection.finished_shards() for record in collection.records(shard)]
 
 
 def test_a_small_run_writes_checked_shards_of_whole_records(tmp_path):
@@ -125,7 +126,8 @@ def test_killed_mid_way_and_restarted_yields_each_episode_once(tmp_path):
     out = subprocess.run(command, capture_output=True, text=True, timeout=600).stdout
     assert f"{tmp_path}: 2/2 episodes" in out
     assert _episodes(tmp_path) == [0, 1]
-    assert Collection(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=2, shard_size=1)).verify() == 2
+    assert Collection(tmp_path, CollectConfig(task="open", robot="floating_finger", episodes=2,
+                                              shard_size=1)).verify() == 2
     assert not list(tmp_path.glob("clouds/shard-*/"))  # staging folders merged away
     assert all(text.startswith("{") and text.endswith("}") for text in
                (tmp_path / "records" / "shard-00001.jsonl").read_text().splitlines())
@@ -135,19 +137,23 @@ def test_parallel_workers_split_the_shards(tmp_path):
     config = CollectConfig(task="open", robot="floating_finger", episodes=4, shard_size=2, seed=10)
     result = collect(config, tmp_path, workers=2, quiet=True)
     assert result["collected"] == 4 and sorted(_episodes(tmp_path)) == [0, 1, 2, 3]
-    assert [line["seed"] for line in Collection.open(tmp_path).records(1)] == [12, 13]
+    assert [record.seed for record in Collection.open(tmp_path).records(1)] == [12, 13]
 
 
 def test_workers_merging_shards_at_once_keep_every_manifest_entry(tmp_path):
     config = CollectConfig(task="open", robot="floating_finger", episodes=48, shard_size=1)
     collection = Collection.create(tmp_path, config)
     for episode in range(config.episodes):
-        collection.save_episode(episode, episode, dict(xyz=np.zeros((2, 3), np.float16), normal=np.zeros((2, 3), np.float16),
-                                                       movable=np.ones(2, bool), reward=np.int8(episode % 2),
-                                                       episode=np.int64(episode)))
+        cloud = dict(xyz=np.zeros((2, 3), np.float16), normal=np.zeros((2, 3), np.float16), movable=np.ones(2, bool))
+        record = EpisodeRecord(point=0, rotation=np.eye(3, dtype=np.float32), task=0.5, start_object=0.0, target=1.0,
+                               start_robot=np.zeros(6, np.float32), episode=episode, seed=episode, params={},
+                               reward=episode % 2, reached=True, cloud_points=2, cloud_sha256=cloud_checksum(cloud))
+        collection.save_episode(episode, episode, CollectedEpisode(cloud, record))
     # four processes, each merging every fourth shard of the same collection
-    merge = ("import sys; from baselines.affordance.collect import Collection; from baselines.affordance.config import CollectConfig; "
-             f"c = Collection(sys.argv[1], {config!r}); [c.finish_shard(k) for k in range(int(sys.argv[2]), {config.episodes}, 4)]")
+    merge = ("import sys; from baselines.affordance.collect import Collection; "
+             "from baselines.affordance.config import CollectConfig; "
+             f"c = Collection(sys.argv[1], {config!r}); "
+             f"[c.finish_shard(k) for k in range(int(sys.argv[2]), {config.episodes}, 4)]")
     merging = [subprocess.Popen([sys.executable, "-c", merge, str(tmp_path), str(i)]) for i in range(4)]
     assert [run.wait(timeout=120) for run in merging] == [0, 0, 0, 0]
     assert sorted(_episodes(tmp_path)) == list(range(48)) and collection.verify() == 48
@@ -160,11 +166,11 @@ def test_the_full_robot_precheck_labels_a_refused_pose_a_failure_without_the_con
     envs: dict = {}
     # the first of these seeds whose drawn pose the check refuses (the robot at its IK solution touches the oven)
     for episode in range(0, 40, 2):
-        record = run_collection_episode(config, episode, envs)
-        if str(record["precheck"]):
+        record = run_collection_episode(config, episode, envs).record
+        if record.precheck:
             break
-    assert str(record["precheck"]) in ("ik", "footprint", "contact")
-    assert int(record["reward"]) == 0 and not bool(record["reached"]) and float(record["wall_s"]) < 3.0
+    assert record.precheck in ("ik", "footprint", "contact")
+    assert record.reward == 0 and not record.reached and record.wall_s < 3.0
     for env in envs.values():
         env.close()
 
@@ -202,9 +208,9 @@ def test_the_sample_success_reward_labels_by_the_envs_success_and_both_are_recor
     config = CollectConfig(task="close", robot="floating_finger", episodes=3, shard_size=3, seed=50,
                            reward="sample_success")
     collect(config, tmp_path, quiet=True)
-    lines = Collection.open(tmp_path).records(0)
-    assert [line["reward"] for line in lines] == [int(line["sample_success"]) for line in lines]
-    assert all(line["moved_deg"] >= 5.0 for line in lines if line["sample_success"])
+    records = Collection.open(tmp_path).records(0)
+    assert [record.reward for record in records] == [int(record.sample_success) for record in records]
+    assert all(record.moved_deg >= 5.0 for record in records if record.sample_success)
     with pytest.raises(ValueError, match="reward must be one of"):
         CollectConfig(reward="motion")
     with pytest.raises(ValueError, match="precheck must be one of"):
@@ -229,7 +235,8 @@ def test_aae_gate_pits_a_checkpoints_top_proposal_against_the_random_pose(capsys
     main(["gate", "--checkpoint", str(CHECKPOINT_DIR / "ee_aware-close.pt"), "--task", "close", "--robot",
           "floating_finger", "--objects", "2", "--out", str(tmp_path / "gate.jsonl")])
     out = capsys.readouterr().out
-    assert "close, floating_finger: 2 unseen objects (env seeds 1000000...1000001); reached and moved: top proposal" in out
+    assert ("close, floating_finger: 2 unseen objects (env seeds 1000000...1000001); reached and moved: top proposal"
+            in out)
     assert "sign test p = " in out and "(p < 0.01)" in out and "moved, reached or not: " in out
     rows = [json.loads(line) for line in (tmp_path / "gate.jsonl").read_text().splitlines()]
     assert [row["seed"] for row in rows] == [1000000, 1000001] and all(ROW_KEYS <= set(row) for row in rows)

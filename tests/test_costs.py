@@ -51,8 +51,8 @@ REFERENCE = Reference(object_target=0.0, pose=torch.eye(4, dtype=torch.float64))
 
 
 @pytest.mark.parametrize(
-    "rotvec", [[0.3, -0.2, 0.5], [0.0, 0.0, 1e-6], [math.pi - 1e-4, 0.0, 0.0], [0.0, 2.0, 1.0], [1.8, -2.0, 1.2], [0.0, 3.1400, 0.0],
-                [0.6 * (math.pi - 5e-3), -0.64 * (math.pi - 5e-3), 0.48 * (math.pi - 5e-3)]]
+    "rotvec", [[0.3, -0.2, 0.5], [0.0, 0.0, 1e-6], [math.pi - 1e-4, 0.0, 0.0], [0.0, 2.0, 1.0], [1.8, -2.0, 1.2],
+               [0.0, 3.1400, 0.0], [0.6 * (math.pi - 5e-3), -0.64 * (math.pi - 5e-3), 0.48 * (math.pi - 5e-3)]]
 )
 def test_so3_log_matches_scipy(rotvec):
     matrix = torch.tensor(Rotation.from_rotvec(rotvec).as_matrix())
@@ -96,7 +96,8 @@ def test_pose_reach_cost_in_translation_and_rotation():
 
 
 def test_collision_cost():
-    _grows(CollisionCost(depth_weight=10.0), lambda d: _rollout(clearance=torch.full((K, T), 0.01 - d, dtype=torch.float64)),
+    _grows(CollisionCost(depth_weight=10.0),
+           lambda d: _rollout(clearance=torch.full((K, T), 0.01 - d, dtype=torch.float64)),
            [0.0, 0.02, 0.05])
     touching = CollisionCost()(_rollout(clearance=torch.full((K, T), -1e-3, dtype=torch.float64)), REFERENCE)
     assert torch.all(touching == 1000.0)

@@ -21,7 +21,8 @@ REWARDS = ("compute_dense_reward", "compute_normalized_dense_reward", "compute_s
 def _flat(value, prefix: str = "") -> dict[str, torch.Tensor]:
     """A nested observation or info as {path: tensor}."""
     if isinstance(value, dict):
-        return {k: v for key, item in value.items() for k, v in _flat(item, f"{prefix}/{key}" if prefix else key).items()}
+        return {k: v for key, item in value.items()
+                for k, v in _flat(item, f"{prefix}/{key}" if prefix else key).items()}
     return {prefix: torch.as_tensor(value)}
 
 

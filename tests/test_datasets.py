@@ -135,7 +135,8 @@ def test_a_cloud_whose_bytes_differ_verifies_within_its_reference_only(dataset, 
     shifted = references[0]
     references[0] = CloudReference(shifted.points, shifted.movable, shifted.mean + 0.005, shifted.xyz, shifted.normal)
     save_references(path, sorted(references), [references[e] for e in sorted(references)])
-    with pytest.raises(SystemExit, match=r"episode 0 .env seed 40.: .* beyond tolerance: the points' mean 8.660 mm off"):
+    with pytest.raises(SystemExit,
+                       match=r"episode 0 .env seed 40.: .* beyond tolerance: the points' mean 8.660 mm off"):
         main(["dataset", "verify", str(copy)])
     path.unlink()
     with pytest.raises(SystemExit, match="episode 0 .env seed 40.: .*the shard has no reference"):
@@ -194,7 +195,8 @@ def test_every_shipped_checkpoint_trained_on_a_committed_dataset_names_it():
         provenance = torch.load(checkpoint, weights_only=True)["provenance"]
         named = [path for path, entry in provenance.items() if isinstance(entry, dict) and "shards" in entry]
         for path in named:
-            assert path.startswith("baselines/affordance/datasets/") and path.split("/")[-1] in names, (checkpoint, path)
+            assert (path.startswith("baselines/affordance/datasets/")
+                    and path.split("/")[-1] in names), (checkpoint, path)
 
 
 def test_a_dataset_names_its_joint_physics_and_one_from_before_the_setting_reads_as_collected(tmp_path):

@@ -46,7 +46,10 @@ def test_reset_without_seed_continues_the_seeded_stream():
 
 @pytest.mark.parametrize("robot_uid", ["mobile_panda_finger", "floating_finger"])
 def test_the_cpu_sub_step_loop_leaves_the_simulator_where_maniskills_does(robot_uid):
-    """One CPU env's own sub-step loop against ManiSkill's ``_step_action``, from the same state: the same to the bit."""
+    """One CPU env's own sub-step loop against ManiSkill's ``_step_action``, from the same state.
+
+    The same to the bit.
+    """
     from mani_skill.envs.sapien_env import BaseEnv
 
     (env_a, ours), (env_b, theirs) = make(robot_uids=robot_uid), make(robot_uids=robot_uid)
@@ -63,7 +66,10 @@ def test_the_cpu_sub_step_loop_leaves_the_simulator_where_maniskills_does(robot_
 
 
 def test_an_agent_hook_set_on_the_instance_runs_at_every_sub_step():
-    """The CPU sub-step loop binds the controller's hook only where the agent's is ManiSkill's own (a profiler's is not)."""
+    """The CPU sub-step loop binds the controller's hook only where the agent's is ManiSkill's own.
+
+    A profiler's is not.
+    """
     env, base = make()
     env.reset(seed=0)
     calls = []

@@ -32,7 +32,8 @@ def _predict_and_simulate(base, env, action: np.ndarray, steps: int, model=None)
 
 
 def test_finger_pushing_a_drawer_is_predicted():
-    env, base = make("AgentAware/CloseTable-v0", robot_uids="floating_finger", protocol="full", joint_physics="calibrated")
+    env, base = make("AgentAware/CloseTable-v0", robot_uids="floating_finger", protocol="full",
+                     joint_physics="calibrated")
     env.reset(seed=TABLE_DRAWER_SEED)
     _place_floating_finger(base, base.object_model.handle_point + np.array([0.05, 0.0, 0.0]), math.pi, 0.0)
     rollout, simulated = _predict_and_simulate(base, env, np.array([-0.2, 0, 0, 0, 0, 0], dtype=np.float32), 90)
@@ -43,13 +44,15 @@ def test_finger_pushing_a_drawer_is_predicted():
 
 @pytest.mark.parametrize("model", ["kinematic", "physx"])
 def test_finger_lifting_a_door_is_predicted(model):
-    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full", joint_physics="calibrated")
+    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full",
+                     joint_physics="calibrated")
     env.reset(seed=0)
     door = base.object_model.movable_geometry[0]
     underside = door.pose[:3, 3] + door.pose[:3, :3] @ np.array([door.half_size[0], 0.0, 0.6 * door.half_size[2]])
     _place_floating_finger(base, underside - np.array([0.0, 0.0, 0.03]), 0.0, -math.pi / 2)
     dynamics = PhysxDynamics if model == "physx" else None
-    rollout, simulated = _predict_and_simulate(base, env, np.array([0, 0, 0.25, 0, 0, 0], dtype=np.float32), 60, dynamics)
+    rollout, simulated = _predict_and_simulate(base, env, np.array([0, 0, 0.25, 0, 0, 0], dtype=np.float32), 60,
+                                               dynamics)
     predicted = rollout.object_q[0].numpy()
     assert predicted[-1] < math.radians(60) and simulated[-1] < math.radians(70)
     assert np.abs(predicted - simulated).max() < math.radians(12)
@@ -97,7 +100,8 @@ def test_clearance_is_exact_near_the_object_and_a_lower_bound_far_from_it(oven):
     geometry = KinematicDynamics(RobotModel.from_agent(base.agent), base.object_model).object
     points = torch.rand(4000, 3) * torch.tensor([1.6, 1.6, 1.6]) - torch.tensor([0.8, 0.8, 0.0])
     values = torch.rand(4000) * 1.5
-    exact = torch.minimum(geometry.movable_distance(points[:, None], values), geometry.base_distance(points[:, None]))[:, 0]
+    exact = torch.minimum(geometry.movable_distance(points[:, None], values),
+                          geometry.base_distance(points[:, None]))[:, 0]
     # one point per joint value
     fast = geometry.distance_in_frames(points[:, None], geometry.to_closed_part(points[:, None], values), 0.1)[:, 0]
     near = exact < 0.1
@@ -191,7 +195,8 @@ def test_physx_copies_move_an_untouched_door_as_the_simulator_does(joint_physics
     robot = RobotModel.from_agent(base.agent)
     steps = 40
     state = State(base.agent.robot.get_qpos()[0], float(base.object.get_qpos()[0, 0]))
-    predicted = PhysxDynamics(robot, base.object_model, 1).rollout(state, torch.zeros(1, steps, 10), 1 / base.control_freq,
+    predicted = PhysxDynamics(robot, base.object_model, 1).rollout(state, torch.zeros(1, steps, 10),
+                                                                   1 / base.control_freq,
                                                                    interacting=True).object_q[0, -1]
     for _ in range(steps):
         *_, info = env.step(np.zeros(10, dtype=np.float32))

@@ -57,7 +57,8 @@ def _numpy(obs):
 def test_both_backends_give_the_same_depth_image():
     depths = {}
     for backend in ("sapien", "raycast"):
-        env, _ = make("AgentAware/CloseDishwasher-v0", obs_mode="depth+segmentation", camera=SMALL, camera_backend=backend)
+        env, _ = make("AgentAware/CloseDishwasher-v0", obs_mode="depth+segmentation", camera=SMALL,
+                      camera_backend=backend)
         obs, _ = env.reset(seed=1)
         depths[backend] = obs["sensor_data"]["camera"]["depth"][0, ..., 0].numpy().astype(np.int64)
         env.close()

@@ -49,9 +49,11 @@ def test_general_axis_and_prismatic_joints(tmp_path):
     urdf.write_text("""<robot name="arm">
       <link name="a"/><link name="b"/><link name="c"/>
       <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
-        <origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+        <origin xyz="0 0 1" rpy="0 0 0"/><axis xyz="0 1 0"/>\
+<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
       <joint name="turn" type="revolute"><parent link="b"/><child link="c"/>
-        <origin xyz="0.5 0 0" rpy="0.3 0 0"/><axis xyz="1 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+        <origin xyz="0.5 0 0" rpy="0.3 0 0"/><axis xyz="1 1 0"/>\
+<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
     </robot>""")
     chain = KinematicChain(str(urdf), "c", dtype=torch.float64)
     pose = chain.forward(torch.tensor([0.2, 0.7], dtype=torch.float64))[chain.link_index("c")].numpy()

@@ -38,7 +38,8 @@ def test_committed_suites_are_the_generators_output_and_carry_their_hash(tmp_pat
         assert path.read_text() == (SUITE_DIR / path.name).read_text(), f"{path.name}: regenerate the suites"
     assert set(tables.BUILDERS) == set(GENERATORS)  # every suite has its table
     sizes = {name: len(load_suite(name).episodes) for name in GENERATORS}
-    assert sizes == {"smoke": 10, "paper-table1": 1000, "paper-table2": 1000, "paper-table3": 800, "paper-table4": 200, "behaviour": 40}
+    assert sizes == {"smoke": 10, "paper-table1": 1000, "paper-table2": 1000, "paper-table3": 800, "paper-table4": 200,
+                     "behaviour": 40}
     table1 = load_suite("paper-table1")
     assert [(e.task, e.category) for e in table1.limited(4)] == [
         ("open", "oven"), ("close", "oven"), ("open", "dishwasher"), ("close", "dishwasher")]
@@ -97,7 +98,8 @@ def smoke_run(tmp_path_factory):
 
 def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_same_outcomes(smoke_run, tmp_path, capsys):
     header, episodes = validate(smoke_run)
-    assert header["agent"] == "random" and header["agent_version"] == baselines.agent_version("random") and header["suite_hash"] == load_suite("smoke").hash
+    assert (header["agent"] == "random" and header["agent_version"] == baselines.agent_version("random")
+            and header["suite_hash"] == load_suite("smoke").hash)
     assert header["commit"] and header["packages"]["sapien"] == "3.0.3" and header["machine"]["cpus"] >= 1
     assert header["format"] == 3 and header["numerics"]["cpu"] and "torch_capability" in header["numerics"]
     assert header["suite_version"] == SUITE_VERSION and header["env_overrides"] == {}
@@ -114,7 +116,8 @@ def test_smoke_run_then_table_then_validate_and_the_same_run_again_gives_the_sam
     assert len(again) == 1 and again == {key: value for key, value in outcomes(episodes).items() if key in again}
     # a file of another version of the agent is not resumed
     older = tmp_path / "smoke" / "random.jsonl"
-    older.write_text(older.read_text().replace(f'"agent_version": "{header["agent_version"]}"', '"agent_version": "0"', 1))
+    older.write_text(older.read_text().replace(f'"agent_version": "{header["agent_version"]}"', '"agent_version": "0"',
+                                               1))
     with pytest.raises(SystemExit, match="aae leaderboard run: error: .*agent_version='0', not"):
         main(["leaderboard", "run", "--agent", "random", "--suite", "smoke", "--limit", "2", "--out", str(tmp_path)])
 
@@ -206,7 +209,8 @@ def _result_file(path: Path, suite: str, episodes: list[dict], limit=None, suite
     header = dict(format=3, agent=agent, agent_version="1", agent_kwargs={}, suite=suite, suite_version=SUITE_VERSION,
                   suite_hash=suite_hash or load_suite(suite).hash, limit=limit, env_overrides={})
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(json.dumps(x) for x in [dict(header=header)] + [dict(episode=e) for e in episodes]) + "\n")
+    path.write_text("\n".join(json.dumps(x) for x in [dict(header=header)] + [dict(episode=e) for e in episodes])
+                    + "\n")
     return path
 
 
@@ -220,7 +224,8 @@ def test_validate_rejects_a_foreign_hash_and_duplicate_missing_or_foreign_episod
     assert len(validate(good)[1]) == 3
     cases = {
         "suite hash 'feed' differs": dict(episodes=[_episode(i, True) for i in range(3)], suite_hash="feed"),
-        "1 duplicate episodes": dict(episodes=[_episode(0, True), _episode(0, True), _episode(1, True), _episode(2, True)]),
+        "1 duplicate episodes": dict(episodes=[_episode(0, True), _episode(0, True), _episode(1, True),
+                                               _episode(2, True)]),
         "1 missing episodes: ['paper-table2/00002']": dict(episodes=[_episode(0, True), _episode(1, True)]),
         "1 episodes not in the suite's first 3": dict(episodes=[_episode(i, True) for i in (0, 1, 2, 7)]),
         "episode 'paper-table2/00001' lacks ['wall_s']": dict(episodes=[
@@ -261,13 +266,15 @@ def test_tables_count_each_cell_and_put_the_papers_numbers_beside(tmp_path, caps
     rows = {tuple(r[:2]): r for r in table.rows}
     closed = rows[("closed loop", "random v1 (mine, first 8)")]
     assert closed[2] == "100.0% [34.2, 100.0] (n=2)" and closed[3] == "-" and closed[4] == "0.0% [0.0, 65.8] (n=2)"
-    assert rows[("closed loop", "(paper) Agent-aware")][3] == "88.6%" and rows[("fixed pose", "(paper) EE-aware")][5] == "44.1%"
+    assert (rows[("closed loop", "(paper) Agent-aware")][3] == "88.6%"
+            and rows[("fixed pose", "(paper) EE-aware")][5] == "44.1%")
     main(["leaderboard", "html", "--out", str(tmp_path / "page"), "--results", str(tmp_path)])
     page = (tmp_path / "page" / "index.html").read_text()
     assert "Table II" in page and "88.6%" in page and (tmp_path / "page" / "paper-table2.png").stat().st_size > 5_000
     # a run under way shows its progress; a file of another suite version is refused
     _result_file(tmp_path / "paper-table1" / "random.jsonl", "paper-table1", [
-        dict(_episode(0, True), id="paper-table1/00000"), dict(_episode(1, True), id="paper-table1/00001", reached=[False])],
+        dict(_episode(0, True), id="paper-table1/00000"),
+        dict(_episode(1, True), id="paper-table1/00001", reached=[False])],
         limit=4)
     table1 = tables.suite_table("paper-table1", [("mine", tmp_path)])
     assert table1.header[1:5] == ["open s. success r.", "paper open s. success r.", "open s. reach r.",
@@ -337,7 +344,8 @@ def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch
     monkeypatch.chdir(tmp_path)
     (tmp_path / "README.md").write_text(f"{tables.README_START}\n{tables.README_END}\n")
     main(["leaderboard", "readme"])
-    assert "README.md updated" in capsys.readouterr().out and tables.readme_section() in (tmp_path / "README.md").read_text()
+    assert ("README.md updated" in capsys.readouterr().out
+            and tables.readme_section() in (tmp_path / "README.md").read_text())
     page = tmp_path / "page.md"
     page.write_text(f"intro\n{tables.README_START}\nold\n{tables.README_END}\noutro\n")
     assert tables.update_readme(page) and not tables.update_readme(page)
@@ -349,7 +357,8 @@ def test_the_readme_table_is_the_committed_results(tmp_path, capsys, monkeypatch
     assert committed and all(validate(path) for path in committed)  # whole runs only
 
 
-@pytest.mark.parametrize("path", sorted(UNDER_WAY_DIR.glob("*/*.jsonl")), ids=lambda path: path.parent.name + "/" + path.stem)
+@pytest.mark.parametrize("path", sorted(UNDER_WAY_DIR.glob("*/*.jsonl")),
+                         ids=lambda path: path.parent.name + "/" + path.stem)
 def test_a_committed_run_under_way_is_valid_so_far_and_unfinished(path):
     header, episodes = validate(path, complete=False)
     wanted = len(load_suite(header["suite"]).limited(header["limit"]))

@@ -1,4 +1,7 @@
-"""The loader's stages, each on its own: read, the link tree, the joint, the placement, the fitted parts, the joint spec."""
+"""The loader's stages, each on its own.
+
+Read, the link tree, the joint, the placement, the fitted parts, the joint spec.
+"""
 
 from __future__ import annotations
 
@@ -43,7 +46,8 @@ def _stages(directory, category=None, joint=None):
 def test_urdf_joints_are_read_as_typed_joints_that_round_trip_through_json(models):
     _, _, joints = _read_urdf(models["cavity_oven"] / "mobility.urdf")
     hinge = next(j for j in joints if j.name == "door_hinge")
-    assert (hinge.type, hinge.kind, hinge.movable, hinge.parent, hinge.child) == ("revolute", "revolute", True, "body", "door")
+    assert ((hinge.type, hinge.kind, hinge.movable, hinge.parent, hinge.child)
+            == ("revolute", "revolute", True, "body", "door"))
     assert hinge.limits == pytest.approx((0.0, 1.5707963)) and hinge.dynamics == (1.5, 0.8)
     assert [j.movable for j in joints].count(True) == 1 and all(j.kind == "revolute" for j in joints)
     for j in joints:
@@ -76,8 +80,8 @@ def test_the_chosen_joint_moves_the_door_and_every_other_link_joins_the_base(mod
     assert (chosen.name, why) == ("door_hinge", "the only revolute joint")
     assert roles == {"tub": "base", "door": "movable", "basket_0": "base", "basket_1": "base"}
     *_, (chosen, why, roles) = _stages(models["basket_dishwasher"], joint="basket_1_slide")
-    assert (chosen.name, why, roles["basket_1"], roles["door"]) == ("basket_1_slide", "named by asset_joint=", "movable",
-                                                                    "base")
+    assert (chosen.name, why, roles["basket_1"], roles["door"]) == ("basket_1_slide", "named by asset_joint=",
+                                                                    "movable", "base")
 
 
 def test_the_placement_turns_the_front_to_plus_x_and_scales_as_the_source_asks(models):
@@ -92,7 +96,8 @@ def test_the_placement_turns_the_front_to_plus_x_and_scales_as_the_source_asks(m
         # the door, turned, opens toward +x
         moving = np.concatenate([p.vertices for p in pieces if roles[p.link] == "movable"])
         middle = placement.turn[:3, :3] @ ((moving.min(0) + moving.max(0)) / 2 - frame[:3, 3])
-        assert np.cross(placement.turn[:3, :3] @ axis, middle)[0] > 0 and (lower, upper) == pytest.approx((0, 1.5707963))
+        assert (np.cross(placement.turn[:3, :3] @ axis, middle)[0] > 0
+                and (lower, upper) == pytest.approx((0, 1.5707963)))
     assert _placement(model, chosen, frame, axis, pieces, roles, 0.8, "+y").scale_from == "given"
 
 

@@ -1,4 +1,7 @@
-"""Procedural objects: enough distinct valid variants, they load in SAPIEN, and the object model matches the simulator."""
+"""Procedural objects.
+
+Enough distinct valid variants, they load in SAPIEN, and the object model matches the simulator.
+"""
 
 from __future__ import annotations
 
@@ -65,7 +68,8 @@ def test_object_model_follows_the_simulated_link(category):
         assert np.allclose(model.handle_point, expected_handle, atol=1e-4)
         # the joint axis passes through the hinge: points on it do not move
         if model.joint_type == "revolute":
-            assert np.allclose(model.movable_transform(q)[:3, :3] @ spec.joint.origin + model.movable_transform(q)[:3, 3],
+            assert np.allclose(model.movable_transform(q)[:3, :3] @ spec.joint.origin
+                               + model.movable_transform(q)[:3, 3],
                                model.origin, atol=1e-5)
         lo, hi = bounds(model.movable_geometry)
         assert np.all(hi > lo)

@@ -80,7 +80,8 @@ def test_untouched_object_stays_put(category):
         for _ in range(10 * base.control_freq):
             *_, info = env.step(zero_action(base))
         moved = abs(float(info["object_qpos"][0]) - start)
-        limit = math.radians(0.5) if base.object_spec.joint.type == "revolute" else 0.5 / 90 * base.object_spec.joint.range
+        limit = (math.radians(0.5) if base.object_spec.joint.type == "revolute"
+                 else 0.5 / 90 * base.object_spec.joint.range)
         assert moved < limit, f"{name} {protocol} seed {seed}: moved {moved:.5f} in 10 s"
         env.close()
 
@@ -195,7 +196,8 @@ def test_finger_pushes_a_drawer_shut():
 
 
 def test_finger_lifts_an_open_oven_door():
-    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full", joint_physics="calibrated")
+    env, base = make("AgentAware/CloseOven-v0", robot_uids="floating_finger", protocol="full",
+                     joint_physics="calibrated")
     env.reset(seed=0)
     model = base.object_model
     door = model.movable_geometry[0]

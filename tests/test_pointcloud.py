@@ -37,7 +37,8 @@ def test_the_cloud_lies_on_the_geometry_and_the_mask_selects_exactly_the_door(ba
     assert xyz.shape == (base.camera_config.num_points, 3)
     door = _distance(model.movable_geometry + model.handle_geometry, xyz)
     frame = _distance(model.base_geometry, xyz)
-    on_door, on_frame, on_ground = mask, segmentation == SEGMENTATION_IDS["object_base"], segmentation == SEGMENTATION_IDS["ground"]
+    on_door, on_frame, on_ground = (mask, segmentation == SEGMENTATION_IDS["object_base"],
+                                    segmentation == SEGMENTATION_IDS["ground"])
     assert on_door.sum() > 1000 and on_frame.sum() > 50 and on_ground.sum() > 1000
     # every point on its body's surface to < 5 mm, seen from 2 m
     camera = base.sensor.camera_pose()[:3, 3]
@@ -77,7 +78,8 @@ def test_same_seed_same_cloud_and_the_camera_is_configurable(backend):
         assert obs["xyz"].shape == (1, 500, 3) and env.observation_space["xyz"].shape == (1, 500, 3)
     assert all(torch.equal(clouds[0][key], clouds[1][key]) for key in clouds[0])
     # 64 x 48 px hold fewer returns than 5000 points: all of them, then repeats
-    env, base = make("AgentAware/OpenSafe-v0", obs_mode="pointcloud", camera=DepthCameraConfig(width=64, height=48, num_points=5000),
+    env, base = make("AgentAware/OpenSafe-v0", obs_mode="pointcloud",
+                     camera=DepthCameraConfig(width=64, height=48, num_points=5000),
                      camera_backend=backend)
     obs, _ = env.reset(seed=5)
     assert len(np.unique(obs["xyz"][0].numpy(), axis=0)) <= 64 * 48
@@ -108,7 +110,8 @@ def test_the_two_backends_see_the_same_scene(env_id, seed, arm_in_view):
 
     env, base = make(env_id, obs_mode="pointcloud", camera_backend="sapien")
     env.reset(seed=seed)
-    if arm_in_view:  # the arm stretched forward, low, in front of the camera: its visual meshes are not its collision ones
+    # the arm stretched forward, low, in front of the camera: its visual meshes are not its collision ones
+    if arm_in_view:
         q = base.agent.robot.get_qpos().clone()
         q[0, 3:] = torch.tensor([0.0, 0.9, 0.0, -0.6, 0.0, 1.6, 0.785])
         base.agent.robot.set_qpos(q)
@@ -153,7 +156,8 @@ def test_depth_noise_moves_points_along_their_rays_and_drops_depth_edges(backend
     edge = np.flatnonzero(dropped)
     row, column = np.divmod(edge, clean.width)
     depth = np.where(clean.valid, clean.depth, np.inf).reshape(-1, clean.width)
-    steps = [np.abs(depth[np.clip(row + dr, 0, depth.shape[0] - 1), np.clip(column + dc, 0, clean.width - 1)] - depth[row, column])
+    steps = [np.abs(depth[np.clip(row + dr, 0, depth.shape[0] - 1), np.clip(column + dc, 0, clean.width - 1)]
+                    - depth[row, column])
              for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))]
     assert np.all(np.max(steps, axis=0) > 0.05)
     # the env's clouds carry it: the same seed gives the same noisy cloud, and it differs from the exact one
@@ -199,7 +203,8 @@ def test_code_written_for_maniskills_pointcloud_layout_runs_on_the_maniskill_lay
     read = _maniskill_style_consumer(obs)
     suite_env, _ = make("AgentAware/CloseSafe-v0", obs_mode="pointcloud")
     suite, _ = suite_env.reset(seed=2)
-    assert torch.equal(read["points"], suite["xyz"][0]) and torch.equal(read["segmentation"].int(), suite["segmentation"][0])
+    assert (torch.equal(read["points"], suite["xyz"][0])
+            and torch.equal(read["segmentation"].int(), suite["segmentation"][0]))
     config = base.camera_config
     assert bool((read["depth"] > 0).all())
     inside = (read["pixels"] >= 0) & (read["pixels"] <= torch.tensor([config.width, config.height]))

@@ -51,7 +51,8 @@ def test_a_speed_line_states_its_ratio_against_its_bound_with_both_times_and_the
 
     line = SpeedLine("control step / its physics", 0.00273, 0.00135)
     assert line.bound == SPEED_BOUNDS["control step / its physics"] == 1.4 and round(line.ratio, 2) == 2.02
-    assert line.text() == (f"speed line, control step / its physics: 2.02x (over the bound of 1.4x; 2.730 ms / 1.350 ms; "
+    assert line.text() == ("speed line, control step / its physics: 2.02x "
+                           f"(over the bound of 1.4x; 2.730 ms / 1.350 ms; "
                            f"{numerics().cpu}, torch {numerics().torch_capability})")
     assert "(within the bound of 1.4x;" in SpeedLine("control step / its physics", 0.0013, 0.001).text()
     with pytest.raises(ValueError, match="no speed line 'step / nothing'; the lines are"):

@@ -32,8 +32,8 @@ UNDERSTOOD = {  # what the loader must make of each model
     "basket_dishwasher": dict(front="-y", handle="by name", convex_decomposed=0, convex_flat=0,
                               frozen=["basket_0_slide", "basket_1_slide"], physics="calibrated defaults",
                               joint="door_hinge"),
-    **{name: dict(front="+x", handle=handle, convex_decomposed=1, convex_flat=0, frozen=[], physics="calibrated defaults",
-                  joint="hinge") for name, handle in (
+    **{name: dict(front="+x", handle=handle, convex_decomposed=1, convex_flat=0, frozen=[],
+                  physics="calibrated defaults", joint="hinge") for name, handle in (
         ("bar_oven_40", "by name"), ("bar_oven_50", "by name"), ("bar_oven_70", "standing off the face"),
         ("handle_link_oven", "standing off the face (the moving part is named as its own handle)"))},
 }
@@ -96,7 +96,8 @@ def test_a_cavity_mesh_is_cut_once_and_read_back_from_the_cache(convex_cache):
     # an open triangle soup whose vertices all lie on its hull (an exported box missing a face) is its hull, uncut
     box = trimesh.creation.box(extents=(0.3, 0.2, 0.1))
     soup = convex_pieces(trimesh.Trimesh(box.vertices, box.faces[:-2], process=False))
-    assert (soup.decomposed, len(soup.files)) == (0, 1) and trimesh_hull(soup.vertices[0]).volume == pytest.approx(0.006)
+    assert ((soup.decomposed, len(soup.files)) == (0, 1)
+            and trimesh_hull(soup.vertices[0]).volume == pytest.approx(0.006))
 
 
 def trimesh_hull(vertices):
@@ -108,14 +109,16 @@ def test_an_untouched_door_stands_still_and_a_20_n_push_at_its_handle_carries_it
     category = CATEGORY[name]
     for task, protocol in (("open", "vatmart"), ("close", "full")):  # from part open, then from open
         # a light joint, counterbalanced: the model's own 0.8 N m could not hold a weighted door left part open
-        env, base = make(env_id(task, category), protocol=protocol, asset_path=str(models[name]), joint_physics="calibrated")
+        env, base = make(env_id(task, category), protocol=protocol, asset_path=str(models[name]),
+                         joint_physics="calibrated")
         env.reset(seed=0)
         start = float(base.object.get_qpos()[0, 0])
         for _ in range(10 * base.control_freq):
             *_, info = env.step(np.zeros(base.single_action_space.shape, dtype=np.float32))
         assert abs(float(info["object_qpos"][0]) - start) < math.radians(0.5) and bool(info["physics_ok"][0])
         env.close()
-    env, base = make(env_id("open", category), protocol="full", asset_path=str(models[name]), joint_physics="calibrated")
+    env, base = make(env_id("open", category), protocol="full", asset_path=str(models[name]),
+                     joint_physics="calibrated")
     env.reset(seed=0)
     lo, hi = base.object_spec.joint.limits
     for direction, limit in ((1.0, hi), (-1.0, lo)):
@@ -175,7 +178,8 @@ def test_aae_assets_check_says_what_was_understood(models, capsys):
     out = capsys.readouterr().out
     assert "joint: door_hinge, revolute, 0.0deg to 90.0deg (the only candidate); frozen: none" in out
     assert "front: -y (the side the part opens toward)" in out and "handle: standing off the face" in out
-    assert "1 cut by CoACD (threshold 0.05, parts under 0.4 across at 0.02) in " in out and "1 flat made 4 mm boxes" in out
+    assert ("1 cut by CoACD (threshold 0.05, parts under 0.4 across at 0.02) in " in out
+            and "1 flat made 4 mm boxes" in out)
     assert "joint physics (URDF <dynamics>): friction 0.8 N m, damping 1.5 N m s/rad" in out
     assert re.search(r"untouched for 2 s, it moved from closed \d+\.\d\d deg, from open \d+\.\d\d deg: stands still "
                      r"\(limit 0\.50 deg\)", out)
@@ -203,7 +207,8 @@ def test_an_upward_opening_lid_needs_its_front_named(models, tmp_path):
     # the hinge turned to lie along y at the top back edge: the door now lifts like a lid
     lid = urdf.replace('axis xyz="0 0 -1"', 'axis xyz="0 1 0"')
     (models["primitive_oven"] / "lid.urdf").write_text(lid)
-    with pytest.raises(AssetError, match=r"cannot tell the front: joint 'hinge' moves its part toward .* mostly (up|down); "
+    with pytest.raises(AssetError, match=r"cannot tell the front: joint 'hinge' moves its part toward .* "
+                                         r"mostly (up|down); "
                                          r"name the side that faces the robot with asset_front="):
         load_object(models["primitive_oven"] / "lid.urdf", "oven")
     spec = load_object(models["primitive_oven"] / "lid.urdf", "oven", front="+x")
@@ -213,8 +218,10 @@ def test_an_upward_opening_lid_needs_its_front_named(models, tmp_path):
 def test_unreadable_geometry_a_missing_door_and_a_tie_name_what_to_fix(models, tmp_path):
     source = (models["basket_dishwasher"] / "mobility.urdf").read_text()
     cases = {
-        "capsule.urdf": (source.replace('<box size="0.4 0.02 0.02"', '<capsule radius="0.01" length="0.4"', 2), "dishwasher",
-                         r"link 'door' has a <capsule> collision; URDF geometry is a <box>, <cylinder>, <sphere> or <mesh>"),
+        "capsule.urdf": (source.replace('<box size="0.4 0.02 0.02"', '<capsule radius="0.01" length="0.4"', 2),
+                         "dishwasher",
+                         r"link 'door' has a <capsule> collision; "
+                         r"URDF geometry is a <box>, <cylinder>, <sphere> or <mesh>"),
         "flat_box.urdf": (source.replace('<box size="0.4 0.02 0.02"', '<box size="0.4 0.02"', 2), "dishwasher",
                           r"link 'door': <box size='0.4 0.02'> needs 3 positive numbers"),
         # the door welded shut: a dishwasher has no door left, and a table's two equal baskets tie

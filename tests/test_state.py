@@ -78,7 +78,8 @@ def test_a_recorded_episode_replays_with_maniskills_replay_tool_to_the_same_obje
     recorded = float(env.unwrapped.object.get_qpos()[0, 0])
     env.flush_trajectory()
     env.close()
-    assert json.loads((tmp_path / "close.json").read_text())["env_info"]["env_kwargs"] == {"protocol": "full", "joint_physics": "calibrated"}
+    assert (json.loads((tmp_path / "close.json").read_text())["env_info"]["env_kwargs"]
+            == {"protocol": "full", "joint_physics": "calibrated"})
     replay.main(["--traj-path", str(tmp_path / "close.h5"), "--save-traj", "--allow-failure"])
     (replayed_file,) = tmp_path.glob("close.state.*.h5")
     with h5py.File(replayed_file) as replayed:

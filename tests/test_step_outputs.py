@@ -110,9 +110,10 @@ def test_where_maniskill_changed_its_own_step_and_clear_run_and_give_the_same_st
     assert "BaseEnv._step_action is not the one" in said and "BaseEnv._clear is not the one" in said
     assert len(shortcut) == len(maniskills)
     for ours, theirs in zip(shortcut, maniskills, strict=True):
-        for a, b in zip(ours if isinstance(ours, tuple) else (ours,), theirs if isinstance(theirs, tuple) else (theirs,),
-                        strict=True):
+        for a, b in zip(ours if isinstance(ours, tuple) else (ours,),
+                        theirs if isinstance(theirs, tuple) else (theirs,), strict=True):
             if isinstance(a, dict):
-                assert a.keys() == b.keys() and all(torch.equal(torch.as_tensor(a[k]), torch.as_tensor(b[k])) for k in a)
+                assert a.keys() == b.keys() and all(torch.equal(torch.as_tensor(a[k]), torch.as_tensor(b[k]))
+                                                    for k in a)
             else:
                 assert torch.equal(torch.as_tensor(a), torch.as_tensor(b))

@@ -68,14 +68,14 @@ def test_a_trajectory_collection_records_the_trajectory_and_the_motion_it_achiev
     collect(config, tmp_path, quiet=True)
     collection = Collection.open(tmp_path)
     lines = collection.records(0)
-    assert [len(line["waypoints"]) for line in lines] == [WAYPOINTS] * 3
-    assert all(len(offset) == 6 for line in lines for offset in line["waypoints"])
+    assert [len(line.waypoints) for line in lines] == [WAYPOINTS] * 3
+    assert all(len(offset) == 6 for line in lines for offset in line.waypoints)
     assert collection.shard_arrays(0)["waypoints"].shape == (3, WAYPOINTS, 6)
-    assert all(isinstance(line["guided"], bool) for line in lines)
+    assert all(isinstance(line.guided, bool) for line in lines)
     # VAT-Mart's rule: a success achieved the episode's task within 15%
     for line in lines:
-        assert line["reward"] == int(abs(line["achieved"] - line["task"]) <= 0.15 * abs(line["task"]))
-    assert any(abs(line["achieved"]) > 0.05 for line in lines)  # the finger moved the door
+        assert line.reward == int(abs(line.achieved - line.task) <= 0.15 * abs(line.task))
+    assert any(abs(line.achieved) > 0.05 for line in lines)  # the finger moved the door
     # the clouds come back from the seeds under the vatmart protocol's start
     assert regenerate_clouds(collection, [0], write=False).checked == 3
     with pytest.raises(ValueError, match="floating finger"):
@@ -172,10 +172,10 @@ def test_trajectory_pairs_are_labelled_in_hindsight_and_aae_train_trains_the_net
                           interaction="trajectory"), data, quiet=True)
     lines = Collection.open(data).records(0)
     pairs = TrajectoryDataset([data], points=64, balance=None)
-    moved = [line for line in lines if abs(line["achieved"]) >= MIN_MOTION]
+    moved = [line for line in lines if abs(line.achieved) >= MIN_MOTION]
     assert moved and len(pairs) == len(lines) + len(moved)  # a moving trajectory gives a positive and a negative
     positives = [r for r in pairs.records if r["reward"] == 1.0]
-    assert sorted(r["task"] for r in positives) == pytest.approx(sorted(line["achieved"] for line in moved))
+    assert sorted(r["task"] for r in positives) == pytest.approx(sorted(line.achieved for line in moved))
     sample = pairs[0]
     assert sample["xyz"].shape == (64, 3) and sample["trajectory"].shape == (TRAJECTORY_SIZE,)
     rng = np.random.default_rng(0)
@@ -220,5 +220,6 @@ def test_trajectory_pairs_are_labelled_in_hindsight_and_aae_train_trains_the_net
     policy.reset(obs, None)
     assert np.all(np.isfinite(policy.act(obs))) and policy.pose.waypoints
     with pytest.raises(ValueError, match="not VAT-Mart networks"):
-        VatMartModel.load(next(iter(sorted((Path(baselines.__file__).parent / "affordance" / "checkpoints").glob("*.pt")))))
+        VatMartModel.load(next(iter(sorted((Path(baselines.__file__).parent / "affordance" / "checkpoints")
+                                           .glob("*.pt")))))
     env.close()

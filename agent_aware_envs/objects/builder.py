@@ -36,7 +36,8 @@ def _add(link_builder, part: Primitive, material, density: float, color, visual:
         if collision:
             link_builder.add_box_collision(pose, half_size=part.half_size, material=material, density=density)
         if visual:
-            link_builder.add_box_visual(pose, half_size=part.half_size, material=sapien.render.RenderMaterial(base_color=color))
+            link_builder.add_box_visual(pose, half_size=part.half_size,
+                                        material=sapien.render.RenderMaterial(base_color=color))
     else:
         if collision:
             link_builder.add_cylinder_collision(pose, radius=part.radius, half_length=part.half_length,
@@ -117,7 +118,10 @@ def build_object(scene, spec: ObjectSpec, name: str, scene_idxs=None):
 
 
 def build_physx_object(scene: sapien.Scene, spec: ObjectSpec, pose: np.ndarray) -> physx.PhysxArticulation:
-    """Build ``spec`` at world ``pose`` (4, 4) into a plain SAPIEN scene (collision only); the physx rollout model's copies."""
+    """Build ``spec`` at world ``pose`` (4, 4) into a plain SAPIEN scene (collision only).
+
+    The physx rollout model's copies.
+    """
     builder = scene.create_articulation_builder()
     builder.initial_pose = _pose(pose)
     _describe(builder, spec, visual=False)

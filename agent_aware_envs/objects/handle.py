@@ -95,7 +95,10 @@ def _station(shapes: list[ConvexShape], face: float, across: np.ndarray) -> tupl
 
 
 def handle_room(handle: list[np.ndarray], face: float) -> HandleRoom:
-    """The room behind a handle made of the convex pieces ``handle`` (each (V, 3) vertices) before a face at x = ``face``."""
+    """The room behind a handle made of the convex pieces ``handle`` before a face at x = ``face``.
+
+    ``handle``: each piece's (V, 3) vertices.
+    """
     shapes = [ConvexShape.hull_of(v) for v in handle]
     points = np.concatenate(handle)
     low, high = points.min(0), points.max(0)

@@ -142,7 +142,8 @@ def export_object(spec: ObjectSpec, directory: str | Path, model_id: str) -> Pat
                                                 "source": "agent-aware-envs procedural generator"}, indent=2))
     extra = dict(
         handle_objs=files["handle"], handle_point=list(spec.handle_point), handle_normal=list(spec.handle_normal),
-        hook_point=list(spec.hook_point), hook_direction=list(spec.hook_direction), center_z_range=list(spec.center_z_range),
+        hook_point=list(spec.hook_point), hook_direction=list(spec.hook_direction),
+        center_z_range=list(spec.center_z_range),
         physics=spec.physics.as_json(),
         params=spec.params, scale=1.0,
     )
@@ -193,7 +194,10 @@ def list_models() -> list[tuple[str, str, Path]]:
 
 
 def models_of_split(split: str, category: str) -> list[Path]:
-    """The model directories found (:func:`list_models`) of ``category`` for ``asset_ids=split`` (:data:`SPLIT_NAMES`)."""
+    """The model directories found (:func:`list_models`) of ``category`` for ``asset_ids=split``.
+
+    ``split``: one of :data:`SPLIT_NAMES`.
+    """
     if split not in SPLIT_NAMES:
         raise AssetError(f"unknown split {split!r}; valid: {list(SPLIT_NAMES)}")
     if split == "where2act_test":
@@ -280,9 +284,12 @@ def _joint(path: Path, joint) -> UrdfJoint:
     axis, limit, dynamics = joint.find("axis"), joint.find("limit"), joint.find("dynamics")
     return UrdfJoint(
         name=joint.get("name"), type=joint.get("type"), parent=parent.get("link"), child=child.get("link"),
-        origin=_origin(joint), axis=np.array([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]),
-        limits=None if limit is None or limit.get("lower") is None else (float(limit.get("lower")), float(limit.get("upper"))),
-        dynamics=None if dynamics is None else (float(dynamics.get("damping", 0.0)), float(dynamics.get("friction", 0.0))),
+        origin=_origin(joint),
+        axis=np.array([float(v) for v in (axis.get("xyz") if axis is not None else "1 0 0").split()]),
+        limits=None if limit is None or limit.get("lower") is None else (float(limit.get("lower")),
+                                                                         float(limit.get("upper"))),
+        dynamics=None if dynamics is None else (float(dynamics.get("damping", 0.0)),
+                                                float(dynamics.get("friction", 0.0))),
     )
 
 
@@ -492,7 +499,8 @@ def _fit(vertices: np.ndarray, name: str) -> Primitive:
             direction = direction * np.sign(direction[np.argmax(np.abs(direction))])
             # the generators' roll about the axis (frame_with_x_axis), so bounds come out the same
             rotation = frame_with_x_axis(direction)
-            return Cylinder(float(extents[others].mean() / 2), float(extents[axis] / 2), transform(pose[:3, 3], rotation), name)
+            return Cylinder(float(extents[others].mean() / 2), float(extents[axis] / 2),
+                            transform(pose[:3, 3], rotation), name)
     axes, half = _aligned(pose[:3, :3], extents / 2)
     return Box(tuple(float(h) for h in half), transform(pose[:3, 3], axes), name)
 
@@ -534,7 +542,8 @@ def _handle(parts: dict[str, list[Primitive]], named: bool) -> dict:
 
     The handle is the named one or, where none is named, what stands off the movable part's face; without one, the
     front of the movable part's middle. Moves stand-off parts from ``parts["movable"]`` to ``parts["handle"]``. The
-    room behind the handle is measured on the shapes the controller sees (:func:`~agent_aware_envs.objects.handle.handle_room`).
+    room behind the handle is measured on the shapes the controller sees
+    (:func:`~agent_aware_envs.objects.handle.handle_room`).
     """
     movable = parts["movable"]
     panel = max(movable or parts["handle"], key=lambda p: np.prod(np.ptp(p.corners(), axis=0)))
@@ -661,7 +670,8 @@ def _chosen_joint(model: _Source, links: dict, joints: list[UrdfJoint], tree: _L
     if not any(roles[p.link] == "movable" for p in pieces):
         raise AssetError(f"{model.urdf}: the moving joint {chosen.name!r} carries no collision geometry")
     if not any(roles[p.link] == "base" for p in pieces):
-        raise AssetError(f"{model.urdf}: nothing stays fixed (no collision geometry off the moving joint {chosen.name!r})")
+        raise AssetError(f"{model.urdf}: nothing stays fixed "
+                         f"(no collision geometry off the moving joint {chosen.name!r})")
     return chosen, why, roles
 
 
@@ -738,7 +748,8 @@ def _mesh_files(pieces: list[_Piece], visuals: dict, tree: _LinkTree, roles: dic
     placed, unscaled = placement.placed, np.linalg.inv(placement.scaling)
 
     def scaled(file, world, mesh_scale, part):
-        return MeshFile(str(file), placed @ world @ unscaled, tuple(float(v) for v in mesh_scale * placement.scale), part)
+        return MeshFile(str(file), placed @ world @ unscaled, tuple(float(v) for v in mesh_scale * placement.scale),
+                        part)
 
     collision = [scaled(p.file, p.pose, np.ones(3), roles[p.link]) for p in pieces]
     visual = [scaled(file, tree.poses[link] @ pose, mesh_scale, roles[link])
@@ -786,7 +797,8 @@ def load_object(source: str | Path, category: str | None = None, *, joint: str |
             draws a further factor from per episode); for a bare URDF 1 (a CAD model is life-size).
         front: the model's side that faces the robot (a key of :data:`FRONTS`); default: the side the chosen
             part opens toward.
-        threshold: CoACD's concavity threshold for non-convex collision meshes (:mod:`~agent_aware_envs.objects.convex`).
+        threshold: CoACD's concavity threshold for non-convex collision meshes
+            (:mod:`~agent_aware_envs.objects.convex`).
 
     ``params["asset"]`` says what was understood: the joint and why, the frozen joints, the front, the handle,
     the convex pieces and the time their decomposition took, and where the joint physics came from.
@@ -886,5 +898,6 @@ def scaled_object(spec: ObjectSpec, factor: float) -> ObjectSpec:
         handle_parts=tuple(map(primitive, spec.handle_parts)), handle_point=factor * spec.handle_point,
         hook_point=factor * spec.hook_point, joint=JointSpec(joint.type, factor * joint.origin, joint.axis, limits),
         collision_meshes=tuple(map(mesh, spec.collision_meshes)), visual_meshes=tuple(map(mesh, spec.visual_meshes)),
-        center_z_range=spec.center_z_range if spec.category in CENTER_Z else tuple(factor * z for z in spec.center_z_range),
+        center_z_range=(spec.center_z_range if spec.category in CENTER_Z
+                        else tuple(factor * z for z in spec.center_z_range)),
     )

@@ -63,7 +63,10 @@ class JointPhysics:
 
     @classmethod
     def from_json(cls, data: dict) -> JointPhysics:
-        """Inverse of :meth:`as_json`; an older export's ``stiction_damping`` (a creeping friction's slope) is dropped."""
+        """Inverse of :meth:`as_json`.
+
+        An older export's ``stiction_damping`` (a creeping friction's slope) is dropped.
+        """
         return cls(**{k: v for k, v in data.items() if k != "stiction_damping"})
 
 

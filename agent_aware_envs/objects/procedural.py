@@ -203,7 +203,8 @@ def _bar_handle(center, length, along: str, radius, standoff, flat: bool = False
         bar: Primitive = Box(half, transform((bar_x, cy, cz)), "handle_bar")
     else:
         depth = radius
-        bar = Cylinder(radius, length / 2, transform((bar_x, cy, cz), Y_AXIS_CYLINDER if along == "y" else Z_AXIS_CYLINDER),
+        bar = Cylinder(radius, length / 2,
+                       transform((bar_x, cy, cz), Y_AXIS_CYLINDER if along == "y" else Z_AXIS_CYLINDER),
                        "handle_bar")
     parts: list[Primitive] = [bar]
     post_half = (standoff / 2, radius * 0.8, radius * 0.8)
@@ -224,12 +225,14 @@ def _lip_handle(center, length, along: str, thickness, reach, depth):
     plate_x = cx + reach + thickness / 2
     if along == "y":  # joined along the top edge, the gap opens downward
         plate = Box((thickness / 2, length / 2, depth / 2), transform((plate_x, cy, cz)), "handle_lip")
-        strip = Box((reach / 2, length / 2, thickness / 2), transform((cx + reach / 2, cy, cz + depth / 2 - thickness / 2)),
+        strip = Box((reach / 2, length / 2, thickness / 2),
+                    transform((cx + reach / 2, cy, cz + depth / 2 - thickness / 2)),
                     "handle_lip_strip")
         entry = np.array([0.0, 0.0, 1.0])
     else:  # joined along the +y edge, the gap opens toward -y
         plate = Box((thickness / 2, depth / 2, length / 2), transform((plate_x, cy, cz)), "handle_lip")
-        strip = Box((reach / 2, thickness / 2, length / 2), transform((cx + reach / 2, cy + depth / 2 - thickness / 2, cz)),
+        strip = Box((reach / 2, thickness / 2, length / 2),
+                    transform((cx + reach / 2, cy + depth / 2 - thickness / 2, cz)),
                     "handle_lip_strip")
         entry = np.array([0.0, 1.0, 0.0])
     hook = np.array([cx + reach / 2, cy, cz]) - entry * (depth / 2 - thickness) / 2

@@ -207,4 +207,7 @@ class FloatingFinger(_FingerAgent):
 
 
 ROBOTS = {cls.uid: cls for cls in (MobilePandaFinger, FloatingFinger)}
-"""Robot uid -> agent class, for validation of ``robot_uids``; its keys are :data:`~agent_aware_envs.robots.ROBOT_UIDS`."""
+"""Robot uid -> agent class, for validation of ``robot_uids``.
+
+Its keys are :data:`~agent_aware_envs.robots.ROBOT_UIDS`.
+"""

@@ -18,6 +18,9 @@ from agent_aware_envs.sensors.pointcloud import (
 from agent_aware_envs.sensors.raycast import RaycastCamera, component_bodies, primitive_bodies, shape_mesh
 from agent_aware_envs.sensors.sapien_camera import SapienDepthCamera
 
-__all__ = ["CLOUD_KEYS", "MANISKILL_CAMERA", "POINTCLOUD_LAYOUTS", "SEGMENTATION_IDS", "STATE_PARTS", "TEXTURES", "DepthCameraConfig", "DepthNoise", "DepthReturns", "EmptyCloudError", "PointCloudSensor", "RaycastCamera", "SapienDepthCamera",
+__all__ = ["CLOUD_KEYS", "MANISKILL_CAMERA", "POINTCLOUD_LAYOUTS", "SEGMENTATION_IDS", "STATE_PARTS", "TEXTURES",
+           "DepthCameraConfig", "DepthNoise", "DepthReturns", "EmptyCloudError", "PointCloudSensor",
+           "RaycastCamera", "SapienDepthCamera",
            "camera_images", "camera_parameter_spaces", "camera_parameters", "cloud_spaces", "component_bodies",
-           "image_mode_textures", "image_spaces", "maniskill_cloud_spaces", "maniskill_layout", "primitive_bodies", "shape_mesh", "task_bodies"]
+           "image_mode_textures", "image_spaces", "maniskill_cloud_spaces", "maniskill_layout", "primitive_bodies",
+           "shape_mesh", "task_bodies"]

@@ -56,7 +56,8 @@ class DepthNoise:
         if self.edge_jump_m > 0:
             valid &= ~depth_edges(np.where(valid, depth, np.inf).reshape(height, width), self.edge_jump_m).reshape(-1)
         noisy = np.flatnonzero(valid)
-        depth[noisy] += rng.standard_normal(len(noisy)).astype(np.float32) * (self.sigma_m + self.sigma_per_m * depth[noisy])
+        depth[noisy] += (rng.standard_normal(len(noisy)).astype(np.float32)
+                         * (self.sigma_m + self.sigma_per_m * depth[noisy]))
         return replace(returns, depth=depth, valid=valid)
 
 
@@ -71,8 +72,10 @@ def depth_edges(depth: np.ndarray, jump_m: float) -> np.ndarray:
     inverse = 1.0 / depth
     edges = np.zeros(depth.shape, dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for before, here, after in (((slice(None), slice(None, -2)), (slice(None), slice(1, -1)), (slice(None), slice(2, None))),
-                                    ((slice(None, -2), slice(None)), (slice(1, -1), slice(None)), (slice(2, None), slice(None)))):
+        for before, here, after in (((slice(None), slice(None, -2)), (slice(None), slice(1, -1)),
+                                     (slice(None), slice(2, None))),
+                                    ((slice(None, -2), slice(None)), (slice(1, -1), slice(None)),
+                                     (slice(2, None), slice(None)))):
             predicted = 2.0 / (inverse[before] + inverse[after])
             edges[here] |= ~(np.abs(depth[here] - predicted) <= jump_m)
     return edges & np.isfinite(depth)
@@ -112,7 +115,8 @@ class DepthCameraConfig:
 
     def __post_init__(self):
         if self.width < 1 or self.height < 1 or self.num_points < 1:
-            raise ValueError(f"width, height and num_points must be positive, got {self.width}, {self.height}, {self.num_points}")
+            raise ValueError("width, height and num_points must be positive, "
+                             f"got {self.width}, {self.height}, {self.num_points}")
         if not (0 < self.fov_x_deg < 180 and 0 < self.fov_y_deg < 180):
             raise ValueError(f"fields of view must lie in (0, 180) deg, got {self.fov_x_deg}, {self.fov_y_deg}")
         if not 0 < self.near < self.far:
@@ -186,7 +190,8 @@ class DepthReturns:
         here = self.directions[pixels] * self.depth[pixels, None]
 
         def along(step: int, inside_before: np.ndarray, inside_after: np.ndarray) -> np.ndarray:
-            before, after = np.where(inside_before, pixels - step, pixels), np.where(inside_after, pixels + step, pixels)
+            before, after = (np.where(inside_before, pixels - step, pixels),
+                             np.where(inside_after, pixels + step, pixels))
             # inf where the neighbour is outside the image or invalid
             jump_before = np.where(inside_before, np.abs(depth[before] - depth[pixels]), np.inf)
             jump_after = np.where(inside_after, np.abs(depth[after] - depth[pixels]), np.inf)

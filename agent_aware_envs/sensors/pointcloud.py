@@ -49,7 +49,8 @@ def maniskill_layout(cloud: dict[str, np.ndarray], camera_pose: np.ndarray,
     """
     xyz = cloud["xyz"].astype(np.float32)
     points = dict(xyzw=np.concatenate([xyz, np.ones((len(xyz), 1), dtype=np.float32)], axis=1),
-                  rgb=segment_palette()[cloud["segmentation"]], segmentation=cloud["segmentation"].astype(np.int16)[:, None],
+                  rgb=segment_palette()[cloud["segmentation"]],
+                  segmentation=cloud["segmentation"].astype(np.int16)[:, None],
                   normal=cloud["normal"], movable_mask=cloud["movable_mask"])
     return dict(pointcloud=points, sensor_param=camera_parameters(camera_pose, config))
 
@@ -68,7 +69,8 @@ def camera_parameters(camera_pose: np.ndarray, config: DepthCameraConfig) -> dic
 def camera_parameter_spaces() -> spaces.Dict:
     """The exact space of :func:`camera_parameters` (no batch dimension)."""
     camera = spaces.Dict({name: spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
-                          for name, shape in (("extrinsic_cv", (3, 4)), ("cam2world_gl", (4, 4)), ("intrinsic_cv", (3, 3)))})
+                          for name, shape in (("extrinsic_cv", (3, 4)), ("cam2world_gl", (4, 4)),
+                                              ("intrinsic_cv", (3, 3)))})
     return spaces.Dict({MANISKILL_CAMERA: camera})
 
 
@@ -89,7 +91,8 @@ def task_bodies(task) -> list[tuple[physx.PhysxRigidBaseComponent, int]]:
     bodies = [(link._objs[0], SEGMENTATION_IDS["robot"]) for link in task.agent.robot.links]
     for link in task.object.links:
         bodies.append((link._objs[0], SEGMENTATION_IDS["movable" if link.name == "movable" else "object_base"]))
-    bodies.append((task.ground._objs[0].find_component_by_type(physx.PhysxRigidStaticComponent), SEGMENTATION_IDS["ground"]))
+    bodies.append((task.ground._objs[0].find_component_by_type(physx.PhysxRigidStaticComponent),
+                   SEGMENTATION_IDS["ground"]))
     return bodies
 
 
@@ -123,7 +126,10 @@ class PointCloudSensor:
         return self._mount() @ self._mount_pose
 
     def capture(self, rng: np.random.Generator) -> DepthReturns:
-        """One depth image's returns from where the camera is now, with the config's ``depth_noise`` drawn by ``rng``."""
+        """One depth image's returns from where the camera is now.
+
+        With the config's ``depth_noise`` drawn by ``rng``.
+        """
         hits = self.camera.capture(self.camera_pose())
         return hits if self.config.depth_noise is None else self.config.depth_noise.apply(hits, rng)
 

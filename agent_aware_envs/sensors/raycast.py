@@ -97,7 +97,8 @@ class RaycastCamera:
         self._bodies = list(bodies)
         if not self._bodies:
             raise ValueError("a ray-cast camera needs at least one body with geometry")
-        self._triangle_segment = np.concatenate([np.full(len(b.triangles), b.segment, dtype=np.int32) for b in self._bodies])
+        self._triangle_segment = np.concatenate([np.full(len(b.triangles), b.segment, dtype=np.int32)
+                                                 for b in self._bodies])
 
     def capture(self, camera_pose: np.ndarray) -> DepthReturns:
         """Cast one ray per pixel from camera pose (4, 4) (camera frame, OpenCV axes -> world)."""

@@ -40,7 +40,8 @@ class SapienDepthCamera:
         shader: the SAPIEN shader pack (``minimal`` renders positions and ids, and nothing it does not need).
     """
 
-    def __init__(self, config: DepthCameraConfig, scene: sapien.Scene, segments: dict[int, int], shader: str = "minimal"):
+    def __init__(self, config: DepthCameraConfig, scene: sapien.Scene, segments: dict[int, int],
+                 shader: str = "minimal"):
         self.config = config
         self.entity = sapien.Entity()
         self.entity.set_name("depth_camera")

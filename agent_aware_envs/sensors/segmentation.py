@@ -53,7 +53,8 @@ def object_box_mask(points: np.ndarray, model: ObjectModel, margin: float = 0.05
     return np.all(np.abs(local) <= half_size, axis=1) & (points[:, 2] > floor)
 
 
-def expected_cloud(model: ObjectModel, config: DepthCameraConfig, camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def expected_cloud(model: ObjectModel, config: DepthCameraConfig,
+                   camera_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """What a camera at ``camera_pose`` (4, 4) sees of the model alone.
 
     Returns every valid return's point (M, 3) and movable-part mask (M,).

@@ -291,7 +291,8 @@ class ArticulatedObjectEnv(BaseEnv):
             raise ValueError(f"obs_mode={obs_mode!r} gives depth in int16 millimetres, up to {MAX_IMAGE_DEPTH_M} m; "
                              f"the camera's far is {self.camera_config.far} m")
         if camera_backend not in CAMERA_BACKENDS:
-            raise ValueError(f"unknown camera_backend {camera_backend!r}; valid camera backends: {list(CAMERA_BACKENDS)}")
+            raise ValueError(f"unknown camera_backend {camera_backend!r}; "
+                             f"valid camera backends: {list(CAMERA_BACKENDS)}")
         self._camera_backend = camera_backend
         if pointcloud_layout not in POINTCLOUD_LAYOUTS:
             raise ValueError(f"unknown pointcloud_layout {pointcloud_layout!r}; valid: {list(POINTCLOUD_LAYOUTS)}")
@@ -301,7 +302,8 @@ class ArticulatedObjectEnv(BaseEnv):
         if num_envs > 1 and not torch.cuda.is_available():
             raise RuntimeError(
                 f"num_envs={num_envs} needs ManiSkill's GPU backend (physx_cuda), but no CUDA device is available. "
-                "Use num_envs=1 (CPU backend) and parallelize with worker processes, e.g. gymnasium.vector.AsyncVectorEnv."
+                "Use num_envs=1 (CPU backend) and parallelize with worker processes, "
+                "e.g. gymnasium.vector.AsyncVectorEnv."
             )
         if render_backend == "auto":
             render_backend = default_render_backend()
@@ -336,7 +338,8 @@ class ArticulatedObjectEnv(BaseEnv):
             models = [str(Path(path))]
         elif source == "partnet":
             if not ids:
-                raise ValueError("asset_source='partnet' needs asset_ids=[...] (ids under AAE_ASSET_DIR or MS_ASSET_DIR) "
+                raise ValueError("asset_source='partnet' needs asset_ids=[...] "
+                                 "(ids under AAE_ASSET_DIR or MS_ASSET_DIR) "
                                  f"or a split name ({', '.join(SPLIT_NAMES)})")
             if isinstance(ids, str) and ids in SPLIT_NAMES:
                 models = [str(p) for p in models_of_split(ids, self.CATEGORY)]
@@ -379,7 +382,8 @@ class ArticulatedObjectEnv(BaseEnv):
     # ------------------------------------------------------------------ scene
 
     def _setup_scene(self):
-        # without a render device, rgb_array images are ray-cast: ManiSkill's "does not support rendering" does not apply
+        # without a render device, rgb_array images are ray-cast: ManiSkill's "does not support rendering"
+        # does not apply
         level = mani_skill.logger.level
         if self.render_mode == "rgb_array":
             mani_skill.logger.setLevel(logging.ERROR)
@@ -433,7 +437,10 @@ class ArticulatedObjectEnv(BaseEnv):
         self._shortcut = CpuShortcut(self) if self._cpu_shortcut and not self.scene.gpu_sim_enabled else None
 
     def _with_joint_physics(self, spec: ObjectSpec) -> ObjectSpec:
-        """``spec`` under the env's ``joint_physics=`` (a loaded model keeps its own without one), recorded in its params."""
+        """``spec`` under the env's ``joint_physics=``, recorded in its params.
+
+        A loaded model keeps its own without one.
+        """
         if self._joint_physics is None:
             name = "model" if self._models else DEFAULT_JOINT_PHYSICS
             physics = spec.physics
@@ -644,7 +651,8 @@ class ArticulatedObjectEnv(BaseEnv):
         if backend not in ("sapien", "raycast"):
             raise ValueError(f"unknown camera backend {backend!r}; valid: ['sapien', 'raycast']")
         if backend == "sapien" and not self.scene.can_render():
-            raise RuntimeError("the SAPIEN camera needs a scene that renders (a render device, render_backend != 'none')")
+            raise RuntimeError("the SAPIEN camera needs a scene that renders "
+                               "(a render device, render_backend != 'none')")
         links = self.agent.robot.links_map
         component = links[self.camera_config.link]._objs[0] if self.camera_config.link in links else None
 
@@ -682,9 +690,10 @@ class ArticulatedObjectEnv(BaseEnv):
         In ``pointcloud`` mode, layout ``suite``: ``state`` (the ``state`` mode's vector; with ``unflattened``, its
         ``agent`` / ``extra`` dicts) plus the cloud's ``xyz``, ``normal``, ``segmentation`` and ``movable_mask`` (see
         ``agent_aware_envs.sensors``), each with a leading num_envs dim. Layout ``maniskill``: ManiSkill's
-        ``agent``, ``extra``, ``sensor_param`` and ``pointcloud`` dicts (:func:`~agent_aware_envs.sensors.maniskill_layout`).
-        The image modes: ManiSkill's ``agent`` and ``extra`` (or ``state``), ``sensor_param`` and ``sensor_data`` dicts of
-        the robot's camera (:mod:`agent_aware_envs.sensors.images`).
+        ``agent``, ``extra``, ``sensor_param`` and ``pointcloud`` dicts
+        (:func:`~agent_aware_envs.sensors.maniskill_layout`). The image modes: ManiSkill's ``agent`` and ``extra`` (or
+        ``state``), ``sensor_param`` and ``sensor_data`` dicts of the robot's camera
+        (:mod:`agent_aware_envs.sensors.images`).
         """
         if self._image_textures is not None:
             obs = {**self._get_obs_state_dict(self.get_info() if info is None else info), **self._observe_images()}
@@ -715,10 +724,11 @@ class ArticulatedObjectEnv(BaseEnv):
 
     @functools.cached_property
     def single_observation_space(self):
-        """ManiSkill's observation space of one sub-scene, with the camera's exact spaces in ``pointcloud`` and image modes.
+        """ManiSkill's observation space of one sub-scene.
 
-        Each exact space replaces the inferred one of its key where the observation holds the key (a wrapper that
-        changed the observation calls ManiSkill's ``update_obs_space``, and the keys it dropped stay out).
+        With the camera's exact spaces in ``pointcloud`` and image modes. Each exact space replaces the inferred one
+        of its key where the observation holds the key (a wrapper that changed the observation calls ManiSkill's
+        ``update_obs_space``, and the keys it dropped stay out).
         """
         space = BaseEnv.single_observation_space.func(self)
         if self._obs_mode == "pointcloud" and self._pointcloud_layout == "suite":
@@ -884,7 +894,8 @@ class ArticulatedObjectEnv(BaseEnv):
     def _step_action(self, action):
         """ManiSkill's; one CPU env's array action through its shortcut's tight sub-step loop."""
         if self._shortcut is None or not isinstance(action, np.ndarray) or self.agent is None or not (
-                maniskill_unchanged("BaseEnv._step_action") and maniskill_unchanged("BaseAgent.before_simulation_step")):
+                maniskill_unchanged("BaseEnv._step_action")
+                and maniskill_unchanged("BaseAgent.before_simulation_step")):
             return super()._step_action(action)
         return self._shortcut.step_action(action)
 

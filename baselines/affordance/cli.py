@@ -71,7 +71,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
                            help="what an episode tries: a pose (the paper's) or a VAT-Mart trajectory (floating "
                                 "finger)")
     p_collect.add_argument("--joint-physics", default=defaults.joint_physics,
-                           help=f"the object joint's physics preset (default: the envs' default, {defaults.joint_physics})")
+                           help="the object joint's physics preset "
+                                f"(default: the envs' default, {defaults.joint_physics})")
     p_collect.add_argument("--out", required=True)
     p_collect.set_defaults(func=lambda args: collect(args.task, args.robot, args.episodes, args.workers, args.seed,
                                                      args.shard_size, args.out, args.precheck, args.reward,
@@ -84,7 +85,8 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     p_verify = datasets.add_parser("verify", help="check the records' checksums and regenerate the first episodes' "
                                                   "clouds against theirs")
     p_verify.add_argument("dirs", nargs="*", help=f"default: every dataset in {DATASETS_HELP}")
-    p_verify.add_argument("--episodes", type=positive_int, default=50, help="episodes per dataset whose clouds are rebuilt")
+    p_verify.add_argument("--episodes", type=positive_int, default=50,
+                          help="episodes per dataset whose clouds are rebuilt")
     p_verify.set_defaults(func=lambda args: verify_datasets(args.dirs, args.episodes))
     p_regenerate = datasets.add_parser("regenerate", help="rebuild every cloud of a dataset from its seeds, checked")
     p_regenerate.add_argument("dir")
@@ -174,7 +176,8 @@ def collect(task: str, robot: str, episodes: int, workers: int, seed: int, shard
     result = run_collection(config, out, workers=workers)
     rate = result["collected"] / result["seconds"] * 3600 if result["collected"] else 0.0
     print(f"{out}: {result['total']}/{episodes} episodes ({result['collected']} collected now, {rate:.0f}/h with "
-          f"{workers} worker(s)); successes {result['successes']} = {result['successes'] / max(result['total'], 1):.1%}")
+          f"{workers} worker(s)); "
+          f"successes {result['successes']} = {result['successes'] / max(result['total'], 1):.1%}")
     return result
 
 
@@ -196,13 +199,14 @@ def list_datasets(dirs: list[str]) -> list[dict]:
     for directory in _dataset_dirs(dirs):
         collection = Collection.open(directory)
         config, shards = collection.config, collection.finished_shards()
-        lines = [line for shard in shards for line in collection.records(shard)]
+        records = [record for shard in shards for record in collection.records(shard)]
         cached = sum(collection.clouds_path(shard).exists() for shard in shards)
         row = dict(dataset=directory, task=config.task, robot=config.robot, precheck=config.precheck,
-                   episodes=len(lines), planned=config.episodes, successes=sum(line["reward"] for line in lines),
-                   refused=sum(1 for line in lines if line.get("precheck")), shards=len(shards), clouds=cached)
+                   episodes=len(records), planned=config.episodes, successes=sum(r.reward for r in records),
+                   refused=sum(1 for r in records if r.precheck), shards=len(shards), clouds=cached)
         rows.append(row)
-        print(f"{directory}: {config.task}, {config.robot}, check {config.precheck}; {row['episodes']}/{config.episodes} "
+        print(f"{directory}: {config.task}, {config.robot}, check {config.precheck}; "
+              f"{row['episodes']}/{config.episodes} "
               f"episodes in {len(shards)} finished shards, {row['successes']} successes, {row['refused']} refused; "
               f"clouds regenerated for {cached}/{len(shards)} shards")
     return rows
@@ -446,15 +450,15 @@ def _label_pair(arguments) -> dict:
 
     config, episode = arguments
     envs: dict = {}
-    runs = [run_collection_episode(config, episode, envs, offset, run_refused=True) for offset in (0, REPEAT_SEED_OFFSET)]
+    runs = [run_collection_episode(config, episode, envs, offset, run_refused=True).record
+            for offset in (0, REPEAT_SEED_OFFSET)]
     for env in envs.values():
         env.close()
-    return dict(episode=episode, seed=config.seed + episode, reward=[int(r["reward"]) for r in runs],
-                reached=[bool(r["reached"]) for r in runs], precheck=str(runs[0]["precheck"]),
-                moved_deg=[round(float(r["moved_deg"]), 2) for r in runs],
-                reach_moved_deg=[round(float(r["reach_moved_deg"]), 2) for r in runs],
-                sample_success=[bool(r["sample_success"]) for r in runs],
-                wall_s=[round(float(r["wall_s"]), 2) for r in runs])
+    return dict(episode=episode, seed=config.seed + episode, reward=[r.reward for r in runs],
+                reached=[r.reached for r in runs], precheck=runs[0].precheck,
+                moved_deg=[round(r.moved_deg, 2) for r in runs],
+                reach_moved_deg=[round(r.reach_moved_deg, 2) for r in runs],
+                sample_success=[r.sample_success for r in runs], wall_s=[round(r.wall_s, 2) for r in runs])
 
 
 def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int = 1, out: str | None = None,
@@ -463,10 +467,10 @@ def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int =
 
     Both runs share object, start and pose; the controller runs on every pose, and each pose's feasibility check
     (``ik_collision``, which also gives the ``ik`` verdict) is recorded. The result, per collection check (a key of
-    :data:`~baselines.affordance.metrics.PRECHECK_REFUSALS`: the rewards a collection with that check would have), says how far a pose's reward
-    is the pose's (:func:`~baselines.affordance.metrics.label_statistics`). ``out``: a JSON-lines file with each pose's pair (written at the end).
-    ``interact_s``: the collection's interaction window (s); ``reward``: the label the figures are of (both are
-    written to ``out``).
+    :data:`~baselines.affordance.metrics.PRECHECK_REFUSALS`: the rewards a collection with that check would have),
+    says how far a pose's reward is the pose's (:func:`~baselines.affordance.metrics.label_statistics`). ``out``: a
+    JSON-lines file with each pose's pair (written at the end). ``interact_s``: the collection's interaction window
+    (s); ``reward``: the label the figures are of (both are written to ``out``).
     """
     import json
 
@@ -491,7 +495,8 @@ def bench_labels(task: str, robot: str, episodes: int, seed: int, workers: int =
     checks = PRECHECK_REFUSALS if robot != "floating_finger" else {"none": set()}
     for check, refused in checks.items():
         result = results[check] = label_statistics(pairs, refused, reward)
-        print(f"  collection check {check}: {result['refused']:.1%} of the poses refused; successes {result['rate']:.1%}; "
+        print(f"  collection check {check}: {result['refused']:.1%} of the poses refused; "
+              f"successes {result['rate']:.1%}; "
               f"the two runs disagree on {result['split']:.1%} of the poses; run 1's reward as a score for run 2's: "
               f"ROC-AUC {result['run_as_score_auc']:.3f}")
         print(f"    ceiling on any predictor's ROC-AUC against one run: {result['ceiling_auc']:.3f} "

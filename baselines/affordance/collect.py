@@ -17,8 +17,8 @@ episodes are grouped into shards of ``shard_size``. A run's folder is a dataset:
   ``records/shard-K.jsonl`` (one JSON line per episode: seeds, task, pose, start, target,
   reward, reach flag, the feasibility check's verdict, and the SHA-256 of its cloud),
   ``reference/shard-K.npz`` (what its clouds are checked against on another CPU,
-  :mod:`baselines.affordance.references`; written with each episode, so an unfinished shard has them too) and ``manifest.json`` (per finished shard, its
-  records' SHA-256, counts, and the CPU and code paths it was collected on,
+  :mod:`baselines.affordance.references`; written with each episode, so an unfinished shard has them too) and
+  ``manifest.json`` (per finished shard, its records' SHA-256, counts, and the CPU and code paths it was collected on,
   :mod:`agent_aware_envs.numerics`);
 - what is regenerated from the seeds: ``clouds/`` (each episode's camera cloud, which
   :func:`regenerate_clouds` rebuilds from the env seed and checks against the record's
@@ -56,6 +56,7 @@ from agent_aware_envs.robots.agents import FloatingFinger
 from agent_aware_envs.sensors import SEGMENTATION_IDS
 from agent_aware_envs.tasks.registration import env_id
 from baselines.affordance.config import CollectConfig, settings_as_collected
+from baselines.affordance.record import EpisodeRecord, PoseOutcome, TrajectoryOutcome
 from baselines.affordance.references import CloudReference, CloudTolerance, load_references, save_references
 from baselines.feasibility import pose_refusal
 from baselines.proposers import RandomProposer
@@ -66,16 +67,16 @@ from policies.poses import InteractionPose, ProposalContext
 from policies.robot_model import RobotModel
 from policies.scheduler import Phase, SchedulerConfig
 
-RECORD_KEYS = ("xyz", "normal", "movable", "point", "rotation", "reward", "reached", "task", "start_object", "target",
-               "start_robot", "episode", "seed", "params", "wall_s", "precheck", "moved_deg", "reach_moved_deg",
-               "sample_success")
-"""Per-episode record entries (:func:`run_collection_episode`); the clouds (``xyz``, ``normal``, ``movable``) go to the
-regenerable cache, the rest to the record line (:func:`record_line`). ``wall_s`` (the episode's wall time) and
-``precheck`` (why the feasibility check refused the pose, "" where it passed or none ran) and ``moved_deg`` (how far
-the object moved toward the target over the episode, in degrees or, prismatic, the same fraction of the range) and
-``reach_moved_deg`` (the same, over the reach alone) and ``sample_success`` (the env's sample-protocol success) are
-absent from records written before they were kept."""
 CLOUD_KEYS = ("xyz", "normal", "movable")
+"""A stored cloud's arrays: ``xyz`` (M, 3) and ``normal`` (M, 3) float16, ``movable`` (M,) bool."""
+
+
+@dataclass(frozen=True)
+class CollectedEpisode:
+    """One collected episode: its cloud as stored (:data:`CLOUD_KEYS`, the regenerable cache) and its record."""
+
+    cloud: dict[str, np.ndarray]
+    record: EpisodeRecord
 
 
 def object_cloud(base, rng: np.random.Generator, max_points: int) -> dict[str, np.ndarray]:
@@ -122,8 +123,8 @@ def collection_env(config: CollectConfig, name: str):
 
 
 def run_collection_episode(config: CollectConfig, episode: int, envs: dict, controller_seed_offset: int = 0,
-                           run_refused: bool = False) -> dict[str, np.ndarray]:
-    """Collect episode ``episode`` of ``config`` (envs: a cache {env id: env} reused across calls); returns its record.
+                           run_refused: bool = False) -> CollectedEpisode:
+    """Collect episode ``episode`` of ``config`` (envs: a cache {env id: env} reused across calls).
 
     The controller's sampling is seeded with the episode's env seed plus ``controller_seed_offset``: another
     offset repeats the episode's object, start and pose under other controller noise
@@ -150,38 +151,38 @@ def run_collection_episode(config: CollectConfig, episode: int, envs: dict, cont
     start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
     spec = base.object_spec
     unit = per_degree(spec.joint.type, spec.joint.range)
+    stored = dict(xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16),
+                  movable=cloud["movable"])
     common = dict(
-        xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"],
         point=np.int32(point), rotation=pose.rotation.astype(np.float32),
         task=np.float32((target - start_object) / spec.joint.range), start_object=np.float32(start_object),
-        target=np.float32(target), start_robot=start_robot.astype(np.float32), episode=np.int64(episode),
-        seed=np.int64(seed),
-        params=np.array(json.dumps({**spec.params, "category": category, "per_degree": unit}, default=float)),
+        target=np.float32(target), start_robot=start_robot.astype(np.float32), episode=episode, seed=seed,
+        params={**spec.params, "category": category, "per_degree": unit},
+        cloud_points=len(stored["xyz"]), cloud_sha256=cloud_checksum(stored),
     )
     if config.interaction == "trajectory":
-        return {**common, **_trajectory_outcome(env, pose, target - start_object, rng), "wall_s": np.float32(
-            time.perf_counter() - started)}
+        outcome = _trajectory_outcome(env, pose, target - start_object, rng)
+        return CollectedEpisode(stored, EpisodeRecord.of(outcome, **common, wall_s=np.float32(
+            time.perf_counter() - started)))
     refusal = ""
     if config.robot != FLOATING_FINGER and config.precheck != "none":
         contacts = base.robot_contacts_at if config.precheck == "ik_collision" else None
-        refusal, _ = pose_refusal(RobotModel.from_agent(base.agent), pose, start_robot, np.random.default_rng([seed, 4]),
-                                  robot_contacts=contacts)
+        refusal, _ = pose_refusal(RobotModel.from_agent(base.agent), pose, start_robot,
+                                  np.random.default_rng([seed, 4]), robot_contacts=contacts)
     if refusal and not run_refused:
-        outcome = dict(reward=np.int8(0), reached=np.bool_(False), moved_deg=np.float32(0.0),
-                       reach_moved_deg=np.float32(0.0), sample_success=np.bool_(False))
+        outcome = PoseOutcome.refused()
     else:
         outcome = try_pose(config, env, pose, obs, info, seed, seed + controller_seed_offset)
-    return dict(**common, **outcome, wall_s=np.float32(time.perf_counter() - started), precheck=np.array(refusal))
+    return CollectedEpisode(stored, EpisodeRecord.of(outcome, **common, wall_s=np.float32(
+        time.perf_counter() - started), precheck=refusal))
 
 
 def try_pose(config: CollectConfig, env, pose: InteractionPose, obs, info, seed: int,
-             controller_seed: int) -> dict[str, np.ndarray]:
+             controller_seed: int) -> PoseOutcome:
     """The robot of ``env`` (just reset with ``seed`` to ``obs``, ``info``) tries ``pose`` as a collection does.
 
     The full robot reaches it (up to ``config.reach_s``) and interacts for ``config.interact_s``, one interaction,
-    never re-planned; the floating finger starts at it. Returns the record's outcome entries: ``reward`` (by
-    ``config.reward``), ``reached``, ``moved_deg`` and ``reach_moved_deg`` (the part's motion toward the target over
-    the episode and over the reach, in degrees or the same share of a prismatic range) and ``sample_success``.
+    never re-planned; the floating finger starts at it. The outcome's ``reward`` follows ``config.reward``.
     """
     base = env.unwrapped
     start_object, target = float(info["object_qpos"][0]), float(info["target_qpos"][0])
@@ -206,9 +207,9 @@ def try_pose(config: CollectConfig, env, pose: InteractionPose, obs, info, seed:
     interacting = [step["object_q"] for step in result.history if step["phase"] == Phase.INTERACTING.value]
     reach_moved = ((interacting[0] if interacting else result.final) - start_object) * toward
     reward = result.success if config.reward == "sample_success" else result.motions >= 1
-    return dict(reward=np.int8(reward), reached=np.bool_(any(result.reached)),
-                moved_deg=np.float32((result.final - start_object) * toward), reach_moved_deg=np.float32(reach_moved),
-                sample_success=np.bool_(result.success))
+    return PoseOutcome(reward=int(reward), reached=any(result.reached),
+                       moved_deg=float(np.float32((result.final - start_object) * toward)),
+                       reach_moved_deg=float(np.float32(reach_moved)), sample_success=bool(result.success))
 
 
 WAYPOINT_S = 1.5
@@ -221,13 +222,10 @@ VATMART_TOLERANCE = 0.15
 """VAT-Mart's success rule: the achieved motion within this share of the task."""
 
 
-def _trajectory_outcome(env, pose: InteractionPose, task: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """Follow a sampled trajectory from ``pose`` with the floating finger, open loop; its record entries.
+def _trajectory_outcome(env, pose: InteractionPose, task: float, rng: np.random.Generator) -> TrajectoryOutcome:
+    """Follow a sampled trajectory from ``pose`` with the floating finger, open loop; how it ended.
 
-    ``task`` is the episode's task (joint units, signed). The entries: ``waypoints`` (K, 6), ``guided``, ``achieved``
-    (the part's motion, in the units of ``task`` over the joint's range), ``reward`` (VAT-Mart's success against the
-    episode's task) and ``reached`` (every waypoint reached within its time).
-    The trajectory's offsets are the record's ``waypoints`` (K, 6).
+    ``task`` is the episode's task (joint units, signed).
     """
     base = env.unwrapped
     model = base.object_model
@@ -254,9 +252,10 @@ def _trajectory_outcome(env, pose: InteractionPose, task: float, rng: np.random.
     joint = base.object_spec.joint
     achieved = (float(base.object.get_qpos()[0, 0]) - start) / joint.range
     wanted = task / joint.range
-    return dict(waypoints=offsets.astype(np.float32), guided=np.bool_(guided), achieved=np.float32(achieved),
-                reward=np.int8(abs(achieved - wanted) <= VATMART_TOLERANCE * abs(wanted)),
-                reached=np.bool_(reached_all))
+    return TrajectoryOutcome(waypoints=offsets.astype(np.float32), guided=bool(guided),
+                             achieved=float(np.float32(achieved)),
+                             reward=int(abs(achieved - wanted) <= VATMART_TOLERANCE * abs(wanted)),
+                             reached=reached_all)
 
 
 # ---------------------------------------------------------------------------- files
@@ -309,40 +308,6 @@ def cloud_checksum(cloud: dict) -> str:
     for key, dtype in (("xyz", np.float16), ("normal", np.float16), ("movable", np.bool_)):
         digest.update(np.ascontiguousarray(np.asarray(cloud[key]).astype(dtype)).tobytes())
     return digest.hexdigest()
-
-
-def record_line(record: dict) -> dict:
-    """A record of :func:`run_collection_episode` without its cloud, as JSON values, with the cloud's checksum.
-
-    Float32 values become the Python floats that convert back to them exactly.
-    """
-    if "offsets" in record:
-        raise ValueError("a record may not hold 'offsets': a shard's merged clouds keep their boundaries under it")
-    line = {}
-    for key, value in record.items():
-        if key in CLOUD_KEYS:
-            continue
-        value = np.asarray(value)
-        if key == "params":
-            line[key] = json.loads(str(value))
-        elif value.dtype.kind in "US":
-            line[key] = str(value)
-        else:
-            line[key] = value.tolist()
-    line["cloud_points"], line["cloud_sha256"] = len(record["xyz"]), cloud_checksum(record)
-    return line
-
-
-def record_arrays(line: dict) -> dict:
-    """A record line's values as the arrays :func:`run_collection_episode` returns (its cloud left out)."""
-    types = dict(point=np.int32, rotation=np.float32, reward=np.int8, reached=np.bool_, task=np.float32,
-                 start_object=np.float32, target=np.float32, start_robot=np.float32, episode=np.int64, seed=np.int64,
-                 wall_s=np.float32, moved_deg=np.float32, reach_moved_deg=np.float32, sample_success=np.bool_,
-                 waypoints=np.float32, guided=np.bool_, achieved=np.float32)
-    out = {key: np.asarray(line[key], dtype=dtype) for key, dtype in types.items() if key in line}
-    out["params"] = np.array(json.dumps(line["params"], default=float))
-    out["precheck"] = np.array(line.get("precheck", ""))
-    return out
 
 
 class Collection:
@@ -405,10 +370,12 @@ class Collection:
         path = self.directory / "manifest.json"
         return json.loads(path.read_text()) if path.exists() else {}
 
-    def records(self, shard: int) -> list[dict]:
-        """The record lines written for shard ``shard``, by episode (a last line cut short by a crash is dropped)."""
+    def records(self, shard: int) -> list[EpisodeRecord]:
+        """The records written for shard ``shard``, by episode (a last line cut short by a crash is dropped)."""
+        schema = self._manifest().get(self.records_path(shard).name, {}).get("record_schema", EpisodeRecord.SCHEMA)
         lines = read_json_lines(self.records_path(shard))  # a line cut short: its episode is collected again
-        return sorted({line["episode"]: line for line in lines}.values(), key=lambda line: line["episode"])
+        records = {line["episode"]: EpisodeRecord.from_json(line, schema) for line in lines}
+        return [records[episode] for episode in sorted(records)]
 
     def shard_done(self, shard: int) -> bool:
         """Whether shard ``shard`` is finished and recorded in the manifest with exactly its episodes."""
@@ -419,31 +386,30 @@ class Collection:
         """Indices of the episodes of shard ``shard`` not yet recorded; none once the shard is done."""
         if self.shard_done(shard):
             return []
-        have = {line["episode"] for line in self.records(shard)}
+        have = {record.episode for record in self.records(shard)}
         return [i for i in self.shard_episodes(shard) if i not in have]
 
-    def save_episode(self, shard: int, episode: int, record: dict) -> None:
-        """Write ``record`` of episode ``episode``: its cloud into the cache, its reference, then its line, flushed.
+    def save_episode(self, shard: int, episode: int, collected: CollectedEpisode) -> None:
+        """Write episode ``episode``: its cloud into the cache, its reference, then its record's line, flushed.
 
         The reference goes beside the records before the line does: a shard left unfinished by a handover keeps
         them, and another CPU then checks its clouds as it checks a finished shard's.
         """
         staging = self.directory / "clouds" / f"shard-{shard:05d}"
         staging.mkdir(parents=True, exist_ok=True)
-        cloud = {key: record[key] for key in CLOUD_KEYS}
-        _atomic_save(staging / f"ep-{episode:07d}.npz", cloud)
-        references = {**load_references(self.references_path(shard)), episode: CloudReference.of(cloud)}
+        _atomic_save(staging / f"ep-{episode:07d}.npz", collected.cloud)
+        references = {**load_references(self.references_path(shard)), episode: CloudReference.of(collected.cloud)}
         save_references(self.references_path(shard), sorted(references), [references[k] for k in sorted(references)])
-        append_json_line(self.records_path(shard), record_line(record))
+        append_json_line(self.records_path(shard), collected.record.to_json())
 
     def finish_shard(self, shard: int) -> None:
         """Sort a complete shard's records, merge its clouds (regenerating any missing) and record its checksum."""
-        lines = self.records(shard)
-        if [line["episode"] for line in lines] != list(self.shard_episodes(shard)):
+        records = self.records(shard)
+        if [record.episode for record in records] != list(self.shard_episodes(shard)):
             raise ValueError(f"{self.records_path(shard)} does not hold exactly the episodes of shard {shard}")
         path = self.records_path(shard)
         scratch = path.with_name(path.name + ".tmp")
-        scratch.write_text("".join(json.dumps(line) + "\n" for line in lines))
+        scratch.write_text("".join(json.dumps(record.to_json()) + "\n" for record in records))
         os.replace(scratch, path)
         staging = self.directory / "clouds" / f"shard-{shard:05d}"
         if all((staging / f"ep-{i:07d}.npz").exists() for i in self.shard_episodes(shard)):
@@ -454,9 +420,10 @@ class Collection:
         else:
             regenerate_clouds(self, [shard])
         entry = dict(sha256=file_sha256(path), episodes=list(self.shard_episodes(shard)),
-                     successes=sum(int(line["reward"]) for line in lines), numerics=numerics().as_json())
-        if all("wall_s" in line for line in lines):
-            entry["seconds"] = float(sum(line["wall_s"] for line in lines))
+                     successes=sum(int(record.reward) for record in records), numerics=numerics().as_json(),
+                     record_schema=EpisodeRecord.SCHEMA)
+        if all(record.wall_s is not None for record in records):
+            entry["seconds"] = float(sum(record.wall_s for record in records))
         # workers merge shards at once: without the lock, one's read-modify-write would drop another's entry
         with open(self.directory / "manifest.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
@@ -493,15 +460,15 @@ class Collection:
         if not path.exists():
             regenerate_clouds(self, [shard])
         arrays = dict(np.load(path))
-        lines = self.records(shard)
-        for k, line in enumerate(lines):
+        records = self.records(shard)
+        for k, record in enumerate(records):
             points = arrays["offsets"][k + 1] - arrays["offsets"][k]
-            if points != line["cloud_points"]:
-                raise ValueError(f"{path}: episode {line['episode']} has {points} points, its record "
-                                 f"{line['cloud_points']}; delete {path} to regenerate it")
-        records = [record_arrays(line) for line in lines]
-        for key in records[0]:
-            arrays[key] = np.stack([record[key] for record in records])
+            if points != record.cloud_points:
+                raise ValueError(f"{path}: episode {record.episode} has {points} points, its record "
+                                 f"{record.cloud_points}; delete {path} to regenerate it")
+        fields = [record.arrays() for record in records]
+        for key in fields[0]:
+            arrays[key] = np.stack([entry[key] for entry in fields])
         return arrays
 
 
@@ -519,9 +486,9 @@ normal; on another code path that normal may lie a few 1e-6 off (measured: 2.6e-
 forced), while another draw lies 0.1 or more off."""
 
 
-def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
+def regenerate_cloud(config: CollectConfig, record: EpisodeRecord, envs: dict,
                      reference: CloudReference | None = None) -> tuple[dict, bool]:
-    """(The cloud of a record line rebuilt from its env seed and checked, whether its bytes are the recorded ones).
+    """(The cloud of a record rebuilt from its env seed and checked, whether its bytes are the recorded ones).
 
     ``envs`` is a cache {env id: env}. The env is reset with the record's seed and the robot's camera captures the
     cloud with the episode's generator, as the collection did. A cloud whose bytes differ from the record's (its
@@ -532,7 +499,7 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
     and the rotation within :data:`ROTATION_ATOL`. Raises ``ValueError`` naming the episode and by how much it
     differs.
     """
-    episode, seed = line["episode"], line["seed"]
+    episode, seed = record.episode, record.seed
     name = env_id(config.task, config.categories[episode % len(config.categories)])
     if name not in envs:
         envs[name] = collection_env(config, name)
@@ -540,13 +507,14 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
     envs[name].reset(seed=seed)
     rng = np.random.default_rng([seed, 3])
     cloud = object_cloud(base, rng, config.max_points)
-    stored = dict(xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16), movable=cloud["movable"])
-    identical = cloud_checksum(stored) == line["cloud_sha256"]
+    stored = dict(xyz=cloud["xyz"].astype(np.float16), normal=cloud["normal"].astype(np.float16),
+                  movable=cloud["movable"])
+    identical = cloud_checksum(stored) == record.cloud_sha256
     if not identical:
         where = f"episode {episode} (env seed {seed}): the regenerated cloud ({len(stored['xyz'])} points) differs"
         if reference is None:
-            raise ValueError(f"{where} from the recorded one ({line['cloud_points']} points, SHA-256 "
-                             f"{line['cloud_sha256'][:12]}...), and the shard has no reference to check it within "
+            raise ValueError(f"{where} from the recorded one ({record.cloud_points} points, SHA-256 "
+                             f"{record.cloud_sha256[:12]}...), and the shard has no reference to check it within "
                              f"tolerance")
         problems = reference.differences(stored)
         if problems:
@@ -554,12 +522,12 @@ def regenerate_cloud(config: CollectConfig, line: dict, envs: dict,
     point, pose = RandomProposer.draw(cloud, cloud["movable"], rng)
     # the draw picks the k-th movable point: k points changed sides before it move it k places along the part
     movable = np.flatnonzero(cloud["movable"])
-    places = abs(int(np.searchsorted(movable, point)) - int(np.searchsorted(movable, line["point"])))
+    places = abs(int(np.searchsorted(movable, point)) - int(np.searchsorted(movable, record.point)))
     allowed = 0 if identical else int(max(1, CloudTolerance().movable_share * len(cloud["xyz"])))
-    if places > allowed or not np.allclose(pose.rotation, line["rotation"], rtol=0.0, atol=ROTATION_ATOL):
-        worst = float(np.max(np.abs(pose.rotation - np.asarray(line["rotation"]))))
+    if places > allowed or not np.allclose(pose.rotation, record.rotation, rtol=0.0, atol=ROTATION_ATOL):
+        worst = float(np.max(np.abs(pose.rotation - record.rotation)))
         raise ValueError(f"episode {episode} (env seed {seed}): the regenerated pose differs from the recorded one "
-                         f"(point {point}, recorded {line['point']}, {places} places apart on the part, tolerance "
+                         f"(point {point}, recorded {record.point}, {places} places apart on the part, tolerance "
                          f"{allowed}; rotation entries up to {worst:.2g} off, tolerance {ROTATION_ATOL:g})")
     return stored, identical
 
@@ -593,10 +561,10 @@ def regenerate_clouds(collection: Collection, shards=None, episodes: int | None 
     done = Regeneration()
     try:
         for shard in collection.finished_shards() if shards is None else shards:
-            lines = collection.records(shard)[:episodes]
+            records = collection.records(shard)[:episodes]
             references = load_references(collection.references_path(shard))
-            checked = [regenerate_cloud(collection.config, line, envs, references.get(line["episode"]))
-                       for line in lines]
+            checked = [regenerate_cloud(collection.config, record, envs, references.get(record.episode))
+                       for record in records]
             clouds = [cloud for cloud, _ in checked]
             same = sum(identical for _, identical in checked)
             done.identical += same
@@ -605,7 +573,7 @@ def regenerate_clouds(collection: Collection, shards=None, episodes: int | None 
                 collection.clouds_path(shard).parent.mkdir(exist_ok=True)
                 _atomic_save(collection.clouds_path(shard), merge_clouds(clouds))
                 if not references and same == len(checked):
-                    save_references(collection.references_path(shard), [line["episode"] for line in lines],
+                    save_references(collection.references_path(shard), [record.episode for record in records],
                                     [CloudReference.of(cloud) for cloud in clouds])
     finally:
         for env in envs.values():

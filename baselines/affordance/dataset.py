@@ -196,7 +196,8 @@ class WithStructure(torch.utils.data.Dataset):
                 structure = self.encoder.structure(sample["xyz"][None], at=torch.zeros(1, 1, dtype=torch.long))
             # indices kept as int32: half the memory; the encoder widens them
             self.kept[index] = {**sample, "structure": {
-                key: value[0] if value.is_floating_point() else value[0].to(torch.int32) for key, value in structure.items()}}
+                key: value[0] if value.is_floating_point() else value[0].to(torch.int32)
+                for key, value in structure.items()}}
         return self.kept[index]
 
 

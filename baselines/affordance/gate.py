@@ -83,7 +83,7 @@ def gate_object(arguments) -> dict:
         for name, pose in poses.items():
             obs, info = env.reset(seed=seed)
             tried = try_pose(config, env, pose, obs, info, seed, seed)
-            outcome[name], outcome[f"{name}_reached"] = bool(tried["reward"]), bool(tried["reached"])
+            outcome[name], outcome[f"{name}_reached"] = bool(tried.reward), tried.reached
     finally:
         env.close()
     return dict(index=index, seed=seed, **outcome)
@@ -137,7 +137,8 @@ def task_gate(checkpoint, config: CollectConfig, objects: int = 200, workers: in
 
 
 ROW_KEYS = {"model", "model_reached", "random", "random_reached"}
-"""Each pose's outcomes in a gate row: the env's sample success (the part moved 5 deg toward the target) and the reach."""
+"""Each pose's outcomes in a gate row: the env's sample success (the part moved 5 deg toward the target) and the
+reach."""
 
 
 def gate_counts(rows: list[dict]) -> dict:

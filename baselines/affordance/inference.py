@@ -79,7 +79,8 @@ class AffordanceModel:
         """From a training checkpoint (``torch.load(weights_only=True)``)."""
         state = torch.load(path, weights_only=True)
         if state.get("kind", "pose_module") != "pose_module":
-            raise ValueError(f"{path} holds {state['kind']} networks, not a pose module (aae train --model pose_module)")
+            raise ValueError(f"{path} holds {state['kind']} networks, "
+                             "not a pose module (aae train --model pose_module)")
         network = network_from_config(state["network"])
         network.load_state_dict(state["weights"])
         return cls(network, points=state["training"]["points"], **kwargs)
@@ -101,7 +102,8 @@ class AffordanceModel:
         return fed[on_part], self.network.actionability_score(context).numpy(), context
 
     @torch.inference_mode()
-    def best_poses(self, cloud: dict, task: float, n: int = 1, rng: np.random.Generator | None = None) -> list[InteractionPose]:
+    def best_poses(self, cloud: dict, task: float, n: int = 1,
+                   rng: np.random.Generator | None = None) -> list[InteractionPose]:
         """``n`` poses, best first: the ``n`` most actionable movable points, each with its best orientation.
 
         Each point gets the best of ``orientations`` proposals by the affordance head. ``task``: the signed task
@@ -152,7 +154,8 @@ class AffordanceModel:
         poses = []
         for k, i in enumerate(points):
             point, normal = np.asarray(cloud["xyz"][i], float), np.asarray(cloud["normal"][i], float)
-            poses.append(InteractionPose(point + normal * self.standoff, rotations[k], score=float(scores[k, chosen[k]])))
+            poses.append(InteractionPose(point + normal * self.standoff, rotations[k],
+                                         score=float(scores[k, chosen[k]])))
         return poses
 
 
@@ -188,8 +191,9 @@ class AffordanceAgent:
             paths = {task: shipped_checkpoint(self.name, task) for task in TASKS}
             if None in paths.values():
                 missing = [f"{self.name}-{task}.pt" for task, path in paths.items() if path is None]
-                raise ValueError(f"agent {self.name!r} needs checkpoint=PATH (a pose module trained on {self.robot_data} "
-                                 f"data; see aae train) or the shipped {', '.join(missing)} in {CHECKPOINT_DIR}")
+                raise ValueError(f"agent {self.name!r} needs checkpoint=PATH "
+                                 f"(a pose module trained on {self.robot_data} data; see aae train) "
+                                 f"or the shipped {', '.join(missing)} in {CHECKPOINT_DIR}")
             self.models = {task: AffordanceModel.load(path, orientations=orientations) for task, path in paths.items()}
         else:
             model = AffordanceModel.load(checkpoint, orientations=orientations)

@@ -89,4 +89,5 @@ def label_statistics(pairs: list[dict], refused: set[str], reward: str = "intera
 
 
 PRECHECK_REFUSALS = {"none": set(), "ik": {"ik", "footprint"}, "ik_collision": {"ik", "footprint", "contact"}}
-"""The refusals (:func:`baselines.feasibility.pose_refusal`) under which each collection check labels a pose a failure."""
+"""The refusals (:func:`baselines.feasibility.pose_refusal`) under which each collection check labels a pose a
+failure."""

@@ -148,7 +148,8 @@ def losses(network: AffordanceNetwork, batch: Batch,
     with torch.no_grad():
         samples = torch.randn(len(context), m, NOISE_SIZE, generator=generator, device=context.device)
         repeated = context[:, None].expand(-1, m, -1)
-        target = torch.sigmoid(network.affordance_logit(repeated, network.propose_orientations(repeated, samples))).mean(1)
+        target = torch.sigmoid(network.affordance_logit(repeated,
+                                                        network.propose_orientations(repeated, samples))).mean(1)
     actionability = (network.actionability_score(context) - target).abs().mean()
     return dict(affordance=affordance, orientation=orientation, actionability=actionability,
                 total=affordance + orientation + actionability), logit

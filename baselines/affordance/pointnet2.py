@@ -283,11 +283,13 @@ class PointNet2(nn.Module):
         super().__init__()
         self.config = config = PointNet2Config() if config is None else config
         levels = len(config.centroids)
-        if not (len(config.radii) == len(config.neighbours) == len(config.sa_channels) == len(config.fp_channels) == levels):
+        if not (len(config.radii) == len(config.neighbours) == len(config.sa_channels) == len(config.fp_channels)
+                == levels):
             raise ValueError(f"every per-level setting needs {levels} entries: {config}")
         widths = [0]
         self.abstractions = nn.ModuleList()
-        for s, r, k, channels in zip(config.centroids, config.radii, config.neighbours, config.sa_channels, strict=True):
+        for s, r, k, channels in zip(config.centroids, config.radii, config.neighbours, config.sa_channels,
+                                     strict=True):
             self.abstractions.append(SetAbstraction(s, r, k, [widths[-1], *channels]))
             widths.append(channels[-1])
         self.propagations = nn.ModuleList()
@@ -303,11 +305,11 @@ class PointNet2(nn.Module):
 
         Batch first, so per-cloud entries stack into a batch's. Per set-abstraction level l, ``centroids{l}`` (B, S) and
         ``groups{l}`` (B, S, K). Per propagation level l, the fine points it computes features at, ``rows{l}`` (B, R)
-        (indices into that level's points), and for each, its 3 nearest coarse points as ``nearest{l}`` (B, R, 3), indices
-        into the rows the level before computed (for level 0 the coarsest points), and their ``weights{l}``. Without
-        ``at`` every level computes at all of its points; with query points ``at`` (B, P) the last level computes there,
-        and each level before it only at the coarse points the next one reads (3 per row, repeats kept) where they
-        are fewer than the level's points, else at all of them.
+        (indices into that level's points), and for each, its 3 nearest coarse points as ``nearest{l}`` (B, R, 3),
+        indices into the rows the level before computed (for level 0 the coarsest points), and their
+        ``weights{l}``. Without ``at`` every level computes at all of its points; with query points ``at`` (B, P) the
+        last level computes there, and each level before it only at the coarse points the next one reads (3 per row,
+        repeats kept) where they are fewer than the level's points, else at all of them.
         """
         structure, points = {}, [xyz]
         for level, abstraction in enumerate(self.abstractions):
@@ -323,7 +325,8 @@ class PointNet2(nn.Module):
             rows = torch.arange(count, device=xyz.device).expand(len(xyz), count) if every else wanted
             batch = torch.arange(len(xyz), device=xyz.device)[:, None]
             nearest, weights = FeaturePropagation.structure(fine[batch, rows], coarse)
-            structure[f"rows{level}"], structure[f"nearest{level}"], structure[f"weights{level}"] = rows, nearest, weights
+            (structure[f"rows{level}"], structure[f"nearest{level}"],
+             structure[f"weights{level}"]) = rows, nearest, weights
             wanted = nearest.flatten(1)
             if level > 0 and wanted.shape[1] < coarse.shape[1]:  # the level before computes at these rows, in order
                 structure[f"nearest{level}"] = torch.arange(wanted.shape[1], device=xyz.device).reshape(

@@ -43,20 +43,20 @@ def _collection_summary(directory: Path, provenance: dict) -> dict:
     """Counts over the episodes of a dataset a checkpoint was trained on (checksums as recorded at training time)."""
     collection = Collection.open(directory)
     manifest = collection._manifest()
-    lines = []
+    records = []
     for name, digest in provenance["shards"].items():
         if manifest.get(name, {}).get("sha256") != digest:
             raise ValueError(f"{directory / 'records' / name} changed since training (checksum differs)")
-        lines += collection.records(int(name[len("shard-"):-len(".jsonl")]))
-    lines = lines[:provenance["episodes"]]
-    timed = [line["wall_s"] for line in lines if "wall_s" in line]
-    rewards = np.array([line["reward"] for line in lines])
-    refused = sum(1 for line in lines if line.get("precheck"))
+        records += collection.records(int(name[len("shard-"):-len(".jsonl")]))
+    records = records[:provenance["episodes"]]
+    timed = [record.wall_s for record in records if record.wall_s is not None]
+    rewards = np.array([record.reward for record in records])
+    refused = sum(1 for record in records if record.precheck)
     # Table I's sample success (the label reached_success), where the records keep the env's sample success
-    reached_successes = (sum(bool(line["reached"] and line["sample_success"]) for line in lines)
-                         if all("sample_success" in line for line in lines) else None)
-    return dict(settings=dataclasses.asdict(collection.config), episodes=len(lines), successes=int(rewards.sum()),
-                reached=sum(bool(line["reached"]) for line in lines), refused=refused, seconds=float(sum(timed)),
+    reached_successes = (sum(bool(record.reached and record.sample_success) for record in records)
+                         if all(record.sample_success is not None for record in records) else None)
+    return dict(settings=dataclasses.asdict(collection.config), episodes=len(records), successes=int(rewards.sum()),
+                reached=sum(bool(record.reached) for record in records), refused=refused, seconds=float(sum(timed)),
                 timed=len(timed), reached_successes=reached_successes)
 
 
@@ -102,7 +102,8 @@ def release(run: str | Path, name: str, directory: str | Path | None = None, gat
     directory = Path(CHECKPOINT_DIR if directory is None else directory)
     directory.mkdir(parents=True, exist_ok=True)
     best = torch.load(run / "best.pt", weights_only=True)
-    shipped = {key: best[key] for key in ("weights", "network", "training", "provenance", "samples", "metrics", "epoch")}
+    shipped = {key: best[key]
+               for key in ("weights", "network", "training", "provenance", "samples", "metrics", "epoch")}
     shipped["kind"] = best.get("kind", "pose_module")
     shipped["numerics"] = best.get("numerics", [])
     with open(run / "log.csv") as handle:
@@ -138,10 +139,10 @@ def gate_section(gate: Path, checkpoint: Path) -> str:
     return "\n".join([
         "## Shipping gate",
         "",
-        f"On {counts['objects']} unseen objects (env seeds {min(seeds)}..{max(seeds)}), the top proposal and the random "
-        "pose, drawn from one observed cloud and each tried once from the same start (`aae gate`: no feasibility check, "
-        f"a {GATE_INTERACT_S:g} s interaction). A pose succeeds as Table I counts it: reached, and the part moved 5 deg "
-        "toward the target:",
+        f"On {counts['objects']} unseen objects (env seeds {min(seeds)}..{max(seeds)}), the top proposal and the "
+        "random pose, drawn from one observed cloud and each tried once from the same start (`aae gate`: no "
+        f"feasibility check, a {GATE_INTERACT_S:g} s interaction). A pose succeeds as Table I counts it: reached, and "
+        "the part moved 5 deg toward the target:",
         "",
         "| top proposal | random pose | only the top proposal | only the random pose | one-sided sign test | gate |",
         "|---|---|---|---|---|---|",
@@ -181,7 +182,8 @@ def labels_section(collections: dict[str, dict], labels: list[Path], labels_befo
         pairs = [json.loads(line) for f in files for line in f.read_text().splitlines() if line.strip()]
         result = label_statistics(pairs, PRECHECK_REFUSALS[check], reward, read)
         relabelled = "" if read == "reward" else f", label `{read}`"
-        rows.append(f"| {what} (check `{check}`, reward `{reward}`{relabelled}) | {len(pairs)} | {result['split']:.1%} | "
+        rows.append(f"| {what} (check `{check}`, reward `{reward}`{relabelled}) | {len(pairs)} | "
+                    f"{result['split']:.1%} | "
                     f"{result['ceiling_auc']:.3f} ({result['ceiling_low']:.3f} to {result['ceiling_high']:.3f}) | "
                     f"{', '.join(f'`{f}`' for f in files)} |")
     return "\n".join([
@@ -224,7 +226,8 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
     settings = completed_settings(training)
     if settings["label"] == "reached_success":
         count = sum(c["reached_successes"] for c in collections.values())
-        labelled = f", {count} ({count / episodes:.1%}) by the run's label `reached_success` (reached, and the part moved)"
+        labelled = (f", {count} ({count / episodes:.1%}) by the run's label `reached_success` (reached, and the part "
+                    "moved)")
     robots = sorted({c["settings"]["robot"] for c in collections.values()})
     tasks = sorted({c["settings"]["task"] for c in collections.values()})
     balancing = f"balanced by {settings['balance_by']}" if training["balance"] else "unbalanced"
@@ -242,7 +245,8 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         f"# {kind.title} `{name}`",
         "",
         *(line for note in kind.card_notes for line in (note, "")),
-        f"Trained here on procedural {', '.join(sorted({k for c in collections.values() for k in c['settings']['categories']}))} "
+        f"Trained here on procedural "
+        f"{', '.join(sorted({k for c in collections.values() for k in c['settings']['categories']}))} "
         f"from data collected here: task {'/'.join(tasks)}, robot {'/'.join(robots)}.",
         "",
         "## Commands",
@@ -255,15 +259,18 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "",
         "## Data",
         "",
-        f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}) as recorded{labelled}; poses reached {reached} "
+        f"- episodes: {episodes}; successes {successes} ({successes / episodes:.1%}) as recorded{labelled}; "
+        f"poses reached {reached} "
         f"({reached / episodes:.1%}); refused by the feasibility check {refused} ({refused / episodes:.1%})",
         f"- samples: {samples['training']} training ({balancing}), "
-        f"{samples['validation']} validation (natural balance: {samples['validation_successes']} successes), validation objects held out "
+        f"{samples['validation']} validation (natural balance: {samples['validation_successes']} successes), "
+        "validation objects held out "
         f"({training['validation']:.0%} of the objects, seed {training['seed']})",
     ]
     for path, c in collections.items():
         timing = (f"{c['seconds'] / 3600:.2f} h wall time for the {c['timed']} episodes timed "
-                  f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h per worker process)" if c["timed"] else "not timed")
+                  f"({c['timed'] / c['seconds'] * 3600:.0f} episodes/h per worker process)"
+                  if c["timed"] else "not timed")
         check = ("the floating finger starts at the pose: no check" if c["settings"]["robot"] == "floating_finger"
                  else f"collection check `{c['settings']['precheck']}`")
         lines.append(f"- dataset `{path}` ({check}): {c['episodes']} episodes, "
@@ -285,7 +292,8 @@ def model_card(name: str, shipped: dict, collections: dict[str, dict], log: list
         "",
         "| metric | value |",
         "|---|---|",
-        *(f"| {key.removeprefix('val_')} | {float(value):.4f} |" for key, value in metrics.items() if key.startswith("val_")),
+        *(f"| {key.removeprefix('val_')} | {float(value):.4f} |" for key, value in metrics.items()
+          if key.startswith("val_")),
         "",
         "## Numerics",
         "",

@@ -8,11 +8,12 @@ objects and keeps their natural share of successes; its affordance loss weighs s
 failures half each, as on the paper's balanced dataset. Besides its losses, each epoch
 reports the affordance head's validation ROC-AUC (recorded pose against reward). Every
 epoch appends a row to ``log.csv``, writes the same scalars as TensorBoard events under
-``tensorboard/`` and saves ``last.pt``; the best validation epoch is ``best.pt``. Checkpoints hold tensors and plain values only, so
-``torch.load(path, weights_only=True)`` reads them, with the network's config and
-the data's provenance (each collection's shard checksums). Training resumes from
-``last.pt`` when one is there, with the settings it was started with (only ``max_epochs`` may
-change) and on the episodes it was started with, though a collection still under way has added more since.
+``tensorboard/`` and saves ``last.pt``; the best validation epoch is ``best.pt``. Checkpoints
+hold tensors and plain values only, so ``torch.load(path, weights_only=True)`` reads them,
+with the network's config and the data's provenance (each collection's shard checksums).
+Training resumes from ``last.pt`` when one is there, with the settings it was started with
+(only ``max_epochs`` may change) and on the episodes it was started with, though a collection
+still under way has added more since.
 """
 
 from __future__ import annotations
@@ -211,9 +212,10 @@ def _run_numerics(state: dict | None) -> list[dict]:
 
 def train(data, out: str | Path, config: TrainConfig | None = None, network_config=None, quiet: bool = False,
           kind: ModelKind = POSE_MODULE) -> dict:
-    """Train a ``kind`` network on the datasets ``data`` (folders) into ``out``; returns the last epoch's row and the best.
+    """Train a ``kind`` network on the datasets ``data`` (folders) into ``out``.
 
-    ``network_config``: the network's sizes (its kind's config; None: the defaults).
+    Returns the last epoch's row and the best. ``network_config``: the network's sizes (its kind's config; None:
+    the defaults).
     """
     config = TrainConfig() if config is None else config
     out = Path(out)
@@ -277,11 +279,11 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
         row = dict(epoch=epoch, **{f"train_{k}": v for k, v in trained.items()},
                    **{f"val_{k}": v for k, v in checked.items()}, learning_rate=optimizer.param_groups[0]["lr"],
                    seconds=time.perf_counter() - start)
-        checkpoint = dict(weights=network.state_dict(), optimizer=optimizer.state_dict(), schedule=schedule.state_dict(),
-                          epoch=epoch, best=min(best, checked["total"]),
+        checkpoint = dict(weights=network.state_dict(), optimizer=optimizer.state_dict(),
+                          schedule=schedule.state_dict(), epoch=epoch, best=min(best, checked["total"]),
                           reference=stopping.reference, stale=stopping.stale,
-                          network=dataclasses.asdict(network.config), training=dataclasses.asdict(config), kind=kind.name,
-                          provenance=everything.provenance, samples=samples,
+                          network=dataclasses.asdict(network.config), training=dataclasses.asdict(config),
+                          kind=kind.name, provenance=everything.provenance, samples=samples,
                           metrics=row, numerics=run_numerics)
         if checked["total"] < best:
             best = checked["total"]

@@ -82,6 +82,9 @@ def trajectory_vector(rotation: np.ndarray, offsets: np.ndarray, scale: float) -
 
 
 def to_trajectory_batch(samples: dict) -> TrajectoryBatch:
-    """A collated batch of :class:`TrajectoryDataset` samples (or with their structure) as a :class:`TrajectoryBatch`."""
+    """A collated batch of :class:`TrajectoryDataset` samples as a :class:`TrajectoryBatch`.
+
+    The samples may be with their structure.
+    """
     return TrajectoryBatch(xyz=samples["xyz"], trajectory=samples["trajectory"], task=samples["task"],
                            label=samples["reward"], structure=samples.get("structure"))

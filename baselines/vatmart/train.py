@@ -1,7 +1,7 @@
-"""Training the VAT-Mart networks: the pose module's loop and recipe (``aae train --model vatmart``) on trajectory pairs.
+"""Training the VAT-Mart networks: the pose module's loop and recipe on trajectory pairs.
 
-The loop, schedule, early stopping, held-out objects, checkpoints and resumption are
-:func:`baselines.affordance.train.train`'s; the samples are
+Run by ``aae train --model vatmart``. The loop, schedule, early stopping, held-out objects,
+checkpoints and resumption are :func:`baselines.affordance.train.train`'s; the samples are
 :class:`~baselines.vatmart.dataset.TrajectoryDataset`'s hindsight-labelled pairs, the
 losses :func:`baselines.vatmart.network.losses`, and the validation ROC-AUC is the
 trajectory scorer's (``val_scorer_auc``).

@@ -83,7 +83,10 @@ def sample_offsets(model, point: np.ndarray, task: float, rng: np.random.Generat
 
 
 def waypoint_poses(point: np.ndarray, rotation: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """World finger poses (K, 4, 4) of a trajectory: start at ``point`` (3,) with ``rotation`` (3, 3), ``offsets`` (K, 6)."""
+    """World finger poses (K, 4, 4) of a trajectory.
+
+    Start at ``point`` (3,) with ``rotation`` (3, 3), ``offsets`` (K, 6).
+    """
     poses = np.tile(np.eye(4), (len(offsets), 1, 1))
     poses[:, :3, :3] = Rotation.from_rotvec(offsets[:, 3:]).as_matrix() @ rotation
     poses[:, :3, 3] = point + offsets[:, :3]

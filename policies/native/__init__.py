@@ -39,11 +39,11 @@ def library() -> ctypes.CDLL | None:
         return None
     pointer, integer, real = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
     lib.clearance.argtypes = [integer, integer, pointer, integer, pointer, pointer, pointer, pointer, pointer, pointer,
-                              pointer, integer, pointer, pointer, pointer, pointer, pointer, integer, pointer, integer, real,
-                              pointer]
+                              pointer, integer, pointer, pointer, pointer, pointer, pointer, integer, pointer, integer,
+                              real, pointer]
     lib.clearance.restype = None
-    lib.push.argtypes = [integer, integer, integer, pointer, pointer, pointer, integer, pointer, pointer, real, real, real,
-                         integer, pointer, integer, pointer, pointer]
+    lib.push.argtypes = [integer, integer, integer, pointer, pointer, pointer, integer, pointer, pointer, real, real,
+                         real, integer, pointer, integer, pointer, pointer]
     lib.push.restype = None
     lib.chain_frames.argtypes = [integer, integer, pointer, pointer, pointer, pointer, integer, pointer, pointer]
     lib.chain_frames.restype = None
@@ -91,7 +91,8 @@ def pack_primitives(sets: list[PrimitiveSet]) -> torch.Tensor:
                 extent, ball, kind = size, size.norm(), 0.0
             else:
                 extent, ball, kind = torch.cat([size, size.new_zeros(1)]), size.norm(), 1.0
-            rows.append(torch.cat([rotation.reshape(9), translation, extent, centre, ball[None], size.new_tensor([kind])]))
+            rows.append(torch.cat([rotation.reshape(9), translation, extent, centre, ball[None],
+                                   size.new_tensor([kind])]))
     packed = torch.stack(rows) if rows else torch.zeros(0, PRIMITIVE_FLOATS, dtype=torch.float64)
     return packed.float().contiguous()
 
@@ -121,9 +122,11 @@ def clearance(lib: ctypes.CDLL, link_poses, link_index, object_rotation, object_
     n, all_links = link_poses.shape[:2]
     out = torch.empty(n, dtype=torch.float32)
     lib.clearance(n, all_links, pointer(link_poses), len(link_index), pointer(link_index),
-                  *map(pointer, (object_rotation, object_offset, closed_rotation, closed_offset, link_ball, link_floor)),
-                  len(sphere_radius), pointer(sphere_link), pointer(sphere_local), pointer(sphere_radius), pointer(boxes),
-                  pointer(base), len(base), pointer(movable), len(movable), float(exact_within), pointer(out))
+                  *map(pointer, (object_rotation, object_offset, closed_rotation, closed_offset, link_ball,
+                                 link_floor)),
+                  len(sphere_radius), pointer(sphere_link), pointer(sphere_local), pointer(sphere_radius),
+                  pointer(boxes), pointer(base), len(base), pointer(movable), len(movable), float(exact_within),
+                  pointer(out))
     return out
 
 
@@ -136,9 +139,9 @@ def push(lib: ctypes.CDLL, finger, motion, value, *, revolute: bool, axis, origi
     finger, motion, value = as_f32(finger), as_f32(motion), as_f32(value)
     samples, steps, count = finger.shape[:3]
     out = torch.empty(samples, steps, dtype=torch.float32)
-    lib.push(samples, steps, count, pointer(finger), pointer(motion), pointer(value), int(revolute), pointer(axis), pointer(origin),
-             float(lower), float(upper), float(finger_radius), int(iterations), pointer(movable), len(movable), pointer(box),
-             pointer(out))
+    lib.push(samples, steps, count, pointer(finger), pointer(motion), pointer(value), int(revolute), pointer(axis),
+             pointer(origin), float(lower), float(upper), float(finger_radius), int(iterations), pointer(movable),
+             len(movable), pointer(box), pointer(out))
     return out
 
 
@@ -174,8 +177,8 @@ def integrate(lib: ctypes.CDLL, q0: torch.Tensor, inputs: torch.Tensor, step_s: 
     out = torch.empty(samples, steps, n, dtype=torch.float32)
     lib.integrate(samples, steps, n, pointer(q0), pointer(inputs), float(step_s),
                   None if velocity0 is None else pointer(velocity0),
-                  None if acceleration_limit is None else pointer(acceleration_limit), -1 if base is None else int(base),
-                  pointer(out))
+                  None if acceleration_limit is None else pointer(acceleration_limit),
+                  -1 if base is None else int(base), pointer(out))
     return out
 
 
@@ -209,8 +212,8 @@ def layer_norm_relu(lib: ctypes.CDLL, product: torch.Tensor, bias: torch.Tensor,
         raise ValueError(f"layer_norm_relu needs a contiguous float32 (R, C) product with R a multiple of {group}")
     bias, gamma, beta = as_f32(bias), as_f32(gamma), as_f32(beta)
     out = product if group == 1 else torch.empty(rows // group, channels, dtype=torch.float32)
-    lib.layer_norm_relu(rows, channels, pointer(product), pointer(bias), pointer(gamma), pointer(beta), float(eps), group,
-                        pointer(out))
+    lib.layer_norm_relu(rows, channels, pointer(product), pointer(bias), pointer(gamma), pointer(beta), float(eps),
+                        group, pointer(out))
     return out
 
 

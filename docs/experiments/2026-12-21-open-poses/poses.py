@@ -37,7 +37,8 @@ class Recorded:
             return poses
         point = poses[0].point  # the policy takes the first
         offset = point - handle
-        shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64) for kind in ("box", "cylinder")]
+        shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64)
+                  for kind in ("box", "cylinder")]
         surface = float(min_signed_distance(shapes, torch.as_tensor(point, dtype=torch.float64)))
         self.proposals.append(dict(point=np.round(point, 4).tolist(), to_handle_surface_m=round(surface, 4),
                                    to_handle_m=round(float(np.linalg.norm(offset)), 4),

@@ -12,7 +12,8 @@ COMMITTED = Path(__file__).resolve().parents[3] / "leaderboard" / "results" / "p
 def main(path: str) -> None:
     """Print the counts the record cites, after checking the reruns against the committed run."""
     rows = [json.loads(line) for line in Path(path).read_text().splitlines()]
-    committed = {e["id"]: e for e in (json.loads(line).get("episode") for line in COMMITTED.read_text().splitlines()) if e}
+    committed = {e["id"]: e for e in (json.loads(line).get("episode") for line in COMMITTED.read_text().splitlines())
+                 if e}
     same = sum((committed[r["id"]]["success"], committed[r["id"]]["interactions"]) == (r["success"], r["interactions"])
                for r in rows)
     print(f"outcome and interaction count as in the committed run: {same} of {len(rows)}")
@@ -23,7 +24,8 @@ def main(path: str) -> None:
     print(f"distance to the handle's surface: within 2 cm (on the handle) {int((surface < 0.02).sum())}, within 5 cm "
           f"{int((surface < 0.05).sum())}; nearest {surface.min():.3f} m, median {np.median(surface):.3f} m")
     for outcome in (True, False):
-        near = [min(p["to_handle_surface_m"] for p in r["poses"]) for r in rows if r["success"] == outcome and r["poses"]]
+        near = [min(p["to_handle_surface_m"] for p in r["poses"])
+                for r in rows if r["success"] == outcome and r["poses"]]
         print(f"  {'successes' if outcome else 'failures'}: median of each episode's nearest proposal "
               f"{np.median(near):.3f} m")
     print(f"distance to the handle's front-face centre: median {np.median([p['to_handle_m'] for p in poses]):.3f} m")

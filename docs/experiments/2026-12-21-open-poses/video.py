@@ -33,7 +33,8 @@ def record(suite_name: str, agent: str, out: Path, number: str) -> None:
         policy = MPPIPolicy(baselines.make_agent(agent), env, closed_loop=spec.closed_loop, seed=spec.seed)
         result = run_episode(env, policy, spec.seed, agent, max_time_s=spec.max_time_s, on_step=frame)
     env.close()
-    print(path, result.success, result.reason, result.interactions, result.motions, f"{result.time_s:.1f} s", flush=True)
+    print(path, result.success, result.reason, result.interactions, result.motions, f"{result.time_s:.1f} s",
+          flush=True)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@ def committed_episodes(suite: str, agent: str) -> dict[str, dict]:
     for folder in ("results", "under_way"):
         path = LEADERBOARD / folder / suite / f"{agent}.jsonl"
         if path.exists():
-            return {e["id"]: e for e in (json.loads(line).get("episode") for line in path.read_text().splitlines()) if e}
+            return {e["id"]: e for e in (json.loads(line).get("episode") for line in path.read_text().splitlines())
+                    if e}
     raise FileNotFoundError(f"no result file for {agent} on {suite}")
 
 

@@ -3,8 +3,8 @@
 For each of the first N close episodes of ``paper-table1`` (v1 seeds), the random agent's first pose (the drawn
 point, one finger radius off the surface) is expressed in the door's own frame: off the outer face (the handle's
 side, facing down on an open bottom-hinged door), the handle, the inner face, the free edge, a side edge or the
-hinge edge, and how far from the hinge (0 at the hinge, 1 at the free edge). Written as JSON lines beside this file (close_poses.jsonl); the summary
-crosses it with the episodes' success in each result file given.
+hinge edge, and how far from the hinge (0 at the hinge, 1 at the free edge). Written as JSON lines beside this file
+(close_poses.jsonl); the summary crosses it with the episodes' success in each result file given.
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/close_poses.py N [RESULT_FILE ...]
 """
@@ -87,7 +87,8 @@ def main(count: int, files: list[str]) -> None:
             mine = [r for r in rows if r["face"] == face]
             won = [r for r in mine if r["success"]]
             levers = np.mean([r["lever"] for r in won]) if won else float("nan")
-            print(f"  {face:10s}: {len(mine):3d} poses, {len(won):3d} closed ({100 * len(won) / max(len(mine), 1):.0f}%),"
+            print(f"  {face:10s}: {len(mine):3d} poses, "
+                  f"{len(won):3d} closed ({100 * len(won) / max(len(mine), 1):.0f}%),"
                   f" mean lever of the successes {levers:.2f}")
 
 

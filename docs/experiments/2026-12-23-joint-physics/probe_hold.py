@@ -55,7 +55,8 @@ for physics, applied, seconds in (("calibrated-balanced", 0.9, 3.0), ("calibrate
                                   ("paper-balanced", 50.0, 1.0), ("paper-balanced", 60.0, 0.6)):
     q, qd, _ = run("AgentAware/OpenOven-v0", 1100000, physics, 0.1, applied, seconds)
     print(f"  push {applied:5.1f} N m on {physics}: {qd:.4f} rad/s after {seconds} s; "
-          f"(push - damping x speed) = {applied - (2.0 if physics.startswith('cal') else 20.0) * qd:.2f} N m", flush=True)
+          f"(push - damping x speed) = {applied - (2.0 if physics.startswith('cal') else 20.0) * qd:.2f} N m",
+          flush=True)
 print("PhysX's joint friction coefficient instead (holding drive off, paper damping 20), oven 1100000")
 for coefficient in (0.05, 0.5, 5.0, 40.0):
     q, qd, _ = run("AgentAware/OpenOven-v0", 1100000, "paper-weighted", math.radians(45), 0.0, 10.0, coefficient)

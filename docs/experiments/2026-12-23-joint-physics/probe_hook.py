@@ -80,7 +80,8 @@ def episode_at_the_handle(spec: dict) -> str:
     torque = np.array([r[0] for r in rows])
     distance = np.array([r[1] for r in rows])
     at_limit = np.array([r[2] for r in rows]).mean(0)[3:]
-    return (f"{spec['id']} {spec['category']}: {'success' if result.success else result.reason} at {result.time_s:.2f} s, "
+    return (f"{spec['id']} {spec['category']}: {'success' if result.success else result.reason} "
+            f"at {result.time_s:.2f} s, "
             f"{len(rows)} interacting steps; static pull of the top 6 hook candidates "
             f"{', '.join(f'{p:.0f}' for p in pulls)} N; hinge torque p10/p50/p90/max "
             f"{'/'.join(f'{v:.1f}' for v in np.percentile(torque, [10, 50, 90]))}/{torque.max():.1f} N m "

@@ -74,7 +74,8 @@ def main() -> None:
           f"{args.integral_limit:g}: strongest pulls " + ", ".join(f"{sign * r[1]:.1f} N m at {r[0]:.2f} s"
                                                                     for r in strongest))
     t, _, speed, command = strongest[0]
-    print(f"  at {t:.2f} s: wrist speeds {np.round(speed, 2).tolist()} rad/s, commanded {np.round(command, 2).tolist()}")
+    print(f"  at {t:.2f} s: wrist speeds {np.round(speed, 2).tolist()} rad/s, "
+          f"commanded {np.round(command, 2).tolist()}")
     env.close()
 
 

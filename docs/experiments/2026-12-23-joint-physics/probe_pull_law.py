@@ -11,11 +11,13 @@ closed safe it opens, the episode is run three ways, closed loop as the suite ru
 
 Reaching is MPPI's in all three; while the law pulls, MPPI still plans each step, unused, so it is warm when
 reaching resumes. Each line: the outcome, the simulated time, the largest joint value reached, and how
-far the finger tip ended up from the pose it tracks (along the handle's normal, the hook's entry direction, and the side).
+far the finger tip ended up from the pose it tracks (along the handle's normal, the hook's entry direction, and the
+side).
 
 Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/probe_pull_law.py > probe_pull_law.log
 (``WAY [SHARD COUNT]`` or ``WAY ID...``, e.g. ``law-5 0 2`` and ``law-5 1 2`` side by side into
-``probe_pull_law-behaviour.log``: every episode of the behaviour suite run that way, those whose index is SHARD modulo COUNT.)
+``probe_pull_law-behaviour.log``: every episode of the behaviour suite run that way, those whose index is SHARD
+modulo COUNT.)
 """
 # isort: off
 import agent_aware_envs  # noqa: F401  first: it pins the numeric paths, so the episodes replay the committed run's

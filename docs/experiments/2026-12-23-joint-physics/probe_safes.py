@@ -1,8 +1,8 @@
 """How hard the oracle pulls on the behaviour suite's side-hinged doors that start closed.
 
 ``probe_strength.py``'s measure (the largest torque about the hinge on a door that does not give), beside what the
-default's friction holds. The behaviour suite's door-opening episodes of safes and tables (v2: ``sturdy-weighted``), each capped at 40
-simulated seconds. Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/probe_safes.py
+default's friction holds. The behaviour suite's door-opening episodes of safes and tables (v2: ``sturdy-weighted``),
+each capped at 40 simulated seconds. Run: .venv/bin/python docs/experiments/2026-12-23-joint-physics/probe_safes.py
 """
 import json
 from pathlib import Path

@@ -39,7 +39,8 @@ def knob(stem_length: float) -> trimesh.Trimesh:
     faces = []
     for k in range(len(profile) - 1):
         for s in range(sides):
-            a, b, c, d = k * sides + s, k * sides + (s + 1) % sides, (k + 1) * sides + s, (k + 1) * sides + (s + 1) % sides
+            a, b, c, d = (k * sides + s, k * sides + (s + 1) % sides,
+                          (k + 1) * sides + s, (k + 1) * sides + (s + 1) % sides)
             faces += [[a, d, b], [a, c, d]]
     first, last = len(profile) * sides, len(profile) * sides + 1
     for s in range(sides):
@@ -102,7 +103,8 @@ def pocket_depth(pieces: list[np.ndarray], face: float) -> float:
 
 def main() -> None:
     """Print both tables."""
-    print("| handle | built room (cm) | threshold | pieces | CoACD s | room, convex pieces (cm) | room, fitted shapes (cm) |")
+    print("| handle | built room (cm) | threshold | pieces | CoACD s | "
+          "room, convex pieces (cm) | room, fitted shapes (cm) |")
     print("|---|---|---|---|---|---|---|")
     for name, (mesh, room) in shapes().items():
         for threshold in THRESHOLDS:
@@ -117,16 +119,18 @@ def main() -> None:
             pieces, seconds, _ = cut(fused_door(room), threshold)
             bar = [v for v in pieces if v[:, 0].min() >= 0.02 - 1e-3]
             hull, boxes = handle_room(bar, 0.02).gap, handle_room(fitted(bar), 0.02).gap
-            print(f"| door and square bar, one mesh | {room * 100:.1f} | {threshold:g} | {len(pieces)} | {seconds:.2f} | "
-                  f"{hull * 100:.1f} | {boxes * 100:.1f} |", flush=True)
+            print(f"| door and square bar, one mesh | {room * 100:.1f} | {threshold:g} | {len(pieces)} | "
+                  f"{seconds:.2f} | {hull * 100:.1f} | {boxes * 100:.1f} |", flush=True)
     print()
-    print("| recessed grip | built pocket (cm) | threshold | pieces | CoACD s | pocket, convex pieces (cm) | pocket, fitted shapes (cm) |")
+    print("| recessed grip | built pocket (cm) | threshold | pieces | CoACD s | "
+          "pocket, convex pieces (cm) | pocket, fitted shapes (cm) |")
     print("|---|---|---|---|---|---|---|")
     for depth in (0.02, 0.03):
         for threshold in THRESHOLDS:
             pieces, seconds, _ = cut(recessed(depth), threshold)
             print(f"| 12 x 3 cm pocket | {depth * 100:.1f} | {threshold:g} | {len(pieces)} | {seconds:.2f} | "
-                  f"{pocket_depth(pieces, 0.04) * 100:.1f} | {pocket_depth(fitted(pieces), 0.04) * 100:.1f} |", flush=True)
+                  f"{pocket_depth(pieces, 0.04) * 100:.1f} | {pocket_depth(fitted(pieces), 0.04) * 100:.1f} |",
+                  flush=True)
 
 
 if __name__ == "__main__":

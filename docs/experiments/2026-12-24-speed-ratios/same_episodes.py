@@ -28,7 +28,8 @@ def main() -> int:
     before, after = episodes(sys.argv[1]), episodes(sys.argv[2])
     shared = sorted(set(before) & set(after))
     differing = [name for name in shared if before[name] != after[name]]
-    print(f"{len(shared)} episodes in both files, {len(differing)} differ" + (": " + ", ".join(differing) if differing else ""))
+    print(f"{len(shared)} episodes in both files, {len(differing)} differ"
+          + (": " + ", ".join(differing) if differing else ""))
     return int(bool(differing) or not shared)
 
 

@@ -12,21 +12,22 @@ import argparse
 import sys
 
 import agent_aware_envs  # noqa: F401  first: it pins numpy's code paths before numpy loads, as aae collect does
-from baselines.affordance.collect import Collection, record_line, run_collection_episode
+from baselines.affordance.collect import Collection, run_collection_episode
 
 
 def differences(directory: str, episodes: int) -> tuple[int, list[str]]:
     """(episodes compared, "episode E: key" for each value that differs) for the first ``episodes`` episodes."""
     collection = Collection.open(directory)
     size = collection.config.shard_size
-    recorded = {line["episode"]: line for shard in range(-(-episodes // size)) for line in collection.records(shard)}
+    recorded = {record.episode: record.to_json() for shard in range(-(-episodes // size))
+                for record in collection.records(shard)}
     envs: dict = {}
     found = []
     compared = 0
     for episode in range(episodes):
         if episode not in recorded:
             continue
-        again = record_line(run_collection_episode(collection.config, episode, envs))
+        again = run_collection_episode(collection.config, episode, envs).record.to_json()
         old = recorded[episode]
         found += [f"episode {episode}: {key}" for key in sorted(set(old) | set(again))
                   if key != "wall_s" and old.get(key) != again.get(key)]
