@@ -149,7 +149,9 @@ def test_collect_then_train_then_resume(tmp_path):
     assert len(state["provenance"][str(data)]["shards"]) == 2 and state["provenance"][str(data)]["episodes"] == 6
     restored = network_from_config(state["network"])
     restored.load_state_dict(state["weights"])
-    assert torch.load(out / "best.pt", weights_only=True)["epoch"] in (1, 2)
+    best = torch.load(out / "best.pt", weights_only=True)
+    assert best["epoch"] in (1, 2) and "optimizer" not in best and "schedule" not in best  # last.pt resumes
+    assert "optimizer" in state and "schedule" in state
     assert state["best"] <= state["reference"] and state["stale"] in (0, 1)
     # why a run ended, as its card says: the cap here; early stopping, or unfinished when released mid-run
     assert release.stop_reason(state) == "stopped by the 2-epoch cap"

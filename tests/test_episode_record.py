@@ -15,7 +15,10 @@ def test_every_committed_record_line_reads_and_writes_back_the_same():
     read, same_bytes = 0, 0
     for dataset in shipped_datasets():
         for path in sorted((dataset / "records").glob("shard-*.jsonl")):
-            for text in path.read_text().splitlines():
+            texts = path.read_text().splitlines()
+            if texts and not texts[-1].endswith("}"):
+                texts.pop()  # a collection under way is writing it
+            for text in texts:
                 line = json.loads(text)
                 record = EpisodeRecord.from_json(line)
                 assert record.to_json() == line, f"{path}: episode {record.episode}"

@@ -1,6 +1,6 @@
 """Shipped pose-module checkpoints and their model cards.
 
-A training run (``aae train``) leaves ``best.pt`` with optimizer state; :func:`release`
+A training run (``aae train``) leaves ``best.pt`` (its run's record beside the weights); :func:`release`
 keeps what inference needs (weights, network config) plus the run's record (training
 config, data provenance and counts, metrics) in ``NAME.pt``, and writes ``NAME.md``: the model
 card, built from the run's files and the collections it read, so every number in it

@@ -8,7 +8,8 @@ objects and keeps their natural share of successes; its affordance loss weighs s
 failures half each, as on the paper's balanced dataset. Besides its losses, each epoch
 reports the affordance head's validation ROC-AUC (recorded pose against reward). Every
 epoch appends a row to ``log.csv``, writes the same scalars as TensorBoard events under
-``tensorboard/`` and saves ``last.pt``; the best validation epoch is ``best.pt``. Checkpoints
+``tensorboard/`` and saves ``last.pt``; the best validation epoch is ``best.pt``, without the optimizer's and the
+schedule's state (:data:`RESUME_ONLY`: a third of ``last.pt``'s size, where a run's state is committed). Checkpoints
 hold tensors and plain values only, so ``torch.load(path, weights_only=True)`` reads them,
 with the network's config and the data's provenance (each collection's shard checksums).
 Training resumes from ``last.pt`` when one is there, with the settings it was started with
@@ -167,6 +168,15 @@ def changed_settings(settings: dict, reference: dict) -> dict:
             if key != "max_epochs" and settings[key] != value}
 
 
+RESUME_ONLY = ("optimizer", "schedule")
+"""What only ``last.pt`` keeps: the state a resumed run needs and a released or gated checkpoint does not."""
+
+
+def without_resume_state(checkpoint: dict) -> dict:
+    """``checkpoint`` without :data:`RESUME_ONLY`: what ``best.pt`` holds."""
+    return {key: value for key, value in checkpoint.items() if key not in RESUME_ONLY}
+
+
 def resumable_state(out: str | Path, config: TrainConfig) -> dict | None:
     """The checkpoint ``out/last.pt`` that training into ``out`` with ``config`` resumes from (None before one).
 
@@ -287,7 +297,7 @@ def train(data, out: str | Path, config: TrainConfig | None = None, network_conf
                           metrics=row, numerics=run_numerics)
         if checked["total"] < best:
             best = checked["total"]
-            torch.save(checkpoint, out / "best.pt")
+            torch.save(without_resume_state(checkpoint), out / "best.pt")
         torch.save(checkpoint, last)
         with open(out / "log.csv", "a", newline="") as log:
             writer = csv.DictWriter(log, fieldnames=list(row))
