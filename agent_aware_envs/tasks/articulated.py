@@ -726,9 +726,9 @@ class ArticulatedObjectEnv(BaseEnv):
     def single_observation_space(self):
         """ManiSkill's observation space of one sub-scene.
 
-        With the camera's exact spaces in ``pointcloud`` and image modes. Each exact space replaces the inferred one
-        of its key where the observation holds the key (a wrapper that changed the observation calls ManiSkill's
-        ``update_obs_space``, and the keys it dropped stay out).
+        In ``pointcloud`` and image modes the camera's exact spaces replace the inferred ones, each for its key where
+        the observation holds the key (a wrapper that changed the observation calls ManiSkill's ``update_obs_space``,
+        and the keys it dropped stay out).
         """
         space = BaseEnv.single_observation_space.func(self)
         if self._obs_mode == "pointcloud" and self._pointcloud_layout == "suite":
