@@ -2,9 +2,9 @@
 
 ManiSkill's batched hooks (torch tensors over the sub-envs, the GPU backend's path) are the source of truth.
 On the CPU backend an env has one sub-env, and there each small torch call costs more than the arithmetic it
-does: the joint damping's sub-step, the evaluation, the observations and the reward in torch took about a fifth
-of a control step beside the physics. :class:`CpuShortcut` does the same formulas on one env's values, and the
-env asks it first in each hook (``cpu_shortcut=False`` runs the batched hooks instead).
+does (the damping sub-step's array calls cost a fifth of the physics step beside them, evaluate's arithmetic on
+arrays ten times that on scalars; docs/experiments/2026-12-18-glue.md). :class:`CpuShortcut` does the same formulas
+on one env's values, and the env asks it first in each hook (``cpu_shortcut=False`` runs the batched hooks instead).
 ``tests/test_cpu_shortcut.py`` runs both paths on the same seeds over every env id and compares every output.
 """
 
