@@ -31,6 +31,15 @@ FINGER_LENGTH = 0.07
 FINGER_MOUNT_RADIUS = 0.03
 FINGER_MOUNT_THICKNESS = 0.01
 
+FLOAT_SLIDE_MASS = 2.5
+"""Mass (kg) of each of the floating finger's three slide links, and FLOAT_TURN_INERTIA (kg m^2) of each of its
+three turn links: virtual links, standing for the arm's inertia at its hand. The PI controller's gains are scaled by
+the joints' inertia and its integral is bounded, so a joint can push only about inertia x k_i x the bound; with the
+finger's own 0.1 kg the slides pushed at most 47 N and the turns held under 1 N m, and a door's reaction turned the
+finger off a handle (docs/experiments/2026-12-25-floating-finger-strength.md). With these each joint reaches its effort
+limit (200 N, 20 N m)."""
+FLOAT_TURN_INERTIA = 0.1
+
 BASE_SIZE = (0.6, 0.5, 0.35)
 """Mobile base box (x, y, z) in metres; its bottom floats 5 cm above the floor."""
 BASE_CLEARANCE = 0.05
@@ -187,7 +196,8 @@ def floating_finger_urdf() -> list[ET.Element]:
         limit = dict(lower=-20, upper=20, effort=500, velocity=1.0) if kind == "prismatic" else dict(
             effort=50, velocity=3.0)
         elements += [
-            _link(child, _inertial(0.2 if kind == "prismatic" else 0.05, 1e-3, 1e-3, 1e-3)),
+            _link(child, _inertial(FLOAT_SLIDE_MASS, 1e-3, 1e-3, 1e-3) if kind == "prismatic" else _inertial(
+                0.05, FLOAT_TURN_INERTIA, FLOAT_TURN_INERTIA, FLOAT_TURN_INERTIA)),
             _joint(f"float_{name}_joint", kind, parent, child, axis=axis, limit=limit),
         ]
         parent = child
