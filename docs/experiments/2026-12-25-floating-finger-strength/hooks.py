@@ -74,6 +74,7 @@ def push_force(envs: dict) -> dict:
 
 
 def main(count: int, out: str) -> None:
+    """Both parts; their lines to ``out``."""
     torch.set_num_threads(1)
     envs = {}
     lines = hook_trials(count, envs) + [push_force(envs)]

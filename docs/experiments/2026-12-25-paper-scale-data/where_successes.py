@@ -35,6 +35,7 @@ def measure(env, record, point: np.ndarray) -> dict:
 
 
 def main(directory: str, count: int, out: str) -> None:
+    """Measure the episodes of ``directory`` chosen as the module says; print the medians, write the rows to ``out``."""
     torch.set_num_threads(1)
     collection = Collection.open(directory)
     config, envs, rng, rows = collection.config, {}, np.random.default_rng(0), []
