@@ -34,10 +34,10 @@ FINGER_MOUNT_THICKNESS = 0.01
 FLOAT_SLIDE_MASS = 2.5
 """Mass (kg) of each of the floating finger's three slide links, and FLOAT_TURN_INERTIA (kg m^2) of each of its
 three turn links: virtual links, standing for the arm's inertia at its hand. The PI controller's gains are scaled by
-the joints' inertia and its integral is bounded, so a joint can push only about inertia x k_i x the bound; with the
-finger's own 0.1 kg the slides pushed at most 47 N and the turns held under 1 N m, and a door's reaction turned the
-finger off a handle (docs/experiments/2026-12-25-floating-finger-strength.md). With these each joint reaches its effort
-limit (200 N, 20 N m)."""
+the joints' inertia and its integral is bounded, so a joint can push only about inertia x k_i x the bound; with links
+of 0.2 kg (slides) and 1e-3 kg m^2 (turns) the slides pushed at most 47 N and the turns held under 1 N m, and a door's
+reaction turned the finger off a handle (docs/experiments/2026-12-25-floating-finger-strength.md). With these each
+joint reaches its effort limit (200 N, 20 N m)."""
 FLOAT_TURN_INERTIA = 0.1
 
 BASE_SIZE = (0.6, 0.5, 0.35)
