@@ -1,0 +1,27 @@
+"""A checkpoint as `agent_aware` on the first closed-loop full opens of paper-table2 (the runner's episode, same seeds).
+
+Writes each episode's outcome line (as a result file's episode line) to OUT.jsonl.
+Usage: python table2_opens.py CHECKPOINT N OUT.jsonl
+"""
+
+import json
+import sys
+
+import agent_aware_envs  # noqa: F401  (pins the numeric paths, registers the ids)
+from leaderboard.runner import run_episode_spec
+from leaderboard.suites import load_suite
+
+
+def main(checkpoint: str, count: int, out: str) -> None:
+    """Run the first ``count`` closed-loop open episodes among the suite's first 800."""
+    specs = [e for e in load_suite("paper-table2").run_specs(800) if e["task"] == "open" and e["closed_loop"]][:count]
+    with open(out, "w") as file:
+        for spec in specs:
+            outcome = run_episode_spec(spec, "agent_aware", {"checkpoint": checkpoint})
+            file.write(json.dumps(outcome.to_json()) + "\n")
+            file.flush()
+            print(spec["id"], spec["category"], outcome.success, outcome.interactions, flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]), sys.argv[3])
