@@ -1,0 +1,113 @@
+"""Where poses lie in the handle's frame on doors that start shut: a dataset's successes, or an opener's proposals.
+
+A pose point is measured against the object model at that moment: ``radial_m``, its distance from the hinge axis less
+the handle front face's (negative: between the handle and the hinge; positive: towards the door's free edge);
+``along_axis_m``, its offset from the handle's centre along the hinge axis; ``along_normal_m``, its offset from the
+handle's front face along the face's outward normal (the door's face lies about one standoff behind); ``to_surface_m``,
+its distance to the handle's collision shapes; and ``finger_to_hook_deg``, the angle between the finger's axis and the
+hook direction behind the handle (0: the finger points the way it enters behind the bar).
+
+  python places.py data DATASET_DIR CATEGORY OUT.jsonl           every success from shut of CATEGORY
+  python places.py table2 CHECKPOINT CATEGORY N OUT.jsonl         the first N closed-loop full opens of CATEGORY
+                                                                   in paper-table2's first 800, as `agent_aware`
+"""
+
+import agent_aware_envs  # noqa: F401, I001  (first: pins the numeric paths before numpy loads, registers the ids)
+
+import json
+import sys
+
+import numpy as np
+import torch
+
+from agent_aware_envs.tasks.registration import env_id
+from baselines.affordance.collect import Collection, collection_env
+from policies.geometry import PrimitiveSet, min_signed_distance
+
+SHUT_DEG = 1.0
+
+
+def place(model, point: np.ndarray, rotation: np.ndarray) -> dict:
+    """The point's and the finger's place relative to ``model``'s handle (see the module's docstring)."""
+    axis, origin = np.asarray(model.axis, float), np.asarray(model.origin, float)
+    handle, normal = np.asarray(model.handle_point, float), np.asarray(model.handle_normal, float)
+
+    def radius(p: np.ndarray) -> float:
+        offset = p - origin
+        return float(np.linalg.norm(offset - (offset @ axis) * axis))
+
+    shapes = [PrimitiveSet.from_primitives(model.handle_geometry, kind, torch.float64) for kind in ("box", "cylinder")]
+    surface = float(min_signed_distance(shapes, torch.as_tensor(point, dtype=torch.float64)))
+    finger = np.asarray(rotation, float)[:, 2]
+    hook = np.asarray(model.hook_direction, float)
+    return dict(radial_m=round(radius(point) - radius(handle), 4),
+                along_axis_m=round(float((point - handle) @ axis), 4),
+                along_normal_m=round(float((point - handle) @ normal), 4), to_surface_m=round(surface, 4),
+                finger_to_hook_deg=round(float(np.degrees(np.arccos(np.clip(finger @ hook, -1, 1)))), 1))
+
+
+def data_places(directory: str, category: str, out: str) -> None:
+    """Every success from shut of ``category`` in the dataset, one line each."""
+    collection = Collection.open(directory)
+    config, envs = collection.config, {}
+    with open(out, "w") as file:
+        for shard in collection.finished_shards():
+            clouds = np.load(collection.clouds_path(shard))
+            for k, record in enumerate(collection.records(shard)):
+                if (record.params["category"] != category or not record.reward
+                        or np.degrees(record.start_object) >= SHUT_DEG):
+                    continue
+                name = env_id(config.task, category)
+                envs.setdefault(name, collection_env(config, name)).reset(seed=record.seed)
+                model = envs[name].unwrapped.task_view().object_model
+                point = clouds["xyz"][clouds["offsets"][k] + record.point].astype(float)
+                line = dict(episode=record.episode, **place(model, point, np.asarray(record.rotation)))
+                file.write(json.dumps(line) + "\n")
+
+
+class Placed:
+    """An agent whose first pose of each proposal is placed (:func:`place`) and kept."""
+
+    def __init__(self, agent):
+        self.agent, self.places = agent, []
+
+    def propose(self, observation, context):
+        """The agent's poses; the first placed."""
+        poses = self.agent.propose(observation, context)
+        if poses:
+            model = context.object_model
+            self.places.append(dict(qpos_deg=round(float(np.degrees(model.qpos)), 2),
+                                    **place(model, poses[0].point, poses[0].rotation)))
+        return poses
+
+
+def table2_places(checkpoint: str, category: str, count: int, out: str) -> None:
+    """The first ``count`` closed-loop full opens of ``category`` (the runner's episodes, same seeds)."""
+    import gymnasium as gym
+
+    import baselines
+    from leaderboard.suites import load_suite
+    from policies.episode import run_episode
+    from policies.policy import MPPIPolicy
+
+    torch.set_num_threads(1)
+    specs = [e for e in load_suite("paper-table2").run_specs(800)
+             if e["task"] == "open" and e["closed_loop"] and e["category"] == category][:count]
+    with open(out, "w") as file:
+        for spec in specs:
+            env = gym.make(spec["env_id"], **spec["env_kwargs"])
+            agent = Placed(baselines.make_agent("agent_aware", checkpoint=checkpoint))
+            policy = MPPIPolicy(agent, env, closed_loop=True, seed=spec["seed"])
+            result = run_episode(env, policy, spec["seed"], "agent_aware", max_time_s=spec["max_time_s"])
+            line = dict(id=spec["id"], success=result.success, motions=result.motions, poses=agent.places)
+            file.write(json.dumps(line) + "\n")
+            file.flush()
+            print(spec["id"], result.success, [(p["radial_m"], p["along_normal_m"]) for p in agent.places], flush=True)
+            env.close()
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "data":
+        data_places(*sys.argv[2:5])
+    else:
+        table2_places(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5])
