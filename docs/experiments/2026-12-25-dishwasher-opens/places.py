@@ -9,8 +9,9 @@ hook direction behind the handle (0: the finger points the way it enters behind 
 
   python places.py data DATASET_DIR CATEGORY OUT.jsonl [all]     every success from shut of CATEGORY (with all:
                                                                    every episode from shut the precheck let run)
-  python places.py table2 CHECKPOINT CATEGORY N OUT.jsonl         the first N closed-loop full opens of CATEGORY
+  python places.py table2 CHECKPOINT CATEGORY N OUT.jsonl [fixed] the first N closed-loop full opens of CATEGORY
                                                                    in paper-table2's first 800, as `agent_aware`
+                                                                   (with fixed: the fixed-pose ones)
   python places.py gaps DATASET_DIR                               the success rate from shut by the gap behind the bar
   python places.py bins DATA_ALL.jsonl                            the success rate by radial band of such a file,
                                                                    and above the bar by the finger's angle to the hook
@@ -86,8 +87,8 @@ class Placed:
         return poses
 
 
-def table2_places(checkpoint: str, category: str, count: int, out: str) -> None:
-    """The first ``count`` closed-loop full opens of ``category`` (the runner's episodes, same seeds)."""
+def table2_places(checkpoint: str, category: str, count: int, out: str, closed_loop: bool = True) -> None:
+    """The first ``count`` full opens of ``category`` in ``closed_loop`` or fixed pose (the runner's episodes)."""
     import gymnasium as gym
 
     import baselines
@@ -97,14 +98,15 @@ def table2_places(checkpoint: str, category: str, count: int, out: str) -> None:
 
     torch.set_num_threads(1)
     specs = [e for e in load_suite("paper-table2").run_specs(800)
-             if e["task"] == "open" and e["closed_loop"] and e["category"] == category][:count]
+             if e["task"] == "open" and e["closed_loop"] == closed_loop and e["category"] == category][:count]
     with open(out, "w") as file:
         for spec in specs:
             env = gym.make(spec["env_id"], **spec["env_kwargs"])
             agent = Placed(baselines.make_agent("agent_aware", checkpoint=checkpoint))
-            policy = MPPIPolicy(agent, env, closed_loop=True, seed=spec["seed"])
+            policy = MPPIPolicy(agent, env, closed_loop=closed_loop, seed=spec["seed"])
             result = run_episode(env, policy, spec["seed"], "agent_aware", max_time_s=spec["max_time_s"])
-            line = dict(id=spec["id"], success=result.success, motions=result.motions, poses=agent.places)
+            line = dict(id=spec["id"], success=result.success, motions=result.motions, final_deg=round(float(
+                np.degrees(result.final)), 2), reason=result.reason, sim_s=round(result.time_s, 2), poses=agent.places)
             file.write(json.dumps(line) + "\n")
             file.flush()
             print(spec["id"], result.success, [(p["radial_m"], p["along_normal_m"]) for p in agent.places], flush=True)
@@ -169,4 +171,4 @@ if __name__ == "__main__":
     elif sys.argv[1] == "bins":
         bins(sys.argv[2])
     else:
-        table2_places(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5])
+        table2_places(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5], closed_loop=sys.argv[6:] != ["fixed"])
