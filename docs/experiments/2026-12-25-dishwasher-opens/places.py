@@ -30,6 +30,12 @@ from baselines.affordance.collect import Collection, collection_env
 from policies.geometry import PrimitiveSet, min_signed_distance
 
 SHUT_DEG = 1.0
+"""A door within this many degrees of its closed limit starts shut."""
+
+
+def starts_shut(record) -> bool:
+    """Whether a collection record's door starts within :data:`SHUT_DEG` of shut."""
+    return bool(np.degrees(record.start_object) < SHUT_DEG)
 
 
 def place(model, point: np.ndarray, rotation: np.ndarray) -> dict:
@@ -54,17 +60,16 @@ def place(model, point: np.ndarray, rotation: np.ndarray) -> dict:
 def data_places(directory: str, category: str, out: str, every: bool = False) -> None:
     """Every success from shut of ``category`` in the dataset (``every``: each episode the precheck let run)."""
     collection = Collection.open(directory)
-    config, envs = collection.config, {}
+    env = collection_env(collection.config, env_id(collection.config.task, category))
     with open(out, "w") as file:
         for shard in collection.finished_shards():
             clouds = np.load(collection.clouds_path(shard))
             for k, record in enumerate(collection.records(shard)):
-                if (record.params["category"] != category or not (record.reward or every and not record.precheck)
-                        or np.degrees(record.start_object) >= SHUT_DEG):
+                kept = record.reward or (every and not record.precheck)
+                if record.params["category"] != category or not kept or not starts_shut(record):
                     continue
-                name = env_id(config.task, category)
-                envs.setdefault(name, collection_env(config, name)).reset(seed=record.seed)
-                model = envs[name].unwrapped.task_view().object_model
+                env.reset(seed=record.seed)
+                model = env.unwrapped.task_view().object_model
                 point = clouds["xyz"][clouds["offsets"][k] + record.point].astype(float)
                 line = dict(episode=record.episode, reward=record.reward,
                             **place(model, point, np.asarray(record.rotation)))
@@ -153,7 +158,7 @@ def gaps(directory: str) -> None:
     rows = [(r.params["category"], r.params["handle_standoff"] - r.params["handle_radius"]
              * (0.6 if r.params["handle_type"] == "flat_bar" else 1.0), r.reward)
             for shard in collection.finished_shards() for r in collection.records(shard)
-            if np.degrees(r.start_object) < SHUT_DEG and not r.precheck]
+            if starts_shut(r) and not r.precheck]
     for category in collection.config.categories:
         gap = np.array([g for c, g, _ in rows if c == category])
         reward = np.array([y for c, _, y in rows if c == category])

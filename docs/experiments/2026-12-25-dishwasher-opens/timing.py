@@ -23,9 +23,8 @@ import numpy as np
 
 from baselines.affordance import collect
 from baselines.affordance.collect import Collection, run_collection_episode
+from places import starts_shut
 from policies.scheduler import Phase, SchedulerConfig
-
-SHUT_DEG = 1.0
 
 
 def recording(run_policy, results: list):
@@ -83,8 +82,7 @@ def main(directory: str, out: str, limit: int) -> None:
     rows = [json.loads(line) for line in open(out)] if Path(out).exists() else []
     done = {row["episode"] for row in rows}
     collect.run_policy = recording(collect.run_policy, results)
-    shut = [r for shard in collection.finished_shards() for r in collection.records(shard)
-            if np.degrees(r.start_object) < SHUT_DEG]
+    shut = [r for shard in collection.finished_shards() for r in collection.records(shard) if starts_shut(r)]
     with open(out, "a") as file:
         for category in collection.config.categories:
             here = [r for r in shut if r.params["category"] == category]

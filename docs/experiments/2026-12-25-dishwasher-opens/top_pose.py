@@ -27,10 +27,8 @@ from baselines.affordance.gate import GATE_SEED, gate_config
 from baselines.affordance.inference import AffordanceModel, quaternion_to_rotation
 from baselines.affordance.network import NOISE_SIZE
 from baselines.proposers import RandomProposer
-from places import place
+from places import SHUT_DEG, place
 from policies.poses import InteractionPose
-
-SHUT_DEG = 1.0
 
 
 @torch.inference_mode()
