@@ -1,10 +1,12 @@
 """A checkpoint as `agent_aware` on the first closed-loop full opens of paper-table2 (the runner's episode, same seeds).
 
-Writes each episode's outcome line (as a result file's episode line) to OUT.jsonl.
+Writes each episode's outcome line (as a result file's episode line) to OUT.jsonl; run again, it appends the episodes
+that OUT.jsonl does not hold yet.
 Usage: python table2_opens.py CHECKPOINT N OUT.jsonl
 """
 
 import json
+import os
 import sys
 
 import agent_aware_envs  # noqa: F401  (pins the numeric paths, registers the ids)
@@ -15,8 +17,12 @@ from leaderboard.suites import load_suite
 def main(checkpoint: str, count: int, out: str) -> None:
     """Run the first ``count`` closed-loop open episodes among the suite's first 800."""
     specs = [e for e in load_suite("paper-table2").run_specs(800) if e["task"] == "open" and e["closed_loop"]][:count]
-    with open(out, "w") as file:
-        for spec in specs:
+    done = set()
+    if os.path.exists(out):
+        with open(out) as file:
+            done = {json.loads(line)["id"] for line in file}
+    with open(out, "a") as file:
+        for spec in [spec for spec in specs if spec["id"] not in done]:
             outcome = run_episode_spec(spec, "agent_aware", {"checkpoint": checkpoint})
             file.write(json.dumps(outcome.to_json()) + "\n")
             file.flush()
