@@ -1,8 +1,8 @@
-"""A checkpoint as `agent_aware` on the first closed-loop full opens of paper-table2 (the runner's episode, same seeds).
+"""A checkpoint as `agent_aware` on paper-table2's first full opens, closed loop or fixed pose (the runner's episodes).
 
 Writes each episode's outcome line (as a result file's episode line) to OUT.jsonl; run again, it appends the episodes
 that OUT.jsonl does not hold yet.
-Usage: python table2_opens.py CHECKPOINT N OUT.jsonl
+Usage: python table2_opens.py CHECKPOINT N OUT.jsonl [fixed]
 """
 
 import json
@@ -14,9 +14,10 @@ from leaderboard.runner import run_episode_spec
 from leaderboard.suites import load_suite
 
 
-def main(checkpoint: str, count: int, out: str) -> None:
-    """Run the first ``count`` closed-loop open episodes among the suite's first 800."""
-    specs = [e for e in load_suite("paper-table2").run_specs(800) if e["task"] == "open" and e["closed_loop"]][:count]
+def main(checkpoint: str, count: int, out: str, closed_loop: bool = True) -> None:
+    """Run the first ``count`` open episodes played ``closed_loop`` (or fixed pose) among the suite's first 800."""
+    specs = [e for e in load_suite("paper-table2").run_specs(800)
+             if e["task"] == "open" and e["closed_loop"] == closed_loop][:count]
     done = set()
     if os.path.exists(out):
         with open(out) as file:
@@ -30,4 +31,4 @@ def main(checkpoint: str, count: int, out: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]), sys.argv[3])
+    main(sys.argv[1], int(sys.argv[2]), sys.argv[3], closed_loop=sys.argv[4:] != ["fixed"])
